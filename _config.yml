@@ -1,0 +1,47 @@
+# Jupyter Book 1.x configuration (https://jupyterbook.org/en/stable/customize/config.html)
+title: "imuvib — vibration suppression in inertial sensor signals"
+author: imuvib authors
+copyright: "2026"
+logo: ""
+only_build_toc_files: true
+exclude_patterns: [_build, ".*", "**/.*", "**.ipynb_checkpoints", ".venv", "data", "tests", "benchmarks", "artifacts"]
+
+execute:
+  # Every build re-executes every notebook: the book's numbers must come from the code and data of this build
+  # (the cache would keep outputs computed by older code or other data).
+  execute_notebooks: force
+  timeout: 600            # seconds per cell
+  allow_errors: false
+  raise_on_error: true    # a failing cell fails the build
+  show_tb: true
+  stderr_output: show
+
+parse:
+  myst_enable_extensions: [dollarmath, amsmath, colon_fence, deflist, substitution]
+
+bibtex_bibfiles:
+  - book/references.bib
+
+html:
+  use_repository_button: false
+  use_issues_button: false
+  use_edit_page_button: false
+  use_download_button: true
+  home_page_in_navbar: true
+
+launch_buttons:
+  thebe: false
+  binderhub_url: ""
+  colab_url: ""
+  jupyterhub_url: ""
+
+latex:
+  latex_documents:
+    targetname: imuvib.tex
+
+sphinx:
+  config:
+    bibtex_reference_style: author_year
+    nb_merge_streams: true
+    html_show_copyright: false
+    suppress_warnings: ["mystnb.unknown_mime_type"]

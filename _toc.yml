@@ -1,0 +1,7 @@
+# Table of contents (Jupyter Book 1.x)
+format: jb-book
+root: book/intro
+chapters:
+  - file: book/sensor
+  - file: notebooks/00_data
+  - file: book/references

@@ -1,0 +1,68 @@
+"""The bundled data sets, by name.
+
+The thesis's recordings are not public; the book runs on simulated logs (:mod:`imuvib.simulate`) generated on
+first use into a git-ignored cache, ``data/cache/v<VERSION>/<name>.csv`` (override the folder with the
+environment variable ``IMUVIB_CACHE``). Each is a log in the project's CSV format, so a user can open it with
+:func:`imuvib.io.load_log` like any other file.
+
+=====================  ==========  =======  ==================================================================
+name                   length      fs [Hz]  what it stands for
+=====================  ==========  =======  ==================================================================
+``static``             1.3 h       231.59   static run on a foam pad, thesis §4.1 (Tables 4.1, 4.2)
+``motor_pad``          ~62 s       320      eccentric motor on a soft pad, PWM steps then a ramp (Figs 4.7–4.9)
+``rotip_still``        ~86 s       320      RoTiP table motions without vibration (Figs 4.20, 4.22)
+``rotip_vibration``    ~86 s       320      the same with the motor attached (Figs 4.10–4.12, 4.23)
+``bellanca_varying``   122.41 s    320      RC model on the ground, varying throttle (Figs 4.16, 4.17, 4.24)
+``bellanca_high_rpm``  23.90 s     320      RC model at high RPM (Figs 4.18, 4.19, 4.25)
+``flight``             2183.54 s   100      aircraft flight with reference attitude (Figs 4.26–4.30, Table 4.4)
+=====================  ==========  =======  ==================================================================
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pandas as pd
+
+from . import simulate
+from .io import load_log, save_log
+
+NAMES = tuple(simulate.DATASETS)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def cache_dir() -> Path:
+    """Folder of the generated data sets (``$IMUVIB_CACHE`` or ``<repo>/data/cache/v<VERSION>``)."""
+    env = os.environ.get("IMUVIB_CACHE")
+    return Path(env) if env else ROOT / "data" / "cache" / f"v{simulate.VERSION}"
+
+
+def path(name: str) -> Path:
+    """Path of the CSV file of the data set ``name``, generating it first if needed."""
+    if name not in simulate.DATASETS:
+        raise KeyError(f"unknown data set {name!r}; known: {', '.join(NAMES)}")
+    p = cache_dir() / f"{name}.csv"
+    if not p.exists():
+        save_log(simulate.generate(name), p)
+    return p
+
+
+def load(name) -> pd.DataFrame:
+    """Load a bundled data set by name, or any log file by path (see :func:`imuvib.io.load_log`)."""
+    if isinstance(name, str) and name in simulate.DATASETS:
+        return load_log(path(name))
+    return load_log(Path(name))
+
+
+def summary(log: pd.DataFrame) -> dict:
+    """Duration [s], sample rate [Hz], sample count, sensor and optional columns of a log, for tables."""
+    optional = [c for c in log.columns if c not in ("gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z")]
+    return {
+        "duration [s]": float(log.index[-1] - log.index[0] + 1.0 / log.attrs["fs"]),
+        "fs [Hz]": float(log.attrs["fs"]),
+        "samples": len(log),
+        "sensor": log.attrs.get("sensor", ""),
+        "extra columns": ", ".join(optional) or "—",
+        "gaps": len(log.attrs.get("gaps", [])),
+    }

@@ -1,0 +1,125 @@
+"""One figure style for every notebook of the book.
+
+Call :func:`use_style` once at the top of a notebook; then build figures with :func:`subplots` and finish each axes
+with :func:`label`. Semantic colours (:data:`COLORS`) keep the same meaning across chapters: the raw signal is grey,
+the filtered or estimated one blue, the reference black, limits and specifications red dashed.
+
+Units are converted only here, for display: use :data:`DEG` (rad → °) and friends when plotting.
+"""
+
+from __future__ import annotations
+
+import matplotlib as mpl
+import matplotlib.pyplot as plt
+import numpy as np
+
+#: Display conversions (multiply an SI value by these).
+DEG = 180.0 / np.pi  #: rad → °
+G0 = 9.80665  #: standard gravity [m/s²], for mg display
+MG = 1000.0 / G0  #: m/s² → mg
+
+#: Semantic colours shared by all chapters.
+COLORS = {
+    "raw": "0.55",
+    "filtered": "C0",
+    "estimate": "C0",
+    "reference": "k",
+    "limit": "C3",
+    "accel": "C1",
+    "gyro": "C0",
+    "x": "C0",
+    "y": "C1",
+    "z": "C2",
+    "alt": "C4",
+}
+
+#: Axis colours in x, y, z order.
+AXIS_COLORS = (COLORS["x"], COLORS["y"], COLORS["z"])
+
+STYLE = {
+    "figure.figsize": (8.0, 4.0),
+    "figure.dpi": 110,
+    "savefig.dpi": 110,
+    "figure.constrained_layout.use": True,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linestyle": "-",
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "axes.titlesize": 11,
+    "axes.titleweight": "bold",
+    "axes.labelsize": 10,
+    "xtick.labelsize": 9,
+    "ytick.labelsize": 9,
+    "legend.fontsize": 9,
+    "legend.frameon": False,
+    "lines.linewidth": 1.2,
+    "font.family": "DejaVu Sans",
+    "image.cmap": "viridis",
+}
+
+
+def use_style() -> None:
+    """Apply the book's figure style (matplotlib rcParams)."""
+    mpl.rcParams.update(STYLE)
+
+
+def subplots(nrows: int = 1, ncols: int = 1, *, title: str | None = None, height: float | None = None,
+             width: float | None = None, **kwargs):
+    """``plt.subplots`` in the book's style; ``title`` becomes the figure's suptitle.
+
+    ``height`` defaults to 2.6 in per row (at least 4 in), ``width`` to 8 in.
+    """
+    use_style()
+    h = height if height is not None else max(4.0, 2.6 * nrows)
+    w = width if width is not None else 8.0
+    fig, axes = plt.subplots(nrows, ncols, figsize=(w, h), **kwargs)
+    if title:
+        fig.suptitle(title, fontweight="bold")
+    return fig, axes
+
+
+def label(ax, xlabel: str, ylabel: str, title: str | None = None, *, legend: bool = False) -> None:
+    """Label an axes; every label should carry its unit, e.g. ``"time [s]"``."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    if legend:
+        ax.legend()
+
+
+def _stride(n: int, max_points: int) -> int:
+    return max(1, int(np.ceil(n / max_points)))
+
+
+def plot_log(log, *, title: str | None = None, max_points: int = 20000, t0: float | None = None,
+             t1: float | None = None):
+    """Time series of a log, one panel per quantity: gyroscopes [°/s], accelerometers [m/s²], and when present the
+    reference attitude [°], the engine/motor speed [rev/min] and the temperature [°C].
+
+    Long logs are thinned to about ``max_points`` samples per line for drawing (every k-th sample; the x label says
+    so), which keeps the envelope of noise and vibration visible. ``t0``, ``t1`` [s] select a time window.
+    """
+    part = log.loc[(t0 if t0 is not None else log.index[0]):(t1 if t1 is not None else log.index[-1])]
+    k = _stride(len(part), max_points)
+    part = part.iloc[::k]
+    panels = [(("gyro_x", "gyro_y", "gyro_z"), DEG, "angular rate [°/s]"),
+              (("acc_x", "acc_y", "acc_z"), 1.0, "specific force [m/s²]")]
+    if all(c in part.columns for c in ("ref_roll", "ref_pitch", "ref_yaw")):
+        panels.append((("ref_roll", "ref_pitch", "ref_yaw"), DEG, "reference attitude [°]"))
+    if "rpm" in part.columns:
+        panels.append((("rpm",), 1.0, "speed [rev/min]"))
+    if "temp" in part.columns:
+        panels.append((("temp",), 1.0, "temperature [°C]"))
+    fig, axes = subplots(len(panels), 1, sharex=True, squeeze=False,
+                         title=title or log.attrs.get("dataset", log.attrs.get("source", "")),
+                         height=2.0 * len(panels) + 0.8)
+    axes = axes[:, 0]
+    t = part.index.to_numpy()
+    for ax, (cols, scale, ylabel) in zip(axes, panels):
+        for c, color in zip(cols, AXIS_COLORS if len(cols) == 3 else ("k",)):
+            ax.plot(t, part[c].to_numpy() * scale, color=color, lw=0.6, label=c.split("_")[-1])
+        label(ax, "", ylabel, legend=len(cols) == 3)
+    axes[-1].set_xlabel("time [s]" + (f"  (every {k}th sample drawn)" if k > 1 else ""))
+    return fig, axes

@@ -1,0 +1,146 @@
+"""The simulator's calibration against the thesis's numbers, checked by independent estimates."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import signal
+
+import imuvib.data as data
+from imuvib import simulate
+from imuvib.io import ACC, GYRO, REF
+
+
+@pytest.fixture(scope="module")
+def static():
+    return data.load("static")
+
+
+def _welch(x, fs):
+    return signal.welch(x - x.mean(), fs=fs, nperseg=8192, detrend=False)
+
+
+@pytest.mark.parametrize("axis", GYRO)
+def test_static_gyro_white_noise_matches_angle_random_walk(static, axis):
+    # white rate noise N [rad/√s] has a flat one-sided PSD 2N² (flicker and LSB quantization are < 1 % above 10 Hz)
+    f, p = _welch(static[axis].to_numpy(), static.attrs["fs"])
+    band = (f > 10) & (f < 100)
+    n_est = np.sqrt(p[band].mean() / 2)
+    n_true = simulate.THESIS_TABLE_4_2[axis]["random_walk"] * np.pi / 180 / 60
+    assert n_est == pytest.approx(n_true, rel=0.03)
+
+
+@pytest.mark.parametrize("axis", ACC)
+def test_static_accel_quantization_and_velocity_random_walk(static, axis):
+    # PSD of white + differenced-white (quantization) noise: 2N² + 8 Q² fs sin²(π f / fs): linear in sin²
+    fs = static.attrs["fs"]
+    f, p = _welch(static[axis].to_numpy(), fs)
+    band = (f > 5) & (f < fs / 2 - 1)
+    s2 = np.sin(np.pi * f[band] / fs) ** 2
+    slope, intercept = np.polyfit(s2, p[band], 1)
+    q_est, n_est = np.sqrt(slope / (8 * fs)), np.sqrt(intercept / 2)
+    truth = simulate.THESIS_TABLE_4_1[axis]
+    assert q_est == pytest.approx(truth["quantization"], rel=0.03)
+    assert n_est == pytest.approx(truth["random_walk"] / 60, rel=0.15)
+
+
+def test_static_is_quantized_to_adis_lsb_and_warms_up(static):
+    from imuvib import adis16405 as adis
+    counts = static["gyro_x"].to_numpy() / adis.GYRO_LSB
+    assert np.allclose(counts, np.round(counts), atol=1e-6)
+    counts = static["acc_z"].to_numpy() / adis.ACC_LSB
+    assert np.allclose(counts, np.round(counts), atol=1e-6)
+    rise = static["temp"].iloc[-5000:].mean() - static["temp"].iloc[:5000].mean()
+    assert 1.2 < rise < 1.8
+    assert static.attrs["fs"] == 231.5859
+    assert abs(static.index[-1] - 1.3 * 3600) < 1.0
+    # gravity on −z: the mean specific force is about (0, 0, −g), plus the bias
+    assert static["acc_z"].mean() - static.attrs["truth"]["acc_z"]["bias"] == pytest.approx(-9.811, abs=0.02)
+
+
+@pytest.mark.parametrize("name", ["bellanca_high_rpm", "bellanca_varying"])
+def test_bellanca_fundamental_sits_at_its_rpm(name):
+    log = data.load(name)
+    fs = log.attrs["fs"]
+    # the strongest line of acc_z in a 2 s window around the rpm's maximum lies at rpm/60 (resolution 0.5 Hz)
+    i = int(np.argmax(log["rpm"].to_numpy()))
+    w = slice(max(0, i - int(fs)), min(len(log), i + int(fs)))
+    x = log["acc_z"].to_numpy()[w]
+    f, p = signal.periodogram(x - x.mean(), fs=fs, window="hann", nfft=4 * len(x))
+    f_peak = f[np.argmax(p)]
+    assert f_peak == pytest.approx(log["rpm"].to_numpy()[w].mean() / 60, abs=0.6)
+
+
+def test_bellanca_rocks_at_16_hz_in_gyro_y():
+    log = data.load("bellanca_high_rpm")
+    f, p = signal.welch(log["gyro_y"].to_numpy(), fs=log.attrs["fs"], nperseg=2048)
+    low = (f > 5) & (f < 40)
+    assert f[low][np.argmax(p[low])] == pytest.approx(16.0, abs=0.5)
+
+
+@pytest.mark.parametrize("name", ["rotip_still", "rotip_vibration"])
+def test_rotip_accelerometer_tilt_matches_reference_at_rest(name):
+    log = data.load(name)
+    ref_rate = np.abs(np.gradient(log[REF].to_numpy(), axis=0)).max(axis=1) * log.attrs["fs"]
+    rest = np.flatnonzero(ref_rate < 1e-6)
+    f = log[ACC].to_numpy() - log.attrs["truth"]["acc_bias"]
+    # the tilt of the mean specific force over each rest (white noise and vibration average out; the slow noise
+    # terms of Table 4.1 leave a few hundredths of a degree) is the table's angle
+    segments = np.split(rest, np.flatnonzero(np.diff(rest) > 1) + 1)
+    assert len(segments) == 7
+    for seg in segments:
+        fx, fy, fz = f[seg].mean(axis=0)
+        assert np.arctan2(-fy, -fz) == pytest.approx(log["ref_roll"].to_numpy()[seg].mean(), abs=np.deg2rad(0.15))  # bias instability and rate random walk
+        assert np.arctan2(fx, np.hypot(fy, fz)) == pytest.approx(log["ref_pitch"].to_numpy()[seg].mean(), abs=np.deg2rad(0.15))  # bias instability and rate random walk
+    assert np.rad2deg(log["ref_roll"].max()) == pytest.approx(40, abs=0.01)
+    assert np.rad2deg(log["ref_pitch"].max()) == pytest.approx(20, abs=0.01)
+    assert np.rad2deg(log["ref_yaw"].max()) == pytest.approx(60, abs=0.01)
+
+
+def test_rotip_rate_is_10_deg_per_s():
+    log = data.load("rotip_still")
+    rate = np.gradient(log["ref_roll"].to_numpy()) * log.attrs["fs"]
+    assert np.rad2deg(np.abs(rate).max()) == pytest.approx(10.0, rel=0.02)
+
+
+def test_flight_rest_shows_gyro_bias_and_length():
+    log = data.load("flight")
+    assert log.attrs["fs"] == 100.0
+    assert log.index[-1] + 0.01 == pytest.approx(2183.54, abs=0.011)
+    bias = np.array(log.attrs["truth"]["gyro_bias"])
+    rest = log.loc[:140.0, GYRO].to_numpy().mean(axis=0)  # engine running, aircraft still
+    # plus the Earth rate (≤ 0.004 °/s) and the mean of noise over 140 s
+    assert np.rad2deg(rest) == pytest.approx(np.rad2deg(bias), abs=0.01)
+
+
+@pytest.mark.parametrize("name", data.NAMES)
+def test_every_data_set_loads_with_documented_columns(name):
+    log = data.load(name)
+    assert list(log.columns[:6]) == GYRO + ACC
+    assert log.index.name == "t" and np.all(np.diff(log.index) > 0)
+    assert log.attrs["fs"] > 0 and log.attrs["dataset"] == name
+    assert all(log.attrs[k] for k in ("sensor", "source", "description"))
+    has_ref = name.startswith("rotip") or name == "flight"
+    assert all(c in log.columns for c in REF) == has_ref
+    assert data.path(name).exists()
+
+
+def test_generation_is_deterministic():
+    a, b = simulate.generate("bellanca_high_rpm"), simulate.generate("bellanca_high_rpm")
+    np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
+
+
+def test_cli_writes_byte_identical_files(tmp_path):
+    out = []
+    for k in range(2):
+        d = tmp_path / str(k)
+        subprocess.run([sys.executable, "-m", "imuvib.simulate", "bellanca_high_rpm", "motor_pad", "--out", str(d)],
+                       check=True, capture_output=True)
+        out.append([(d / f"{n}.csv").read_bytes() for n in ("bellanca_high_rpm", "motor_pad")])
+    assert out[0] == out[1]
+
+
+def test_unknown_data_set_is_a_clear_error():
+    with pytest.raises(KeyError, match="unknown data set 'nope'"):
+        data.path("nope")
