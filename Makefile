@@ -6,7 +6,9 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 JB_FLAGS := -W -n --keep-going
 
-.PHONY: install book test unit notebooks bench clean data
+ASSETS := _assets/vendor/.installed
+
+.PHONY: install assets book test unit notebooks bench clean data
 
 # Create the venv if missing and install the pinned requirements plus imuvib (editable). Re-runs when the pins change.
 $(STAMP): requirements.txt pyproject.toml
@@ -18,16 +20,31 @@ $(STAMP): requirements.txt pyproject.toml
 
 install: $(STAMP)
 
+# MathJax and the widget renderer, served from the book itself so the HTML works offline (from the npm registry;
+# not committed).
+$(ASSETS):
+	rm -rf _assets/vendor _assets/.npm && mkdir -p _assets/.npm _assets/vendor
+	cd _assets/.npm && npm install --no-audit --no-fund --silent mathjax@3.2.2 @jupyter-widgets/html-manager@1.0.15 requirejs@2.3.8
+	cp -r _assets/.npm/node_modules/mathjax/es5 _assets/vendor/mathjax
+	cp _assets/.npm/node_modules/requirejs/require.js _assets/vendor/require.js
+	cp _assets/.npm/node_modules/@jupyter-widgets/html-manager/dist/embed-amd.js _assets/vendor/embed-amd.js
+	rm -rf _assets/.npm
+	touch $(ASSETS)
+
+assets: $(ASSETS)
+
 # Execute every notebook on the bundled data and render the static HTML book to _build/html/.
-book: install
-	$(BIN)/jupyter-book build . $(JB_FLAGS) || { cat _build/html/reports/*.log 2>/dev/null; exit 1; }
+book: install assets
+	set -o pipefail; $(BIN)/jupyter-book build . $(JB_FLAGS) 2>&1 | tee _build.log || { cat _build/html/reports/*.log 2>/dev/null; exit 1; }
 	@test -f _build/html/index.html && echo "book: _build/html/index.html"
+	@echo "time per notebook:"; grep -o "notebooks/[^ ]*: Executed notebook in [0-9.]* seconds" _build.log | sed 's/: Executed notebook in/ /' | column -t
 
 # Unit tests, every notebook under pytest (nbmake), then the book build.
 test: install
 	$(BIN)/pytest tests
 	$(BIN)/pytest --nbmake --nbmake-timeout=900 notebooks
 	$(MAKE) book
+	$(BIN)/pytest -m browser tests
 
 unit: install
 	$(BIN)/pytest tests

@@ -41,6 +41,12 @@ latex:
 
 sphinx:
   config:
+    # MathJax and the ipywidgets renderer come from the book itself (make assets), not from a CDN
+    html_static_path: [_assets]
+    mathjax_path: vendor/mathjax/tex-mml-chtml.js
+    nb_ipywidgets_js:
+      vendor/require.js: {}
+      vendor/embed-amd.js: {"data-jupyter-widgets-cdn-only": "true"}
     bibtex_reference_style: author_year
     nb_merge_streams: true
     html_show_copyright: false

@@ -119,7 +119,10 @@ def plot_log(log, *, title: str | None = None, max_points: int = 20000, t0: floa
     t = part.index.to_numpy()
     for ax, (cols, scale, ylabel) in zip(axes, panels):
         for c, color in zip(cols, AXIS_COLORS if len(cols) == 3 else ("k",)):
-            ax.plot(t, part[c].to_numpy() * scale, color=color, lw=0.6, label=c.split("_")[-1])
-        label(ax, "", ylabel, legend=len(cols) == 3)
+            ax.plot(t, part[c].to_numpy() * scale, color=color, lw=0.5, alpha=0.75 if len(cols) == 3 else 1.0,
+                    label=c.split("_")[-1])
+        label(ax, "", ylabel)
+        if len(cols) == 3:
+            ax.legend(ncol=3, loc="upper right", frameon=True, framealpha=0.85)
     axes[-1].set_xlabel("time [s]" + (f"  (every {k}th sample drawn)" if k > 1 else ""))
     return fig, axes

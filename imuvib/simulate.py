@@ -37,10 +37,10 @@ import numpy as np
 
 from . import adis16405 as adis
 from .io import make_log, save_log
-from .rotations import euler_rates_to_body, euler_to_dcm
+from .rotations import euler_rates_to_body, euler_to_dcm, wrap_angle
 
 #: Bumped whenever a data set changes, so cached files are regenerated.
-VERSION = 3
+VERSION = 4
 
 G0 = 9.80665
 _EARTH_RATE = 7.292115e-5  # rad/s (WGS-84)
@@ -143,7 +143,7 @@ def kinematics(n: int, fs: float, euler_fn, accel_n_fn=None, *, lat_deg=SITE[0],
     """True body rate, specific force and attitude for Euler histories ``euler_fn(t) -> (roll, pitch, yaw)``.
 
     ``accel_n_fn(t) -> (N, 3)`` is the kinematic acceleration in NED [m/s²] (zero when omitted).
-    Returns ``(t, gyro, acc, euler)`` with ``euler`` of shape (n, 3).
+    Returns ``(t, gyro, acc, euler)`` with ``euler`` of shape (n, 3), yaw wrapped to [−π, π).
     """
     k = _OVERSAMPLE
     tf = np.arange(n * k + 2) / (fs * k) - 1.0 / (fs * k)  # one extra sample each side for the differences
@@ -161,6 +161,7 @@ def kinematics(n: int, fs: float, euler_fn, accel_n_fn=None, *, lat_deg=SITE[0],
     a_n = np.zeros((n, 3)) if accel_n_fn is None else accel_n_fn(t)
     g_n = np.array([0.0, 0.0, _gravity(lat_deg, h)])
     acc = np.einsum("nji,nj->ni", c_bn, a_n - g_n)
+    ang[:, 2] = wrap_angle(ang[:, 2])
     return t, gyro, acc, ang
 
 

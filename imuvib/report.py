@@ -1,0 +1,177 @@
+"""Re-run the book's chapters on a new log and render them as a static HTML report.
+
+``python -m imuvib report --log FILE [--static FILE] [--out DIR] [--timeout S]``
+
+* ``--log`` — a motion log (a flight, a vibration test): runs the spectra, filter-design, filter-performance and
+  feedback chapters on it. Whether the error tables compare against the log's own reference attitude (``ref_*`` columns)
+  or fall back to the initial accelerometer alignment held constant is decided by the chapters themselves,
+  as documented there.
+* ``--static`` — a static log: runs the noise-analysis chapter on it. At least one of the two is needed.
+* ``--out`` — output folder (default ``report/``): the executed notebooks in ``DIR/notebooks/`` and the book in
+  ``DIR/_build/html/``.
+* ``--timeout`` — the per-cell execution limit [s] (default 600).
+
+Any file :func:`imuvib.io.load_log` reads works, including the acquisition script's output. Each log is read
+and checked before anything runs: a broken log ends the command at once with the loader's message (exit 2) and
+writes nothing. A failing cell ends it with exit 1, naming the notebook and the cell; the partial notebook stays
+in ``DIR/notebooks/`` for inspection, and no HTML is rendered (an older ``DIR/_build`` is removed) so that nothing
+half-done is presented as a result.
+
+The notebooks run through papermill with their ``parameters`` cell overridden; the book is then built from the
+executed notebooks with Jupyter Book (execution off), offline, with the same configuration as the main book.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from .io import load_log
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Chapter:
+    """A notebook, the kind of log it applies to (``"motion"`` or ``"static"``) and its log parameter's name."""
+
+    notebook: str
+    kind: str
+    param: str = "log"
+
+
+#: The chapters a report can run, in book order.
+CHAPTERS = (
+    Chapter("01_noise_analysis", "static"),
+    Chapter("02_vibration_spectra", "motion"),
+    Chapter("03_filter_design", "motion"),
+    Chapter("04_filter_performance", "motion"),
+    Chapter("05_feedback_tuning", "motion"),
+)
+
+
+class ReportError(RuntimeError):
+    """A chapter failed; the message names the notebook and the cell."""
+
+
+def applicable(logs: dict[str, Path], root: Path = ROOT) -> list[tuple[Chapter, Path]]:
+    """Chapters that exist in the book and apply to the given logs: ``[(chapter, log_path)]``."""
+    out = []
+    for ch in CHAPTERS:
+        log = logs.get(ch.kind)
+        if log is not None and (root / "notebooks" / f"{ch.notebook}.ipynb").exists():
+            out.append((ch, log))
+    return out
+
+
+def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dict[str, Path]) -> None:
+    config = yaml.safe_load((ROOT / "_config.yml").read_text())
+    config["title"] = "imuvib report: " + ", ".join(p.name for p in logs.values())
+    config["execute"]["execute_notebooks"] = "off"
+    config["bibtex_bibfiles"] = ["references.bib"]
+    (out / "_config.yml").write_text(yaml.safe_dump(config, sort_keys=False, allow_unicode=True))
+    toc = {"format": "jb-book", "root": "intro",
+           "chapters": [{"file": f"notebooks/{ch.notebook}"} for ch, _ in chapters] + [{"file": "references"}]}
+    (out / "_toc.yml").write_text(yaml.safe_dump(toc, sort_keys=False))
+    shutil.copy(ROOT / "book" / "references.bib", out / "references.bib")
+    shutil.copy(ROOT / "book" / "references.md", out / "references.md")
+    lines = ["# imuvib report", "",
+             "The chapters of the imuvib book, re-executed on the logs below. Each chapter's first cell shows the "
+             "parameters it ran with (the cell papermill injected).", "",
+             "| role | file | samples | fs [Hz] | duration [s] | sensor |", "| --- | --- | --- | --- | --- | --- |"]
+    for kind, path in logs.items():
+        log = load_log(path)
+        lines.append(f"| {kind} | `{path}` | {len(log)} | {log.attrs['fs']:.6g} | "
+                     f"{log.index[-1] - log.index[0]:.2f} | {log.attrs.get('sensor', '')} |")
+    lines += ["", "Chapters: " + ", ".join(f"{{doc}}`notebooks/{ch.notebook}`" for ch, _ in chapters) + "."]
+    (out / "intro.md").write_text("\n".join(lines) + "\n")
+    assets = ROOT / "_assets"
+    if assets.exists():
+        shutil.copytree(assets, out / "_assets", dirs_exist_ok=True)
+
+
+def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool = True, echo=print) -> Path:
+    """Execute the applicable chapters on ``logs`` (``{"motion": path, "static": path}``) into ``out``.
+
+    Returns the path of the rendered ``index.html`` (or of the notebooks folder when ``build`` is false).
+    Raises :class:`imuvib.io.LogFormatError` for an unreadable log, :class:`ReportError` for a failing cell.
+    """
+    import papermill as pm
+
+    logs = {k: Path(v).resolve() for k, v in logs.items() if v is not None}
+    if not logs:
+        raise ValueError("give a motion log (--log) and/or a static log (--static)")
+    for path in logs.values():
+        load_log(path)  # a broken log fails here, before anything is written
+    chapters = applicable(logs)
+    if not chapters:
+        raise ValueError("no chapter of the book applies to these logs")
+    out = Path(out).resolve()
+    nb_dir = out / "notebooks"
+    nb_dir.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(out / "_build", ignore_errors=True)
+    times = []
+    for k, (ch, log) in enumerate(chapters, start=1):
+        src = ROOT / "notebooks" / f"{ch.notebook}.ipynb"
+        dst = nb_dir / src.name
+        echo(f"[{k}/{len(chapters)}] {ch.notebook} on {log.name} ...", end="", flush=True)
+        t0 = time.perf_counter()
+        try:
+            pm.execute_notebook(str(src), str(dst), parameters={ch.param: str(log)}, cwd=str(ROOT / "notebooks"),
+                                kernel_name="python3", execution_timeout=timeout, progress_bar=False,
+                                report_mode=False, log_output=False)
+        except pm.PapermillExecutionError as e:
+            echo(" failed")
+            raise ReportError(f"{dst.relative_to(out)}: cell {e.cell_index} (execution count {e.exec_count}) raised "
+                              f"{e.ename}: {e.evalue} — the partial notebook is at {dst}") from None
+        dt = time.perf_counter() - t0
+        times.append((ch.notebook, dt))
+        echo(f" {dt:.1f} s")
+    _write_book_files(out, chapters, logs)
+    if not build:
+        return nb_dir
+    echo("rendering the book ...", flush=True)
+    t0 = time.perf_counter()
+    jb = Path(sys.executable).with_name("jupyter-book")
+    proc = subprocess.run([str(jb), "build", str(out), "-W", "-n", "--keep-going"],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        shutil.rmtree(out / "_build" / "html", ignore_errors=True)
+        raise ReportError("the book build failed:\n" + (proc.stdout + proc.stderr)[-4000:])
+    echo(f"rendered in {time.perf_counter() - t0:.1f} s")
+    for name, dt in times:
+        echo(f"  {name:28s} {dt:6.1f} s")
+    return out / "_build" / "html" / "index.html"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m imuvib report", description=__doc__.split("\n\n")[0])
+    p.add_argument("--log", help="a motion log: spectra, filter design, filter performance, feedback chapters")
+    p.add_argument("--static", help="a static log: the noise-analysis chapter")
+    p.add_argument("--out", default="report", help="output folder (default: report)")
+    p.add_argument("--timeout", type=float, default=600.0, help="per-cell execution limit in seconds (default 600)")
+    args = p.parse_args(argv)
+    if not (args.log or args.static):
+        p.error("give --log FILE and/or --static FILE")
+    from .io import LogFormatError
+
+    try:
+        index = run({"motion": args.log, "static": args.static}, Path(args.out), timeout=args.timeout)
+    except (LogFormatError, FileNotFoundError) as e:
+        print(f"report: cannot read the log: {e}", file=sys.stderr)
+        return 2
+    except ReportError as e:
+        print(f"report: {e}", file=sys.stderr)
+        return 1
+    except ValueError as e:
+        print(f"report: {e}", file=sys.stderr)
+        return 2
+    print(f"report: {index}")
+    return 0

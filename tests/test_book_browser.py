@@ -1,0 +1,114 @@
+"""The rendered book, checked in a real browser (headless Chromium).
+
+Runs after the book build (``make test`` calls ``pytest -m browser`` once ``_build/html`` exists). For every page:
+the DOM after the page's scripts ran has no error output or traceback, each chapter notebook shows figures, math
+is typeset by the vendored MathJax, and the browser made no request off the machine (read from Chromium's net log).
+A screenshot of each page is kept in ``artifacts/screenshots/``.
+
+Without Chromium these tests skip, unless ``IMUVIB_REQUIRE_BROWSER=1`` (set by ``.ci/run``) makes that a failure.
+"""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.browser
+
+ROOT = Path(__file__).resolve().parents[1]
+HTML = ROOT / "_build" / "html"
+SHOTS = ROOT / "artifacts" / "screenshots"
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--disable-default-apps", "--allow-file-access-from-files", "--virtual-time-budget=15000"]
+
+
+def _pages():
+    if not HTML.exists():
+        return []
+    return [HTML / "index.html"] + sorted((HTML / "book").glob("*.html")) + sorted((HTML / "notebooks").glob("*.html"))
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    if CHROMIUM is None:
+        if os.environ.get("IMUVIB_REQUIRE_BROWSER") == "1":
+            pytest.fail("Chromium is required (IMUVIB_REQUIRE_BROWSER=1) but not installed")
+        pytest.skip("no Chromium on this machine")
+    if not (HTML / "index.html").exists():
+        pytest.fail("the book is not built: run `make book` first")
+    return CHROMIUM
+
+
+def _run(chromium, page: Path, tmp_path: Path, *extra):
+    netlog = tmp_path / "net.json"
+    profile = tmp_path / "profile"
+    cmd = [chromium, *FLAGS, f"--user-data-dir={profile}", f"--log-net-log={netlog}", *extra, page.as_uri()]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+    return proc, netlog
+
+
+#: Chromium's traffic annotations of requests a page makes (blink's resource loader, navigations); requests Chromium
+#: makes for itself (update checks, time sync) carry others and are not the book's doing.
+PAGE_ANNOTATIONS = {101845102, 63171670}
+
+
+def _requests_off_machine(netlog: Path) -> list[str]:
+    text = netlog.read_text(errors="replace") if netlog.exists() else ""
+    off = set()
+    for m in re.finditer(r'\{[^{}]*"url":"([^"]+)"[^{}]*\}', text):
+        event, url = m.group(0), m.group(1)
+        ann = re.search(r'"traffic_annotation":(\d+)', event)
+        by_page = (ann and int(ann.group(1)) in PAGE_ANNOTATIONS) or "partitioned state allowed" in event
+        if by_page and not url.startswith(("file:", "data:", "about:", "chrome:", "blob:", "devtools:")):
+            off.add(url)
+    return sorted(off)
+
+
+def test_network_check_catches_a_cdn(chromium, tmp_path):
+    page = tmp_path / "cdn.html"
+    page.write_text('<html><body><img src="https://cdn.example.org/x.png">'
+                    '<script src="https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js"></script></body></html>')
+    _, netlog = _run(chromium, page, tmp_path, "--dump-dom")
+    assert _requests_off_machine(netlog) == ["https://cdn.example.org/x.png",
+                                             "https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js"]
+
+
+@pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(HTML)))
+def test_page_in_browser(chromium, page, tmp_path):
+    proc, netlog = _run(chromium, page, tmp_path, "--dump-dom")
+    dom = proc.stdout
+    assert "</html>" in dom, f"{page.name}: Chromium returned no DOM: {proc.stderr[-500:]}"
+    name = page.relative_to(HTML)
+    # no cell shows an error or a traceback
+    assert "Traceback (most recent call last)" not in dom, f"{name}: a traceback is shown"
+    assert not re.search(r'class="[^"]*\boutput (?:traceback|error)\b', dom), f"{name}: an error output is shown"
+    # every chapter notebook has figures, and they are the build's own files
+    if page.parent.name == "notebooks":
+        images = re.findall(r'<img[^>]+src="([^"]+\.png)"', dom)
+        assert images, f"{name}: no figures"
+        for src in images:
+            assert (page.parent / src).resolve().exists(), f"{name}: figure {src} missing from the build"
+    # math is typeset (MathJax turns \( \) and $$ $$ spans into mjx-container elements)
+    if 'class="math' in dom or "\\(" in dom:
+        assert "<mjx-container" in dom, f"{name}: math is not typeset"
+    off = _requests_off_machine(netlog)
+    assert not off, f"{name}: requests left the machine: {off[:5]}"
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    shot = SHOTS / (str(name).replace("/", "__").replace(".html", ".png"))
+    _run(chromium, page, tmp_path, f"--screenshot={shot}", "--window-size=1280,2200")
+    assert shot.exists() and shot.stat().st_size > 10_000, f"{name}: no screenshot"
+
+
+def test_book_has_every_chapter(chromium):
+    toc = (ROOT / "_toc.yml").read_text()
+    for stem in re.findall(r"file: (notebooks/\S+|book/\S+)", toc):
+        assert (HTML / f"{stem}.html").exists(), f"{stem} was not rendered"
+    manifest = {p.name: len(re.findall(r"<img", p.read_text())) for p in (HTML / "notebooks").glob("*.html")}
+    (ROOT / "artifacts").mkdir(exist_ok=True)
+    (ROOT / "artifacts" / "figures_per_page.json").write_text(json.dumps(manifest, indent=1))
