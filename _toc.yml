@@ -4,4 +4,7 @@ root: book/intro
 chapters:
   - file: book/sensor
   - file: notebooks/00_data
+  - file: book/acquisition
+    sections:
+      - file: notebooks/06_acquisition
   - file: book/references

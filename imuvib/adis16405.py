@@ -162,10 +162,16 @@ def counts_to_si(counts, gyro_lsb: float = GYRO_LSB, mounting=None) -> dict[str,
     ``supply`` [V] and ``aux`` [V].
     """
     c = np.atleast_2d(np.asarray(counts, dtype=float))
-    R = np.eye(3) if mounting is None else _check_mounting(mounting)
-    gyro = c[:, 1:4] * gyro_lsb @ R.T
-    acc = c[:, 4:7] * ACC_LSB @ R.T
-    mag = c[:, 7:10] * MAG_LSB @ R.T
+    R = None if mounting is None else _check_mounting(mounting)
+
+    def rotate(v):  # v_body = R @ v_sensor for each row, written out (a (n, 3) @ (3, 3) matmul is slow in BLAS)
+        if R is None or np.array_equal(R, np.eye(3)):
+            return v
+        return np.column_stack([v[:, 0] * R[i, 0] + v[:, 1] * R[i, 1] + v[:, 2] * R[i, 2] for i in range(3)])
+
+    gyro = rotate(c[:, 1:4] * gyro_lsb)
+    acc = rotate(c[:, 4:7] * ACC_LSB)
+    mag = rotate(c[:, 7:10] * MAG_LSB)
     out = {}
     for name, block in (("gyro", gyro), ("acc", acc), ("mag", mag)):
         for i, ax in enumerate("xyz"):
@@ -288,7 +294,7 @@ class _LogFormatError(ValueError):
 
 
 def _fail(path, line, msg):
-    raise _log_format_error()(f"{path}:{line}: {msg}")
+    raise _log_format_error()(f"{path}, line {line}: {msg}")
 
 
 def read_acquisition_csv(path, *, keep_stale: bool = False, mounting=None):
@@ -311,72 +317,85 @@ def read_acquisition_csv(path, *, keep_stale: bool = False, mounting=None):
         ``mag_x mag_y mag_z`` [µT], ``temp`` [°C]. ``attrs``: ``fs`` (measured: least-squares slope of
         timestamps against the data-ready counter), ``fs_nominal`` (from SMPL_PRD), ``sensor`` = "ADIS16405",
         ``source``, ``description``, counts ``n_samples``, ``n_lost`` (sequence gaps), ``n_missed_drdy``,
-        ``n_stale``, ``n_error_flag``, and ``meta`` (the acquisition settings).
+        ``n_stale``, ``n_error_flag``, ``meta`` (the acquisition settings), and ``gaps`` (intervals where samples
+        are missing, from :func:`imuvib.io.validate_log`, which also warns about them).
 
     Raises
     ------
     imuvib.io.LogFormatError
-        A ``ValueError`` naming the file and line, for a missing header or a malformed row. A truncated last line
-        (the writer was killed mid-line) is dropped with a warning instead.
+        A ``ValueError`` naming the file and line, for a missing header, a malformed row or a log without samples.
+        A truncated last line (the writer was killed mid-line) is dropped with a warning instead.
     """
     import pandas as pd
 
     path = Path(path)
-    text = path.read_bytes().decode("utf-8", errors="replace")
-    lines = text.split("\n")
-    truncated = None
-    if lines and lines[-1] == "":
-        lines.pop()  # normal end: file ends with a newline
-    elif lines:
-        truncated = len(lines)  # last line has no newline: the writer was interrupted mid-line
-        lines.pop()
-    if not lines or not lines[0].startswith(LOG_MAGIC):
-        _fail(path, 1, f"not an imuvib ADIS16405 acquisition log (first line must start with {LOG_MAGIC!r})")
-    meta, header_line = {}, None
-    for i, line in enumerate(lines):
-        if line.startswith("# meta:"):
-            try:
-                meta = json.loads(line[len("# meta:"):])
-            except json.JSONDecodeError as exc:
-                _fail(path, i + 1, f"bad meta JSON: {exc}")
-        elif not line.startswith("#"):
-            header_line = i
-            break
-    if header_line is None:
-        if truncated is not None:
-            _fail(path, truncated, "header row missing (file truncated)")
-        _fail(path, len(lines) + 1, "header row missing")
-    columns = lines[header_line].strip().split(",")
+    meta, columns, header_line = {}, None, 0
+    with open(path, "rb") as fh:
+        while True:  # comment lines, then the header row
+            raw = fh.readline()
+            if not raw:
+                break
+            header_line += 1
+            line = raw.decode("utf-8", errors="replace")
+            if header_line == 1 and not line.startswith(LOG_MAGIC):
+                _fail(path, 1, f"not an imuvib ADIS16405 acquisition log (first line must start with {LOG_MAGIC!r})")
+            if not line.endswith("\n"):
+                break
+            if line.startswith("# meta:"):
+                try:
+                    meta = json.loads(line[len("# meta:"):])
+                except json.JSONDecodeError as exc:
+                    _fail(path, header_line, f"bad meta JSON: {exc}")
+            elif not line.startswith("#"):
+                columns = line.strip().split(",")
+                break
+        if header_line == 0:
+            _fail(path, 1, "empty file")
+        if columns is None:
+            _fail(path, header_line, "header row missing (file truncated?)")
+        body = fh.read()
     missing = [c for c in LOG_COLUMNS if c not in columns]
     if missing:
-        _fail(path, header_line + 1, f"header lacks columns {missing}")
-    if truncated is not None:
-        warnings.warn(f"{path}:{truncated}: dropped a truncated last line (acquisition interrupted mid-write)",
-                      RuntimeWarning, stacklevel=2)
-    body = lines[header_line + 1:]
-    first = header_line + 2  # 1-based line number of the first data row
+        _fail(path, header_line, f"header lacks columns {missing}")
+    first = header_line + 1  # line number of the first data row
+    cut = body.rfind(b"\n") + 1
+    if cut < len(body):  # the last line has no newline: the writer was interrupted mid-line
+        lineno = first + body.count(b"\n", 0, cut)
+        warnings.warn(f"{path}, line {lineno}: dropped a truncated last line "
+                      "(acquisition interrupted mid-write)", RuntimeWarning, stacklevel=2)
+        body = body[:cut]
+
+    def line_text(k):
+        return body.split(b"\n")[k][:80].decode("utf-8", errors="replace")
+
     ncol = len(columns)
     if body:
-        counts = np.char.count(np.array(body, dtype=str), ",") if len(body) < 2_000_000 else \
-            np.fromiter((b.count(",") for b in body), int, len(body))
-        bad = np.flatnonzero(counts != ncol - 1)
-        if bad.size:
-            k = bad[0]
-            _fail(path, first + k, f"expected {ncol} comma-separated fields, got {counts[k] + 1}: {body[k][:80]!r}")
         try:
-            df = pd.read_csv(_io.StringIO("\n".join(body)), header=None, names=columns, dtype="float64",
+            df = pd.read_csv(_io.BytesIO(body), header=None, names=columns, dtype="float64",
                              skip_blank_lines=False, engine="c")
+        except pd.errors.ParserError as exc:  # too many fields: "... Expected 20 fields in line 7, saw 21"
+            import re
+
+            m = re.search(r"line (\d+), saw (\d+)", str(exc))
+            if not m:
+                _fail(path, first, f"cannot parse rows: {exc}")
+            k = int(m.group(1)) - 1
+            _fail(path, first + k, f"expected {ncol} comma-separated fields, got {m.group(2)}: {line_text(k)!r}")
         except ValueError as exc:  # non-numeric field: find the line
-            for k, row in enumerate(body):
+            for k, row in enumerate(body.split(b"\n")):
                 try:
-                    [float(x) for x in row.split(",")]
+                    [float(x) for x in row.split(b",")]
                 except ValueError:
-                    _fail(path, first + k, f"non-numeric field in {row[:80]!r}")
+                    _fail(path, first + k, f"non-numeric field in {line_text(k)!r}")
             _fail(path, first, f"cannot parse rows: {exc}")
         values = df[list(LOG_COLUMNS)].to_numpy()
         nan_rows = np.flatnonzero(np.isnan(values).any(axis=1))
         if nan_rows.size:
-            _fail(path, first + nan_rows[0], f"empty field in {body[nan_rows[0]][:80]!r}")
+            k = int(nan_rows[0])
+            got = line_text(k)
+            n = len(got.split(",")) if got else 0
+            what = f"expected {ncol} comma-separated fields, got {n}" if n != ncol else "empty field"
+            _fail(path, first + k, f"{what}: {got!r}")
     else:
         values = np.empty((0, len(LOG_COLUMNS)))
     col = {c: values[:, i] for i, c in enumerate(LOG_COLUMNS)}
@@ -404,10 +423,10 @@ def read_acquisition_csv(path, *, keep_stale: bool = False, mounting=None):
     names = [f"{s}_{a}" for s in ("gyro", "acc", "mag") for a in "xyz"] + ["temp"]
     t = (t_us[keep] - (t_us[0] if len(t_us) else 0.0)) * 1e-6
     df = pd.DataFrame({k: si[k] for k in names}, index=pd.Index(t, name="t"))
-    fs_nom = meta.get("fs_nominal")
+    fs_nom = float(meta["fs_nominal"]) if meta.get("fs_nominal") is not None else float("nan")
     df.attrs.update({
-        "fs": fs,
-        "fs_nominal": float(fs_nom) if fs_nom is not None else float("nan"),
+        "fs": fs if np.isfinite(fs) else fs_nom,
+        "fs_nominal": fs_nom,
         "sensor": "ADIS16405",
         "source": str(path),
         "description": (f"ADIS16405 serial acquisition ({meta.get('port', '?')}, started "
@@ -421,7 +440,12 @@ def read_acquisition_csv(path, *, keep_stale: bool = False, mounting=None):
         "mounting": (np.eye(3) if mounting is None else np.asarray(mounting, float)).tolist(),
         "meta": meta,
     })
-    return df
+    try:
+        from imuvib.io import validate_log
+    except ImportError:  # imuvib.io not there yet
+        return df
+    lines_of_rows = first + np.flatnonzero(keep)
+    return validate_log(df, where=str(path), line_of=lambda i: f"line {lines_of_rows[i]}")
 
 
 def _fit_rate(drdy, t, ok) -> float:

@@ -139,13 +139,14 @@ def _gravity(lat_deg: float, h: float) -> float:
 _OVERSAMPLE = 8
 
 
-def kinematics(n: int, fs: float, euler_fn, accel_n_fn=None, *, lat_deg=SITE[0], h=SITE[2]):
+def kinematics(n: int, fs: float, euler_fn, accel_n_fn=None, *, lat_deg=SITE[0], h=SITE[2], oversample=_OVERSAMPLE):
     """True body rate, specific force and attitude for Euler histories ``euler_fn(t) -> (roll, pitch, yaw)``.
 
-    ``accel_n_fn(t) -> (N, 3)`` is the kinematic acceleration in NED [m/s²] (zero when omitted).
+    ``accel_n_fn(t) -> (N, 3)`` is the kinematic acceleration in NED [m/s²] (zero when omitted). ``oversample`` is
+    the factor of the differentiation grid (1 is exact for a constant attitude).
     Returns ``(t, gyro, acc, euler)`` with ``euler`` of shape (n, 3), yaw wrapped to [−π, π).
     """
-    k = _OVERSAMPLE
+    k = oversample
     tf = np.arange(n * k + 2) / (fs * k) - 1.0 / (fs * k)  # one extra sample each side for the differences
     ang = np.column_stack(euler_fn(tf))
     ang[:, 2] = np.unwrap(ang[:, 2])
@@ -215,7 +216,7 @@ def static(seed: int | None = None):
     n = int(round(1.3 * 3600 * fs))
     roll0, pitch0, yaw0 = 0.3 * DEG, -0.5 * DEG, 30 * DEG
     t, gyro, acc, _ = kinematics(n, fs, lambda tt: (np.full_like(tt, roll0), np.full_like(tt, pitch0),
-                                                    np.full_like(tt, yaw0)))
+                                                    np.full_like(tt, yaw0)), oversample=1)
     noise, terms, bias = _adis_noise(n, fs, rng)
     gyro, acc = adis_output(gyro + noise[:, :3], acc + noise[:, 3:])
     temp = 25.6 + 1.5 * (1 - np.exp(-t / 1500.0)) + 0.05 * rng.standard_normal(n)
