@@ -4,6 +4,7 @@ root: book/intro
 chapters:
   - file: book/sensor
   - file: notebooks/00_data
+  - file: notebooks/01_noise_analysis
   - file: book/acquisition
     sections:
       - file: notebooks/06_acquisition

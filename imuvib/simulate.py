@@ -40,7 +40,7 @@ from .io import make_log, save_log
 from .rotations import euler_rates_to_body, euler_to_dcm, wrap_angle
 
 #: Bumped whenever a data set changes, so cached files are regenerated.
-VERSION = 4
+VERSION = 5
 
 G0 = 9.80665
 _EARTH_RATE = 7.292115e-5  # rad/s (WGS-84)
@@ -90,14 +90,20 @@ def _rng(name: str, seed: int | None) -> np.random.Generator:
 
 
 def flicker_noise(n: int, fs: float, b: float, rng: np.random.Generator) -> np.ndarray:
-    """Flicker (1/f) noise with one-sided PSD b²/(π f) [units²/Hz]: Allan plateau ≈ 0.664·b."""
+    """Flicker (1/f) noise with one-sided PSD b²/(π f) [units²/Hz]: Allan plateau ≈ 0.664·b.
+
+    Shaped in the frequency domain on a record four times longer than asked, of which the middle is kept: a
+    record of length T alone has no power below 1/T and would flatten the Allan deviation at long τ.
+    """
     if b == 0:
         return np.zeros(n)
-    w = np.fft.rfft(rng.standard_normal(n))
-    f = np.fft.rfftfreq(n, 1.0 / fs)
+    big = 4 * n
+    w = np.fft.rfft(rng.standard_normal(big))
+    f = np.fft.rfftfreq(big, 1.0 / fs)
     shape = np.zeros_like(f)
     shape[1:] = np.sqrt(b**2 / (np.pi * f[1:]) / (2.0 / fs))
-    return np.fft.irfft(w * shape, n)
+    x = np.fft.irfft(w * shape, big)
+    return x[(big - n) // 2:(big - n) // 2 + n]
 
 
 def sensor_noise(n: int, fs: float, rng: np.random.Generator, *, quantization=0.0, random_walk=0.0,

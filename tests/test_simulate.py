@@ -110,8 +110,10 @@ def test_flight_rest_shows_gyro_bias_and_length():
     assert log.index[-1] + 0.01 == pytest.approx(2183.54, abs=0.011)
     bias = np.array(log.attrs["truth"]["gyro_bias"])
     rest = log.loc[:140.0, GYRO].to_numpy().mean(axis=0)  # engine running, aircraft still
-    # plus the Earth rate (≤ 0.004 °/s) and the mean of noise over 140 s
-    assert np.rad2deg(rest) == pytest.approx(np.rad2deg(bias), abs=0.01)
+    # plus the Earth rate (≤ 0.004 °/s) and the noise: the flicker term (B = 20 °/h) wanders by about
+    # B·√(ln(fs·T)/π) ≈ 0.01 °/s, so allow 3σ
+    assert np.rad2deg(rest) == pytest.approx(np.rad2deg(bias), abs=0.035)
+    assert np.argmax(np.abs(rest)) == 0  # the large x bias dominates
 
 
 @pytest.mark.parametrize("name", data.NAMES)
