@@ -5,6 +5,8 @@ chapters:
   - file: book/sensor
   - file: notebooks/00_data
   - file: notebooks/01_noise_analysis
+  - file: notebooks/02_vibration_spectra
+  - file: notebooks/03_filter_design
   - file: book/acquisition
     sections:
       - file: notebooks/06_acquisition

@@ -1,0 +1,447 @@
+"""Vibration spectra: power spectral density, spectrogram, tracked engine harmonics and band power.
+
+Conventions: ``x`` is a signal sampled at ``fs`` [Hz], time along axis 0 (so a ``(N, 3)`` array holds three axes);
+spectra are one-sided power spectral densities in ``unit²/Hz`` (e.g. (rad/s)²/Hz for a gyro in rad/s). Times of
+spectrogram frames are the frame centres in seconds from the first sample.
+
+A harmonic ``k·f0`` above the Nyquist frequency ``fs/2`` is not lost: sampled without an anti-alias filter it appears
+at its *alias* ``|k·f0 − m·fs|`` (the nearest multiple ``m`` of ``fs``), see :func:`alias_frequency`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage, signal
+
+#: Default Welch segment length [samples]: 1024 gives 0.3125 Hz bins at 320 Hz.
+NPERSEG = 1024
+#: Default spectrogram frame length [samples] (0.8 s, 1.25 Hz bins at 320 Hz) and overlap fraction.
+SPEC_NPERSEG = 256
+SPEC_OVERLAP = 0.75
+
+
+def _as_signal(x, name: str = "x") -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.ndim not in (1, 2) or x.shape[0] < 2:
+        raise ValueError(f"{name} must have shape (N,) or (N, m) with N >= 2, got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return x
+
+
+def _check_fs(fs) -> float:
+    fs = float(fs)
+    if not np.isfinite(fs) or fs <= 0:
+        raise ValueError(f"fs must be a positive sample rate in Hz, got {fs}")
+    return fs
+
+
+def alias_frequency(f, fs):
+    """Frequency [Hz] at which a tone of frequency ``f`` appears after sampling at ``fs``: ``|f − m·fs|`` in [0, fs/2].
+
+    Examples
+    --------
+    >>> float(alias_frequency(335.0, 320.0))
+    15.0
+    """
+    fs = _check_fs(fs)
+    f = np.asarray(f, dtype=float)
+    return np.abs(np.mod(f + fs / 2.0, fs) - fs / 2.0)
+
+
+def psd(x, fs, *, nperseg: int | None = None, overlap: float = 0.5, window: str = "hann",
+        detrend: str = "constant", scaling: str = "density", axis: int = 0, **welch):
+    """Power spectral density by Welch's method (``scipy.signal.welch``) with the book's defaults.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,) or (N, m)
+        Signal, time along ``axis`` (default 0).
+    fs : float
+        Sample rate [Hz].
+    nperseg : int, optional
+        Segment length; default ``min(1024, N)``, i.e. a resolution of ``fs/1024`` (0.31 Hz at 320 Hz).
+    overlap : float
+        Segment overlap as a fraction of ``nperseg`` (default 50 %).
+    window, detrend, scaling
+        Passed to ``welch``: Hann window, mean removed per segment, density in unit²/Hz.
+    **welch
+        Any other ``scipy.signal.welch`` keyword.
+
+    Returns
+    -------
+    f : ndarray
+        Frequencies [Hz], 0 … fs/2, spacing ``fs/nperseg``.
+    P : ndarray
+        PSD [unit²/Hz]; shape (nf,) or (nf, m).
+    """
+    x = _as_signal(x)
+    fs = _check_fs(fs)
+    n = x.shape[axis]
+    nperseg = min(NPERSEG, n) if nperseg is None else int(nperseg)
+    if not 2 <= nperseg <= n:
+        raise ValueError(f"nperseg must be between 2 and the signal length {n}, got {nperseg}")
+    if not 0.0 <= overlap < 1.0:
+        raise ValueError(f"overlap must be a fraction in [0, 1), got {overlap}")
+    f, P = signal.welch(x, fs=fs, window=window, nperseg=nperseg, noverlap=int(overlap * nperseg),
+                        detrend=detrend, scaling=scaling, axis=axis, **welch)
+    return f, P
+
+
+def spectrogram(x, fs, *, nperseg: int = SPEC_NPERSEG, overlap: float = SPEC_OVERLAP, window: str = "hann",
+                detrend: str = "constant"):
+    """Short-time PSD of a 1-D signal (``scipy.signal.spectrogram``, density scaling).
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+    fs : float
+        Sample rate [Hz].
+    nperseg : int
+        Frame length [samples], default 256 (0.8 s at 320 Hz, bins of fs/256 = 1.25 Hz).
+    overlap : float
+        Frame overlap fraction, default 0.75.
+
+    Returns
+    -------
+    f : ndarray, shape (nf,)
+        Frequencies [Hz].
+    t : ndarray, shape (nt,)
+        Frame centres [s] from the first sample.
+    S : ndarray, shape (nf, nt)
+        PSD per frame [unit²/Hz].
+    """
+    x = _as_signal(x)
+    if x.ndim != 1:
+        raise ValueError(f"spectrogram takes one signal of shape (N,), got {x.shape}")
+    fs = _check_fs(fs)
+    nperseg = int(nperseg)
+    if not 8 <= nperseg <= x.size:
+        raise ValueError(f"nperseg must be between 8 and the signal length {x.size}, got {nperseg}")
+    if not 0.0 <= overlap < 1.0:
+        raise ValueError(f"overlap must be a fraction in [0, 1), got {overlap}")
+    f, t, S = signal.spectrogram(x, fs=fs, window=window, nperseg=nperseg, noverlap=int(overlap * nperseg),
+                                 detrend=detrend, scaling="density", mode="psd")
+    return f, t, S
+
+
+@dataclass(frozen=True)
+class Harmonics:
+    """An engine/motor fundamental tracked over time and its harmonics.
+
+    Attributes
+    ----------
+    t : ndarray, shape (nt,)
+        Frame centres [s] from the first sample.
+    f0 : ndarray, shape (nt,)
+        Fundamental frequency [Hz].
+    orders : ndarray, shape (K,)
+        Harmonic numbers ``k``.
+    freq : ndarray, shape (nt, K)
+        True harmonic frequencies ``k·f0`` [Hz] (may exceed fs/2).
+    alias : ndarray, shape (nt, K)
+        Where each harmonic appears in the sampled signal, in [0, fs/2] [Hz].
+    folded : ndarray of bool, shape (nt, K)
+        True where ``k·f0 > fs/2``, i.e. the line seen is an alias.
+    amplitude : ndarray, shape (nt, K) or (nt, K, m)
+        Sinusoid amplitude at the alias frequency estimated from the frame's PSD [signal units], per channel when
+        several were given.
+    fs : float
+        Sample rate [Hz].
+    source : str
+        ``"tracked"`` (from the spectrum) or ``"rpm"`` (from a known speed).
+    """
+
+    t: np.ndarray
+    f0: np.ndarray
+    orders: np.ndarray
+    freq: np.ndarray
+    alias: np.ndarray
+    folded: np.ndarray
+    amplitude: np.ndarray
+    fs: float
+    source: str
+
+    def f0_at(self, t) -> np.ndarray:
+        """Fundamental [Hz] interpolated at times ``t`` [s] (held constant beyond the first/last frame)."""
+        return np.interp(np.asarray(t, dtype=float), self.t, self.f0)
+
+    def per_sample(self, n: int, t0: float = 0.0) -> np.ndarray:
+        """Fundamental [Hz] at each of ``n`` samples taken at ``t0 + i/fs``."""
+        return self.f0_at(t0 + np.arange(int(n)) / self.fs)
+
+
+def _frame_amplitude(P, df, f, fa, halfwidth_bins=2):
+    """Amplitude of a sinusoid at ``fa`` from a density PSD frame: sqrt(2·Σ P·df) over ±halfwidth bins."""
+    i = np.clip(np.rint(fa / df).astype(int), 0, f.size - 1)
+    out = np.empty(np.shape(fa))
+    for j, ij in np.ndenumerate(i):
+        lo, hi = max(ij - halfwidth_bins, 0), min(ij + halfwidth_bins + 1, f.size)
+        out[j] = np.sqrt(2.0 * np.sum(P[lo:hi]) * df)
+    return out
+
+
+def _refine_peak(logP, i):
+    """Parabolic interpolation of a log-power peak at bin ``i``; returns a fractional bin index."""
+    if i <= 0 or i >= logP.size - 1:
+        return float(i)
+    y0, y1, y2 = logP[i - 1], logP[i], logP[i + 1]
+    den = y0 - 2.0 * y1 + y2
+    if den >= 0:
+        return float(i)
+    return float(i + 0.5 * (y0 - y2) / den)
+
+
+def _best_path(scores, w, jump_penalty):
+    """Index path maximising the summed ``scores`` (nt, nc): steps of up to ``w`` candidates per frame are free,
+    any larger jump costs ``jump_penalty``."""
+    nt, nc = scores.shape
+    acc = scores[0].copy()
+    back = np.empty((nt, nc), dtype=np.int32)
+    idx = np.arange(nc)
+    for j in range(1, nt):
+        pad = np.concatenate([np.full(w, -np.inf), acc, np.full(w, -np.inf)])
+        win = np.lib.stride_tricks.sliding_window_view(pad, 2 * w + 1)  # (nc, 2w+1): acc[c-w .. c+w]
+        best = np.argmax(win, axis=1)
+        local = win[idx, best]
+        g = int(np.argmax(acc))
+        jump = acc[g] - jump_penalty > local
+        back[j] = np.where(jump, g, idx + best - w)
+        acc = np.where(jump, acc[g] - jump_penalty, local) + scores[j]
+    path = np.empty(nt, dtype=int)
+    path[-1] = int(np.argmax(acc))
+    for j in range(nt - 1, 0, -1):
+        path[j - 1] = back[j, path[j]]
+    return path
+
+
+def harmonics(x, fs, *, orders=(1, 2, 3), f_range=(30.0, None), rpm=None, rpm_ratio: float = 1.0,
+              nperseg: int = SPEC_NPERSEG, overlap: float = SPEC_OVERLAP, alias_floor_hz: float = 10.0,
+              max_slew_hz_s: float = 25.0, jump_penalty: float = 3.0, smooth: int = 1) -> Harmonics:
+    """Track the fundamental of a rotating source over time and locate its harmonics (and their aliases).
+
+    Tracking (when ``rpm`` is not given): for each spectrogram frame, every candidate fundamental ``fc`` in
+    ``f_range`` is scored by a harmonic comb, ``Σ_k (1/k)·max(log10(P/B), 0)`` evaluated at the aliases of ``k·fc``,
+    where ``B`` is the frame's running median over ±15 Hz (so broad motion humps do not attract the comb); harmonic
+    aliases below ``alias_floor_hz`` are left out of the score (motion lives there). The track is the path through
+    the frames with the largest total score (dynamic programming, like a Viterbi search) where the fundamental
+    moves freely by up to ``max_slew_hz_s`` and any larger jump (a throttle step) costs ``jump_penalty``, so single
+    noisy frames cannot pull it away. Each frame's value is then
+    refined by parabolic interpolation of the strongest harmonic's peak, and optionally median-filtered over
+    ``smooth`` frames.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,) or (N, m)
+        One signal (e.g. a gyro axis) or several channels seeing the same source (e.g. the three gyro axes); the
+        tracking evidence is summed over the channels, so their units do not matter.
+    fs : float
+        Sample rate [Hz].
+    orders : sequence of int
+        Harmonic numbers to report (and to use in the comb).
+    f_range : (float, float or None)
+        Search range of the fundamental [Hz]; the upper limit defaults to 0.49·fs.
+    rpm : array_like, shape (N,), optional
+        Known speed [rev/min] per sample; then ``f0 = rpm_ratio·rpm/60`` averaged per frame, no tracking.
+    rpm_ratio : float
+        Vibration fundamental per revolution (1 for a two-stroke single, 0.5 for a four-stroke single, 2 for a
+        two-blade propeller's blade pass).
+    nperseg, overlap
+        Spectrogram frames, see :func:`spectrogram`.
+    alias_floor_hz : float
+        Harmonic aliases below this frequency do not contribute to the tracking score [Hz].
+    max_slew_hz_s : float
+        Largest rate of change of the fundamental followed without penalty [Hz/s].
+    jump_penalty : float
+        Score cost of a larger jump (a strong harmonic line scores about 1–5 per frame).
+    smooth : int
+        Median-filter length of the track [frames]; 1 (default) disables.
+
+    Returns
+    -------
+    Harmonics
+    """
+    x = _as_signal(x)
+    cols = x[:, None] if x.ndim == 1 else x
+    fs = _check_fs(fs)
+    orders = np.asarray(orders, dtype=int)
+    if orders.size == 0 or np.any(orders < 1):
+        raise ValueError(f"orders must be positive integers, got {orders.tolist()}")
+    specs = [spectrogram(cols[:, c], fs, nperseg=nperseg, overlap=overlap) for c in range(cols.shape[1])]
+    f, t = specs[0][0], specs[0][1]
+    S = np.stack([sp[2] for sp in specs], axis=-1)  # (nf, nt, m)
+    df = f[1] - f[0]
+    tiny = np.finfo(float).tiny
+    if rpm is not None:
+        rpm = np.asarray(rpm, dtype=float)
+        if rpm.shape != (cols.shape[0],):
+            raise ValueError(f"rpm must have one value per sample ({cols.shape[0]}), got shape {rpm.shape}")
+        kernel = np.ones(nperseg) / nperseg
+        f_smooth = np.convolve(rpm_ratio * rpm / 60.0, kernel, mode="same")
+        f0 = np.interp(t, np.arange(cols.shape[0]) / fs, f_smooth)
+        source = "rpm"
+    else:
+        lo, hi = f_range
+        hi = 0.49 * fs if hi is None else float(hi)
+        lo = float(lo)
+        if not 0 < lo < hi <= fs / 2:
+            raise ValueError(f"f_range must satisfy 0 < low < high <= fs/2 = {fs / 2}, got {(lo, hi)}")
+        cand = np.arange(lo, hi, df / 5.0)
+        weights = 1.0 / orders
+        fa = alias_frequency(np.outer(cand, orders), fs)
+        use = fa >= alias_floor_hz
+        size = max(15, int(round(30.0 / df))) | 1
+        B = ndimage.median_filter(S + tiny, size=(size, 1, 1), mode="nearest")
+        ratio = (S + tiny) / B  # (nf, nt, m): line-to-background ratio
+        contrast = np.maximum(np.log10(ratio), 0.0).sum(axis=-1)  # evidence summed over the channels
+        scores = np.empty((t.size, cand.size))
+        for j in range(t.size):
+            scores[j] = np.sum(np.where(use, weights * np.interp(fa, f, contrast[:, j]), 0.0), axis=1)
+        w = max(1, int(np.ceil(max_slew_hz_s * (t[1] - t[0] if t.size > 1 else 1.0) / (df / 5.0))))
+        path = _best_path(scores, w, jump_penalty)
+        R = ratio.sum(axis=-1)  # for the peak refinement
+        f0 = np.empty(t.size)
+        for j in range(t.size):
+            fc = cand[path[j]]
+            P = R[:, j]
+            # refine on the strongest usable harmonic
+            fa_c = alias_frequency(fc * orders, fs)
+            ok = fa_c >= alias_floor_hz
+            if not np.any(ok):
+                f0[j] = fc
+                continue
+            kk = int(np.argmax(np.where(ok, np.interp(fa_c, f, P), -np.inf)))
+            k = orders[kk]
+            i = int(np.rint(fa_c[kk] / df))
+            i = max(1, min(i, f.size - 2))
+            i = i - 1 + int(np.argmax(P[i - 1:i + 2]))
+            fa_ref = _refine_peak(np.log(P), i) * df
+            m = np.rint(k * fc / fs)
+            sign = 1.0 if k * fc - m * fs >= 0 else -1.0
+            f_ref = (m * fs + sign * fa_ref) / k
+            f0[j] = f_ref if abs(f_ref - fc) <= df else fc
+        if smooth > 1 and t.size >= smooth:
+            f0 = ndimage.median_filter(f0, size=int(smooth), mode="nearest")
+        source = "tracked"
+    freq = np.outer(f0, orders)
+    alias = alias_frequency(freq, fs)
+    amplitude = np.empty(alias.shape + (cols.shape[1],))
+    for c in range(cols.shape[1]):
+        for j in range(t.size):
+            amplitude[j, :, c] = _frame_amplitude(S[:, j, c], df, f, alias[j])
+    if x.ndim == 1:
+        amplitude = amplitude[..., 0]
+    return Harmonics(t=t, f0=f0, orders=orders, freq=freq, alias=alias, folded=freq > fs / 2,
+                     amplitude=amplitude, fs=fs, source=source)
+
+
+def line_power(x, fs, h: Harmonics, *, halfwidth_hz: float = 2.0) -> float:
+    """Power in the tracked harmonic lines: spectrogram power within ±``halfwidth_hz`` of every harmonic's alias,
+    averaged over the frames of ``h`` and summed over harmonics and channels [unit²].
+
+    The frames must be those of ``h`` (same ``fs`` and the spectrogram defaults of :func:`harmonics`); the ratio of
+    this for a filtered and a raw signal is the tracked-order attenuation.
+    """
+    x = _as_signal(x)
+    cols = x[:, None] if x.ndim == 1 else x
+    total = 0.0
+    for c in range(cols.shape[1]):
+        f, t, Sx = spectrogram(cols[:, c], fs)
+        if t.size != h.t.size:
+            raise ValueError(f"the signal gives {t.size} frames but the harmonics have {h.t.size}")
+        df = f[1] - f[0]
+        near = np.abs(f[:, None, None] - h.alias[None, :, :]) <= halfwidth_hz  # (nf, nt, K)
+        total += float(np.sum(Sx[:, :, None] * near) * df / t.size)
+    return total
+
+
+def alias_table(h: Harmonics, pass_edges=(4.0, 6.0, 16.0, 26.0, 36.0), *, channel: int = 0, frames=None):
+    """Where each harmonic lands: its true and alias frequency ranges and how often its alias falls in a pass band.
+
+    Parameters
+    ----------
+    h : Harmonics
+    pass_edges : sequence of float
+        Pass-band edges [Hz] of the low-pass filters of interest (default: Table 4.3's 4, 6, 16, 26, 36 Hz).
+    channel : int
+        Channel whose amplitude is reported when ``h`` was tracked on several.
+    frames : array of bool, shape (nt,), optional
+        Frames to include (e.g. ``h.f0 > 0`` to leave out times when the motor is off); default all.
+
+    Returns
+    -------
+    DataFrame indexed by harmonic: true range [Hz], alias range [Hz], share of frames folded, median amplitude
+    [signal units] and, per edge, the share of frames whose alias lies below it (inside that low-pass's pass band).
+    """
+    import pandas as pd
+
+    sel = np.ones(h.t.size, bool) if frames is None else np.asarray(frames, bool)
+    if sel.shape != h.t.shape or not np.any(sel):
+        raise ValueError(f"frames must be a boolean mask of the {h.t.size} frames selecting at least one")
+    amp = (h.amplitude if h.amplitude.ndim == 2 else h.amplitude[..., channel])[sel]
+    freq, alias, folded = h.freq[sel], h.alias[sel], h.folded[sel]
+    rows = []
+    for i, k in enumerate(h.orders):
+        row = {"harmonic": f"{k}×f0", "true min [Hz]": np.min(freq[:, i]), "true max [Hz]": np.max(freq[:, i]),
+               "alias min [Hz]": np.min(alias[:, i]), "alias max [Hz]": np.max(alias[:, i]),
+               "folded [%]": 100 * np.mean(folded[:, i]), "median amplitude": np.median(amp[:, i])}
+        for e in pass_edges:
+            row[f"< {e:g} Hz [%]"] = 100 * np.mean(alias[:, i] < e)
+        rows.append(row)
+    return pd.DataFrame(rows).set_index("harmonic")
+
+
+def band_power(x, fs, f_lo, f_hi, **psd_kw):
+    """Power of ``x`` between ``f_lo`` and ``f_hi`` [Hz] (inclusive), integrated from :func:`psd` [unit²].
+
+    Returns a float for a 1-D signal, an array of shape (m,) for ``(N, m)``.
+    """
+    fs = _check_fs(fs)
+    if not 0 <= f_lo < f_hi <= fs / 2:
+        raise ValueError(f"band must satisfy 0 <= f_lo < f_hi <= fs/2 = {fs / 2}, got ({f_lo}, {f_hi})")
+    f, P = psd(x, fs, **psd_kw)
+    sel = (f >= f_lo) & (f <= f_hi)
+    if not np.any(sel):
+        raise ValueError(f"no frequency bin in [{f_lo}, {f_hi}] Hz at resolution {f[1] - f[0]:.3g} Hz")
+    out = np.sum(P[sel], axis=0) * (f[1] - f[0])
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def power_ratio_db(y, x, fs, f_lo, f_hi, **psd_kw):
+    """``10·log10(band_power(y)/band_power(x))`` [dB]: residual power of a filtered ``y`` relative to raw ``x``."""
+    return 10.0 * np.log10(np.asarray(band_power(y, fs, f_lo, f_hi, **psd_kw))
+                           / np.asarray(band_power(x, fs, f_lo, f_hi, **psd_kw)))
+
+
+# --------------------------------------------------------------------------------------------------- plotting
+
+
+def plot_psd(ax, f, P, *, scale: float = 1.0, unit: str = "unit", label=None, color=None, amplitude: bool = True):
+    """Plot a PSD on a log axis; with ``amplitude`` the amplitude spectral density sqrt(P)·scale [unit/√Hz]."""
+    y = np.sqrt(P) * scale if amplitude else P * scale**2
+    ax.semilogy(f, y, label=label, color=color)
+    ax.set_xlim(f[0], f[-1])
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel(f"ASD [{unit}/√Hz]" if amplitude else f"PSD [{unit}²/Hz]")
+
+
+def plot_spectrogram(ax, f, t, S, *, scale: float = 1.0, unit: str = "unit", harmonics: Harmonics | None = None,
+                     dynamic_range_db: float = 60.0):
+    """Spectrogram image in dB re 1 unit²/Hz, with tracked harmonic aliases overlaid (dashed where folded)."""
+    db = 10.0 * np.log10(S * scale**2 + np.finfo(float).tiny)
+    vmax = np.max(db)
+    im = ax.pcolormesh(t, f, db, shading="nearest", vmin=vmax - dynamic_range_db, vmax=vmax, rasterized=True)
+    if harmonics is not None:
+        for i, k in enumerate(harmonics.orders):
+            a = np.where(harmonics.folded[:, i], np.nan, harmonics.alias[:, i])
+            b = np.where(harmonics.folded[:, i], harmonics.alias[:, i], np.nan)
+            ax.plot(harmonics.t, a, color="w", lw=0.8, label=f"{k}·f0" if i == 0 else None)
+            ax.plot(harmonics.t, b, color="w", lw=0.8, ls="--", label="alias" if i == 0 else None)
+            ax.text(harmonics.t[-1], harmonics.alias[-1, i], f" {k}×", color="k", fontsize=8, va="center")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("frequency [Hz]")
+    cb = ax.figure.colorbar(im, ax=ax)
+    cb.set_label(f"PSD [dB re 1 {unit}²/Hz]")
+    return im

@@ -1,0 +1,285 @@
+"""imuvib.filters checked independently: sinusoid amplitudes, scipy.signal on the coefficients, the thesis's
+moving-average definition, a tracking notch on a swept tone."""
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from imuvib import filters as F
+from imuvib import spectra
+
+FS = 320.0
+
+
+def tone_response(flt, f, fs=FS, seconds=20.0, zero_phase=False):
+    """Complex gain of ``flt`` on a unit cosine at ``f`` [Hz], fitted over the middle half (transients excluded)."""
+    t = np.arange(int(seconds * fs)) / fs
+    x = np.cos(2 * np.pi * f * t)
+    y = flt.apply(x, zero_phase=zero_phase)
+    sl = slice(t.size // 4, 3 * t.size // 4)
+    A = np.column_stack([np.cos(2 * np.pi * f * t[sl]), np.sin(2 * np.pi * f * t[sl])])
+    c, s = np.linalg.lstsq(A, y[sl], rcond=None)[0]
+    return c - 1j * s
+
+
+def spec_ok(h_pass, h_stop, ripple_db, atten_db):
+    rip = 20 * np.log10(np.max(np.abs(h_pass)) / np.min(np.abs(h_pass)))
+    att = -20 * np.log10(np.max(np.abs(h_stop)))
+    return rip, att
+
+
+# ------------------------------------------------------------------------------------------------------------ FIR
+
+
+@pytest.mark.parametrize("fp,fst", [(16.0, 24.0), (6.0, 14.0)])
+def test_fir_meets_spec_checked_by_freqz_and_sinusoids(fp, fst):
+    flt = F.fir_lowpass(FS, fp, fst)
+    assert flt.kind == "fir" and flt.order == flt.b.size - 1 <= 150
+    fpass, fstop = np.linspace(0, fp, 3000), np.linspace(fst, FS / 2, 3000)
+    hp = signal.freqz(flt.b, 1, worN=fpass, fs=FS)[1]
+    hs = signal.freqz(flt.b, 1, worN=fstop, fs=FS)[1]
+    rip, att = spec_ok(hp, hs, 1.0, 80.0)
+    assert rip <= 1.0 + 1e-6 and att >= 80.0 - 1e-6
+    assert flt.info["meets_spec"] and not flt.info["capped"]
+    # filtered sinusoids: pass band within the ripple, stop band below −80 dB
+    gains = [abs(tone_response(flt, f)) for f in (0.5, 2.0, 0.9 * fp)]
+    assert 20 * np.log10(max(gains) / min(gains)) <= 1.0
+    assert all(abs(20 * np.log10(g)) <= 1.0 for g in gains)
+    for f in (fst + 1.0, 60.0, 111.0, 150.0):
+        assert 20 * np.log10(abs(tone_response(flt, f))) <= -80.0
+    # smallest order: the next lower order (designed here with remez directly) fails the spec
+    dp, ds = (10 ** (1 / 20) - 1) / (10 ** (1 / 20) + 1), 1e-4
+    h = signal.remez(flt.order, [0, fp, fst, FS / 2], [1, 0], weight=[1, dp / ds], fs=FS, maxiter=100)
+    rip2, att2 = spec_ok(signal.freqz(h, 1, worN=fpass, fs=FS)[1], signal.freqz(h, 1, worN=fstop, fs=FS)[1], 1, 80)
+    assert rip2 > 1.0 or att2 < 80.0
+
+
+def test_fir_capped_reports_what_it_reaches():
+    flt = F.fir_lowpass(FS, 4.0, 10.0, max_order=150)
+    assert flt.order == 150 and flt.info["capped"] and not flt.info["meets_spec"]
+    hp = signal.freqz(flt.b, 1, worN=np.linspace(0, 4, 4000), fs=FS)[1]
+    hs = signal.freqz(flt.b, 1, worN=np.linspace(10, FS / 2, 4000), fs=FS)[1]
+    rip, att = spec_ok(hp, hs, 1, 80)
+    assert flt.info["ripple_achieved_db"] == pytest.approx(rip, abs=0.01)
+    assert flt.info["atten_achieved_db"] == pytest.approx(att, abs=0.1)
+    assert rip > 1.0 or att < 80.0
+
+
+def test_fir_group_delay_is_half_the_order():
+    flt = F.fir_lowpass(FS, 16.0, 24.0)
+    np.testing.assert_allclose(flt.b, flt.b[::-1], atol=1e-12)  # linear phase
+    np.testing.assert_allclose(flt.group_delay([2.0, 10.0]), flt.order / 2 / FS, rtol=1e-9)
+    # the phase of a filtered sinusoid agrees
+    ph = -np.angle(tone_response(flt, 2.0))
+    assert ph / (2 * np.pi * 2.0) == pytest.approx(flt.order / 2 / FS, rel=1e-4)
+    # zero phase: no phase shift, squared magnitude
+    h0 = tone_response(flt, 2.0, zero_phase=True)
+    assert abs(np.angle(h0)) < 1e-6
+    assert abs(h0) == pytest.approx(abs(flt.response(2.0)[0]) ** 2, rel=1e-6)
+
+
+# ------------------------------------------------------------------------------------------------------------ IIR
+
+
+@pytest.mark.parametrize("family", F.FAMILIES)
+def test_iir_meets_spec_and_is_minimal(family):
+    fp, fst = 16.0, 24.0
+    flt = F.iir_lowpass(FS, fp, fst, family=family)
+    assert flt.sos.shape[1] == 6 and flt.kind == "iir"
+    fpass, fstop = np.linspace(0, fp, 3000), np.linspace(fst, FS / 2, 3000)
+    rip, att = spec_ok(signal.freqz_sos(flt.sos, worN=fpass, fs=FS)[1],
+                       signal.freqz_sos(flt.sos, worN=fstop, fs=FS)[1], 1, 80)
+    assert rip <= 1.0 + 1e-3 and att >= 80.0 - 1e-3
+    for f in (1.0, 8.0, 15.0):
+        assert -1.0 - 1e-3 <= 20 * np.log10(abs(tone_response(flt, f))) <= 1e-3
+    for f in (30.0, 111.0):
+        assert 20 * np.log10(abs(tone_response(flt, f))) <= -80.0 + 1e-3
+    # one order less (same natural frequency) cannot meet the spec
+    lower = signal.iirfilter(flt.order - 1, flt.info["wn"], rp=1, rs=80, btype="lowpass", ftype=family, fs=FS,
+                             output="sos")
+    rip2, att2 = spec_ok(signal.freqz_sos(lower, worN=fpass, fs=FS)[1],
+                         signal.freqz_sos(lower, worN=fstop, fs=FS)[1], 1, 80)
+    assert rip2 > 1.0 + 1e-6 or att2 < 80.0 - 1e-6
+
+
+def test_iir_group_delay_matches_phase_derivative():
+    flt = F.iir_lowpass(FS, 16.0, 24.0, family="ellip")
+    f = np.array([2.0, 10.0])
+    d = 1e-3
+    ph = np.unwrap(np.angle(signal.freqz_sos(flt.sos, worN=np.concatenate([f - d, f + d]), fs=FS)[1]))
+    numeric = -(np.angle(np.exp(1j * (ph[2:] - ph[:2])))) / (2 * np.pi * 2 * d)
+    np.testing.assert_allclose(flt.group_delay(f), numeric, rtol=1e-4)
+    # and the fitted sinusoid phase agrees with the response
+    h = tone_response(flt, 10.0)
+    assert h == pytest.approx(flt.response(10.0)[0], abs=1e-6)
+
+
+# ------------------------------------------------------------------------------------------------- moving average
+
+
+def mov_aver(data_in, span):
+    """Line-by-line port of the thesis's MATLAB mov_aver (1-based indices shifted)."""
+    n_ = len(data_in)
+    out = np.zeros(n_)
+    for n in range(1, span + 1):
+        out[n - 1] = np.sum(data_in[:n]) / n
+    for n in range(span + 1, n_ + 1):
+        out[n - 1] = np.sum(data_in[n - span:n]) / span
+    return out
+
+
+@pytest.mark.parametrize("order", [2, 10, 50, 300])
+def test_moving_average_is_the_thesis_definition(order):
+    rng = np.random.default_rng(order)
+    x = rng.standard_normal((1000, 3)) + [0.0, 5.0, -9.81]
+    flt = F.moving_average(order, fs=FS)
+    y = flt.apply(x)
+    for j in range(3):
+        np.testing.assert_allclose(y[:, j], mov_aver(x[:, j], order), atol=1e-12)
+    np.testing.assert_allclose(flt.apply(x[:, 1]), y[:, 1])
+
+
+def test_moving_average_response_closed_form():
+    n = 100
+    flt = F.moving_average(n, fs=FS)
+    f = np.array([0.5, 2.0, 10.0, 111.0])
+    w = np.pi * f / FS
+    np.testing.assert_allclose(np.abs(flt.response(f)), np.abs(np.sin(n * w) / (n * np.sin(w))), atol=1e-12)
+    np.testing.assert_allclose(flt.group_delay([2.0]), (n - 1) / 2 / FS, rtol=1e-9)
+    assert abs(flt.response(FS / n)[0]) < 1e-12  # nulls at multiples of fs/N
+
+
+def test_moving_average_shorter_signal_than_its_length():
+    # (the thesis's MATLAB function would index past the end; the first loop's rule, the running mean, continues)
+    x = np.arange(5.0)
+    np.testing.assert_allclose(F.moving_average(10).apply(x), np.cumsum(x) / np.arange(1, 6))
+
+
+# -------------------------------------------------------------------------------------------------------- notch
+
+
+def sweep(fs, seconds, f_lo, f_hi):
+    t = np.arange(int(seconds * fs)) / fs
+    f0 = f_lo + (f_hi - f_lo) * 0.5 * (1 - np.cos(2 * np.pi * t / seconds))
+    return t, f0, 2 * np.pi * np.cumsum(f0) / fs
+
+
+def lockin(y, t, f):
+    A = np.column_stack([np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)])
+    c, s = np.linalg.lstsq(A, y, rcond=None)[0]
+    return c - 1j * s
+
+
+@pytest.mark.parametrize("source", ["known", "tracked"])
+def test_tracking_notch_removes_swept_tone_and_keeps_motion(source):
+    t, f0, ph = sweep(FS, 40.0, 56.0, 76.0)  # 2nd harmonic 112–152 Hz, 3rd folds to 152–92 Hz
+    vib = 0.3 * np.cos(ph) + 0.1 * np.cos(2 * ph + 0.4) + 0.05 * np.cos(3 * ph + 1.0)
+    motion = 0.5 * np.cos(2 * np.pi * 2.0 * t)
+    x = motion + vib
+    track = f0 if source == "known" else spectra.harmonics(x, FS)
+    flt = F.harmonic_notch(FS, track, harmonics=(1, 2, 3), bandwidth_hz=8.0)
+    y = flt.apply(x)
+    sl = slice(int(2 * FS), -int(2 * FS))
+    # vibration: what is left after removing the (linear) 2 Hz motion path
+    h2 = lockin(y[sl], t[sl], 2.0) / 0.5
+    resid = y[sl] - np.real(0.5 * h2 * np.exp(2j * np.pi * 2.0 * t[sl]))
+    atten = 10 * np.log10(np.mean(resid**2) / np.mean(vib[sl] ** 2))
+    assert atten <= -20.0
+    assert abs(20 * np.log10(abs(h2))) < 0.05  # 2 Hz motion: amplitude within 0.05 dB
+    assert abs(np.degrees(np.angle(h2))) < 1.0  # and phase within 1°
+
+
+def test_notch_folds_harmonics_above_nyquist():
+    t = np.arange(int(20 * FS)) / FS
+    f0 = 111.0
+    x = np.cos(2 * np.pi * 3 * f0 * t)  # 333 Hz, sampled: appears at 13 Hz
+    sl = slice(int(2 * FS), None)
+    folded = F.harmonic_notch(FS, f0, harmonics=(3,), bandwidth_hz=4.0, f_min=5.0).apply(x)
+    unfolded = F.harmonic_notch(FS, f0, harmonics=(3,), bandwidth_hz=4.0, fold=False).apply(x)
+    assert np.sqrt(np.mean(folded[sl] ** 2)) < 1e-3
+    np.testing.assert_allclose(unfolded, x)
+
+
+def test_fixed_notch_response_is_iirnotch_product():
+    flt = F.harmonic_notch(FS, 50.0, harmonics=(1, 2), bandwidth_hz=10.0)
+    f = np.linspace(0, FS / 2, 300)
+    h = np.ones_like(f, dtype=complex)
+    for fc in (50.0, 100.0):
+        b, a = signal.iirnotch(fc, fc / 10.0, fs=FS)
+        h *= signal.freqz(b, a, worN=f, fs=FS)[1]
+    np.testing.assert_allclose(flt.response(f), h, atol=1e-12)
+    # -3 dB width of each notch is the bandwidth
+    for fc in (50.0, 100.0):
+        b, a = signal.iirnotch(fc, fc / 10.0, fs=FS)
+        ff = np.linspace(fc - 20, fc + 20, 40001)
+        g = np.abs(signal.freqz(b, a, worN=ff, fs=FS)[1])
+        below = ff[g < 1 / np.sqrt(2)]
+        assert below.max() - below.min() == pytest.approx(10.0, abs=0.01)
+    # a fixed notch starts in steady state: no transient on a constant
+    np.testing.assert_allclose(flt.apply(np.full(100, 3.0)), 3.0, atol=1e-12)
+
+
+def test_time_varying_notch_with_constant_track_equals_fixed():
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal((3000, 3))
+    fixed = F.harmonic_notch(FS, 70.0, harmonics=(1, 2)).apply(x)
+    tv = F.harmonic_notch(FS, np.full(3000, 70.0), harmonics=(1, 2)).apply(x)
+    np.testing.assert_allclose(tv, fixed, atol=1e-10)
+    np.testing.assert_allclose(F.harmonic_notch(FS, 70.0).apply(x[:, 0]), F.harmonic_notch(FS, 70.0).apply(x)[:, 0])
+
+
+# ------------------------------------------------------------------------------------------------ thesis set, API
+
+
+def test_thesis_filters_set():
+    fl = F.thesis_filters(FS)
+    assert list(fl) == [f"FIR#{i}" for i in range(1, 6)] + [f"IIR#{i}" for i in range(1, 6)] + \
+        [f"MA#{i}" for i in range(1, 6)] + ["Wavelet"]
+    assert [fl[f"MA#{i}"].order for i in range(1, 6)] == [10, 50, 100, 200, 300]
+    assert all(fl[f"FIR#{i}"].order <= 150 for i in range(1, 6))
+    assert fl["FIR#3"].info["f_pass"] == 16.0 and fl["IIR#5"].info["f_stop"] == 44.0
+    assert fl["Wavelet"].info["rule"] == "minimaxi" and fl["Wavelet"].info["wavelet"] == "db8"
+    assert [F.thesis_filters(160.0)[f"MA#{i}"].order for i in range(1, 6)] == [5, 25, 50, 100, 150]
+    x = np.random.default_rng(0).standard_normal((2000, 3))
+    for flt in fl.values():
+        y = flt.apply(x)
+        assert y.shape == x.shape and np.all(np.isfinite(y))
+        np.testing.assert_allclose(flt.apply(x[:, 2]), y[:, 2], atol=1e-12)
+        np.testing.assert_allclose(flt.apply(x.T, axis=1), y.T, atol=1e-12)
+
+
+def test_summary_table():
+    fl = F.thesis_filters(FS)
+    tab = F.summary(fl)
+    assert list(tab.index) == list(fl)
+    assert tab.loc["MA#3", "delay 2 Hz [ms]"] == pytest.approx(99 / 2 / FS * 1e3)
+    assert tab.loc["FIR#1", "meets spec"] is False or tab.loc["FIR#1", "meets spec"] == False  # noqa: E712
+
+
+def test_cascade_adds_delays():
+    a, b = F.moving_average(10, fs=FS), F.harmonic_notch(FS, 80.0)
+    c = F.cascade(a, b)
+    f = np.array([2.0, 10.0])
+    np.testing.assert_allclose(c.group_delay(f), a.group_delay(f) + b.group_delay(f))
+    np.testing.assert_allclose(c.response(f), a.response(f) * b.response(f))
+
+
+@pytest.mark.parametrize("call,match", [
+    (lambda: F.fir_lowpass(FS, 24.0, 16.0), "f_stop"),
+    (lambda: F.fir_lowpass(FS, 16.0, 16.0), "f_stop"),
+    (lambda: F.iir_lowpass(FS, 24.0, 10.0), "f_stop"),
+    (lambda: F.fir_lowpass(FS, 150.0, 170.0), "Nyquist"),
+    (lambda: F.iir_lowpass(FS, 100.0, 160.0), "Nyquist"),
+    (lambda: F.fir_lowpass(FS, 4.0, 10.0, max_order=1), "max_order"),
+    (lambda: F.fir_lowpass(FS, 4.0, 10.0, order=1), "order"),
+    (lambda: F.iir_lowpass(FS, 4.0, 10.0, order=1), "order"),
+    (lambda: F.moving_average(1), "order"),
+    (lambda: F.moving_average(2.5), "order"),
+    (lambda: F.iir_lowpass(FS, 4.0, 10.0, family="bessel"), "family"),
+    (lambda: F.harmonic_notch(FS, 80.0, bandwidth_hz=0.0), "bandwidth"),
+    (lambda: F.harmonic_notch(FS, np.ones(10)).apply(np.ones(20)), "per-sample"),
+    (lambda: F.moving_average(5).apply(np.ones((2, 2, 2))), "shape"),
+])
+def test_bad_arguments_raise(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
