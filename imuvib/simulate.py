@@ -40,7 +40,7 @@ from .io import make_log, save_log
 from .rotations import euler_rates_to_body, euler_to_dcm, wrap_angle
 
 #: Bumped whenever a data set changes, so cached files are regenerated.
-VERSION = 5
+VERSION = 6
 
 G0 = 9.80665
 _EARTH_RATE = 7.292115e-5  # rad/s (WGS-84)
@@ -393,8 +393,8 @@ FS_FLIGHT = 100.0
 def flight(seed: int | None = None):
     """A 2183.54 s aircraft flight at 100 Hz (thesis §4.3–4.4, Figs 4.26–4.30; MicroStrain 3DM-GX2 in the thesis).
 
-    Ground rest, taxi, take-off, climb with turns, cruise with coordinated turns, descent and landing; light
-    turbulence. The gyros carry biases (0.08, 0.025, −0.03 °/s) and noise that make open-loop integration drift by
+    Ground rest, taxi, take-off, climb with a turn, cruise and descent with coordinated turns of 30-40 s at
+    15-25° of bank, landing; light turbulence. The gyros carry biases (0.08, 0.025, −0.03 °/s) and noise that make open-loop integration drift by
     tens of degrees; the reference is the true attitude.
     """
     rng = _rng("flight", seed)
@@ -406,10 +406,15 @@ def flight(seed: int | None = None):
     vv = [0, 0, 5, 33, 36, 38, 50, 50, 42, 35, 28, 3, 0]
     tg = [0, 215, 225, 700, 740, 1700, 1740, 2075, 2090, duration]
     gg = [0, 0, 6, 6, 0, 0, -3.5, -3.5, 0, 0]
-    tb = [0, 300, 310, 360, 370, 520, 530, 580, 590, 900, 912, 1010, 1022, 1150, 1160, 1200, 1210, 1250, 1260,
-          1450, 1462, 1620, 1632, 1800, 1810, 1870, 1880, 1950, 1960, 2020, 2030, duration]
-    bb = [0, 0, 20, 20, 0, 0, -25, -25, 0, 0, 30, 30, 0, 0, -20, -20, 20, 20, 0, 0, -30, -30, 0, 0, 15, 15, 0,
-          0, -15, -15, 0, 0]
+    # coordinated turns of 30-40 s (headings change by 60-150 deg), rolled into and out of over 8 s
+    turns = [(330, 35, 20), (900, 35, 25), (1100, 30, -20), (1300, 40, 25), (1500, 25, -20), (1800, 30, 15),
+             (1950, 30, -15)]
+    tb, bb = [0.0], [0.0]
+    for start, length, bank in turns:
+        tb += [start, start + 8, start + 8 + length, start + 16 + length]
+        bb += [0, bank, bank, 0]
+    tb.append(duration)
+    bb.append(0.0)
     ty = [0, 150, 155, 165, 170, 175, 180, duration]
     yy = [0, 0, 6, 6, -6, -6, 0, 0]
     turb = [_smooth_steps(np.arange(int(duration) + 1) * 1.0, np.arange(int(duration) + 1),
@@ -465,7 +470,7 @@ def flight(seed: int | None = None):
     log = make_log(t, gyro=g, acc=a, ref=ang, rpm=rpm, fs=fs, sensor="MicroStrain 3DM-GX2 (simulated)",
                    source="imuvib.simulate.flight",
                    description="35-minute aircraft flight at 100 Hz (thesis sections 4.3-4.4, Figs 4.26-4.30): ground rest, "
-                               "taxi, take-off, climb, coordinated turns up to 30 deg of bank, cruise, descent, landing, "
+                               "taxi, take-off, climb, cruise and descent with seven coordinated turns (30-40 s, 15-25 deg of bank), landing, "
                                "light turbulence; gyro biases 0.08, 0.025, -0.03 deg/s; ref_* = true attitude; rpm = engine.")
     log.attrs["truth"] = _bias_truth(np.concatenate([gyro_bias, acc_bias]))
     return log

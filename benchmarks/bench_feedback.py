@@ -1,0 +1,77 @@
+"""Feedback tuning speed and accuracy (issue 6).
+
+* ``tune_feedback`` over a 20 × 20 gain × rise-time grid on the 2183.54 s / 100 Hz flight (target: under 60 s on
+  2 cores), against the naive way — one ``mechanize(feedback=...)`` per grid point (timed on a few points and
+  scaled to 400).
+* When the BROAD trials are present (``../shared/data/broad``): mean inclination RMSE and run time of
+  ``Feedback.recommended()`` against ``ahrs`` Madgwick and Mahony and ``vqf`` VQF / offline VQF (6D, defaults).
+
+Run: ``.venv/bin/python benchmarks/bench_feedback.py [--skip-grid] [--skip-broad]``.
+"""
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from imuvib import attitude as att
+from imuvib import broad, data, evaluate as ev
+
+BROAD = Path(__file__).resolve().parents[2] / "shared" / "data" / "broad"
+
+
+def grid(fl, h0):
+    gains = np.logspace(-2.5, 0.5, 20)
+    rts = np.logspace(0.0, 2.5, 20)
+    for kw in (dict(error="euler"), dict(error="navigation", rest_bias=True)):
+        t0 = time.perf_counter()
+        tab = att.tune_feedback(fl, gains=gains, rise_times=rts, heading0=h0, **kw)
+        t_grid = time.perf_counter() - t0
+        # naive: one mechanize per point, timed on 3 points
+        pts = [(gains[0], rts[0]), (gains[10], rts[10]), (gains[-1], rts[-1])]
+        t0 = time.perf_counter()
+        for g, r in pts:
+            att.mechanize(fl, heading0=h0, feedback=att.Feedback(g, r, **kw))
+        t_one = (time.perf_counter() - t0) / len(pts)
+        b = tab.attrs["best"]
+        print(f"tune_feedback 20×20 ({kw}): {t_grid:6.1f} s   naive 400 × mechanize ≈ {400 * t_one:6.1f} s "
+              f"({t_one:.2f} s each)   ratio naive/batched = {400 * t_one / t_grid:.1f}   "
+              f"best k={b['gain']:.4f} /s, Tr={b['rise_time']:.1f} s, RMS {np.rad2deg(b['rms']):.2f}°   "
+              f"target < 60 s: {'OK' if t_grid < 60 else 'MISSED'}")
+
+
+def broad_scores():
+    logs = {k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()}
+    methods = {
+        "imuvib Feedback.recommended()": lambda lg: att.mechanize(lg, feedback=att.Feedback.recommended()),
+        "imuvib thesis loop (k 0.7, Tr 20)": lambda lg: att.mechanize(lg, feedback=att.Feedback(0.7, 20.0)),
+        "ahrs Madgwick": lambda lg: ev.standard_filter(lg, "Madgwick"),
+        "ahrs Mahony": lambda lg: ev.standard_filter(lg, "Mahony"),
+        "vqf VQF": lambda lg: ev.standard_filter(lg, "VQF"),
+        "vqf offlineVQF (non-causal)": lambda lg: ev.standard_filter(lg, "offline VQF"),
+    }
+    tab = ev.compare_methods(logs, methods, score=broad.inclination_rmse)
+    per = (tab["rms"].unstack("log") * 180 / np.pi)
+    summ = tab.groupby(level="method", sort=False).agg({"rms": "mean", "time": "sum", "samples": "sum"})
+    print(f"BROAD ({len(logs)} trials, {int(summ['samples'].iloc[0])} samples): mean inclination RMSE and run time")
+    ref = summ.loc["imuvib Feedback.recommended()", "time"]
+    for m, row in summ.iterrows():
+        trials = "  ".join(f"{v:5.2f}" for v in per.loc[m])
+        print(f"  {m:36s} {np.rad2deg(row['rms']):6.3f}°  [{trials}]  {row['time']:7.2f} s  "
+              f"(time ratio to recommended {row['time'] / ref:6.2f})")
+
+
+def main(argv):
+    if "--skip-grid" not in argv:
+        fl = data.load("flight")
+        grid(fl, float(fl["ref_yaw"].iloc[0]))
+    if "--skip-broad" not in argv:
+        if BROAD.is_dir():
+            broad_scores()
+        else:
+            print("BROAD trials not found; skipped")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

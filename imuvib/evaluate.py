@@ -1,0 +1,259 @@
+"""Filter performance tables (thesis section 4.3, Figures 4.22–4.25).
+
+Every filter is applied to both the gyro and the accelerometer signals, the log is mechanized
+(:func:`imuvib.attitude.mechanize`) and the RMS errors [rad] of the gyro and the accelerometer attitude against the
+reference are tabulated with their mean — the quantity the thesis's bar charts show.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from . import quaternion as quat
+from .attitude import ACC, GYRO, _check_log, mechanize, reference_angles, rms_error
+from .rotations import wrap_angle as wrap
+
+NO_FILTER = "no filter"
+
+
+def performance_table(datasets, filters, *, reference="auto", **mechanize_kwargs) -> pd.DataFrame:
+    """RMS errors of the gyro and accelerometer mechanizations for every data set × filter.
+
+    Parameters
+    ----------
+    datasets : dict
+        Name → log.
+    filters : dict
+        Name → filter (any object with ``apply(x, axis=0)``); ``"no filter"`` (no filtering) is always included,
+        first.
+    reference : {"auto", "log", "initial"}
+        See :func:`imuvib.attitude.reference_angles`: the log's ``ref_*`` columns when present, otherwise the initial
+        accelerometer alignment held constant (the thesis's choice for the RC model).
+    **mechanize_kwargs
+        Passed to :func:`imuvib.attitude.mechanize` (e.g. ``integration``, ``latitude_deg``); ``heading0`` defaults
+        to the reference's initial yaw when the log has one.
+
+    Returns
+    -------
+    DataFrame indexed by ``(dataset, filter)`` with columns ``gyro`` (RMS over roll, pitch and yaw; without a reference
+    yaw is scored against ``heading0`` held constant), ``acc`` (roll and pitch; the accelerometers cannot see yaw) and
+    ``mean`` (their mean) [rad], plus ``reference`` ("log" or "initial").
+    """
+    if not isinstance(datasets, dict) or not datasets:
+        raise ValueError("datasets must be a non-empty dict name -> log")
+    if not isinstance(filters, dict):
+        raise ValueError("filters must be a dict name -> filter")
+    for name, f in filters.items():
+        if f is not None and not hasattr(f, "apply"):
+            raise ValueError(f"filter {name!r} has no .apply(x, axis=0) method")
+    allf = {NO_FILTER: None, **{k: v for k, v in filters.items() if k != NO_FILTER}}
+    rows = []
+    for dname, log in datasets.items():
+        kw = dict(mechanize_kwargs)
+        if "heading0" not in kw and reference != "initial" and "ref_yaw" in getattr(log, "columns", []):
+            kw["heading0"] = float(log["ref_yaw"].iloc[0])
+        for fname, filt in allf.items():
+            out = mechanize(log, gyro_filter=filt, acc_filter=filt, **kw)
+            ref = reference_angles(log, out, reference)
+            g = rms_error(out, ref, ("roll", "pitch", "yaw"))
+            a = rms_error(out, ref, ("roll", "pitch"), source="acc")
+            rows.append(dict(dataset=dname, filter=fname, gyro=g, acc=a, mean=0.5 * (g + a),
+                             reference=ref.attrs["kind"]))
+    return pd.DataFrame(rows).set_index(["dataset", "filter"])
+
+
+# ----------------------------------------------------------------------------------- standard AHRS filters
+
+#: Sensor frame with z up (what ``ahrs`` and ``vqf`` expect: +g on z at rest), from the body frame (z down).
+_C_SB = np.diag([1.0, -1.0, -1.0])
+#: NED ← the libraries' z-up earth frame (taken as ENU; heading is arbitrary without magnetometer).
+_C_NE = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+STANDARD = ("Madgwick", "Mahony", "VQF", "offline VQF")
+
+
+def standard_filter(log, method: str) -> pd.DataFrame:
+    """Attitude of a log by a standard 6D filter with library defaults: ``"Madgwick"``, ``"Mahony"`` (``ahrs``),
+    ``"VQF"`` or ``"offline VQF"`` (``vqf``; the offline one is non-causal).
+
+    The body-frame signals are turned into the libraries' z-up sensor frame and the result back into body/NED:
+    returns ``roll pitch yaw`` [rad] on the log's index (yaw relative to an arbitrary initial heading).
+    """
+    t, gyro, acc = _check_log(log)
+    fs = float(log.attrs.get("fs") or 1.0 / np.median(np.diff(t)))
+    gs = np.ascontiguousarray(gyro @ _C_SB.T)
+    as_ = np.ascontiguousarray(acc @ _C_SB.T)
+    if method == "Madgwick":
+        from ahrs.filters import Madgwick
+        q = Madgwick(gyr=gs, acc=as_, frequency=fs).Q
+    elif method == "Mahony":
+        from ahrs.filters import Mahony
+        q = Mahony(gyr=gs, acc=as_, frequency=fs).Q
+    elif method in ("VQF", "offline VQF"):
+        import vqf
+        if method == "VQF":
+            q = vqf.VQF(1.0 / fs).updateBatch(gs, as_)["quat6D"]
+        else:
+            q = vqf.offlineVQF(gs, as_, None, 1.0 / fs)["quat6D"]
+    else:
+        raise ValueError(f"unknown method {method!r}; use one of {', '.join(STANDARD)}")
+    c = _C_NE @ quat.to_dcm(quat.normalize(np.asarray(q, float))) @ _C_SB
+    roll, pitch, yaw = quat.euler_from_dcm(c)
+    return pd.DataFrame({"roll": roll, "pitch": pitch, "yaw": yaw}, index=log.index.copy())
+
+
+# ----------------------------------------------------------------------------------- helpers for the chapters
+
+
+def rpm_notch(log, **kwargs):
+    """Tracking harmonic notch bank (:func:`imuvib.filters.harmonic_notch`) on the log's ``rpm`` column, timed for
+    :func:`imuvib.attitude.mechanize` (which starts filters :data:`imuvib.attitude.FILTER_PAD` s before the log).
+
+    Returns None when the log has no ``rpm`` column. ``kwargs`` go to ``harmonic_notch``.
+    """
+    from .attitude import FILTER_PAD
+    from .filters import harmonic_notch
+
+    if "rpm" not in log.columns:
+        return None
+    t = np.asarray(log.index, float)
+    fs = float(log.attrs["fs"])
+    kwargs.setdefault("name", "notch bank")
+    return harmonic_notch(fs, (t, log["rpm"].to_numpy(float) / 60.0), t0=t[0] - FILTER_PAD, **kwargs)
+
+
+def decimate(log, factor: int, *, antialias: bool = True):
+    """Keep every ``factor``-th sample of a log; ``attrs['fs']`` is divided accordingly.
+
+    With ``antialias`` the gyro and accelerometer columns are first low-passed by ``scipy.signal.decimate``'s
+    zero-phase FIR (cut-off 0.8 × the new Nyquist rate), so vibration above the new Nyquist rate is removed instead
+    of aliased; the other columns (reference, rpm) are subsampled.
+    """
+    from scipy import signal as _signal
+
+    if int(factor) != factor or factor < 1:
+        raise ValueError(f"factor must be a positive integer, got {factor}")
+    factor = int(factor)
+    out = log.iloc[::factor].copy()
+    if antialias and factor > 1:
+        cols = [c for c in GYRO + ACC if c in log.columns]
+        y = _signal.decimate(log[cols].to_numpy(float), factor, ftype="fir", axis=0, zero_phase=True)
+        out[cols] = y[: len(out)]
+    out.attrs = dict(log.attrs)
+    out.attrs["fs"] = float(log.attrs["fs"]) / factor
+    return out
+
+
+def integration_comparison(log, factors=(1, 2, 4, 8, 16, 32), *, antialias=True, **mechanize_kwargs) -> pd.DataFrame:
+    """Rectangular vs trapezoidal rule on a log with a reference, at its rate and decimated by ``factors``
+    (see :func:`decimate`).
+
+    Returns per sample rate [Hz]: the gyro RMS error [rad] of each rule (roll, pitch, yaw) and the largest
+    difference between the two solutions [rad].
+    """
+    rows = []
+    for m in factors:
+        lg = decimate(log, m, antialias=antialias)
+        kw = dict(mechanize_kwargs)
+        if "ref_yaw" in lg.columns:
+            kw.setdefault("heading0", float(lg["ref_yaw"].iloc[0]))
+        res = {r: mechanize(lg, integration=r, **kw) for r in ("rectangular", "trapezoidal")}
+        ref = reference_angles(lg, res["trapezoidal"])
+        diff = max(float(np.max(np.abs(wrap(res["rectangular"][a] - res["trapezoidal"][a])))) for a in
+                   ("roll", "pitch", "yaw"))
+        rows.append({"fs": lg.attrs["fs"],
+                     "rectangular": rms_error(res["rectangular"], ref, ("roll", "pitch", "yaw")),
+                     "trapezoidal": rms_error(res["trapezoidal"], ref, ("roll", "pitch", "yaw")),
+                     "max difference": diff})
+    return pd.DataFrame(rows).set_index("fs")
+
+
+def plot_attitude(axes, out, ref=None, *, angles=("roll", "pitch", "yaw"), acc=True, t_range=None):
+    """Gyro (and accelerometer) attitude against a reference on one axes per angle, in degrees."""
+    from . import plots as ip
+
+    t = np.asarray(out.index, float)
+    sel = slice(None) if t_range is None else (t >= t_range[0]) & (t <= t_range[1])
+    for ax, a in zip(np.atleast_1d(axes), angles):
+        if acc and "acc_" + a in out.columns:
+            ax.plot(t[sel], ip.DEG * out["acc_" + a].to_numpy()[sel], color=ip.COLORS["accel"], lw=0.6,
+                    alpha=0.7, label="accelerometers")
+        ax.plot(t[sel], ip.DEG * out[a].to_numpy()[sel], color=ip.COLORS["gyro"], label="gyroscopes")
+        if ref is not None:
+            ax.plot(t[sel], ip.DEG * ref[a].to_numpy()[sel], color=ip.COLORS["reference"], lw=0.9, ls="--",
+                    label="reference")
+        ip.label(ax, "time [s]", f"{a} [°]")
+    np.atleast_1d(axes)[0].legend(loc="best")
+
+
+def plot_performance(ax, table, dataset, *, title=None):
+    """Bar chart of one data set's performance table rows (gyro, accelerometer, mean) in degrees."""
+    from . import plots as ip
+
+    tab = table.xs(dataset, level="dataset")
+    x = np.arange(len(tab))
+    w = 0.28
+    for i, (col, color, lab) in enumerate((("gyro", ip.COLORS["gyro"], "gyroscopes"),
+                                           ("acc", ip.COLORS["accel"], "accelerometers"),
+                                           ("mean", "0.3", "mean"))):
+        ax.bar(x + (i - 1) * w, ip.DEG * tab[col].to_numpy(float), w, color=color, label=lab)
+    ax.set_xticks(x, tab.index, rotation=60, ha="right")
+    ip.label(ax, "filter", "RMS error [°]", title or dataset)
+    ax.legend(loc="upper left")
+
+
+def compare_methods(logs, methods, *, score=None) -> pd.DataFrame:
+    """Run every method on every log; tabulate the score and the run time.
+
+    ``logs``: name → log; ``methods``: name → callable ``log -> DataFrame`` with ``roll pitch yaw`` [rad] (e.g.
+    ``lambda lg: mechanize(lg, feedback=Feedback.recommended())`` or ``lambda lg: standard_filter(lg, "VQF")``);
+    ``score(est, log) -> float`` [rad], by default the roll/pitch RMS error against
+    :func:`imuvib.attitude.reference_angles`. Returns a frame indexed by ``(log, method)`` with ``rms`` [rad],
+    ``time`` [s] (wall clock of the method call) and ``samples``.
+    """
+    import time
+
+    if score is None:
+        def score(est, log):
+            return rms_error(est, reference_angles(log, est if "alignment" in est.attrs else mechanize(log)))
+    rows = []
+    for lname, log in logs.items():
+        for mname, fn in methods.items():
+            t0 = time.perf_counter()
+            est = fn(log)
+            dt = time.perf_counter() - t0
+            rows.append(dict(log=lname, method=mname, rms=float(score(est, log)), time=dt, samples=len(log)))
+    return pd.DataFrame(rows).set_index(["log", "method"])
+
+
+def step_response(feedback, *, fs=100.0, duration=120.0, angle=0.0174533, integration="rectangular"):
+    """Closed-loop response to a step error: a level, motionless, noise-free sensor whose gyro attitude is kicked
+    by ``angle`` [rad] in roll at t = 1 s (a one-sample rate impulse). Returns the roll error [rad] as a Series on
+    the time since the kick [s]."""
+    from .attitude import ACC as _A, GYRO as _G, earth_rate_ned, normal_gravity
+
+    n = int(round((duration + 1.0) * fs))
+    t = np.arange(n) / fs
+    gyro = np.tile(earth_rate_ned(50.08), (n, 1))
+    i = int(round(1.0 * fs))
+    gyro[i, 0] += angle * fs
+    acc = np.tile([0.0, 0.0, -normal_gravity(50.08)], (n, 1))
+    log = pd.DataFrame(np.column_stack([gyro, acc]), index=pd.Index(t, name="t"), columns=_G + _A)
+    log.attrs["fs"] = fs
+    out = mechanize(log, feedback=feedback, integration=integration)
+    return pd.Series(out["roll"].to_numpy()[i:], index=pd.Index(t[i:] - t[i], name="t"), name="roll error")
+
+
+def adaptive_weight(log, *, gyro_filter=None, acc_filter=None, calibration=None, latitude_deg=50.08, height_m=0.0):
+    """The weight [0, 1] that ``Feedback(adaptive=True)`` puts on the loop gain at each sample of ``log``.
+
+    The same computation as inside :func:`imuvib.attitude.mechanize` (after the same filters and calibration):
+    the product of two ramps, in the low-passed specific-force-norm deviation ``|‖f‖ − g|/g`` over
+    :data:`imuvib.attitude.ADAPT_ACC` and in the low-passed rate ``‖ω‖`` over :data:`imuvib.attitude.ADAPT_RATE`
+    [rad/s]. Returns a Series named ``weight`` on the log's index.
+    """
+    from .attitude import _adaptive_weight, _prepare
+
+    pre = _prepare(log, "trapezoidal", latitude_deg, height_m, 0.0, gyro_filter, acc_filter, calibration)
+    return pd.Series(_adaptive_weight(pre), index=log.index.copy(), name="weight")
