@@ -2,10 +2,9 @@
 
 ``python -m imuvib report --log FILE [--static FILE] [--out DIR] [--timeout S]``
 
-* ``--log`` — a motion log (a flight, a vibration test): runs the spectra, filter-design, filter-performance and
-  feedback chapters on it. Whether the error tables compare against the log's own reference attitude (``ref_*`` columns)
-  or fall back to the initial accelerometer alignment held constant is decided by the chapters themselves,
-  as documented there.
+* ``--log`` — a motion log (a flight, a vibration test): runs the data chapter (the log's time series and
+  metadata) and the filter-design chapter (filter comparison, residual vibration and the tuning panel's default
+  view on this log) on it.
 * ``--static`` — a static log: runs the noise-analysis chapter on it. At least one of the two is needed.
 * ``--out`` — output folder (default ``report/``): the executed notebooks in ``DIR/notebooks/`` and the book in
   ``DIR/_build/html/``.
@@ -47,13 +46,13 @@ class Chapter:
     param: str = "log"
 
 
-#: The chapters a report can run, in book order.
+#: The chapters a report can run, in book order: those whose analysis is driven by one input log. The spectra,
+#: filter-performance and feedback chapters compare the thesis's several experiments side by side (their
+#: parameters name four or five data sets) and have no single-log mode yet, so a report does not run them.
 CHAPTERS = (
+    Chapter("00_data", "motion"),
     Chapter("01_noise_analysis", "static"),
-    Chapter("02_vibration_spectra", "motion"),
     Chapter("03_filter_design", "motion"),
-    Chapter("04_filter_performance", "motion"),
-    Chapter("05_feedback_tuning", "motion"),
 )
 
 
@@ -153,7 +152,7 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m imuvib report", description=__doc__.split("\n\n")[0])
-    p.add_argument("--log", help="a motion log: spectra, filter design, filter performance, feedback chapters")
+    p.add_argument("--log", help="a motion log: the data and filter-design chapters")
     p.add_argument("--static", help="a static log: the noise-analysis chapter")
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.add_argument("--timeout", type=float, default=600.0, help="per-cell execution limit in seconds (default 600)")

@@ -1,0 +1,90 @@
+"""python -m imuvib report: re-running the book on a user's log file."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import imuvib.data as data
+from imuvib import report
+from imuvib.io import load_log, make_log, save_log
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "imuvib", "report", *args], capture_output=True, text=True,
+                          cwd=cwd, timeout=900)
+
+
+def _short(name, seconds, path):
+    log = data.load(name)
+    part = log.loc[: log.index[0] + seconds].copy()
+    part.attrs = dict(log.attrs)
+    return save_log(part, path)
+
+
+def test_report_on_a_saved_bundled_log_with_reference(tmp_path):
+    # a bundled data set saved to CSV goes through the same path as a user's file; a static log too
+    log_file = save_log(data.load("rotip_vibration"), tmp_path / "rotip.csv")
+    static = _short("static", 600.0, tmp_path / "static_10min.csv")
+    out = tmp_path / "rep"
+    proc = _cli("--log", str(log_file), "--static", str(static), "--out", str(out), "--timeout", "600")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    html = out / "_build" / "html"
+    assert (html / "index.html").exists()
+    applied = report.applicable({"motion": log_file, "static": static})
+    ran = [ch.notebook for ch, _ in applied]
+    assert "01_noise_analysis" in ran and "03_filter_design" in ran
+    for (ch, path), name in zip(applied, ran):
+        nb = json.loads((out / "notebooks" / f"{name}.ipynb").read_text())
+        assert nb["metadata"]["papermill"]["parameters"]["log"] == str(Path(path).resolve())
+        assert (html / "notebooks" / f"{name}.html").exists()
+        assert f"[{ran.index(name) + 1}/{len(ran)}] {name}" in proc.stdout  # progress per notebook
+    assert str(log_file.name) in (html / "intro.html").read_text()  # index.html redirects to it
+
+
+def test_report_on_a_log_without_reference(tmp_path):
+    log_file = save_log(data.load("bellanca_high_rpm"), tmp_path / "bellanca.csv")
+    assert "ref_roll" not in load_log(log_file).columns
+    out = tmp_path / "rep"
+    proc = _cli("--log", str(log_file), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    executed = sorted(p.stem for p in (out / "notebooks").glob("*.ipynb"))
+    assert executed == [ch.notebook for ch, _ in report.applicable({"motion": log_file})]
+    # the filter chapter ran on this log, not on its default data set
+    page = (out / "_build" / "html" / "notebooks" / "03_filter_design.html").read_text()
+    assert "bellanca.csv" in page
+
+
+def test_broken_log_fails_clearly_and_writes_nothing(tmp_path):
+    bad = tmp_path / "broken.csv"
+    text = save_log(data.load("bellanca_high_rpm"), tmp_path / "ok.csv").read_text().splitlines()
+    text[50] = text[50].replace(",", ",oops", 1)
+    bad.write_text("\n".join(text) + "\n")
+    out = tmp_path / "rep"
+    proc = _cli("--log", str(bad), "--out", str(out))
+    assert proc.returncode == 2
+    assert "broken.csv, line 51" in proc.stderr and "is not a number" in proc.stderr
+    assert not out.exists()
+
+
+def test_failing_cell_names_notebook_and_cell(tmp_path):
+    # a static log far too short for an Allan analysis: the noise chapter must fail, and say where
+    rng = np.random.default_rng(0)
+    n = 10  # fewer samples than an Allan analysis needs (16)
+    log = make_log(np.arange(n) / 100.0, gyro=rng.normal(0, 1e-3, (n, 3)), acc=rng.normal([0, 0, -9.8], 0.01, (n, 3)),
+                   fs=100.0, sensor="test", source="test", description="too short")
+    f = save_log(log, tmp_path / "tiny_static.csv")
+    out = tmp_path / "rep"
+    proc = _cli("--static", str(f), "--out", str(out))
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert "notebooks/01_noise_analysis.ipynb: cell" in proc.stderr
+    assert (out / "notebooks" / "01_noise_analysis.ipynb").exists()  # the partial notebook, for inspection
+    assert not (out / "_build" / "html").exists()  # nothing half-done presented as a result
+
+
+def test_needs_a_log():
+    proc = _cli()
+    assert proc.returncode == 2 and "--log" in proc.stderr
