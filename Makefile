@@ -40,7 +40,7 @@ book: install assets
 	@echo "time per notebook:"; grep -o "notebooks/[^ ]*: Executed notebook in [0-9.]* seconds" _build.log | sed 's/: Executed notebook in/ /' | column -t
 
 # Unit tests, every notebook under pytest (nbmake), then the book build.
-test: install
+test: install assets
 	$(BIN)/pytest tests
 	$(BIN)/pytest --nbmake --nbmake-timeout=900 notebooks
 	$(MAKE) book

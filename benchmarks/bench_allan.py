@@ -7,7 +7,7 @@ log when it can be loaded, otherwise white noise of that size). Prints wall time
    maximum relative difference;
 2. ``taus="all"`` (every m up to N/4, ≈ 270 000 τ per axis): imuvib's time; allantools is timed on a subset of
    τ spread over the range and extrapolated (running it on every τ would take most of an hour);
-3. optionally the real ADIS16405 static log (/work/shared/data/adis16405-static, 1 M samples × 6 at 100 Hz).
+3. optionally the real ADIS16405 static log (../shared/data/adis16405-static beside the repository, 1 M samples × 6 at 100 Hz).
 
 Run: ``.venv/bin/python benchmarks/bench_allan.py [--repeat 3] [--no-all]``
 """
@@ -22,17 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from imuvib import allan
+from _timing import best_of
 
-REAL = Path("/work/shared/data/adis16405-static/adis16405_static_run1_counts.npz")
+REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "adis16405-static" / "adis16405_static_run1_counts.npz"
 
 
-def best(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
 
 
 def thesis_log():
@@ -50,12 +44,12 @@ def thesis_log():
 def compare_default(x, fs, repeat, label):
     import allantools
 
-    t_ours, res = best(lambda: allan.allan_deviation(x, fs), repeat)
+    t_ours, res = best_of(lambda: allan.allan_deviation(x, fs), repeat)
 
     def peer():
         return [allantools.oadev(x[:, j], rate=fs, data_type="freq", taus=res.tau)[1] for j in range(x.shape[1])]
 
-    t_peer, ref = best(peer, repeat)
+    t_peer, ref = best_of(peer, repeat)
     rel = max(float(np.max(np.abs(res.adev[:, j] / ref[j] - 1))) for j in range(x.shape[1]))
     print(f"[{label}] {x.shape[0]:,} samples x {x.shape[1]} axes, default grid ({len(res.tau)} tau)")
     print(f"  imuvib.allan.allan_deviation : {t_ours:8.3f} s")
@@ -67,7 +61,7 @@ def compare_default(x, fs, repeat, label):
 def all_grid(x, fs, repeat):
     import allantools
 
-    t_ours, res = best(lambda: allan.allan_deviation(x, fs, "all"), repeat)
+    t_ours, res = best_of(lambda: allan.allan_deviation(x, fs, "all"), repeat)
     n_tau = len(res.tau)
     sub = np.unique(np.round(np.linspace(1, res.m[-1], 40)).astype(int))
     t0 = time.perf_counter()

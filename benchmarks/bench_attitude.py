@@ -14,15 +14,9 @@ import numpy as np
 
 from imuvib import attitude as att
 from imuvib import data, evaluate as ev, filters
+from _timing import best_of
 
 
-def best_of(fn, repeat=3):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
 
 
 def main(argv):

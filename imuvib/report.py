@@ -91,9 +91,7 @@ def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dic
                      f"{log.index[-1] - log.index[0]:.2f} | {log.attrs.get('sensor', '')} |")
     lines += ["", "Chapters: " + ", ".join(f"{{doc}}`notebooks/{ch.notebook}`" for ch, _ in chapters) + "."]
     (out / "intro.md").write_text("\n".join(lines) + "\n")
-    assets = ROOT / "_assets"
-    if assets.exists():
-        shutil.copytree(assets, out / "_assets", dirs_exist_ok=True)
+    shutil.copytree(ROOT / "_assets", out / "_assets", dirs_exist_ok=True)
 
 
 def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool = True, echo=print) -> Path:
@@ -109,6 +107,8 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
         raise ValueError("give a motion log (--log) and/or a static log (--static)")
     for path in logs.values():
         load_log(path)  # a broken log fails here, before anything is written
+    if build and not (ROOT / "_assets" / "vendor" / ".installed").exists():
+        raise ReportError("the offline MathJax and widget scripts are missing: run `make assets` (or `make book`) first")
     chapters = applicable(logs)
     if not chapters:
         raise ValueError("no chapter of the book applies to these logs")

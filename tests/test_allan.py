@@ -332,7 +332,7 @@ def test_kalibr_yaml_continuous_units():
 
 # --------------------------------------------------------------------------------------------- real data (optional)
 
-REAL = Path("/work/shared/data/adis16405-static/adis16405_static_run1_counts.npz")
+REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "adis16405-static" / "adis16405_static_run1_counts.npz"
 
 
 @pytest.mark.skipif(not REAL.exists(), reason="real ADIS16405 static log not available")
