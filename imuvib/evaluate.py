@@ -63,6 +63,40 @@ def performance_table(datasets, filters, *, reference="auto", **mechanize_kwargs
     return pd.DataFrame(rows).set_index(["dataset", "filter"])
 
 
+def best_filters(table, columns=("gyro", "acc")) -> pd.DataFrame:
+    """The best filter of every data set of a :func:`performance_table`, per mechanization.
+
+    Parameters
+    ----------
+    table : DataFrame
+        A :func:`performance_table` result (index ``(dataset, filter)``, including the ``"no filter"`` row).
+    columns : sequence of str
+        The error columns to rank (``"gyro"``, ``"acc"``, ``"mean"``).
+
+    Returns
+    -------
+    DataFrame indexed by ``(dataset, mechanization)`` (one row per column) with ``best filter`` (the smallest
+    error; ties go to the first in table order, so "no filter" wins a tie), ``best`` and ``no filter`` (the errors
+    [rad]) and ``improvement`` = ``no filter − best`` [rad] (≥ 0).
+    """
+    if not isinstance(table, pd.DataFrame) or list(table.index.names) != ["dataset", "filter"]:
+        raise ValueError("table must be a performance_table result indexed by (dataset, filter)")
+    missing = [c for c in columns if c not in table.columns]
+    if missing:
+        raise ValueError(f"table has no column(s) {missing}")
+    rows = []
+    for dname in table.index.unique("dataset"):
+        tab = table.xs(dname, level="dataset")
+        if NO_FILTER not in tab.index:
+            raise ValueError(f"data set {dname!r} has no {NO_FILTER!r} row")
+        for col in columns:
+            v = tab[col].astype(float)
+            name = v.idxmin()
+            rows.append({"dataset": dname, "mechanization": col, "best filter": name, "best": float(v[name]),
+                         "no filter": float(v[NO_FILTER]), "improvement": float(v[NO_FILTER] - v[name])})
+    return pd.DataFrame(rows).set_index(["dataset", "mechanization"])
+
+
 # ----------------------------------------------------------------------------------- standard AHRS filters
 
 #: Sensor frame with z up (what ``ahrs`` and ``vqf`` expect: +g on z at rest), from the body frame (z down).
@@ -106,11 +140,22 @@ def standard_filter(log, method: str) -> pd.DataFrame:
 # ----------------------------------------------------------------------------------- helpers for the chapters
 
 
+#: ``rpm_notch(update_hz="auto")``: the largest shift of the highest notch centre between two coefficient updates,
+#: as a fraction of the notch bandwidth, and the range of update rates [Hz] it may choose from.
+AUTO_SHIFT = 0.25
+AUTO_UPDATE_HZ = (2.0, 64.0)
+
+
 def rpm_notch(log, **kwargs):
     """Tracking harmonic notch bank (:func:`imuvib.filters.harmonic_notch`) on the log's ``rpm`` column, timed for
     :func:`imuvib.attitude.mechanize` (which starts filters :data:`imuvib.attitude.FILTER_PAD` s before the log).
 
-    Returns None when the log has no ``rpm`` column. ``kwargs`` go to ``harmonic_notch``.
+    Returns None when the log has no ``rpm`` column. ``kwargs`` go to ``harmonic_notch``. With
+    ``update_hz="auto"`` the coefficient update rate is the slowest that keeps the highest harmonic's centre within
+    :data:`AUTO_SHIFT` bandwidths of the track between updates: ``max(harmonics) · r / (AUTO_SHIFT · bandwidth_hz)``
+    [Hz], where ``r`` [Hz/s] is the 99th percentile of the fundamental's rate of change over 0.1 s steps, clipped to
+    :data:`AUTO_UPDATE_HZ`. A slowly varying engine speed then costs far fewer filter blocks on a long log than the
+    default 64 Hz updates (the filter's cost grows with the number of blocks).
     """
     from .attitude import FILTER_PAD
     from .filters import harmonic_notch
@@ -119,8 +164,19 @@ def rpm_notch(log, **kwargs):
         return None
     t = np.asarray(log.index, float)
     fs = float(log.attrs["fs"])
+    f0 = log["rpm"].to_numpy(float) / 60.0
     kwargs.setdefault("name", "notch bank")
-    return harmonic_notch(fs, (t, log["rpm"].to_numpy(float) / 60.0), t0=t[0] - FILTER_PAD, **kwargs)
+    if isinstance(kwargs.get("update_hz"), str):
+        if kwargs["update_hz"] != "auto":
+            raise ValueError(f"update_hz must be a rate [Hz] or 'auto', got {kwargs['update_hz']!r}")
+        ok = np.isfinite(f0)
+        step = 0.1
+        grid = np.arange(t[ok][0], t[ok][-1] + 0.5 * step, step)
+        rate = float(np.percentile(np.abs(np.diff(np.interp(grid, t[ok], f0[ok]))), 99) / step) if len(grid) > 1 else 0.0
+        k_max = max(int(k) for k in kwargs.get("harmonics", (1, 2, 3)))
+        bw = float(kwargs.get("bandwidth_hz", 8.0))
+        kwargs["update_hz"] = float(np.clip(k_max * rate / (AUTO_SHIFT * bw), *AUTO_UPDATE_HZ))
+    return harmonic_notch(fs, (t, f0), t0=t[0] - FILTER_PAD, **kwargs)
 
 
 def decimate(log, factor: int, *, antialias: bool = True):
@@ -188,7 +244,10 @@ def plot_attitude(axes, out, ref=None, *, angles=("roll", "pitch", "yaw"), acc=T
 
 
 def plot_performance(ax, table, dataset, *, title=None):
-    """Bar chart of one data set's performance table rows (gyro, accelerometer, mean) in degrees."""
+    """Bar chart of one data set's performance table rows (gyro, accelerometer, mean) in degrees.
+
+    ``title``: the axes title, by default the data set's name; ``""`` for none (when the figure has its own).
+    """
     from . import plots as ip
 
     tab = table.xs(dataset, level="dataset")
@@ -199,8 +258,38 @@ def plot_performance(ax, table, dataset, *, title=None):
                                            ("mean", "0.3", "mean"))):
         ax.bar(x + (i - 1) * w, ip.DEG * tab[col].to_numpy(float), w, color=color, label=lab)
     ax.set_xticks(x, tab.index, rotation=60, ha="right")
-    ip.label(ax, "filter", "RMS error [°]", title or dataset)
+    ip.label(ax, "filter", "RMS error [°]", dataset if title is None else title)
     ax.legend(loc="upper left")
+
+
+def plot_runs(axes, runs, ref=None, *, angles=("roll", "pitch"), colors=None, max_points=20000):
+    """Several attitude estimates (and a reference) on one axes per angle, in degrees.
+
+    ``runs``: label → frame with the ``angles`` columns [rad] on a common time index (e.g. :func:`mechanize`
+    or :func:`standard_filter` results); ``ref``: a frame with the same columns, drawn black dashed; ``colors``:
+    label → colour (default the matplotlib cycle). Long runs are thinned for display to at most ``max_points``
+    samples per line (every k-th sample; the scores are computed on all of them elsewhere).
+    """
+    from . import plots as ip
+
+    axes = np.atleast_1d(axes)
+    frames = list(runs.values()) + ([ref] if ref is not None else [])
+    if not frames:
+        raise ValueError("nothing to plot: runs is empty and there is no reference")
+    n = len(frames[0])
+    if any(len(f) != n for f in frames):
+        raise ValueError("runs and ref must share one time index (equal lengths)")
+    k = max(1, int(np.ceil(n / max_points)))
+    t = np.asarray(frames[0].index, float)[::k]
+    colors = colors or {}
+    for ax, a in zip(axes, angles):
+        if ref is not None:
+            ax.plot(t, ip.DEG * ref[a].to_numpy(float)[::k], color=ip.COLORS["reference"], lw=0.9, ls="--",
+                    label="reference")
+        for i, (name, out) in enumerate(runs.items()):
+            ax.plot(t, ip.DEG * out[a].to_numpy(float)[::k], color=colors.get(name, f"C{i}"), lw=0.8, label=name)
+        ip.label(ax, "time [s]", f"{a} [°]")
+    axes[0].legend(loc="best", fontsize=8)
 
 
 def compare_methods(logs, methods, *, score=None) -> pd.DataFrame:

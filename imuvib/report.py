@@ -3,8 +3,11 @@
 ``python -m imuvib report --log FILE [--static FILE] [--out DIR] [--timeout S]``
 
 * ``--log`` — a motion log (a flight, a vibration test): runs the data chapter (the log's time series and
-  metadata) and the filter-design chapter (filter comparison, residual vibration and the tuning panel's default
-  view on this log) on it.
+  metadata), the spectra chapter (spectra, tracked engine harmonics and their aliases), the filter-design chapter
+  (filter comparison, residual vibration and the tuning panel's default view; only for logs sampled at 300 Hz or
+  more, since it measures residual vibration in 40–150 Hz) and the filter-performance and
+  feedback chapters (error tables against the log's ``ref_*`` attitude, or
+  against the initial accelerometer alignment held constant when it has none).
 * ``--static`` — a static log: runs the noise-analysis chapter on it. At least one of the two is needed.
 * ``--out`` — output folder (default ``report/``): the executed notebooks in ``DIR/notebooks/`` and the book in
   ``DIR/_build/html/``.
@@ -44,15 +47,21 @@ class Chapter:
     notebook: str
     kind: str
     param: str = "log"
+    #: Lowest sample rate [Hz] the chapter's analysis supports (the filter-design chapter measures residual
+    #: vibration in 40–150 Hz, which needs fs ≥ 300 Hz).
+    min_fs: float = 0.0
 
 
-#: The chapters a report can run, in book order: those whose analysis is driven by one input log. The spectra,
-#: filter-performance and feedback chapters compare the thesis's several experiments side by side (their
-#: parameters name four or five data sets) and have no single-log mode yet, so a report does not run them.
+#: The chapters a report can run, in book order. Each has a ``log`` parameter: the noise chapter analyses it
+#: throughout; the others reproduce the thesis on the bundled data and apply their analysis to ``log`` in their
+#: last section, "The analysis on one log" (the filter-design chapter uses it for its comparison and panel).
 CHAPTERS = (
     Chapter("00_data", "motion"),
     Chapter("01_noise_analysis", "static"),
-    Chapter("03_filter_design", "motion"),
+    Chapter("02_vibration_spectra", "motion"),
+    Chapter("03_filter_design", "motion", min_fs=300.0),
+    Chapter("04_filter_performance", "motion"),
+    Chapter("05_feedback_tuning", "motion"),
 )
 
 
@@ -63,10 +72,17 @@ class ReportError(RuntimeError):
 def applicable(logs: dict[str, Path], root: Path = ROOT) -> list[tuple[Chapter, Path]]:
     """Chapters that exist in the book and apply to the given logs: ``[(chapter, log_path)]``."""
     out = []
+    rates = {}
     for ch in CHAPTERS:
         log = logs.get(ch.kind)
-        if log is not None and (root / "notebooks" / f"{ch.notebook}.ipynb").exists():
-            out.append((ch, log))
+        if log is None or not (root / "notebooks" / f"{ch.notebook}.ipynb").exists():
+            continue
+        if ch.min_fs:
+            if log not in rates:
+                rates[log] = load_log(log).attrs["fs"]
+            if rates[log] < ch.min_fs:
+                continue
+        out.append((ch, log))
     return out
 
 
@@ -152,7 +168,7 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m imuvib report", description=__doc__.split("\n\n")[0])
-    p.add_argument("--log", help="a motion log: the data and filter-design chapters")
+    p.add_argument("--log", help="a motion log: data, spectra, filter design, filter performance and feedback chapters")
     p.add_argument("--static", help="a static log: the noise-analysis chapter")
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.add_argument("--timeout", type=float, default=600.0, help="per-cell execution limit in seconds (default 600)")

@@ -415,6 +415,331 @@ def power_ratio_db(y, x, fs, f_lo, f_hi, **psd_kw):
                            / np.asarray(band_power(x, fs, f_lo, f_hi, **psd_kw)))
 
 
+# ------------------------------------------------------------------------------------------ engine lines in a log
+
+
+def frame_layout(n: int, fs, *, frame_s: float = 0.8, max_frames: int = 4000) -> tuple[int, float]:
+    """Spectrogram frames for a record of ``n`` samples at ``fs`` [Hz]: ``(nperseg, overlap)``.
+
+    The frame is the power of two nearest above ``frame_s·fs`` samples (256 at 320 Hz, as in the chapter; 128 at
+    100 Hz, 1024 at 1 kHz), at most ``n``; the hop is a quarter frame (75 % overlap) unless that would give more
+    than ``max_frames`` frames, in which case the hop grows (up to one frame, no overlap), so long records cost a
+    bounded amount of work.
+    """
+    fs = _check_fs(fs)
+    n = int(n)
+    if n < 8:
+        raise ValueError(f"a record of {n} samples is too short for a spectrogram (need at least 8)")
+    if frame_s <= 0 or max_frames < 1:
+        raise ValueError(f"frame_s and max_frames must be positive, got {frame_s}, {max_frames}")
+    nperseg = min(int(2 ** np.ceil(np.log2(max(frame_s * fs, 8.0)))), n)
+    hop = min(max(nperseg // 4, int(np.ceil((n - nperseg) / max_frames))), nperseg)
+    hop = max(hop, 1)
+    return nperseg, 1.0 - hop / nperseg
+
+
+def _pooled_ratio(cols, fs, nperseg, overlap, background_hz):
+    """Spectrogram of every channel over its running median (±background_hz/2), averaged over channels."""
+    specs = [spectrogram(cols[:, c], fs, nperseg=nperseg, overlap=overlap) for c in range(cols.shape[1])]
+    f, t = specs[0][0], specs[0][1]
+    df = f[1] - f[0]
+    size = max(15, int(round(background_hz / df))) | 1
+    tiny = np.finfo(float).tiny
+    R = np.zeros((f.size, t.size))
+    half = size // 2
+    step = max(1, size // 8)  # the background is smooth: its median is taken every `step` bins and interpolated
+    centres = np.arange(0, f.size, step)
+    if centres[-1] != f.size - 1:
+        centres = np.append(centres, f.size - 1)
+    for _, _, S in specs:
+        # mirrored at 0 and fs/2: padding with copies of the edge bin (half-power at fs/2) would bias the median
+        Sp = np.pad(S + tiny, ((half, half), (0, 0)), mode="reflect")
+        win = np.lib.stride_tricks.sliding_window_view(Sp, size, axis=0)[centres]  # (nc, nt, size)
+        Bc = np.median(win, axis=-1)
+        B = np.empty_like(S)
+        for j in range(t.size):
+            B[:, j] = np.interp(np.arange(f.size), centres, Bc[:, j])
+        R += (S + tiny) / B
+    return f, t, R / cols.shape[1], specs
+
+
+def line_contrast(x, fs, h: Harmonics, *, nperseg: int = SPEC_NPERSEG, overlap: float = SPEC_OVERLAP,
+                  halfwidth_hz: float = 1.0, background_hz: float = 30.0) -> np.ndarray:
+    """How far each harmonic's line stands above the local background, per frame [dB], shape ``(nt, K)``.
+
+    For every channel the spectrogram is divided by its running median over ``background_hz`` (the broadband
+    floor and slow motion humps give a ratio near 1, a line a ratio well above it); the ratios are averaged over
+    the channels, and the largest within ±``halfwidth_hz`` (at least one bin) of each harmonic's alias is taken.
+    In white noise a single frame gives about 3–4 dB (at a position fixed in advance, or along a track searched in
+    the same noise, which picks slightly larger values), the weak lines of the motor on the RoTiP table about 11 dB,
+    clear engine lines 20–45 dB. The frames must be those of ``h`` (same ``nperseg``/``overlap``).
+    """
+    x = _as_signal(x)
+    cols = x[:, None] if x.ndim == 1 else x
+    fs = _check_fs(fs)
+    f, t, R, _ = _pooled_ratio(cols, fs, nperseg, overlap, background_hz)
+    if t.size != h.t.size:
+        raise ValueError(f"the signal gives {t.size} frames but the harmonics have {h.t.size}: use the same "
+                         "nperseg and overlap")
+    df = f[1] - f[0]
+    w = max(1, int(round(halfwidth_hz / df)))
+    # running maximum over ±w bins, then read it at each alias
+    Rmax = ndimage.maximum_filter1d(R, size=2 * w + 1, axis=0, mode="nearest")
+    i = np.clip(np.rint(h.alias / df).astype(int), 0, f.size - 1)  # (nt, K)
+    return 10.0 * np.log10(Rmax[i, np.arange(t.size)[:, None]])
+
+
+@dataclass(frozen=True)
+class EngineLines:
+    """The engine/motor lines of one record: where they are, whether they are there, how strong.
+
+    Attributes
+    ----------
+    harmonics : Harmonics
+        Fundamental (from ``rpm`` or tracked) and harmonics per frame.
+    contrast_db : ndarray, shape (nt, K)
+        Line-to-background contrast of each harmonic per frame (:func:`line_contrast`), as a running median over
+        ``persist_s`` of record (a line must persist; single noisy frames do not count) [dB].
+    running : ndarray of bool, shape (nt,)
+        Frames where at least one harmonic whose alias lies at or above ``alias_floor_hz`` stands out by
+        ``threshold_db`` or more: the engine runs and is seen.
+    present : ndarray of bool, shape (K,)
+        Harmonics seen (``threshold_db``) in at least ``min_share`` of the running frames *and* told apart there:
+        their alias at or above the floor (unless it never is) and not on a lower harmonic's alias (two bins and
+        2 Hz apart; a shared line is credited to the lower harmonic); none when not ``detected``.
+    distinct : ndarray of bool, shape (nt, K)
+        Frames where each harmonic's alias is apart from the aliases of all lower harmonics.
+    detected : bool
+        At least ``min_share`` of all frames are running frames: the record has engine lines.
+    nperseg, overlap
+        Spectrogram frames used.
+    source : str
+        ``"rpm"`` or ``"tracked"``.
+    threshold_db, alias_floor_hz, min_share, persist_s : float
+        The decision parameters (``threshold_db`` as used, calibrated or given).
+    """
+
+    harmonics: Harmonics
+    contrast_db: np.ndarray
+    running: np.ndarray
+    present: np.ndarray
+    distinct: np.ndarray
+    detected: bool
+    nperseg: int
+    overlap: float
+    source: str
+    threshold_db: float
+    alias_floor_hz: float
+    min_share: float
+    persist_s: float
+
+    @property
+    def running_share(self) -> float:
+        """Share of the frames in which the engine lines are seen [0–1]."""
+        return float(np.mean(self.running))
+
+    def visible(self) -> Harmonics:
+        """The present harmonics only, with their frequencies NaN outside the running frames (for plotting a track
+        only where there is a line); empty orders when not detected."""
+        import dataclasses
+
+        h = self.harmonics
+        keep = self.present if self.detected else np.zeros(h.orders.size, bool)
+
+        def cut(a):
+            a = a[:, keep].astype(float)
+            a[~self.running] = np.nan
+            return a
+
+        return dataclasses.replace(h, orders=h.orders[keep], freq=cut(h.freq), alias=cut(h.alias),
+                                   folded=h.folded[:, keep] & self.running[:, None],
+                                   amplitude=cut(h.amplitude))
+
+
+def _distinct(h: Harmonics, nperseg: int) -> np.ndarray:
+    """(nt, K) True where a harmonic's alias is at least two bins and 2 Hz away from the alias of every *lower*
+    harmonic. Where two aliases coincide (e.g. 2×40 Hz and 3×40 Hz both at 20 Hz when sampled at 100 Hz) the lines
+    cannot be told apart, and the line is credited to the lower harmonic."""
+    sep = 2.0 * max(h.fs / nperseg, 1.0)
+    d = np.abs(h.alias[:, :, None] - h.alias[:, None, :])  # (nt, K, K): harmonic i against j
+    lower = h.orders[None, :] < h.orders[:, None]  # (K, K): j is a lower harmonic than i
+    return np.all((d >= sep) | ~lower[None], axis=2)
+
+
+def _smoothed_contrast(x, fs, rpm, rpm_ratio, orders, nperseg, overlap, persist_s, harmonics_kw):
+    h = harmonics(x, fs, orders=orders, rpm=rpm, rpm_ratio=rpm_ratio, nperseg=nperseg, overlap=overlap,
+                  **harmonics_kw)
+    c = line_contrast(x, fs, h, nperseg=nperseg, overlap=overlap)
+    hop = (h.t[1] - h.t[0]) if h.t.size > 1 else 1.0
+    size = max(1, int(round(persist_s / hop))) | 1
+    if size > 1 and c.shape[0] > 1:
+        c = ndimage.median_filter(c, size=(size, 1), mode="nearest")
+    return h, c
+
+
+def engine_lines(x, fs, *, rpm=None, rpm_ratio: float = 1.0, orders=(1, 2, 3), threshold_db: float | None = None,
+                 alias_floor_hz: float = 10.0, min_share: float = 0.05, persist_s: float = 2.0,
+                 null_frames: int = 1000, max_frames: int = 4000, frame_s: float = 0.8,
+                 **harmonics_kw) -> EngineLines:
+    """Find, place and judge the engine lines of one record (any length, any sample rate).
+
+    Frames come from :func:`frame_layout`. The harmonics are placed from ``rpm`` when it is given, finite and
+    positive somewhere, otherwise tracked by :func:`harmonics` (which always returns *some* path, also on a record
+    without any engine). :func:`line_contrast`, as a running median over ``persist_s`` seconds, then says whether
+    the lines are really there: a frame is *running* when a harmonic with its alias at or above ``alias_floor_hz``
+    (below it motion dominates) stands ``threshold_db`` above the background, and the record has engine lines when
+    ``min_share`` of its frames run.
+
+    A track searched in noise finds the largest noise values, so its contrast is not that of noise at a fixed
+    position; how large it gets depends on the sample rate, the frames, the channel count and the orders. By default
+    the threshold is therefore calibrated on the record's own layout: the same search (or, with ``rpm``, the same
+    positions) on white noise of the record's shape (seeded, up to ``null_frames`` frames), whose 99.5th percentile
+    of the smoothed best contrast plus 1 dB — and at least 8 dB — is the threshold.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,) or (N, m)
+        Channels that see the engine (e.g. the three gyros and the three accelerometers; units do not matter).
+    fs : float
+        Sample rate [Hz].
+    rpm : array_like, shape (N,), optional
+        Engine speed [rev/min].
+    rpm_ratio, orders, **harmonics_kw
+        Passed to :func:`harmonics`.
+    threshold_db : float, optional
+        Fixed decision threshold [dB] instead of the calibrated one.
+    alias_floor_hz, min_share, persist_s
+        Decision parameters, see :class:`EngineLines`.
+    null_frames : int
+        Frames of the white-noise calibration record.
+    max_frames, frame_s
+        Passed to :func:`frame_layout`.
+
+    Returns
+    -------
+    EngineLines
+    """
+    x = _as_signal(x)
+    fs = _check_fs(fs)
+    if not 0.0 < min_share <= 1.0:
+        raise ValueError(f"min_share must be a fraction in (0, 1], got {min_share}")
+    nperseg, overlap = frame_layout(x.shape[0], fs, frame_s=frame_s, max_frames=max_frames)
+    use_rpm = None
+    if rpm is not None:
+        rpm = np.asarray(rpm, dtype=float)
+        if rpm.shape != (x.shape[0],):
+            raise ValueError(f"rpm must have one value per sample ({x.shape[0]}), got shape {rpm.shape}")
+        if np.all(np.isfinite(rpm)) and np.any(rpm > 0):
+            use_rpm = rpm
+    h, c = _smoothed_contrast(x, fs, use_rpm, rpm_ratio, orders, nperseg, overlap, persist_s, harmonics_kw)
+    usable = h.alias >= alias_floor_hz
+    if threshold_db is None:
+        hop = nperseg - int(overlap * nperseg)
+        n0 = min(x.shape[0], nperseg + hop * (int(null_frames) - 1))
+        noise = np.random.default_rng(0).standard_normal((n0,) + x.shape[1:])
+        r0 = None if use_rpm is None else use_rpm[:n0]
+        h0, c0 = _smoothed_contrast(noise, fs, r0, rpm_ratio, orders, nperseg, overlap, persist_s, harmonics_kw)
+        best0 = np.max(np.where(h0.alias >= alias_floor_hz, c0, -np.inf), axis=1)
+        best0 = best0[np.isfinite(best0)]
+        null = float(np.percentile(best0, 99.5)) if best0.size else 0.0
+        threshold_db = max(8.0, null + 1.0)
+    seen = c >= threshold_db
+    running = np.any(seen & usable, axis=1)
+    detected = bool(np.mean(running) >= min_share)
+    distinct = _distinct(h, nperseg)
+    present = np.zeros(h.orders.size, bool)
+    if detected:
+        for i in range(h.orders.size):
+            ok = usable[:, i] if np.any(running & usable[:, i]) else np.ones(h.t.size, bool)
+            present[i] = np.mean((seen[:, i] & distinct[:, i] & ok)[running]) >= min_share
+    return EngineLines(harmonics=h, contrast_db=c, running=running, present=present, distinct=distinct,
+                       detected=detected, nperseg=nperseg, overlap=overlap,
+                       source=h.source, threshold_db=float(threshold_db), alias_floor_hz=float(alias_floor_hz),
+                       min_share=float(min_share), persist_s=float(persist_s))
+
+
+def line_table(lines: EngineLines, signals: dict, *, halfwidth_hz: float = 2.0):
+    """The engine lines of a record, strongest first, over its running frames.
+
+    Parameters
+    ----------
+    lines : EngineLines
+    signals : dict name → array_like, shape (N,) or (N, m)
+        Signals (of the record ``lines`` was found on) whose line power is reported, e.g.
+        ``{"gyro [(°/s)²]": gyro_deg_s, "acc [(m/s²)²]": acc}``; scale them to the display unit first.
+    halfwidth_hz : float
+        Half-width of the band around each alias whose power is counted [Hz].
+
+    Returns
+    -------
+    DataFrame indexed by harmonic (``"k×f0"``), sorted by contrast: median true frequency ``k·f0`` [Hz], median
+    frequency where the line is seen [Hz] and its range, ``"seen as"`` (the true line, its alias, or both over the
+    record), share of running frames folded [%], share of running frames where the harmonic is apart from the
+    lower harmonics (``distinct [%]``; a shared line is credited to the lower one), and over those frames: seen [%] (contrast ≥ threshold), median contrast [dB] and per
+    signal the band power, the spectrogram power within ±``halfwidth_hz`` of the alias averaged over the frames and
+    summed over channels [signal unit²] (NaN for a harmonic never apart from the lower ones); and whether the
+    harmonic is present.
+    """
+    import pandas as pd
+
+    h = lines.harmonics
+    if not lines.detected:
+        raise ValueError("no engine lines detected in the record (too few running frames): nothing to tabulate")
+    sel = lines.running
+    apart = lines.distinct & sel[:, None]  # (nt, K)
+    rows = []
+    for i, k in enumerate(h.orders):
+        fold = h.folded[sel, i]
+        seen_as = "alias" if np.all(fold) else "direct" if not np.any(fold) else "direct, then alias"
+        ci = lines.contrast_db[apart[:, i], i]
+        rows.append({"harmonic": f"{k}×f0", "true [Hz]": np.median(h.freq[sel, i]),
+                     "seen at [Hz]": np.median(h.alias[sel, i]), "seen min [Hz]": np.min(h.alias[sel, i]),
+                     "seen max [Hz]": np.max(h.alias[sel, i]), "seen as": seen_as, "folded [%]": 100 * np.mean(fold),
+                     "distinct [%]": 100 * np.mean(lines.distinct[sel, i]),
+                     "seen [%]": 100 * np.mean(ci >= lines.threshold_db) if ci.size else np.nan,
+                     "contrast [dB]": np.median(ci) if ci.size else np.nan, "present": bool(lines.present[i])})
+    out = pd.DataFrame(rows).set_index("harmonic")
+    for name, x in signals.items():
+        x = _as_signal(x, name)
+        cols = x[:, None] if x.ndim == 1 else x
+        power = np.zeros(h.orders.size)
+        for c in range(cols.shape[1]):
+            f, t, Sx = spectrogram(cols[:, c], h.fs, nperseg=lines.nperseg, overlap=lines.overlap)
+            if t.size != h.t.size:
+                raise ValueError(f"{name} gives {t.size} frames but the lines have {h.t.size}")
+            df = f[1] - f[0]
+            near = np.abs(f[:, None, None] - h.alias[None, :, :]) <= halfwidth_hz  # (nf, nt, K)
+            near &= apart[None, :, :]
+            power += np.sum(Sx[:, :, None] * near, axis=(0, 1)) * df
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out[f"band power {name}"] = np.where(apart.any(axis=0), power / apart.sum(axis=0), np.nan)
+    return out.sort_values("contrast [dB]", ascending=False, na_position="last")
+
+
+def pass_band_exposure(lines: EngineLines, pass_edges=(4.0, 6.0, 16.0, 26.0, 36.0)):
+    """How often each *present* harmonic lands inside the pass band of low-pass filters with these edges.
+
+    Returns a DataFrame indexed by harmonic with, per edge [Hz], the share of the running frames in which the
+    harmonic is present and its alias (or true frequency, when not folded) lies below the edge [%], and the same
+    as seconds of record; absent harmonics count 0. This is the vibration no such low-pass filter can remove.
+    """
+    import pandas as pd
+
+    h = lines.harmonics
+    sel = lines.running
+    n = max(int(np.sum(sel)), 1)
+    hop = (h.t[1] - h.t[0]) if h.t.size > 1 else lines.nperseg / h.fs
+    rows = []
+    for i, k in enumerate(h.orders):
+        row = {"harmonic": f"{k}×f0", "present": bool(lines.present[i])}
+        for e in pass_edges:
+            inside = sel & (h.alias[:, i] < e) & bool(lines.present[i])
+            row[f"< {e:g} Hz [%]"] = 100.0 * np.sum(inside) / n
+            row[f"< {e:g} Hz [s]"] = float(np.sum(inside) * hop)
+        rows.append(row)
+    return pd.DataFrame(rows).set_index("harmonic")
+
+
 # --------------------------------------------------------------------------------------------------- plotting
 
 
@@ -439,7 +764,10 @@ def plot_spectrogram(ax, f, t, S, *, scale: float = 1.0, unit: str = "unit", har
             b = np.where(harmonics.folded[:, i], harmonics.alias[:, i], np.nan)
             ax.plot(harmonics.t, a, color="w", lw=0.8, label=f"{k}·f0" if i == 0 else None)
             ax.plot(harmonics.t, b, color="w", lw=0.8, ls="--", label="alias" if i == 0 else None)
-            ax.text(harmonics.t[-1], harmonics.alias[-1, i], f" {k}×", color="k", fontsize=8, va="center")
+            last = np.flatnonzero(np.isfinite(harmonics.alias[:, i]))
+            if last.size:  # label the line where it was last seen
+                j = last[-1]
+                ax.text(harmonics.t[j], harmonics.alias[j, i], f" {k}×", color="k", fontsize=8, va="center")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("frequency [Hz]")
     cb = ax.figure.colorbar(im, ax=ax)

@@ -137,3 +137,106 @@ def test_adaptive_weight_closed_form_on_steady_inputs(rate_dps, f_over_g, expect
     w = ev.adaptive_weight(log)
     assert w.index.equals(log.index) and w.name == "weight"
     assert w.iloc[-1] == pytest.approx(expected, abs=1e-6)
+
+
+def test_best_filters_ranks_each_mechanization():
+    idx = pd.MultiIndex.from_tuples([("a", "no filter"), ("a", "f1"), ("a", "f2"),
+                                     ("b", "no filter"), ("b", "f1"), ("b", "f2")], names=["dataset", "filter"])
+    tab = pd.DataFrame({"gyro": [1.0, 0.7, 0.9, 0.2, 0.3, 0.2], "acc": [2.0, 2.5, 1.2, 1.0, 0.4, 0.6]}, index=idx)
+    tab["mean"] = 0.5 * (tab["gyro"] + tab["acc"])
+    best = ev.best_filters(tab)
+    assert list(best.index) == [("a", "gyro"), ("a", "acc"), ("b", "gyro"), ("b", "acc")]
+    assert best.loc[("a", "gyro"), "best filter"] == "f1"
+    assert best.loc[("a", "gyro"), "improvement"] == pytest.approx(0.3)
+    assert best.loc[("a", "acc"), "best filter"] == "f2"
+    assert best.loc[("a", "acc"), "no filter"] == pytest.approx(2.0)
+    # a tie keeps the unfiltered solution (no gain from filtering)
+    assert best.loc[("b", "gyro"), "best filter"] == "no filter"
+    assert best.loc[("b", "gyro"), "improvement"] == 0.0
+    assert best.loc[("b", "acc"), "best"] == pytest.approx(0.4)
+    assert ev.best_filters(tab, ("mean",)).loc[("a", "mean"), "best filter"] == "f2"
+    with pytest.raises(ValueError, match="no column"):
+        ev.best_filters(tab, ("yaw",))
+    with pytest.raises(ValueError, match="no filter"):
+        ev.best_filters(tab.drop(index=("a", "no filter")))
+    with pytest.raises(ValueError, match="performance_table"):
+        ev.best_filters(tab.reset_index())
+
+
+def test_best_filters_on_a_performance_table():
+    tab = ev.performance_table({"roll": _rolling_log(noise=0.002)}, {"mean": _Mean()})
+    best = ev.best_filters(tab)
+    # the smoothing filter lowers the accelerometer error of the noisy log (see above): it is the best there
+    assert best.loc[("roll", "acc"), "best filter"] == "mean"
+    assert best.loc[("roll", "acc"), "improvement"] == pytest.approx(
+        tab.loc[("roll", "no filter"), "acc"] - tab.loc[("roll", "mean"), "acc"])
+
+
+def _engine_log(fs, seconds, f_lo, f_hi, seed=1):
+    """A level, still sensor whose gyro_x carries an engine line at a fundamental ramping from f_lo to f_hi [Hz]."""
+    t = np.arange(int(seconds * fs)) / fs
+    f0 = f_lo + (f_hi - f_lo) * t / seconds
+    ph = 2 * math.pi * np.cumsum(f0) / fs
+    w = np.zeros((len(t), 3))
+    w[:, 0] = 0.05 * np.cos(ph) + 0.02 * np.cos(2 * ph) + 0.01 * np.cos(3 * ph)
+    log = _log(t, np.repeat(np.eye(3)[None], len(t), axis=0), w, ref=False)
+    log["rpm"] = 60 * f0
+    return log
+
+
+@pytest.mark.parametrize("f_hi, slow", [(52.0, True), (120.0, False)])
+def test_rpm_notch_auto_update_rate(f_hi, slow):
+    log = _engine_log(1000.0, 10.0, 50.0, f_hi)
+    auto = ev.rpm_notch(log, update_hz="auto")
+    fixed = ev.rpm_notch(log)  # harmonic_notch's default update rate
+    # the fundamental moves by (f_hi - 50)/10 Hz/s: the third harmonic three times as fast
+    shift_per_s = 3 * (f_hi - 50.0) / 10.0
+    assert auto.info["update_hz"] == pytest.approx(
+        min(max(shift_per_s / (ev.AUTO_SHIFT * 8.0), ev.AUTO_UPDATE_HZ[0]), ev.AUTO_UPDATE_HZ[1]), rel=0.05)
+    assert (auto.info["update_hz"] < 5) == slow
+    x = log["gyro_x"].to_numpy()
+    sl = slice(2000, None)
+    pad = int(att.FILTER_PAD * 1000.0)  # the notch is timed for mechanize, which starts filters FILTER_PAD s early
+    for flt in (auto, fixed):
+        y = flt.apply(np.concatenate([np.zeros(pad), x])[:, None])[pad:, 0]
+        assert 10 * np.log10(np.mean(y[sl] ** 2) / np.mean(x[sl] ** 2)) < -20.0  # the engine line is removed
+    assert ev.rpm_notch(log.drop(columns="rpm"), update_hz="auto") is None
+    with pytest.raises(ValueError, match="update_hz"):
+        ev.rpm_notch(log, update_hz="fast")
+
+
+def test_plot_performance_title():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tab = ev.performance_table({"roll": _rolling_log()}, {"mean": _Mean()})
+    fig, (a, b) = plt.subplots(1, 2)
+    ev.plot_performance(a, tab, "roll")
+    ev.plot_performance(b, tab, "roll", title="")
+    assert a.get_title() == "roll" and b.get_title() == ""
+    assert len(a.patches) == 3 * 2  # gyro, acc, mean bars for no filter and the one filter
+    plt.close(fig)
+
+
+def test_plot_runs_thins_long_runs_and_checks_lengths():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.arange(50001) / 100.0
+    a = pd.DataFrame({"roll": np.sin(t), "pitch": np.cos(t)}, index=pd.Index(t, name="t"))
+    b = a * 0.5
+    fig, axes = plt.subplots(2, 1)
+    ev.plot_runs(axes, {"a": a, "b": b}, ref=a, colors={"b": "red"}, max_points=1000)
+    lines = axes[0].get_lines()
+    assert [ln.get_label() for ln in lines] == ["reference", "a", "b"]
+    assert all(len(ln.get_xdata()) <= 1000 for ln in lines)
+    # thinned, not resampled: every plotted point is a sample (in degrees)
+    x, y = lines[2].get_data()
+    np.testing.assert_allclose(y, np.degrees(0.5 * np.sin(x)), atol=1e-9)
+    assert lines[2].get_color() == "red"
+    assert axes[1].get_ylabel() == "pitch [°]"
+    with pytest.raises(ValueError, match="length"):
+        ev.plot_runs(axes, {"a": a, "short": b.iloc[:10]})
+    plt.close(fig)

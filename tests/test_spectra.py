@@ -118,3 +118,130 @@ def test_harmonics_pools_channels():
     h = S.harmonics(both, FS)
     assert np.median(np.abs(h.f0 - np.interp(h.t, t, f0))) < 0.2
     assert h.amplitude.shape == (h.t.size, 3, 2)
+
+
+# ------------------------------------------------------------------------------- engine lines of one record
+
+
+@pytest.mark.parametrize("fs,n,nperseg", [(320.0, 20_000, 256), (100.0, 2_000, 128), (1000.0, 20_000, 1024),
+                                          (100.0, 100, 100)])
+def test_frame_layout_frames_and_bounded_count(fs, n, nperseg):
+    nps, ov = S.frame_layout(n, fs)
+    assert nps == nperseg
+    if n > 4 * nps:
+        assert ov == 0.75
+    _, t, _ = S.spectrogram(np.zeros(n), fs, nperseg=nps, overlap=ov)
+    assert t.size >= 1
+    # a 40-minute record at 1 kHz stays within max_frames
+    nps, ov = S.frame_layout(2_400_000, 1000.0, max_frames=4000)
+    hop = nps - int(ov * nps)
+    assert (2_400_000 - nps) // hop + 1 <= 4000
+    with pytest.raises(ValueError, match="short"):
+        S.frame_layout(4, fs)
+
+
+def test_line_contrast_of_a_tone_matches_closed_form():
+    # Hann-windowed density periodogram of a bin-centred tone of amplitude a: a²·N/(3·fs); the background is the
+    # median of a white-noise periodogram, (2σ²/fs)·ln 2 (an exponential variable's median)
+    rng = np.random.default_rng(5)
+    n_seg, a, sigma = 256, 0.1, 0.01
+    f_line = 100 * FS / n_seg  # bin 100: 125 Hz
+    t = np.arange(int(60 * FS)) / FS
+    x = a * np.sin(2 * np.pi * f_line * t) + sigma * rng.standard_normal(t.size)
+    h = S.harmonics(x, FS, rpm=np.full(t.size, 60 * f_line), orders=(1,), nperseg=n_seg, overlap=0.75)
+    c = S.line_contrast(x, FS, h, nperseg=n_seg, overlap=0.75)
+    expected = 10 * np.log10(a**2 * n_seg / (3 * FS) / (2 * sigma**2 / FS * np.log(2)))
+    assert np.median(c[:, 0]) == pytest.approx(expected, abs=1.0)
+    # pure noise at a position fixed in advance: a few dB only
+    h0 = S.harmonics(rng.standard_normal((t.size, 2)), FS, rpm=np.full(t.size, 6000.0), nperseg=n_seg,
+                     overlap=0.75)
+    c0 = S.line_contrast(rng.standard_normal((t.size, 2)), FS, h0, nperseg=n_seg, overlap=0.75)
+    assert np.median(c0) < 6.0
+    with pytest.raises(ValueError, match="frames"):
+        S.line_contrast(x[:5000], FS, h, nperseg=n_seg, overlap=0.75)
+
+
+@pytest.mark.parametrize("fs", [100.0, 320.0, 1000.0])
+def test_engine_lines_not_found_in_noise(fs):
+    rng = np.random.default_rng(int(fs))
+    x = rng.standard_normal((int(120 * fs), 6)) * [0.01, 0.01, 0.01, 0.1, 0.1, 0.1]
+    x[:, 3:] += 0.5 * np.sin(2 * np.pi * 0.3 * np.arange(x.shape[0]) / fs)[:, None]  # slow motion
+    lines = S.engine_lines(x, fs)
+    assert lines.source == "tracked" and not lines.detected and lines.threshold_db >= 8.0
+    assert lines.running_share < 0.02 and not np.any(lines.present)
+    with pytest.raises(ValueError, match="no engine lines"):
+        S.line_table(lines, {"x": x})
+    # a threshold set below the noise finds 'lines' everywhere: the decision is the threshold's
+    assert S.engine_lines(x, fs, threshold_db=0.0).running_share > 0.9
+
+
+def test_engine_lines_found_where_engine_runs():
+    t, f0, x, amps = engine(seconds=60.0)
+    x = x.copy()
+    off = t < 20.0  # engine off for the first 20 s
+    x[off] = 0.5 * np.sin(2 * np.pi * 0.4 * t[off]) + 0.003 * np.random.default_rng(9).standard_normal(off.sum())
+    rpm = np.where(off, 0.0, 60 * f0)
+    for r in (None, rpm):
+        lines = S.engine_lines(x, FS, rpm=r)
+        assert lines.detected and lines.source == ("tracked" if r is None else "rpm")
+        h = lines.harmonics
+        assert np.mean(lines.running[h.t < 18.0]) < 0.1 and np.mean(lines.running[h.t > 22.0]) > 0.95
+        assert lines.running_share == pytest.approx(2 / 3, abs=0.05)
+        assert np.all(lines.present)
+    # an unusable speed record (NaN) falls back to tracking
+    bad = rpm.copy()
+    bad[5] = np.nan
+    assert S.engine_lines(x, FS, rpm=bad).source == "tracked"
+    with pytest.raises(ValueError, match="rpm"):
+        S.engine_lines(x, FS, rpm=rpm[:10])
+
+
+def test_line_table_and_pass_band_exposure_of_a_steady_engine():
+    # f0 = 110 Hz at 320 Hz: the 2nd harmonic is seen at 100 Hz, the 3rd at 10 Hz (330 − 320)
+    rng = np.random.default_rng(3)
+    t = np.arange(int(40 * FS)) / FS
+    amps = (0.2, 0.05, 0.1)
+    x = sum(a * np.cos(2 * np.pi * (k + 1) * 110.0 * t) for k, a in enumerate(amps)) + 0.003 * rng.standard_normal(t.size)
+    lines = S.engine_lines(x, FS, rpm=np.full(t.size, 6600.0))
+    tab = S.line_table(lines, {"x": x, "10x": 10 * x})
+    assert list(tab.index) == ["1×f0", "3×f0", "2×f0"]  # by contrast, i.e. by amplitude here
+    assert tab.loc["3×f0", "seen at [Hz]"] == pytest.approx(10.0) and tab.loc["3×f0", "seen as"] == "alias"
+    assert tab.loc["1×f0", "seen as"] == "direct" and tab.loc["2×f0", "true [Hz]"] == pytest.approx(220.0)
+    for k, a in zip(("1×f0", "2×f0", "3×f0"), amps):  # a sinusoid's power a²/2
+        assert tab.loc[k, "band power x"] == pytest.approx(a**2 / 2, rel=0.05)
+        assert tab.loc[k, "band power 10x"] == pytest.approx(100 * tab.loc[k, "band power x"])
+    exp = S.pass_band_exposure(lines, (6.0, 16.0))
+    assert exp.loc["3×f0", "< 16 Hz [%]"] == 100.0 and exp.loc["3×f0", "< 6 Hz [%]"] == 0.0
+    assert exp.loc["1×f0", "< 16 Hz [%]"] == 0.0 and exp.loc["2×f0", "< 16 Hz [%]"] == 0.0
+    assert exp.loc["3×f0", "< 16 Hz [s]"] == pytest.approx(40.0, abs=1.5)
+
+
+def test_visible_keeps_present_orders_where_running():
+    t, f0, x, _ = engine(seconds=40.0)
+    x = x.copy()
+    x[t < 15.0] = 0.003 * np.random.default_rng(2).standard_normal(int((t < 15.0).sum()))
+    lines = S.engine_lines(x, FS, rpm=60 * f0)
+    v = lines.visible()
+    assert v.orders.tolist() == lines.harmonics.orders[lines.present].tolist()
+    assert np.all(np.isnan(v.alias[~lines.running])) and np.all(np.isfinite(v.alias[lines.running]))
+    np.testing.assert_allclose(v.alias[lines.running], lines.harmonics.alias[lines.running][:, lines.present])
+    assert not np.any(v.folded[~lines.running])
+
+
+def test_coinciding_aliases_are_not_claimed_as_lines():
+    # at 100 Hz a 40 Hz engine's 2nd (80 Hz) and 3rd (120 Hz) harmonics both appear at 20 Hz; only the first two
+    # orders exist here, so the 3rd must not be reported present from the 2nd's line
+    fs = 100.0
+    t = np.arange(int(120 * fs)) / fs
+    f0 = np.where(t < 60, 40.0, 36.0)  # at 36 Hz they separate: 2nd at 28 Hz, 3rd at 8 Hz
+    ph = 2 * np.pi * np.cumsum(f0) / fs
+    x = 0.2 * np.cos(ph) + 0.1 * np.cos(2 * ph) + 0.003 * np.random.default_rng(1).standard_normal(t.size)
+    lines = S.engine_lines(x, fs, rpm=60 * f0)
+    assert lines.present.tolist() == [True, True, False]
+    h = lines.harmonics
+    cruise = (h.t > 5) & (h.t < 55)  # 2nd and 3rd on top of each other: the line is credited to the 2nd
+    assert np.all(lines.distinct[cruise, :2]) and not np.any(lines.distinct[cruise, 2])
+    tab = S.line_table(lines, {"x": x})
+    assert tab.loc["2×f0", "band power x"] == pytest.approx(0.1**2 / 2, rel=0.1)
+    assert tab.loc["3×f0", "band power x"] < 0.01 * 0.1**2 / 2
+    assert tab.index[-1] == "3×f0"
