@@ -36,14 +36,14 @@ from pathlib import Path
 import numpy as np
 
 from . import adis16405 as adis
+from .attitude import EARTH_RATE, normal_gravity
 from .io import make_log, save_log
 from .rotations import euler_rates_to_body, euler_to_dcm, wrap_angle
 
 #: Bumped whenever a data set changes, so cached files are regenerated.
-VERSION = 6
+VERSION = 7
 
 G0 = 9.80665
-_EARTH_RATE = 7.292115e-5  # rad/s (WGS-84)
 #: The thesis's site (CTU Prague) [deg, deg, m].
 SITE = (50.08, 14.42, 250.0)
 
@@ -132,14 +132,6 @@ def adis_output(gyro: np.ndarray, acc: np.ndarray):
     return g, a
 
 
-def _gravity(lat_deg: float, h: float) -> float:
-    """WGS-84 normal gravity (Somigliana, with the free-air height term) [m/s²]."""
-    s2 = np.sin(np.deg2rad(lat_deg)) ** 2
-    g = 9.7803253359 * (1 + 0.00193185265241 * s2) / np.sqrt(1 - 0.00669437999013 * s2)
-    return g * (1 - 2 * h / 6378137.0 * (1 + 0.00335281066474 + 0.00344978600308 - 2 * 0.00335281066474 * s2)
-                + 3 * h**2 / 6378137.0**2)
-
-
 # --------------------------------------------------------------------------------------------- kinematics
 
 _OVERSAMPLE = 8
@@ -163,10 +155,10 @@ def kinematics(n: int, fs: float, euler_fn, accel_n_fn=None, *, lat_deg=SITE[0],
     w_nb = euler_rates_to_body(ang[:, 0], ang[:, 1], rates[:, 0], rates[:, 1], rates[:, 2])
     c_bn = euler_to_dcm(ang[:, 0], ang[:, 1], ang[:, 2])
     lat = np.deg2rad(lat_deg)
-    w_ie_n = _EARTH_RATE * np.array([np.cos(lat), 0.0, -np.sin(lat)])
+    w_ie_n = EARTH_RATE * np.array([np.cos(lat), 0.0, -np.sin(lat)])
     gyro = w_nb + np.einsum("nji,j->ni", c_bn, w_ie_n)
     a_n = np.zeros((n, 3)) if accel_n_fn is None else accel_n_fn(t)
-    g_n = np.array([0.0, 0.0, _gravity(lat_deg, h)])
+    g_n = np.array([0.0, 0.0, float(normal_gravity(lat_deg, h))])
     acc = np.einsum("nji,nj->ni", c_bn, a_n - g_n)
     ang[:, 2] = wrap_angle(ang[:, 2])
     return t, gyro, acc, ang
