@@ -50,6 +50,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .adis16405 import LOG_MAGIC as ACQ_MAGIC
+
 GYRO = ["gyro_x", "gyro_y", "gyro_z"]
 ACC = ["acc_x", "acc_y", "acc_z"]
 MAG = ["mag_x", "mag_y", "mag_z"]
@@ -68,7 +70,6 @@ COLUMNS = list(UNITS)
 #: Columns where a missing value (NaN) is allowed: a reference may drop out; a sensor sample may not.
 NULLABLE = set(REF) | {"rpm"}
 MAGIC = "# imuvib-log v1"
-ACQ_MAGIC = "# imuvib-adis16405-log"
 #: A step in time larger than this many nominal periods is reported as a gap.
 GAP_FACTOR = 1.5
 
