@@ -801,6 +801,19 @@ def rms_error(est, ref, angles=("roll", "pitch"), *, source="gyro") -> float:
     return math.sqrt(total / count)
 
 
+def initial_heading(log) -> float:
+    """Initial yaw [rad] to start a mechanization with: the log's first finite ``ref_yaw``, else 0.
+
+    The accelerometers cannot observe heading, so without a reference the solution starts at yaw 0 (north).
+    """
+    if "ref_yaw" in log.columns:
+        yaw = np.asarray(log["ref_yaw"], float)
+        ok = np.flatnonzero(np.isfinite(yaw))
+        if ok.size:
+            return float(yaw[ok[0]])
+    return 0.0
+
+
 def reference_angles(log, mech, reference="auto") -> pd.DataFrame:
     """The reference attitude for scoring ``mech`` (a :func:`mechanize` result) of ``log``.
 

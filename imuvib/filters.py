@@ -466,9 +466,14 @@ def _tv_notch(x, track, harmonics, bw, fs, fold, f_min, block):
         xin = y.copy()
         xh = np.repeat(xin[:1], 2, axis=0)  # x[n-1], x[n-2]: steady state of the first sample
         yh = xh.copy()
-        for ib, s0 in enumerate(starts):
-            s1 = min(s0 + block, n)
-            fc = centres[ib, kk]
+        # consecutive blocks with the same centre (or all off) run as one: the same filter, one lfilter call
+        ck = centres[:, kk]
+        same = (ck[1:] == ck[:-1]) | (np.isnan(ck[1:]) & np.isnan(ck[:-1]))
+        first = np.flatnonzero(np.r_[True, ~same])
+        for ib, g0 in enumerate(first):
+            s0 = starts[g0]
+            s1 = starts[first[ib + 1]] if ib + 1 < len(first) else n
+            fc = ck[g0]
             xb = xin[s0:s1]
             if np.isfinite(fc):
                 b, a = _notch_ba(fc, bw, fs)
@@ -624,21 +629,71 @@ def thesis_filters(fs, *, iir_family: str = "ellip", max_order: int = 150, rippl
     for i, (fp, fst) in enumerate(THESIS_EDGES, 1):
         out[f"FIR#{i}"] = fir_lowpass(fs, fp, fst, ripple_db=ripple_db, atten_db=atten_db, max_order=max_order,
                                       name=f"FIR#{i}")
-    for i, (fp, fst) in enumerate(THESIS_EDGES, 1):
-        out[f"IIR#{i}"] = iir_lowpass(fs, fp, fst, ripple_db=ripple_db, atten_db=atten_db, family=iir_family,
-                                      name=f"IIR#{i}")
-    for i, n in enumerate(THESIS_MA_ORDERS, 1):
-        out[f"MA#{i}"] = moving_average(max(2, int(round(n * fs / THESIS_FS))), fs=fs, name=f"MA#{i}")
+    for i in range(1, len(THESIS_EDGES) + 1):
+        out[f"IIR#{i}"] = _thesis_iir(fs, i, iir_family, ripple_db, atten_db)
+    for i in range(1, len(THESIS_MA_ORDERS) + 1):
+        out[f"MA#{i}"] = _thesis_ma_filter(fs, i)
     out["Wavelet"] = wavelet_filter(fs, probe_amplitude=wavelet_probe_amplitude, name="Wavelet", **THESIS_WAVELET)
     return out
 
 
+def _thesis_iir(fs, i, family="ellip", ripple_db=1.0, atten_db=80.0) -> Filter:
+    fp, fst = THESIS_EDGES[i - 1]
+    return iir_lowpass(fs, fp, fst, ripple_db=ripple_db, atten_db=atten_db, family=family, name=f"IIR#{i}")
+
+
+def _thesis_ma_filter(fs, i) -> Filter:
+    return moving_average(max(2, int(round(THESIS_MA_ORDERS[i - 1] * fs / THESIS_FS))), fs=fs, name=f"MA#{i}")
+
+
+def thesis_recommended(fs) -> tuple[Filter, Filter]:
+    """The thesis's recommended pair at sample rate ``fs`` [Hz]: ``(IIR#3, MA#3)`` of :func:`thesis_filters`, the
+    elliptic 16/24 Hz low-pass for the gyroscopes and the 100-sample (at 320 Hz) moving average for the
+    accelerometers — designed alone, without the other fourteen."""
+    return _thesis_iir(float(fs), 3), _thesis_ma_filter(float(fs), 3)
+
+
+def flight_controller_filters(fs, f0=None) -> dict[str, Filter]:
+    """The modern alternatives the filter chapter sets against the thesis's low-passes, at ``fs`` [Hz], by name.
+
+    ``"light low-pass"``: minimum-order Butterworth, 20 Hz pass band, 20 dB at 60 Hz — third order, like the
+    20–40 Hz two-pole gyro low-passes of ArduPilot and PX4; at rates where those edges do not fit below the Nyquist
+    frequency, the pass edge is at most 0.2 fs and the stop edge at most 0.45 fs. With the engine fundamental ``f0`` (a number, a per-sample track or
+    :class:`~imuvib.spectra.Harmonics`) also ``"notch bank (tracked)"`` (:func:`harmonic_notch` on harmonics 1–3,
+    8 Hz wide, none below 10 Hz), ``"notch bank, 4 Hz wide, down to 5 Hz"`` and ``"notch bank + light low-pass"``.
+    """
+    light = iir_lowpass(fs, min(20.0, 0.2 * fs), min(60.0, 0.45 * fs), atten_db=20.0, family="butter",
+                        name="light low-pass")
+    if f0 is None:
+        return {"light low-pass": light}
+    bank = harmonic_notch(fs, f0, harmonics=(1, 2, 3), bandwidth_hz=8.0, name="notch bank (tracked)")
+    low = harmonic_notch(fs, f0, harmonics=(1, 2, 3), bandwidth_hz=4.0, f_min=5.0, name="notch bank, 4 Hz wide, down to 5 Hz")
+    return {"notch bank (tracked)": bank, "notch bank, 4 Hz wide, down to 5 Hz": low, "light low-pass": light,
+            "notch bank + light low-pass": cascade(bank, light)}
+
+
 # ------------------------------------------------------------------------------------------------------ tables
 
+#: The vibration band of the thesis's engine and motor harmonics [Hz] (chapter 2: 40–150 Hz).
+VIBRATION_BAND = (40.0, 150.0)
 
-def summary(filters, freqs=(2.0, 10.0), band=(40.0, 150.0)) -> pd.DataFrame:
+
+def vibration_band(fs, band=VIBRATION_BAND) -> tuple[float, float]:
+    """The vibration band [Hz] to measure residual vibration in at sample rate ``fs`` [Hz]: ``band`` clipped to the
+    Nyquist frequency, its lower edge at most fs/4 — 40–150 Hz at 320 Hz and above, 40–100 Hz at 200 Hz,
+    25–50 Hz at 100 Hz. Below the thesis's rate the harmonics alias, so what a low-rate log holds near Nyquist is
+    the folded vibration."""
+    fs = float(fs)
+    if not fs > 0:
+        raise ValueError(f"fs must be positive, got {fs}")
+    return float(min(band[0], fs / 4)), float(min(band[1], fs / 2))
+
+
+
+def summary(filters, freqs=(2.0, 10.0), band=None) -> pd.DataFrame:
     """One row per filter: kind, causality, order, group delay [ms] and gain [dB] at ``freqs`` [Hz], achieved
-    ripple/attenuation (when designed to a spec) and the worst-case attenuation in ``band`` [Hz].
+    ripple/attenuation (when designed to a spec) and the worst-case attenuation in ``band`` [Hz] (default: the
+    :func:`vibration_band` of each filter's rate; the band is clipped to fs/2).
 
     ``filters`` is a dict name → Filter or a sequence of Filters.
     """
@@ -648,9 +703,9 @@ def summary(filters, freqs=(2.0, 10.0), band=(40.0, 150.0)) -> pd.DataFrame:
         freqs_a = np.asarray(freqs, dtype=float)
         gd = flt.group_delay(freqs_a) * 1e3
         g = 20 * np.log10(np.abs(flt.response(freqs_a)))
-        hi = min(band[1], 0.5 * flt.fs)
-        fb = np.linspace(band[0], hi, 400)
-        worst = -20 * np.log10(np.max(np.abs(flt.response(fb)))) if band[0] < hi else np.nan
+        lo, hi = vibration_band(flt.fs) if band is None else (band[0], min(band[1], 0.5 * flt.fs))
+        fb = np.linspace(lo, hi, 400)
+        worst = -20 * np.log10(np.max(np.abs(flt.response(fb)))) if lo < hi else np.nan
         row = dict(filter=key, kind=flt.kind, causal=flt.causal, order=flt.order)
         for fi, d, gi in zip(freqs_a, gd, g):
             row[f"delay {fi:g} Hz [ms]"] = d
@@ -659,19 +714,20 @@ def summary(filters, freqs=(2.0, 10.0), band=(40.0, 150.0)) -> pd.DataFrame:
         row["ripple [dB]"] = flt.info.get("ripple_achieved_db", np.nan)
         row["atten [dB]"] = flt.info.get("atten_achieved_db", np.nan)
         row["meets spec"] = flt.info.get("meets_spec", None)
-        row[f"min atten {band[0]:g}–{hi:g} Hz [dB]"] = worst
+        row[f"min atten {lo:g}–{hi:g} Hz [dB]"] = worst
         rows.append(row)
     return pd.DataFrame(rows).set_index("filter")
 
 
-def vibration_table(filters, x, fs, *, band=(40.0, 150.0), alias_band=(10.0, 30.0), motion_band=(0.1, 5.0),
+def vibration_table(filters, x, fs, *, band=None, alias_band=(10.0, 30.0), motion_band=(0.1, 5.0),
                     freqs=(2.0, 10.0), skip_s: float = 2.0, zero_phase: bool = False, harmonics=None) -> pd.DataFrame:
     """Residual vibration and cost of each filter on a signal ``x`` (``(N,)`` or ``(N, m)``, summed over columns).
 
-    Columns: residual power (filtered/raw) in the vibration ``band``, in the ``alias_band`` where folded harmonics
+    Columns: residual power (filtered/raw) in the vibration ``band`` (default :func:`vibration_band` of ``fs``;
+    clipped to fs/2; the column is named after the band, e.g. ``residual 40–150 Hz [dB]``), in the ``alias_band`` where folded harmonics
     land and in the ``motion_band`` (0 dB = motion kept) [dB], all from :func:`imuvib.spectra.psd` after dropping
     ``skip_s`` seconds at both ends (start-up transients); with ``harmonics`` (a :class:`~imuvib.spectra.Harmonics`
-    of ``x``) also the residual power in the tracked lines (:func:`imuvib.spectra.line_power`, whole record);
+    or :class:`~imuvib.spectra.EngineLines` of ``x``) also the residual power in the tracked lines (:func:`imuvib.spectra.line_power`, whole record);
     and the group delay at ``freqs`` [ms].
     """
     from .spectra import band_power, line_power
@@ -680,6 +736,7 @@ def vibration_table(filters, x, fs, *, band=(40.0, 150.0), alias_band=(10.0, 30.
     k = int(round(skip_s * fs))
     sl = slice(k, x.shape[0] - k) if x.shape[0] > 2 * k + 16 else slice(None)
     items = filters.items() if isinstance(filters, dict) else ((f.name, f) for f in filters)
+    band = vibration_band(fs) if band is None else band
     hi = min(band[1], 0.5 * fs)
 
     def bp(s, lo, up):

@@ -4,14 +4,18 @@
 
 * ``--log`` — a motion log (a flight, a vibration test): runs the data chapter (the log's time series and
   metadata), the spectra chapter (spectra, tracked engine harmonics and their aliases), the filter-design chapter
-  (filter comparison, residual vibration and the tuning panel's default view; only for logs sampled at 300 Hz or
-  more, since it measures residual vibration in 40–150 Hz) and the filter-performance and
+  (the filters designed at the log's rate, its residual vibration in ``filters.vibration_band`` of that rate, and
+  the tuning panel's default view on it) and the filter-performance and
   feedback chapters (error tables against the log's ``ref_*`` attitude, or
   against the initial accelerometer alignment held constant when it has none).
 * ``--static`` — a static log: runs the noise-analysis chapter on it. At least one of the two is needed.
 * ``--out`` — output folder (default ``report/``): the executed notebooks in ``DIR/notebooks/`` and the book in
   ``DIR/_build/html/``.
 * ``--timeout`` — the per-cell execution limit [s] (default 600).
+* ``--full`` — also re-run each chapter's sections on the bundled data (the thesis reproduction). By default a
+  report leaves out the cells tagged ``bundled``, which do not depend on the given log, so it shows the chapter's
+  introduction and its analysis of the given log only (the thesis comparison is the same in every report and is in
+  the book).
 
 Any file :func:`imuvib.io.load_log` reads works, including the acquisition script's output. Each log is read
 and checked before anything runs: a broken log ends the command at once with the loader's message (exit 2) and
@@ -47,22 +51,44 @@ class Chapter:
     notebook: str
     kind: str
     param: str = "log"
-    #: Lowest sample rate [Hz] the chapter's analysis supports (the filter-design chapter measures residual
-    #: vibration in 40–150 Hz, which needs fs ≥ 300 Hz).
+    #: Lowest sample rate [Hz] the chapter's analysis supports (0: any; every chapter now adapts to the log's rate).
     min_fs: float = 0.0
 
 
 #: The chapters a report can run, in book order. Each has a ``log`` parameter: the noise chapter analyses it
-#: throughout; the others reproduce the thesis on the bundled data and apply their analysis to ``log`` in their
-#: last section, "The analysis on one log" (the filter-design chapter uses it for its comparison and panel).
+#: throughout; the others reproduce the thesis on the bundled data (cells tagged ``bundled``) and apply their
+#: analysis to ``log`` in the section "The analysis on one log" (the filter-design chapter also in its panel).
 CHAPTERS = (
     Chapter("00_data", "motion"),
     Chapter("01_noise_analysis", "static"),
     Chapter("02_vibration_spectra", "motion"),
-    Chapter("03_filter_design", "motion", min_fs=300.0),
+    Chapter("03_filter_design", "motion"),
     Chapter("04_filter_performance", "motion"),
     Chapter("05_feedback_tuning", "motion"),
 )
+
+
+#: Cell tag of the cells that work on the bundled data sets only (the thesis reproduction): a report leaves them out.
+BUNDLED_TAG = "bundled"
+
+
+def report_notebook(nb, *, full: bool = False):
+    """The notebook a report executes: ``nb`` (an ``nbformat`` notebook, modified in place and returned) without the
+    cells tagged :data:`BUNDLED_TAG`, and with a note after the title saying so. With ``full`` it is left whole."""
+    import nbformat
+
+    if full:
+        return nb
+    kept = [c for c in nb.cells if BUNDLED_TAG not in c.metadata.get("tags", [])]
+    dropped = len(nb.cells) - len(kept)
+    if dropped:
+        note = nbformat.v4.new_markdown_cell(
+            f"*In this report the chapter's {dropped} cell{'s' if dropped != 1 else ''} on the bundled data sets (the thesis reproduction) are "
+            "left out: what follows is computed from the given log. Run `python -m imuvib report` with `--full` to "
+            "include them.*")
+        kept.insert(1 if kept and kept[0].cell_type == "markdown" else 0, note)
+    nb.cells = kept
+    return nb
 
 
 class ReportError(RuntimeError):
@@ -110,12 +136,16 @@ def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dic
     shutil.copytree(ROOT / "_assets", out / "_assets", dirs_exist_ok=True)
 
 
-def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool = True, echo=print) -> Path:
+def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool = True, full: bool = False,
+        echo=print) -> Path:
     """Execute the applicable chapters on ``logs`` (``{"motion": path, "static": path}``) into ``out``.
+
+    Without ``full`` the cells tagged ``bundled`` are left out (:func:`report_notebook`).
 
     Returns the path of the rendered ``index.html`` (or of the notebooks folder when ``build`` is false).
     Raises :class:`imuvib.io.LogFormatError` for an unreadable log, :class:`ReportError` for a failing cell.
     """
+    import nbformat
     import papermill as pm
 
     logs = {k: Path(v).resolve() for k, v in logs.items() if v is not None}
@@ -138,8 +168,9 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
         dst = nb_dir / src.name
         echo(f"[{k}/{len(chapters)}] {ch.notebook} on {log.name} ...", end="", flush=True)
         t0 = time.perf_counter()
+        nb = report_notebook(nbformat.read(src, as_version=4), full=full)
         try:
-            pm.execute_notebook(str(src), str(dst), parameters={ch.param: str(log)}, cwd=str(ROOT / "notebooks"),
+            pm.execute_notebook(nb, str(dst), parameters={ch.param: str(log)}, cwd=str(ROOT / "notebooks"),
                                 kernel_name="python3", execution_timeout=timeout, progress_bar=False,
                                 report_mode=False, log_output=False)
         except pm.PapermillExecutionError as e:
@@ -172,13 +203,16 @@ def main(argv=None) -> int:
     p.add_argument("--static", help="a static log: the noise-analysis chapter")
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.add_argument("--timeout", type=float, default=600.0, help="per-cell execution limit in seconds (default 600)")
+    p.add_argument("--full", action="store_true",
+                   help="also re-run the chapters' sections on the bundled data (the thesis reproduction)")
     args = p.parse_args(argv)
     if not (args.log or args.static):
         p.error("give --log FILE and/or --static FILE")
     from .io import LogFormatError
 
     try:
-        index = run({"motion": args.log, "static": args.static}, Path(args.out), timeout=args.timeout)
+        index = run({"motion": args.log, "static": args.static}, Path(args.out), timeout=args.timeout,
+                    full=args.full)
     except (LogFormatError, FileNotFoundError) as e:
         print(f"report: cannot read the log: {e}", file=sys.stderr)
         return 2

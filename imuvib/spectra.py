@@ -337,18 +337,22 @@ def harmonics(x, fs, *, orders=(1, 2, 3), f_range=(30.0, None), rpm=None, rpm_ra
                      amplitude=amplitude, fs=fs, source=source)
 
 
-def line_power(x, fs, h: Harmonics, *, halfwidth_hz: float = 2.0) -> float:
+def line_power(x, fs, h, *, halfwidth_hz: float = 2.0, nperseg: int = SPEC_NPERSEG,
+               overlap: float = SPEC_OVERLAP) -> float:
     """Power in the tracked harmonic lines: spectrogram power within ±``halfwidth_hz`` of every harmonic's alias,
     averaged over the frames of ``h`` and summed over harmonics and channels [unit²].
 
-    The frames must be those of ``h`` (same ``fs`` and the spectrogram defaults of :func:`harmonics`); the ratio of
-    this for a filtered and a raw signal is the tracked-order attenuation.
+    ``h`` is a :class:`Harmonics` or an :class:`EngineLines` (whose own frame layout is then used). The frames
+    (``nperseg``, ``overlap``) must be those ``h`` was found on — the spectrogram defaults of :func:`harmonics`
+    unless given; the ratio of this for a filtered and a raw signal is the tracked-order attenuation.
     """
+    if isinstance(h, EngineLines):
+        h, nperseg, overlap = h.harmonics, h.nperseg, h.overlap
     x = _as_signal(x)
     cols = x[:, None] if x.ndim == 1 else x
     total = 0.0
     for c in range(cols.shape[1]):
-        f, t, Sx = spectrogram(cols[:, c], fs)
+        f, t, Sx = spectrogram(cols[:, c], fs, nperseg=nperseg, overlap=overlap)
         if t.size != h.t.size:
             raise ValueError(f"the signal gives {t.size} frames but the harmonics have {h.t.size}")
         df = f[1] - f[0]

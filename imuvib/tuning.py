@@ -44,8 +44,9 @@ class Settings:
         Harmonics notched by the notch bank.
     bandwidth_hz : float
         −3 dB width of each notch [Hz].
-    band : (float, float)
-        Vibration band for the residual power [Hz].
+    band : (float, float) or None
+        Vibration band for the residual power [Hz]; None: :func:`imuvib.filters.vibration_band` of the rate
+        (40–150 Hz at 320 Hz and above).
     zero_phase : bool
         Run the filter forward and backward (offline only).
     """
@@ -63,7 +64,7 @@ class Settings:
     rescale: str = "one"
     harmonics: tuple = (1, 2, 3)
     bandwidth_hz: float = 8.0
-    band: tuple = (40.0, 150.0)
+    band: tuple | None = None
     zero_phase: bool = False
 
 
@@ -145,6 +146,8 @@ def tune(x, fs, settings: Settings | None = None, *, f0=None, t=None, n_freq: in
         raise ValueError(f"tune takes one signal of shape (N,), got {x.shape}")
     fs = float(fs)
     t = np.arange(x.size) / fs if t is None else np.asarray(t, dtype=float)
+    if s.band is None:
+        s = replace(s, band=flt.vibration_band(fs))
     f_lo, f_hi = s.band[0], min(s.band[1], fs / 2)
     filt = design(s, fs, f0)
     nf = min(n_freq, 128) if filt.kind == "wavelet" else n_freq
@@ -252,7 +255,7 @@ def build_panel(x, fs, *, f0=None, t=None, settings: Settings | None = None, sca
             return
         panel.result = res
         status.value = (f"<b>{res.filter.name}</b>: order {res.filter.order}, residual {res.residual_db:.1f} dB in "
-                        f"{s.band[0]:g}–{s.band[1]:g} Hz, 0.1–5 Hz change {res.low_band_db:+.2f} dB, delay "
+                        f"{res.settings.band[0]:g}–{res.settings.band[1]:g} Hz, 0.1–5 Hz change {res.low_band_db:+.2f} dB, delay "
                         f"{res.delay_ms['2 Hz']:.1f} / {res.delay_ms['10 Hz']:.1f} ms at 2 / 10 Hz")
         if draw:
             import matplotlib.pyplot as plt

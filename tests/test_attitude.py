@@ -326,3 +326,11 @@ def test_reference_angles_auto_falls_back_to_initial_alignment():
     np.testing.assert_allclose(ref["yaw"], 0.3)
     with pytest.raises(ValueError, match="reference columns"):
         att.reference_angles(log, out, "log")
+
+
+def test_initial_heading_from_reference_or_zero():
+    t = np.arange(5) / 100.0
+    log = pd.DataFrame({"ref_yaw": [np.nan, 0.5, 0.6, 0.7, 0.8]}, index=t)
+    assert att.initial_heading(log) == 0.5
+    assert att.initial_heading(pd.DataFrame({"gyro_x": np.zeros(5)}, index=t)) == 0.0
+    assert att.initial_heading(pd.DataFrame({"ref_yaw": np.full(5, np.nan)}, index=t)) == 0.0

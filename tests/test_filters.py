@@ -283,3 +283,85 @@ def test_cascade_adds_delays():
 def test_bad_arguments_raise(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+@pytest.mark.parametrize("fs", [100.0, 320.0])
+def test_thesis_recommended_is_the_tables_iir3_and_ma3(fs):
+    gyro_f, acc_f = F.thesis_recommended(fs)
+    full = F.thesis_filters(fs)
+    f = np.linspace(0.0, fs / 2, 257)
+    for mine, ref in ((gyro_f, full["IIR#3"]), (acc_f, full["MA#3"])):
+        assert mine.name == ref.name and mine.order == ref.order
+        np.testing.assert_allclose(mine.response(f), ref.response(f), rtol=0, atol=1e-12)
+    # IIR#3 passes 16 Hz within the 1 dB ripple and stops 24 Hz by 80 dB
+    assert 20 * np.log10(abs(gyro_f.response(np.array([16.0]))[0])) > -1.0 - 1e-6
+    assert 20 * np.log10(abs(gyro_f.response(np.array([24.0]))[0])) < -80.0 + 1e-6
+
+
+def test_vibration_band_follows_nyquist():
+    assert F.vibration_band(320.0) == (40.0, 150.0) and F.vibration_band(1000.0) == (40.0, 150.0)
+    assert F.vibration_band(200.0) == (40.0, 100.0)
+    assert F.vibration_band(100.0) == (25.0, 50.0)
+    with pytest.raises(ValueError, match="fs"):
+        F.vibration_band(0.0)
+
+
+def test_vibration_table_default_band_at_100_hz():
+    fs = 100.0
+    t = np.arange(int(60 * fs)) / fs
+    x = 0.2 * np.sin(2 * np.pi * 1.0 * t) + 0.1 * np.cos(2 * np.pi * 35.0 * t)
+    tab = F.vibration_table(F.thesis_filters(fs), x, fs)
+    assert "residual 25–50 Hz [dB]" in tab.columns
+    # IIR#3 (16/24 Hz, 80 dB) removes the 35 Hz line; IIR#5 (36/44 Hz) passes it
+    assert tab.loc["IIR#3", "residual 25–50 Hz [dB]"] < -60 < tab.loc["IIR#5", "residual 25–50 Hz [dB]"]
+    assert "min atten 25–50 Hz [dB]" in F.summary(F.thesis_filters(fs)).columns
+
+
+def test_flight_controller_filters():
+    fs = 320.0
+    fc = F.flight_controller_filters(fs, 70.0)
+    assert list(fc) == ["notch bank (tracked)", "notch bank, 4 Hz wide, down to 5 Hz", "light low-pass",
+                        "notch bank + light low-pass"]
+    f = np.array([2.0, 70.0, 140.0])
+    h = np.abs(fc["notch bank + light low-pass"].response(f))
+    np.testing.assert_allclose(h, np.abs(fc["notch bank (tracked)"].response(f) * fc["light low-pass"].response(f)))
+    assert abs(fc["notch bank (tracked)"].response(np.array([70.0]))[0]) < 1e-3  # a notch on the fundamental
+    # the light low-pass: Butterworth, order 3 (20 Hz pass, 20 dB at 60 Hz)
+    assert fc["light low-pass"].order == 3
+    assert 20 * np.log10(abs(fc["light low-pass"].response(np.array([60.0]))[0])) <= -20 + 1e-6
+    assert list(F.flight_controller_filters(fs)) == ["light low-pass"]
+
+
+def test_flight_controller_filters_at_100_hz():
+    fc = F.flight_controller_filters(100.0, 30.0)  # 60 Hz is above Nyquist: the stop edge moves to 45 Hz
+    lp = fc["light low-pass"]
+    assert lp.info["f_pass"] == 20.0 and lp.info["f_stop"] == 45.0 and lp.info["meets_spec"]
+    x = np.random.default_rng(1).standard_normal((4000, 3))
+    assert all(np.all(np.isfinite(f.apply(x))) for f in fc.values())
+
+
+def test_time_varying_notch_equals_a_per_sample_df1_loop():
+    # an independent restatement: direct-form-I biquads whose coefficients change at each block's start, the centre
+    # taken at the block middle; a track with steps (blocks merge) and a ramp (no two blocks alike)
+    fs, n = 320.0, 2400
+    t = np.arange(n) / fs
+    track = np.where(t < 2.5, 70.0, 90.0) + np.where(t > 5.0, 8.0 * (t - 5.0), 0.0)
+    x = np.random.default_rng(4).standard_normal((n, 2))
+    flt = F.harmonic_notch(fs, track, harmonics=(1, 2), bandwidth_hz=6.0, update_hz=64.0)
+    block = int(round(fs / 64.0))
+    y = x.copy()
+    for k in (1, 2):
+        xin, out = y.copy(), np.empty_like(y)
+        x1 = x2 = xin[0]
+        y1 = y2 = xin[0]
+        for i in range(n):
+            s0 = i - i % block
+            fc = spectra.alias_frequency(k * track[min(s0 + block // 2, n - 1)], fs)
+            if 10.0 <= fc <= 0.499 * fs:
+                b, a = signal.iirnotch(fc, fc / 6.0, fs=fs)
+                out[i] = b[0] * xin[i] + b[1] * x1 + b[2] * x2 - a[1] * y1 - a[2] * y2
+            else:
+                out[i] = xin[i]
+            x2, x1, y2, y1 = x1, xin[i], y1, out[i]
+        y = out
+    np.testing.assert_allclose(flt.apply(x), y, atol=1e-10)

@@ -1,10 +1,14 @@
 """House rules for the notebooks: no outputs in git, a `parameters` cell first, every notebook in the book."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
+import nbformat
 import yaml
+
+from imuvib import report
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
@@ -48,3 +52,53 @@ def test_every_notebook_is_in_the_toc():
     toc = set(_toc_files(yaml.safe_load((ROOT / "_toc.yml").read_text())))
     missing = [p.name for p in NOTEBOOKS if f"notebooks/{p.stem}" not in toc]
     assert not missing, f"not in _toc.yml: {missing}"
+
+
+_GLUE_REF = re.compile(r"\{glue:text\}`([A-Za-z_][A-Za-z0-9_]*)")
+_GLUE_DEF = re.compile(r"""glue\(\s*(f?)(["'])(.+?)\2""")
+
+
+def _glue_names(cells):
+    """Patterns of the names glued by code cells (an f-string name becomes a wildcard pattern)."""
+    pats = []
+    for c in cells:
+        if c.cell_type == "code":
+            for is_f, _, name in _GLUE_DEF.findall(c.source):
+                pats.append(re.compile(re.sub(r"\\\{[^}]*\\\}", "[A-Za-z0-9_]+", re.escape(name)) if is_f else re.escape(name)))
+    return pats
+
+
+def _unglued(cells):
+    pats = _glue_names(cells)
+    refs = {m for c in cells if c.cell_type == "markdown" for m in _GLUE_REF.findall(c.source)}
+    return sorted(r for r in refs if not any(p.fullmatch(r) for p in pats))
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+@pytest.mark.parametrize("full", [True, False], ids=["book", "report"])
+def test_every_glue_reference_is_glued(path, full):
+    """Each {glue:text} in the prose is glued by a code cell that is there: in the book, and in a report, which leaves
+    out the cells tagged 'bundled' (so the prose it keeps must not cite numbers of the bundled data)."""
+    nb = report.report_notebook(nbformat.read(path, as_version=4), full=full)
+    missing = _unglued(nb.cells)
+    assert not missing, f"{path.name} ({'book' if full else 'report'}): prose cites unglued names {missing}"
+
+
+def test_glue_check_catches_a_dangling_reference():
+    nb = nbformat.v4.new_notebook(cells=[
+        nbformat.v4.new_code_cell('glue("a", 1)\nglue(f"b_{k}", 2)', metadata={"tags": ["bundled"]}),
+        nbformat.v4.new_markdown_cell("{glue:text}`a:.1f` and {glue:text}`b_x`")])
+    assert _unglued(nb.cells) == []
+    assert _unglued(report.report_notebook(nb).cells) == ["a", "b_x"]
+
+
+def test_report_notebook_drops_bundled_cells_and_says_so():
+    nb = nbformat.v4.new_notebook(cells=[
+        nbformat.v4.new_markdown_cell("# Title"),
+        nbformat.v4.new_code_cell("log = 'x'", metadata={"tags": ["parameters"]}),
+        nbformat.v4.new_code_cell("thesis()", metadata={"tags": ["hide-input", "bundled"]}),
+        nbformat.v4.new_code_cell("mine()")])
+    out = report.report_notebook(nbformat.from_dict(nb), full=False)
+    assert [c.source for c in out.cells if c.cell_type == "code"] == ["log = 'x'", "mine()"]
+    assert out.cells[0].source == "# Title" and "1 cell on the bundled data" in out.cells[1].source
+    assert len(report.report_notebook(nbformat.from_dict(nb), full=True).cells) == 4

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import nbformat
 import numpy as np
 import pytest
 
@@ -42,6 +43,12 @@ def test_report_on_a_saved_bundled_log_with_reference(tmp_path):
         assert nb["metadata"]["papermill"]["parameters"]["log"] == str(Path(path).resolve())
         assert (html / "notebooks" / f"{name}.html").exists()
         assert f"[{ran.index(name) + 1}/{len(ran)}] {name}" in proc.stdout  # progress per notebook
+        # the sections on the bundled data are left out, and the report says so where they were
+        tags = [c["metadata"].get("tags", []) for c in nb["cells"]]
+        assert not any(report.BUNDLED_TAG in t for t in tags)
+        src = nbformat.read(report.ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
+        if any(report.BUNDLED_TAG in c.metadata.get("tags", []) for c in src.cells):
+            assert "cells on the bundled data sets" in (html / "notebooks" / f"{name}.html").read_text()
     assert str(log_file.name) in (html / "intro.html").read_text()  # index.html redirects to it
 
 

@@ -245,3 +245,16 @@ def test_coinciding_aliases_are_not_claimed_as_lines():
     assert tab.loc["2×f0", "band power x"] == pytest.approx(0.1**2 / 2, rel=0.1)
     assert tab.loc["3×f0", "band power x"] < 0.01 * 0.1**2 / 2
     assert tab.index[-1] == "3×f0"
+
+
+def test_line_power_takes_the_frames_of_engine_lines():
+    # at 100 Hz engine_lines picks its own frame layout; line_power must use it, and equals a direct sum
+    fs = 100.0
+    t = np.arange(int(60 * fs)) / fs
+    x = 0.2 * np.sin(2 * np.pi * 31.0 * t) + 0.01 * np.random.default_rng(3).standard_normal(t.size)
+    lines = S.engine_lines(x, fs, rpm=np.full(t.size, 31.0 * 60))
+    assert lines.detected
+    p = S.line_power(x, fs, lines)
+    assert p == S.line_power(x, fs, lines.harmonics, nperseg=lines.nperseg, overlap=lines.overlap)
+    # most of the sinusoid's power (0.02) is within ±2 Hz of its line (1st harmonic; 2nd and 3rd alias elsewhere)
+    assert 0.8 * 0.02 < p < 1.3 * 0.02

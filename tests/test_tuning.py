@@ -82,7 +82,7 @@ def test_panel_callback_without_kernel(data):
     pytest.importorskip("ipywidgets")
     x = data[3]
     p = T.build_panel(x, FS, f0=90.0, draw=False)
-    assert p.result.settings == T.Settings()
+    assert p.result.settings == T.Settings(band=F.vibration_band(FS))  # the band resolved for the rate
     p.controls["family"].value = "FIR"
     p.controls["f_pass"].value = 10.0
     p.controls["f_stop"].value = 20.0
@@ -104,3 +104,18 @@ def test_default_orders_are_automatic(data):
     assert T.tune(x, FS).filter.order == F.iir_lowpass(FS, 16.0, 24.0).order  # minimum-order elliptic: 7
     assert T.tune(x, FS, family="FIR").filter.order == F.fir_lowpass(FS, 16.0, 24.0).order
     assert T.tune(x, FS, family="Moving average").filter.order == 100
+
+
+def test_default_band_follows_the_sample_rate():
+    # at 100 Hz the 40–150 Hz band does not exist: the residual is taken in 25–50 Hz (filters.vibration_band)
+    fs = 100.0
+    t = np.arange(int(60 * fs)) / fs
+    x = 0.3 * np.sin(2 * np.pi * t) + 0.1 * np.cos(2 * np.pi * 35.0 * t)
+    r = T.tune(x, fs)
+    assert r.settings.band == (25.0, 50.0)
+    f, P = signal.welch(x, fs=fs, nperseg=1024)
+    _, Py = signal.welch(r.y, fs=fs, nperseg=1024)
+    sel = (f >= 25.0) & (f <= 50.0)
+    assert r.residual_db == pytest.approx(10 * np.log10(Py[sel].sum() / P[sel].sum()), abs=1e-9)
+    assert r.residual_db < -60  # the elliptic 16/24 Hz default removes the 35 Hz line
+    assert T.tune(x[: 3200], 320.0).settings.band == (40.0, 150.0)
