@@ -227,9 +227,10 @@ class Feedback:
 
         Error formed in the N-frame from the un-normalised specific force, gyro bias from rest detection, no
         adaptive gain and no integral term, ``k = 0.5 /s`` with ``T_r = 5 s`` (``a = 0.44 /s``, ζ ≈ 0.47, natural
-        frequency ``√(a k)`` ≈ 0.47 rad/s ≈ 0.075 Hz). Chosen in chapter 5 on a coarse grid (k ∈ 0.3…1 /s,
-        ζ ∈ 0.4…0.7) scored on the four BROAD trials (real motion with optical ground truth; mean inclination RMSE
-        ≈ 0.71° there, against 0.57° for VQF) and checked on the bundled logs. Long, sustained accelerations that do
+        frequency ``√(a k)`` ≈ 0.47 rad/s ≈ 0.075 Hz). Chosen while the book was written, from a coarse search
+        (k ∈ 0.3…1 /s, ζ ∈ 0.4…0.7) scored on the four BROAD trials (real motion with optical ground truth; mean
+        inclination RMSE ≈ 0.71° there, against 0.57° for VQF, on 2026-12-11); chapter 5 scores the preset afresh on
+        every build, on the bundled logs and on BROAD when it is present. Long, sustained accelerations that do
         not average out within a few loop periods (coordinated turns of the bundled flight) still bias it: see
         chapter 5 for a slower setting for that case.
         """

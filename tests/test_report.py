@@ -95,3 +95,24 @@ def test_failing_cell_names_notebook_and_cell(tmp_path):
 def test_needs_a_log():
     proc = _cli()
     assert proc.returncode == 2 and "--log" in proc.stderr
+
+
+def test_report_on_the_acquisition_scripts_output(tmp_path):
+    # the RC model at high RPM replayed through the emulated sensor and recorded by the acquisition script (8 s in
+    # real time), then reported on as recorded: the acquisition CSV, with its own metadata and no reference
+    import os
+
+    from imuvib import acquire, emulator
+
+    src = data.load("bellanca_high_rpm")
+    out = tmp_path / "adis_run.csv"
+    with open(os.devnull, "w") as quiet, emulator.pty_emulator(source=src, seed=5) as (port, _):
+        summary = acquire.record(port, out, duration=8.0, progress=quiet)
+    assert summary["status"] == "complete" and summary["samples"] > 0.9 * 8.0 * src.attrs["fs"]
+    rep = tmp_path / "rep"
+    proc = _cli("--log", str(out), "--out", str(rep))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ran = sorted(p.stem for p in (rep / "notebooks").glob("*.ipynb"))
+    assert ran == ["00_data", "02_vibration_spectra", "03_filter_design", "04_filter_performance", "05_feedback_tuning"]
+    page = (rep / "_build" / "html" / "notebooks" / "04_filter_performance.html").read_text()
+    assert "adis_run.csv" in page and "initial alignment held constant" in page  # no reference in a recording
