@@ -55,6 +55,14 @@ def load(name) -> pd.DataFrame:
     return load_log(Path(name))
 
 
+def display_name(name) -> str:
+    """How figures and prose name what :func:`load` was given: a bundled data set by its name, a file by its file
+    name (without the folders)."""
+    if isinstance(name, str) and name in simulate.DATASETS:
+        return name
+    return Path(name).name
+
+
 def summary(log: pd.DataFrame) -> dict:
     """Duration [s], sample rate [Hz], sample count, sensor and optional columns of a log, for tables."""
     optional = [c for c in log.columns if c not in ("gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z")]
