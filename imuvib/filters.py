@@ -30,6 +30,7 @@ starts in the steady state of the first sample (as flight-controller notches do)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -682,11 +683,14 @@ def vibration_band(fs, band=VIBRATION_BAND) -> tuple[float, float]:
     """The vibration band [Hz] to measure residual vibration in at sample rate ``fs`` [Hz]: ``band`` clipped to the
     Nyquist frequency, its lower edge at most fs/4 — 40–150 Hz at 320 Hz and above, 40–100 Hz at 200 Hz,
     25–50 Hz at 100 Hz. Below the thesis's rate the harmonics alias, so what a low-rate log holds near Nyquist is
-    the folded vibration."""
+    the folded vibration. Edges that come from the rate are rounded down to 0.1 Hz (285.714 Hz → 40–142.8 Hz), so
+    that they label tables and figures readably."""
     fs = float(fs)
     if not fs > 0:
         raise ValueError(f"fs must be positive, got {fs}")
-    return float(min(band[0], fs / 4)), float(min(band[1], fs / 2))
+    lo = band[0] if band[0] <= fs / 4 else math.floor(fs / 4 * 10) / 10
+    hi = band[1] if band[1] <= fs / 2 else math.floor(fs / 2 * 10) / 10
+    return float(lo), float(hi)
 
 
 

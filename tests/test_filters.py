@@ -302,6 +302,7 @@ def test_vibration_band_follows_nyquist():
     assert F.vibration_band(320.0) == (40.0, 150.0) and F.vibration_band(1000.0) == (40.0, 150.0)
     assert F.vibration_band(200.0) == (40.0, 100.0)
     assert F.vibration_band(100.0) == (25.0, 50.0)
+    assert F.vibration_band(2000.0 / 7) == (40.0, 142.8)  # 285.714 Hz: the Nyquist edge rounded down
     with pytest.raises(ValueError, match="fs"):
         F.vibration_band(0.0)
 
