@@ -18,7 +18,9 @@ SMPL_PRD = 0x01 (default 819.2 Hz, a perfect clock; the real part's clock is ±3
 Signal (default): a stationary, level ADIS16405 — white noise at the datasheet levels (ARW 2 °/√h, VRW 0.2 m/s/√h,
 magnetometer 1.25 mgauss rms), specific force (0, 0, −g), a constant magnetic field and temperature — a pure function
 of the sample index and ``--seed`` (:class:`StationaryModel`), so tests can regenerate what was sent. The on-chip
-Bartlett filter (SENS_AVG) is *not* emulated; the range bits do change the gyro scale.
+Bartlett filter (SENS_AVG bits 2:0, N = 2^M taps per stage) is emulated as two cascaded N-point moving averages on
+the gyroscope and accelerometer words (:func:`bartlett_filter`, at the output rate — exact at SMPL_PRD = 0x01); the
+range bits change the gyro scale.
 
 Faults (``--faults key=p,...``, probabilities per frame, seeded): ``drop`` (frame not sent; its seq is lost),
 ``corrupt`` (one random bit flipped), ``garbage`` (1–64 random bytes before the frame), ``stale`` (burst read before the
@@ -175,6 +177,28 @@ def _load_source(path):
 
 
 # ------------------------------------------------------------------------------------------------ the sensor
+def bartlett_filter(counts, taps: int) -> np.ndarray:
+    """The on-chip SENS_AVG filter on a stream of burst counts ``(n, 12)``.
+
+    Two cascaded ``taps``-point moving averages (a Bartlett window of 2·taps − 1 points, the model of
+    :func:`imuvib.adis16405.filter_cutoff`) on the gyroscope and accelerometer words, rounded back to counts; the
+    other words pass unchanged. Before the first row the filter sees the first row's value (it was running before
+    the stream started). Rows from 2·taps − 2 on depend only on the rows before them, so a chunk with that much
+    history in front is filtered exactly as the whole stream.
+    """
+    c = np.asarray(counts)
+    taps = int(taps)
+    if taps <= 1 or len(c) == 0:
+        return c
+    h = 2 * taps - 2
+    kernel = np.convolve(np.ones(taps), np.ones(taps)) / taps**2
+    x = c[:, 1:7].astype(float)
+    x = np.concatenate([np.repeat(x[:1], h, axis=0), x])
+    out = c.copy()
+    out[:, 1:7] = np.rint(np.stack([np.convolve(x[:, j], kernel, mode="valid") for j in range(6)], axis=1))
+    return out
+
+
 class SensorRegisters:
     """Register file of the ADIS16405 behind the bridge (datasheet Table 8 defaults)."""
 
@@ -363,6 +387,12 @@ class Emulator:
         self.log.update(fs=self._fs, t0_us=self._s_t0)
 
     # ---------------------------------------------------------------- streaming
+    def _counts(self, k0: int, k1: int) -> np.ndarray:
+        """Burst counts of edges k0 … k1 − 1 as the sensor outputs them: the model's, through the on-chip filter."""
+        _, taps = adis.decode_sens_avg(self.sensor.regs[adis.REGISTERS["SENS_AVG"]])
+        lo = max(0, k0 - (2 * taps - 2))  # the history the two stages need (none before the first edge)
+        return bartlett_filter(self.model.counts(lo, k1, self._fs, self.sensor.gyro_lsb), taps)[k0 - lo:]
+
     def _stream(self, now):
         due = int((now - self._s_wall0) * self._fs)  # edges k with (k + 1) / fs <= elapsed
         k0, k1 = self._edge, due
@@ -385,8 +415,7 @@ class Emulator:
         self._seq += m
         log["frames_built"] += m
         t_us = self._s_t0 + np.rint((edges + 1) * (TIMER_HZ / self._fs)).astype(np.int64)
-        words = adis.encode_burst(self.model.counts(int(edges[0]), int(edges[-1]) + 1, self._fs,
-                                                    self.sensor.gyro_lsb)[edges - edges[0]])
+        words = adis.encode_burst(self._counts(int(edges[0]), int(edges[-1]) + 1)[edges - edges[0]])
         if f.get("stale"):
             stale = np.flatnonzero(rng.random(m) < f["stale"])
             for j in stale:  # repeat of the previous read, ND clear

@@ -129,7 +129,9 @@ def test_faults_counted_exactly(tmp_path):
     assert s["crc_errors"] >= sum(c[1] >= 5 for c in log["corrupted"])  # flips after the header fail the CRC
     # no corrupt sample reaches the file: exactly the intact frames, with the values the model generated
     assert set(raw["seq"]) == set(range(last + 1)) - gone
-    expect = E.StationaryModel(4).counts(0, int(raw["drdy"].max()) + 1, fs)[raw["drdy"].to_numpy()]
+    # (through the factory on-chip filter, 4 taps, per data-ready edge; restated independently in the filter test)
+    model = E.StationaryModel(4).counts(0, int(raw["drdy"].max()) + 1, fs)
+    expect = E.bartlett_filter(model, 4)[raw["drdy"].to_numpy()]
     got = raw[list(adis.BURST_WORDS)].to_numpy()
     fresh = raw["nd"].to_numpy() == 1
     assert np.array_equal(got[fresh], expect[fresh])
@@ -321,3 +323,26 @@ def test_replay_source_log_through_cli_emulator(tmp_path, emulator_link):
     assert np.allclose(df["gyro_x"], src["gyro_x"].to_numpy()[k], atol=adis.GYRO_LSB / 2 + 1e-12)
     assert np.allclose(df["acc_y"], src["acc_y"].to_numpy()[k], atol=adis.ACC_LSB / 2 + 1e-12)
     assert np.allclose(df.index, t[k], atol=1e-6)
+
+
+@pytest.mark.parametrize("taps", [4, 16])
+def test_on_chip_filter_through_the_emulator(tmp_path, taps):
+    # --filter-taps N sets SENS_AVG; the emulated part then outputs its model's counts through two cascaded N-point
+    # moving averages. Restated here with numpy: pad with the first edge, two np.convolve passes, round.
+    rate = 8192.0
+    out = tmp_path / "filtered.csv"
+    with E.pty_emulator(rate=rate, seed=3) as (port, _):
+        s = A.record(port, out, duration=0.6, filter_taps=taps, progress=QUIET)
+    assert s["status"] == "complete" and s["lost_frames"] == 0
+    raw = raw_rows(out)
+    n = s["samples"]
+    model = E.StationaryModel(3).counts(0, n, rate).astype(float)
+    x = np.concatenate([np.repeat(model[:1], 2 * taps - 2, axis=0), model])
+    ma = np.ones(taps) / taps
+    expect = np.rint(np.stack([np.convolve(np.convolve(x[:, j], ma, "valid"), ma, "valid") for j in range(1, 7)], 1))
+    assert np.array_equal(raw[list(adis.BURST_WORDS[1:7])].to_numpy(), expect)
+    assert np.array_equal(raw[list(adis.BURST_WORDS[7:])].to_numpy(), model[:, 7:])  # magnetometer etc. untouched
+    # white noise through the filter: variance × Σh² = (2N² + 1) / (3N³) (after the start-up, whose window holds the
+    # first edge repeated)
+    ratio = raw["XGYRO_OUT"].to_numpy()[2 * taps:].std() / model[2 * taps:, 1].std()
+    assert ratio == pytest.approx(np.sqrt((2 * taps**2 + 1) / (3 * taps**3)), rel=0.1)
