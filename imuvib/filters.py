@@ -456,40 +456,62 @@ def _f0_per_sample(f0, n, fs, t0):
     return arr
 
 
+def _notch_coefficients(fc, bw, fs):
+    """``scipy.signal.iirnotch(fc, fc/bw, fs)`` for an array of centres ``fc`` [Hz] at once: ``(b, a)``, each
+    ``fc.shape + (3,)``; a NaN centre (notch off) gives the identity ``b = a = (1, 0, 0)``.
+
+    With ``Q = fc/bw`` the −3 dB width ``bw`` [Hz] is the same for every centre, so ``β = tan(π bw/fs)`` and the gain
+    ``1/(1 + β)`` are shared; only ``cos(2π fc/fs)`` varies (the closed form of scipy's notch design)."""
+    fc = np.asarray(fc, dtype=float)
+    on = np.isfinite(fc)
+    g = 1.0 / (1.0 + np.tan(np.pi * bw / fs))
+    c = -2.0 * g * np.cos(2 * np.pi * np.where(on, fc, 0.0) / fs)
+    b = np.stack([np.where(on, g, 1.0), np.where(on, c, 0.0), np.where(on, g, 0.0)], axis=-1)
+    a = np.stack([np.ones_like(fc), np.where(on, c, 0.0), np.where(on, 2 * g - 1, 0.0)], axis=-1)
+    return b, a
+
+
+def _tv_biquad(x, b, a):
+    """Direct-form-I biquad along axis 0 of ``x`` (n, m) with per-sample coefficients ``b``, ``a`` (n, 3), a₀ = 1,
+    started in the steady state of the first sample (x[−1] = x[−2] = y[−1] = y[−2] = x[0]).
+
+    The recursion s[k] = M[k] s[k−1] + (u[k], 0) on the state s = (y[k], y[k−1]), with u the feed-forward part and
+    M = [[−a₁, −a₂], [1, 0]], is a chain of affine maps; their composition is an associative scan, done here in
+    ⌈log₂ n⌉ vectorised doubling steps (Hillis–Steele) instead of a Python loop over the samples. The products of
+    M decay with the notch poles (|z| < 1), so the doubling is numerically benign."""
+    n = x.shape[0]
+    xp = np.concatenate([np.repeat(x[:1], 2, axis=0), x])
+    v0 = b[:, 0:1] * xp[2:] + b[:, 1:2] * xp[1:-1] + b[:, 2:3] * xp[:-2]
+    v1 = np.zeros_like(v0)
+    m00, m01 = -a[:, 1].copy(), -a[:, 2].copy()
+    m10, m11 = np.ones(n), np.zeros(n)
+    v0[0] += m00[0] * x[0] + m01[0] * x[0]  # the initial state, folded into the first map ...
+    v1[0] += x[0]
+    m00[0] = m01[0] = m10[0] = 0.0  # ... which is then constant
+    d = 1
+    while d < n:
+        p0, p1 = v0[:-d], v1[:-d]
+        q00, q01, q10, q11 = m00[d:, None], m01[d:, None], m10[d:, None], m11[d:, None]
+        v0[d:], v1[d:] = v0[d:] + q00 * p0 + q01 * p1, v1[d:] + q10 * p0 + q11 * p1
+        a00, a01, a10, a11 = m00[:-d], m01[:-d], m10[:-d], m11[:-d]
+        m00[d:], m01[d:], m10[d:], m11[d:] = (q00[:, 0] * a00 + q01[:, 0] * a10, q00[:, 0] * a01 + q01[:, 0] * a11,
+                                              q10[:, 0] * a00 + q11[:, 0] * a10, q10[:, 0] * a01 + q11[:, 0] * a11)
+        d *= 2
+    return v0
+
+
 def _tv_notch(x, track, harmonics, bw, fs, fold, f_min, block):
     """Time-varying notch cascade along axis 0, coefficients updated every ``block`` samples (DF1 semantics)."""
-    y = np.array(x, dtype=float, copy=True)
+    shape = x.shape
+    y = np.array(x, dtype=float).reshape(shape[0], -1)
     n = y.shape[0]
     starts = np.arange(0, n, block)
     mids = np.minimum(starts + block // 2, n - 1)
     centres = _centres(track[mids], harmonics, fs, fold, f_min)  # (nb, K)
     for kk in range(len(harmonics)):
-        xin = y.copy()
-        xh = np.repeat(xin[:1], 2, axis=0)  # x[n-1], x[n-2]: steady state of the first sample
-        yh = xh.copy()
-        # consecutive blocks with the same centre (or all off) run as one: the same filter, one lfilter call
-        ck = centres[:, kk]
-        same = (ck[1:] == ck[:-1]) | (np.isnan(ck[1:]) & np.isnan(ck[:-1]))
-        first = np.flatnonzero(np.r_[True, ~same])
-        for ib, g0 in enumerate(first):
-            s0 = starts[g0]
-            s1 = starts[first[ib + 1]] if ib + 1 < len(first) else n
-            fc = ck[g0]
-            xb = xin[s0:s1]
-            if np.isfinite(fc):
-                b, a = _notch_ba(fc, bw, fs)
-                # DF2T state equivalent to the DF1 history for the new coefficients
-                z1 = b[1] * xh[0] + b[2] * xh[1] - a[1] * yh[0] - a[2] * yh[1]
-                z2 = b[2] * xh[0] - a[2] * yh[0]
-                yb, _ = signal.lfilter(b, a, xb, axis=0, zi=np.stack([z1, z2]))
-            else:
-                yb = xb
-            y[s0:s1] = yb
-            if s1 - s0 >= 2:
-                xh, yh = xb[[-1, -2]], yb[[-1, -2]]
-            else:
-                xh, yh = np.stack([xb[-1], xh[0]]), np.stack([yb[-1], yh[0]])
-    return y
+        b, a = _notch_coefficients(np.repeat(centres[:, kk], block)[:n], bw, fs)
+        y = _tv_biquad(y, b, a)
+    return y.reshape(shape)
 
 
 def harmonic_notch(fs, f0, *, harmonics=(1, 2, 3), bandwidth_hz: float = 8.0, fold: bool = True,

@@ -382,3 +382,15 @@ def test_plot_vibration_table_labels_every_filter():
     assert [t.get_text() for t in ax.texts] == ["IIR#3", "MA#3"]
     assert ax.get_ylabel() == "residual 40–150 Hz [dB]" and ax.get_xscale() == "log" and "[ms]" in ax.get_xlabel()
     plt.close(fig)
+
+
+def test_notch_coefficients_are_scipys_iirnotch():
+    fs, bw = 320.0, 8.0
+    fc = np.array([12.0, 55.5, 140.0, np.nan])
+    b, a = F._notch_coefficients(fc, bw, fs)
+    for i in range(3):
+        bs, as_ = signal.iirnotch(fc[i], fc[i] / bw, fs=fs)
+        np.testing.assert_allclose(b[i], bs, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(a[i], as_, rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(b[3], [1, 0, 0])
+    np.testing.assert_array_equal(a[3], [1, 0, 0])
