@@ -1,7 +1,7 @@
 """Filter speed on the 35-minute flight (218,354 samples × 3 gyros at 100 Hz) and the RC model at 320 Hz.
 
 * The tracking notch bank (``filters.harmonic_notch`` on the harmonics placed from the log's rpm, coefficients
-  updated at 64 Hz, consecutive blocks with the same centres run as one ``lfilter`` call) against two peers
+  updated every ``round(fs/64)`` samples, run as a per-sample DF1 biquad by a vectorised scan) against two peers
   measured in the same run: a fixed bank at the median speed through ``scipy.signal.sosfilt`` (the floor: the
   same number of biquads, no updates) and a per-sample direct-form-I loop in Python (the obvious way to write a
   time-varying biquad; timed on a slice and scaled).
@@ -48,18 +48,19 @@ def main() -> None:
     lines = spectra.engine_lines(fl[GYRO + ACC].to_numpy(), fs, rpm=fl["rpm"].to_numpy())
     h = lines.harmonics
     bank = filters.harmonic_notch(fs, h)
+    block = max(1, int(round(fs / bank.info["update_hz"])))
     t_bank, _ = best_of(lambda: bank.apply(x), repeat=3)
     f_med = float(np.median(h.f0))
     fixed = filters.harmonic_notch(fs, f_med)
     t_fixed, _ = best_of(lambda: fixed.apply(x), repeat=3)
     m = 20000
     track = h.per_sample(len(fl), 0.0)
-    t_loop, y_loop = best_of(lambda: df1_loop(x[:m, 0], fs, track[:m]), repeat=1)
+    t_loop, y_loop = best_of(lambda: df1_loop(x[:m, 0], fs, track[:m], block=block), repeat=1)
     t_loop_all = t_loop * len(x) / m * 3
     # the loop is a restatement: it must give the bank's output
     err = float(np.max(np.abs(y_loop - filters.harmonic_notch(fs, track[:m], harmonics=(1, 2, 3)).apply(x[:m, 0]))))
     print(f"flight: {len(x)} samples × 3 at {fs:g} Hz, fundamental from rpm (median {f_med:.1f} Hz)")
-    print(f"  tracking notch bank (3 harmonics, 64 Hz updates): {t_bank:6.2f} s")
+    print(f"  tracking notch bank (3 harmonics, centres updated every {block} samples): {t_bank:6.2f} s")
     print(f"  fixed bank, scipy.signal.sosfilt (floor):         {t_fixed:6.2f} s   ratio bank/fixed = {t_bank / t_fixed:.1f}")
     print(f"  per-sample DF1 loop in Python (scaled from {m}):  {t_loop_all:6.1f} s   ratio loop/bank = "
           f"{t_loop_all / t_bank:.0f}   (max |difference| on the slice {err:.1e})")

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from . import quaternion as quat
-from .attitude import ACC, GYRO, _check_log, mechanize, reference_angles, rms_error
+from .attitude import ACC, GYRO, _check_log, initial_heading, mechanize, reference_angles, rms_error
 from .rotations import wrap_angle as wrap
 
 NO_FILTER = "no filter"
@@ -52,7 +52,7 @@ def performance_table(datasets, filters, *, reference="auto", **mechanize_kwargs
     for dname, log in datasets.items():
         kw = dict(mechanize_kwargs)
         if "heading0" not in kw and reference != "initial" and "ref_yaw" in getattr(log, "columns", []):
-            kw["heading0"] = float(log["ref_yaw"].iloc[0])
+            kw["heading0"] = initial_heading(log)
         for fname, filt in allf.items():
             out = mechanize(log, gyro_filter=filt, acc_filter=filt, **kw)
             ref = reference_angles(log, out, reference)
@@ -213,7 +213,7 @@ def integration_comparison(log, factors=(1, 2, 4, 8, 16, 32), *, antialias=True,
         lg = decimate(log, m, antialias=antialias)
         kw = dict(mechanize_kwargs)
         if "ref_yaw" in lg.columns:
-            kw.setdefault("heading0", float(lg["ref_yaw"].iloc[0]))
+            kw.setdefault("heading0", initial_heading(lg))
         res = {r: mechanize(lg, integration=r, **kw) for r in ("rectangular", "trapezoidal")}
         ref = reference_angles(lg, res["trapezoidal"])
         diff = max(float(np.max(np.abs(wrap(res["rectangular"][a] - res["trapezoidal"][a])))) for a in

@@ -422,10 +422,6 @@ def wavelet_filter(fs, *, wavelet: str = "db8", level: int = 6, rule: str = "min
 # ------------------------------------------------------------------------------------------------ harmonic notch
 
 
-def _notch_ba(fc, bw, fs):
-    return signal.iirnotch(fc, fc / bw, fs=fs)
-
-
 def _centres(f0, harmonics, fs, fold, f_min):
     """Notch centres (nb, K) [Hz] for fundamentals f0 (nb,), NaN where the notch is disabled."""
     f = np.outer(np.atleast_1d(f0), harmonics)
@@ -440,8 +436,11 @@ def _centres(f0, harmonics, fs, fold, f_min):
 
 def _bank_sos(f0, harmonics, bw, fs, fold, f_min):
     c = _centres([f0], harmonics, fs, fold, f_min)[0]
-    secs = [np.hstack(_notch_ba(fc, bw, fs)) for fc in c if np.isfinite(fc)]
-    return np.array(secs) if secs else np.array([[1.0, 0, 0, 1.0, 0, 0]])
+    c = c[np.isfinite(c)]
+    if not c.size:
+        return np.array([[1.0, 0, 0, 1.0, 0, 0]])
+    b, a = _notch_coefficients(c, bw, fs)
+    return np.hstack([b, a])
 
 
 def _f0_per_sample(f0, n, fs, t0):
@@ -478,7 +477,9 @@ def _tv_biquad(x, b, a):
     The recursion s[k] = M[k] s[k−1] + (u[k], 0) on the state s = (y[k], y[k−1]), with u the feed-forward part and
     M = [[−a₁, −a₂], [1, 0]], is a chain of affine maps; their composition is an associative scan, done here in
     ⌈log₂ n⌉ vectorised doubling steps (Hillis–Steele) instead of a Python loop over the samples. The products of
-    M decay with the notch poles (|z| < 1), so the doubling is numerically benign."""
+    M decay with the notch poles (|z| < 1), so the doubling is stable; its rounding error grows roughly like
+    1/(1 − |z|): about 1e-14 of the signal for an 8 Hz-wide notch at 100–320 Hz, about 1e-9 for a 1 Hz-wide one
+    at 8 kHz."""
     n = x.shape[0]
     xp = np.concatenate([np.repeat(x[:1], 2, axis=0), x])
     v0 = b[:, 0:1] * xp[2:] + b[:, 1:2] * xp[1:-1] + b[:, 2:3] * xp[:-2]
@@ -679,8 +680,8 @@ def thesis_recommended(fs) -> tuple[Filter, Filter]:
 def flight_controller_filters(fs, f0=None) -> dict[str, Filter]:
     """The modern alternatives the filter chapter sets against the thesis's low-passes, at ``fs`` [Hz], by name.
 
-    ``"light low-pass"``: minimum-order Butterworth, 20 Hz pass band, 20 dB at 60 Hz — third order, like the
-    20–40 Hz two-pole gyro low-passes of ArduPilot and PX4; at rates where those edges do not fit below the Nyquist
+    ``"light low-pass"``: minimum-order Butterworth, 20 Hz pass band, 20 dB at 60 Hz — third order at 320 Hz, like
+    the 20–40 Hz two-pole gyro low-passes of ArduPilot and PX4; at rates where those edges do not fit below the Nyquist
     frequency, the pass edge is at most 0.2 fs and the stop edge at most 0.45 fs. With the engine fundamental ``f0`` (a number, a per-sample track or
     :class:`~imuvib.spectra.Harmonics`) also ``"notch bank (tracked)"`` (:func:`harmonic_notch` on harmonics 1–3,
     8 Hz wide, none below 10 Hz), ``"notch bank, 4 Hz wide, down to 5 Hz"`` and ``"notch bank + light low-pass"``.

@@ -39,6 +39,7 @@ from pathlib import Path
 
 import yaml
 
+from .filters import THESIS_EDGES
 from .io import load_log
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,20 +52,24 @@ class Chapter:
     notebook: str
     kind: str
     param: str = "log"
-    #: Lowest sample rate [Hz] the chapter's analysis supports (0: any; every chapter now adapts to the log's rate).
+    #: The chapter needs a sample rate [Hz] above this (0: any): the filters it designs need their stop edges below
+    #: the Nyquist frequency.
     min_fs: float = 0.0
 
 
 #: The chapters a report can run, in book order. Each has a ``log`` parameter: the noise chapter analyses it
 #: throughout; the others reproduce the thesis on the bundled data (cells tagged ``bundled``) and apply their
-#: analysis to ``log`` in the section "The analysis on one log" (the filter-design chapter also in its panel).
+#: analysis to ``log`` in a section of their own ("The analysis on one log"; in the data chapter "The selected log
+#: in detail"; the filter-design chapter also in its panel).
 CHAPTERS = (
     Chapter("00_data", "motion"),
     Chapter("01_noise_analysis", "static"),
     Chapter("02_vibration_spectra", "motion"),
-    Chapter("03_filter_design", "motion"),
-    Chapter("04_filter_performance", "motion"),
-    Chapter("05_feedback_tuning", "motion"),
+    # all 16 filters of Table 4.3 (FIR/IIR#5 stop at 44 Hz)
+    Chapter("03_filter_design", "motion", min_fs=2 * max(f for _, f in THESIS_EDGES)),
+    Chapter("04_filter_performance", "motion", min_fs=2 * max(f for _, f in THESIS_EDGES)),
+    # the thesis's filter pair (IIR#3 stops at 24 Hz)
+    Chapter("05_feedback_tuning", "motion", min_fs=2 * THESIS_EDGES[2][1]),
 )
 
 
@@ -83,10 +88,11 @@ def report_notebook(nb, *, full: bool = False):
     dropped = len(nb.cells) - len(kept)
     if dropped:
         note = nbformat.v4.new_markdown_cell(
-            f"*In this report the chapter's {dropped} cell{'s' if dropped != 1 else ''} on the bundled data sets (the thesis reproduction) are "
-            "left out: what follows is computed from the given log. Run `python -m imuvib report` with `--full` to "
-            "include them.*")
-        kept.insert(1 if kept and kept[0].cell_type == "markdown" else 0, note)
+            f"*In this report {dropped} of the chapter's cells, those on the bundled data sets (the thesis "
+            "reproduction), are left out: what follows is computed from the given log. Run `python -m imuvib report` "
+            "with `--full` to include them.*")
+        first_md = next((i for i, c in enumerate(kept) if c.cell_type == "markdown"), -1)
+        kept.insert(first_md + 1, note)  # after the title cell (at the top when there is no markdown)
     nb.cells = kept
     return nb
 
@@ -95,8 +101,11 @@ class ReportError(RuntimeError):
     """A chapter failed; the message names the notebook and the cell."""
 
 
-def applicable(logs: dict[str, Path], root: Path = ROOT) -> list[tuple[Chapter, Path]]:
-    """Chapters that exist in the book and apply to the given logs: ``[(chapter, log_path)]``."""
+def applicable(logs: dict[str, Path], root: Path = ROOT, skipped: list | None = None) -> list[tuple[Chapter, Path]]:
+    """Chapters that exist in the book and apply to the given logs: ``[(chapter, log_path)]``.
+
+    A chapter whose ``min_fs`` the log's rate does not exceed is left out; with ``skipped`` (a list) a line saying
+    so is appended for each."""
     out = []
     rates = {}
     for ch in CHAPTERS:
@@ -106,7 +115,10 @@ def applicable(logs: dict[str, Path], root: Path = ROOT) -> list[tuple[Chapter, 
         if ch.min_fs:
             if log not in rates:
                 rates[log] = load_log(log).attrs["fs"]
-            if rates[log] < ch.min_fs:
+            if rates[log] <= ch.min_fs:
+                if skipped is not None:
+                    skipped.append(f"{ch.notebook} left out: it needs a sample rate above {ch.min_fs:g} Hz "
+                                   f"({log.name}: {rates[log]:.6g} Hz)")
                 continue
         out.append((ch, log))
     return out
@@ -155,7 +167,10 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
         load_log(path)  # a broken log fails here, before anything is written
     if build and not (ROOT / "_assets" / "vendor" / ".installed").exists():
         raise ReportError("the offline MathJax and widget scripts are missing: run `make assets` (or `make book`) first")
-    chapters = applicable(logs)
+    skipped: list[str] = []
+    chapters = applicable(logs, skipped=skipped)
+    for line in skipped:
+        echo(line)
     if not chapters:
         raise ValueError("no chapter of the book applies to these logs")
     out = Path(out).resolve()
@@ -168,9 +183,9 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
         dst = nb_dir / src.name
         echo(f"[{k}/{len(chapters)}] {ch.notebook} on {log.name} ...", end="", flush=True)
         t0 = time.perf_counter()
-        nb = report_notebook(nbformat.read(src, as_version=4), full=full)
+        nbformat.write(report_notebook(nbformat.read(src, as_version=4), full=full), dst)
         try:
-            pm.execute_notebook(nb, str(dst), parameters={ch.param: str(log)}, cwd=str(ROOT / "notebooks"),
+            pm.execute_notebook(str(dst), str(dst), parameters={ch.param: str(log)}, cwd=str(ROOT / "notebooks"),
                                 kernel_name="python3", execution_timeout=timeout, progress_bar=False,
                                 report_mode=False, log_output=False)
         except pm.PapermillExecutionError as e:

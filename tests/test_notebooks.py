@@ -100,5 +100,18 @@ def test_report_notebook_drops_bundled_cells_and_says_so():
         nbformat.v4.new_code_cell("mine()")])
     out = report.report_notebook(nbformat.from_dict(nb), full=False)
     assert [c.source for c in out.cells if c.cell_type == "code"] == ["log = 'x'", "mine()"]
-    assert out.cells[0].source == "# Title" and "1 cell on the bundled data" in out.cells[1].source
+    assert out.cells[0].source == "# Title" and "1 of the chapter's cells" in out.cells[1].source
     assert len(report.report_notebook(nbformat.from_dict(nb), full=True).cells) == 4
+    # without a title first, the note goes after the first markdown cell, or on top when there is none
+    nb.cells = [nb.cells[1], nbformat.v4.new_markdown_cell("# Late title"), *nb.cells[2:]]
+    out = report.report_notebook(nbformat.from_dict(nb))
+    assert [c.cell_type for c in out.cells] == ["code", "markdown", "markdown", "code"] and "left out" in out.cells[2].source
+    nb.cells = [c for c in nb.cells if c.cell_type == "code"]
+    assert "left out" in report.report_notebook(nbformat.from_dict(nb)).cells[0].source
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_parameters_cell_is_never_bundled(path):
+    nb = nbformat.read(path, as_version=4)
+    both = [i for i, c in enumerate(nb.cells) if {"parameters", "bundled"} <= set(c.metadata.get("tags", []))]
+    assert not both, f"{path.name}: cells {both} are tagged both 'parameters' and 'bundled' (a report would drop them)"

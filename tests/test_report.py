@@ -48,7 +48,8 @@ def test_report_on_a_saved_bundled_log_with_reference(tmp_path):
         assert not any(report.BUNDLED_TAG in t for t in tags)
         src = nbformat.read(report.ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
         if any(report.BUNDLED_TAG in c.metadata.get("tags", []) for c in src.cells):
-            assert "cells on the bundled data sets" in (html / "notebooks" / f"{name}.html").read_text()
+            assert "on the bundled data sets (the thesis reproduction), are left out" in \
+                (html / "notebooks" / f"{name}.html").read_text()
     assert str(log_file.name) in (html / "intro.html").read_text()  # index.html redirects to it
 
 
@@ -116,3 +117,17 @@ def test_report_on_the_acquisition_scripts_output(tmp_path):
     assert ran == ["00_data", "02_vibration_spectra", "03_filter_design", "04_filter_performance", "05_feedback_tuning"]
     page = (rep / "_build" / "html" / "notebooks" / "04_filter_performance.html").read_text()
     assert "adis_run.csv" in page and "initial alignment held constant" in page  # no reference in a recording
+
+
+def test_chapters_that_need_a_higher_rate_are_left_out_and_said(tmp_path):
+    # at 50 Hz the 44 Hz stop edge of FIR/IIR#5 is above Nyquist: chapters 03 and 04 cannot design their filters
+    rng = np.random.default_rng(1)
+    n = 3000
+    log = make_log(np.arange(n) / 50.0, gyro=rng.normal(0, 1e-3, (n, 3)), acc=rng.normal([0, 0, -9.8], 0.01, (n, 3)),
+                   fs=50.0, sensor="test", source="test", description="50 Hz")
+    f = save_log(log, tmp_path / "slow.csv")
+    skipped = []
+    ran = [ch.notebook for ch, _ in report.applicable({"motion": f}, skipped=skipped)]
+    assert ran == ["00_data", "02_vibration_spectra", "05_feedback_tuning"]
+    assert len(skipped) == 2 and "03_filter_design left out: it needs a sample rate above 88 Hz" in skipped[0]
+
