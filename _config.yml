@@ -4,7 +4,7 @@ author: imuvib authors
 copyright: "2026"
 logo: ""
 only_build_toc_files: true
-exclude_patterns: [_build, ".*", "**/.*", "**.ipynb_checkpoints", ".venv", "data", "tests", "benchmarks", "artifacts"]
+exclude_patterns: [_build, ".*", "**/.*", "**.ipynb_checkpoints", ".venv", "data", "tests", "benchmarks", "artifacts", "report"]
 
 execute:
   # Every build re-executes every notebook: the book's numbers must come from the code and data of this build
