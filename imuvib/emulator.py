@@ -47,6 +47,7 @@ import tty
 
 import numpy as np
 
+from imuvib.conventions import G0
 from imuvib import adis16405 as adis
 from imuvib import protocol as P
 
@@ -126,7 +127,7 @@ class StationaryModel:
         c = np.empty((k1 - k0, 12), np.int64)
         c[:, 0] = round(self.supply / adis.SUPPLY_LSB)
         c[:, 1:4] = np.rint(adis.ARW * sq * z[:, 0:3] / gyro_lsb)
-        acc = np.array([0.0, 0.0, -adis.G0]) + adis.VRW * sq * z[:, 3:6]
+        acc = np.array([0.0, 0.0, -G0]) + adis.VRW * sq * z[:, 3:6]
         c[:, 4:7] = np.rint(acc / adis.ACC_LSB)
         c[:, 7:10] = np.rint((self.mag + adis.MAG_NOISE * z[:, 6:9]) / adis.MAG_LSB)
         c[:, 10] = np.rint((self.temp - adis.TEMP_OFFSET + 0.05 * z[:, 9]) / adis.TEMP_LSB)
@@ -151,7 +152,7 @@ class ReplayModel:
             return np.broadcast_to(np.asarray(default, float), (n, 3))
 
         self._gyro = cols("gyro", (0.0, 0.0, 0.0))
-        acc = cols("acc", (0.0, 0.0, -adis.G0))
+        acc = cols("acc", (0.0, 0.0, -G0))
         mag = cols("mag", (20.0, 0.0, 44.0))
         temp = log["temp"].to_numpy(float) if "temp" in log.columns else np.full(n, 25.0)
         c = np.zeros((n, 12), np.int64)

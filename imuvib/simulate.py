@@ -35,19 +35,20 @@ from pathlib import Path
 
 import numpy as np
 
-from . import adis16405 as adis
-from .attitude import EARTH_RATE, normal_gravity
-from .io import make_log, save_log
+from . import datasheet as adis
+from .conventions import DEG2RAD, G0
+from .earth import EARTH_RATE, normal_gravity
+from .io import save_log
+from .schema import make_log
 from .rotations import euler_rates_to_body, euler_to_dcm, wrap_angle
 
 #: Bumped whenever a data set changes, so cached files are regenerated.
 VERSION = 7
 
-G0 = 9.80665
 #: The thesis's site (CTU Prague) [deg, deg, m].
 SITE = (50.08, 14.42, 250.0)
 
-DEG = np.pi / 180.0
+DEG = DEG2RAD  # deg → rad (multiply a value in degrees)
 _H = 3600.0
 
 # Thesis Table 4.1 (accelerometers) in display units: Q [m/s], VRW [m/s/√h], BI [m/s/h], RRW [m/s/h/√h],

@@ -222,7 +222,7 @@ def test_log_format_error_class():
     io = pytest.importorskip("imuvib.io")
     if not hasattr(io, "LogFormatError"):
         pytest.skip("imuvib.io.LogFormatError not defined yet")
-    assert adis._log_format_error() is io.LogFormatError
+    assert issubclass(io.LogFormatError, ValueError)
 
 
 def test_reader_no_warning_on_clean_file(tmp_path):

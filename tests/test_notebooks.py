@@ -115,3 +115,34 @@ def test_parameters_cell_is_never_bundled(path):
     nb = nbformat.read(path, as_version=4)
     both = [i for i, c in enumerate(nb.cells) if {"parameters", "bundled"} <= set(c.metadata.get("tags", []))]
     assert not both, f"{path.name}: cells {both} are tagged both 'parameters' and 'bundled' (a report would drop them)"
+
+
+#: Longest code cell allowed [lines]: a cell is a call, a figure or a table; logic lives in imuvib.chapters.
+MAX_CELL_LINES = 15
+#: Notebooks still being thinned (issue 12), one per line; strict, so a thinned one must leave the list.
+SHAPE_PENDING = {
+    "00_data.ipynb",
+    "01_noise_analysis.ipynb",
+    "02_vibration_spectra.ipynb",
+    "03_filter_design.ipynb",
+    "04_filter_performance.ipynb",
+    "05_feedback_tuning.ipynb",
+    "06_acquisition.ipynb",
+}
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.xfail(reason="being thinned", strict=True))
+                                  if p.name in SHAPE_PENDING else p for p in NOTEBOOKS], ids=lambda p: p.name)
+def test_notebook_cells_are_short_and_define_nothing(path):
+    nb = json.loads(path.read_text())
+    problems = []
+    for i, c in enumerate(nb["cells"]):
+        if c["cell_type"] != "code":
+            continue
+        src = "".join(c["source"])
+        if re.search(r"^\s*(def|class|async\s+def)\s", src, re.M):
+            problems.append(f"cell {i} defines a function or class (move it to imuvib.chapters)")
+        n = len([line for line in src.splitlines() if line.strip()])
+        if n > MAX_CELL_LINES:
+            problems.append(f"cell {i} has {n} lines (at most {MAX_CELL_LINES})")
+    assert not problems, f"{path.name}: " + "; ".join(problems)

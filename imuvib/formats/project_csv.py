@@ -1,0 +1,126 @@
+"""(a) The project's own CSV log: exact round trip of values and attrs.
+
+::
+
+    # imuvib-log v1
+    # attrs: {"fs": 320.0, "sensor": "ADIS16405", "source": "...", "description": "..."}
+    t [s],gyro_x [rad/s],gyro_y [rad/s],gyro_z [rad/s],acc_x [m/s^2],acc_y [m/s^2],acc_z [m/s^2]
+    0.0,0.0012,...
+
+Lines starting with ``#`` before the column names are metadata; ``# attrs:`` holds ``df.attrs`` as one JSON
+object. Each column name carries its unit in brackets, which must be the documented one
+(:data:`imuvib.conventions.UNITS`). Values are written with Python's shortest round-trip representation, so
+:func:`read` returns exactly what :func:`write` saved.
+"""
+
+from __future__ import annotations
+
+import io as _io
+import json
+import math
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..conventions import COLUMNS, UNITS
+from ..schema import LogFormatError, jsonable, validate_log
+from .csvrows import read_numeric
+
+__all__ = ["FORMAT", "MAGIC", "sniff", "read", "write"]
+
+FORMAT = "imuvib-csv"
+MAGIC = "# imuvib-log v1"
+
+
+def sniff(path: Path, head: bytes) -> bool:
+    """Whether the file starts with the project's magic line (any version)."""
+    return head.startswith(b"# imuvib-log")
+
+
+def read(path: Path, *, fs: float | None = None) -> pd.DataFrame:
+    """Read the project's CSV; ``fs`` [Hz], if given, must agree with the file's."""
+    path = Path(path)
+    with open(path, newline="") as fh:
+        first = fh.readline().strip()
+    if first != MAGIC:
+        raise LogFormatError(f"{path}, line 1: unsupported format version {first!r} (expected {MAGIC!r})")
+    df = _read(path, fs)
+    df.attrs.setdefault("format", FORMAT)
+    return df
+
+
+_NAME_UNIT = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*\[([^\]]*)\]\s*$")
+
+
+def _read(path: Path, fs=None) -> pd.DataFrame:
+    attrs: dict = {}
+    with open(path, newline="") as fh:
+        lineno = 0
+        for raw in fh:
+            lineno += 1
+            if not raw.startswith("#"):
+                break
+            if raw.startswith("# attrs:"):
+                try:
+                    attrs = json.loads(raw[len("# attrs:"):])
+                except json.JSONDecodeError as e:
+                    raise LogFormatError(f"{path}, line {lineno}: attrs are not valid JSON ({e.msg})") from None
+                if not isinstance(attrs, dict):
+                    raise LogFormatError(f"{path}, line {lineno}: attrs must be a JSON object")
+        else:
+            raise LogFormatError(f"{path}: no column header after the metadata lines")
+        header_line = lineno
+        names = next(iter(pd.read_csv(_io.StringIO(raw), header=None, dtype=str).itertuples(index=False)))
+    columns = []
+    for k, name in enumerate(names, start=1):
+        m = _NAME_UNIT.match(str(name))
+        if not m:
+            raise LogFormatError(f"{path}, line {header_line}, column {k}: {name!r} is not 'name [unit]'")
+        col, unit = m.groups()
+        want = "s" if k == 1 else UNITS.get(col)
+        if k == 1 and col != "t":
+            raise LogFormatError(f"{path}, line {header_line}: the first column must be 't [s]', found {name!r}")
+        if k > 1 and col not in UNITS:
+            raise LogFormatError(f"{path}, line {header_line}, column {k}: unknown column {col!r}; "
+                                 f"allowed: {', '.join(COLUMNS)}")
+        if unit != want:
+            raise LogFormatError(f"{path}, line {header_line}, column {k}: unit of {col!r} is [{unit}], expected [{want}]")
+        columns.append(col)
+    if len(set(columns)) != len(columns):
+        raise LogFormatError(f"{path}, line {header_line}: a column name appears twice")
+    values = read_numeric(path, header_line, columns)
+    if len(values) == 0:
+        raise LogFormatError(f"{path}: no samples after the header (line {header_line})")
+    df = pd.DataFrame(values[:, 1:], columns=columns[1:], index=pd.Index(values[:, 0], name="t"))
+    df = df[[c for c in COLUMNS if c in df.columns]]
+    df.attrs.update(attrs)
+    if fs is not None and not math.isclose(float(fs), float(attrs.get("fs", fs)), rel_tol=1e-9):
+        raise LogFormatError(f"{path}: fs={fs} given but the file says fs={attrs['fs']}")
+    df.attrs.setdefault("source", str(path))
+    return validate_log(df, where=str(path), line_of=lambda i: f"line {header_line + 1 + i}")
+
+
+def write(df: pd.DataFrame, path) -> Path:
+    """Write ``df`` as the project's CSV (format (a) of this module) and return the path.
+
+    Values are written in their shortest exact representation, so ``load_log(save_log(df, p))`` gives back the
+    same values and attrs. The output is deterministic (same frame → same bytes).
+    """
+    path = Path(path)
+    validate_log(df.copy(), where=str(path))
+    cols = [c for c in COLUMNS if c in df.columns]
+    attrs = {k: v for k, v in df.attrs.items() if k != "gaps"}
+    header = f"{MAGIC}\n# attrs: {json.dumps(jsonable(attrs), sort_keys=True)}\n"
+    names = ["t [s]"] + [f"{c} [{UNITS[c]}]" for c in cols]
+    body = pd.DataFrame(df[cols].to_numpy(float), columns=names[1:])
+    body.insert(0, names[0], np.asarray(df.index, float))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.part")
+    with open(tmp, "w", newline="") as fh:
+        fh.write(header)
+        body.to_csv(fh, index=False, lineterminator="\n")
+    tmp.replace(path)
+    return path

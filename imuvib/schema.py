@@ -1,0 +1,120 @@
+"""The log representation: a time-indexed :class:`pandas.DataFrame` in SI units, its checks and its error.
+
+A **log** is a :class:`pandas.DataFrame`
+
+* indexed by time ``t`` [s] (float64, strictly increasing);
+* with the columns ``gyro_x gyro_y gyro_z`` (angular rate [rad/s]) and ``acc_x acc_y acc_z`` (specific force
+  [m/s²]) in the body frame (x forward, y right, z down; at rest and level the specific force is (0, 0, −g));
+* optionally ``mag_x mag_y mag_z`` [µT], ``temp`` [°C], ``rpm`` (engine speed [rev/min]), ``rpm_1`` … ``rpm_8``
+  (per-motor speed [rev/min]), ``throttle`` [0–1] and a reference attitude ``ref_roll ref_pitch ref_yaw`` [rad]
+  (the names and units are in :mod:`imuvib.conventions`);
+* with ``df.attrs`` holding at least ``fs`` [Hz] (nominal or measured sample rate), ``sensor``, ``source`` and
+  ``description``; further keys are kept (JSON-serialisable values).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pandas as pd
+
+from .conventions import ACC, COLUMNS, GYRO, MAG, NULLABLE, REF, REQUIRED, UNITS
+
+__all__ = ["LogFormatError", "validate_log", "find_gaps", "make_log", "jsonable", "GAP_FACTOR"]
+
+#: A step in time larger than this many nominal periods is reported as a gap.
+GAP_FACTOR = 1.5
+
+
+class LogFormatError(ValueError):
+    """A log file (or frame) does not follow the documented format; the message names file and line/column."""
+
+
+def validate_log(df: pd.DataFrame, *, where: str = "log", line_of=None) -> pd.DataFrame:
+    """Check a log frame against the documented schema; return it (with ``attrs['gaps']`` filled in).
+
+    ``line_of(i)`` maps a row position to a file line number for error messages.
+    """
+    line_of = line_of or (lambda i: f"row {i}")
+    missing = [c for c in REQUIRED if c not in df.columns]
+    if missing:
+        raise LogFormatError(f"{where}: missing column(s) {', '.join(missing)}")
+    unknown = [c for c in df.columns if c not in UNITS]
+    if unknown:
+        raise LogFormatError(f"{where}: unknown column(s) {', '.join(map(str, unknown))}; allowed: {', '.join(COLUMNS)}")
+    if len(df) == 0:
+        raise LogFormatError(f"{where}: no samples")
+    t = np.asarray(df.index, dtype=float)
+    if not np.all(np.isfinite(t)):
+        i = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise LogFormatError(f"{where}: time is missing or not finite at {line_of(i)}")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        i = int(np.flatnonzero(dt <= 0)[0]) + 1
+        kind = "duplicated timestamp" if dt[i - 1] == 0 else "time goes backwards"
+        raise LogFormatError(f"{where}: {kind} at {line_of(i)} (t={t[i]!r} after t={t[i - 1]!r})")
+    for c in df.columns:
+        if c in NULLABLE:
+            continue
+        bad = ~np.isfinite(df[c].to_numpy(dtype=float))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise LogFormatError(f"{where}: column {c!r} has a missing or non-finite value at {line_of(i)}")
+    fs = df.attrs.get("fs")
+    if fs is None or not (isinstance(fs, (int, float)) and math.isfinite(fs) and fs > 0):
+        if len(t) < 2:
+            raise LogFormatError(f"{where}: one sample and no 'fs' in attrs: cannot tell the sample rate")
+        df.attrs["fs"] = float(1.0 / np.median(dt))
+    for key in ("sensor", "source", "description"):
+        df.attrs.setdefault(key, "")
+    gaps = find_gaps(t, df.attrs["fs"])
+    df.attrs["gaps"] = gaps
+    if gaps:
+        total = sum(b - a for a, b in gaps)
+        warnings.warn(f"{where}: {len(gaps)} gap(s) in time, {total:.3g} s in all, the first from "
+                      f"t={gaps[0][0]:.6g} s to t={gaps[0][1]:.6g} s (listed in attrs['gaps'])", stacklevel=3)
+    return df
+
+
+def find_gaps(t: np.ndarray, fs: float) -> list[list[float]]:
+    """Intervals ``[t_before, t_after]`` [s] where consecutive samples are over 1.5 periods apart."""
+    dt = np.diff(t)
+    idx = np.flatnonzero(dt > GAP_FACTOR / fs)
+    return [[float(t[i]), float(t[i + 1])] for i in idx]
+
+
+def make_log(t, *, gyro, acc, fs: float, sensor: str, source: str, description: str, **columns) -> pd.DataFrame:
+    """Build a log frame from arrays: ``gyro``, ``acc`` of shape (N, 3) in SI units; extra named columns."""
+    data = {}
+    gyro = np.asarray(gyro, float)
+    acc = np.asarray(acc, float)
+    for k, c in enumerate(GYRO):
+        data[c] = gyro[:, k]
+    for k, c in enumerate(ACC):
+        data[c] = acc[:, k]
+    for name, value in columns.items():
+        value = np.asarray(value, float)
+        if name in ("mag", "ref"):
+            for k, c in enumerate(MAG if name == "mag" else REF):
+                data[c] = value[:, k]
+        else:
+            data[name] = value
+    df = pd.DataFrame(data, index=pd.Index(np.asarray(t, float), name="t"))
+    df = df[[c for c in COLUMNS if c in df.columns]]
+    df.attrs.update(fs=float(fs), sensor=sensor, source=source, description=description)
+    return validate_log(df, where=source or "log")
+
+
+def jsonable(obj):
+    """``obj`` with numpy arrays and scalars turned into lists and Python numbers (for JSON)."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj

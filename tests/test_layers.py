@@ -1,0 +1,100 @@
+"""The package's layers show in its imports: lower layers never import higher ones, hardware stays out of analysis,
+and no module imports another module's private (``_name``) helper."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PKG = Path(__file__).resolve().parents[1] / "imuvib"
+
+#: Layer of every module (a package's modules take the package's layer). Lowest first.
+LAYERS = {
+    "base": {"__init__", "conventions", "checks", "earth", "datasheet", "rotations", "quaternion", "progress"},
+    "data": {"io", "schema", "formats", "simulate", "data", "broad"},
+    "analysis": {"allan", "spectra", "filters", "wavelet", "attitude", "evaluate", "firmware", "advise"},
+    "hardware": {"adis16405", "protocol", "acquire", "emulator"},
+    "book": {"plots", "book", "tuning", "report", "chapters", "explorer", "scan", "cli", "__main__"},
+}
+#: What each layer may import (besides itself).
+ALLOWED = {
+    "base": set(),
+    "data": {"base"},
+    "analysis": {"base", "data"},
+    "hardware": {"base", "data"},
+    "book": {"base", "data", "analysis", "hardware"},
+}
+LAYER_OF = {m: layer for layer, mods in LAYERS.items() for m in mods}
+MODULES = sorted(p for p in PKG.rglob("*.py"))
+#: Known violations being removed by the work in progress (issue 12); strict, so a fixed one must leave the list.
+PENDING_LAYER = {"evaluate.py": "chapter-only plots, moving to the chapter module",
+                 "filters.py": "filters.plot_vibration_table, moving to the chapter module"}
+PENDING_PRIVATE = {"evaluate.py": "attitude's private helpers, made public by the attitude split"}
+
+
+def _params(paths, pending):
+    return [pytest.param(p, marks=pytest.mark.xfail(reason=pending[p.name], strict=True))
+            if str(p.relative_to(PKG)) in pending else p for p in paths]
+
+
+def _top(path: Path) -> str:
+    rel = path.relative_to(PKG).with_suffix("")
+    return rel.parts[0]
+
+
+def _imports(path: Path):
+    """(imported top-level imuvib module, imported names, line) for every import of imuvib in ``path``."""
+    tree = ast.parse(path.read_text())
+    pkg_parts = path.relative_to(PKG.parent).with_suffix("").parts[:-1]  # ("imuvib", "formats") for formats/x.py
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                parts = a.name.split(".")
+                if parts[0] == "imuvib" and len(parts) > 1:
+                    yield parts[1], [], node.lineno
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = list(pkg_parts[: len(pkg_parts) - node.level + 1])
+                parts = base + (node.module.split(".") if node.module else [])
+            else:
+                parts = (node.module or "").split(".")
+            if parts[0] != "imuvib":
+                continue
+            names = [a.name for a in node.names]
+            if len(parts) == 1:  # from imuvib import x, y
+                for n in names:
+                    yield n, [], node.lineno
+            else:
+                yield parts[1], names if len(parts) >= 2 else [], node.lineno
+
+
+def test_every_module_has_a_layer():
+    missing = sorted({_top(p) for p in MODULES} - set(LAYER_OF))
+    assert not missing, f"modules without a layer (add them to LAYERS in {__file__}): {missing}"
+
+
+@pytest.mark.parametrize("path", _params(MODULES, PENDING_LAYER), ids=lambda p: str(p.relative_to(PKG)))
+def test_imports_follow_the_layers(path):
+    own = _top(path)
+    layer = LAYER_OF.get(own)
+    if layer is None:
+        pytest.skip("no layer (reported by test_every_module_has_a_layer)")
+    bad = []
+    for target, _, line in _imports(path):
+        if target == own or target not in LAYER_OF:
+            continue
+        t_layer = LAYER_OF[target]
+        if t_layer != layer and t_layer not in ALLOWED[layer]:
+            bad.append(f"line {line}: {layer} module imports {t_layer} module imuvib.{target}")
+    assert not bad, "\n".join(bad)
+
+
+@pytest.mark.parametrize("path", _params(MODULES, PENDING_PRIVATE), ids=lambda p: str(p.relative_to(PKG)))
+def test_no_private_imports_across_modules(path):
+    own = path.relative_to(PKG).with_suffix("")
+    bad = []
+    for target, names, line in _imports(path):
+        for n in names:
+            if n.startswith("_") and not n.startswith("__") and target != own.parts[0]:
+                bad.append(f"line {line}: imports private {n} from imuvib.{target}")
+    assert not bad, "\n".join(bad)
