@@ -1,0 +1,237 @@
+"""PX4 ULog (``.ulg``), read with :mod:`pyulog` (BSD-3-Clause), the PX4 project's own parser.
+
+IMU streams (``list_streams``):
+
+* ``sensor_combined[i]`` — the IMU driver output averaged to ``IMU_INTEG_RATE`` (before the rate controller's
+  filters: ``raw``); ``gyro_rad`` [rad/s], ``accelerometer_m_s2`` [m/s²] (the accelerometer at
+  ``timestamp + accelerometer_timestamp_relative``).
+* ``sensor_gyro_fifo[i]`` — the gyro FIFO at the sensor rate (``SDLOG_PROFILE`` bit 8 "raw FIFO high-rate IMU"):
+  each message holds ``samples`` (≤ 32) int16 values per axis, spaced ``dt`` [µs], times ``scale``; unrolled here
+  into single samples, the first at ``timestamp_sample``. The accelerometer comes from ``sensor_accel_fifo[i]``
+  (bit 9), unrolled the same way and interpolated onto the gyro times, or else from ``sensor_combined``.
+* ``sensor_gyro[i]`` — one gyro's published samples (``raw``), accelerometer from ``sensor_accel[i]``.
+* ``vehicle_angular_velocity[0]`` — the rate controller's input after the gyro filters (``filtered``), with the
+  accelerometer of ``vehicle_acceleration``.
+
+PX4 logs in the body frame FRD, time ``timestamp`` in µs since boot (kept: ``t`` [s] since boot). Motor speed:
+``esc_status`` ``esc[k].esc_rpm`` [rev/min] (PX4 converts the ESC's eRPM with ``DSHOT_MOT_POL_CNT`` before it
+logs), ``rpm_1`` …; throttle: ``vehicle_thrust_setpoint`` −z, or ``actuator_controls_0`` control[3]. The
+parameters (initial values, later changes applied) go to ``attrs["params"]``; the onboard FFT peaks of
+``sensor_gyro_fft`` to ``attrs["gyro_fft"]``; logging dropouts to ``attrs["dropouts"]``.
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..progress import progress
+from ..schema import LogFormatError
+from .streams import ProgressFile, build_log, captured_output, fill_onto, hold_onto, pick_stream, rate_of, \
+    stream_table
+
+__all__ = ["FORMAT", "sniff", "read", "list_streams"]
+
+FORMAT = "px4-ulog"
+_MAGIC = b"ULog\x01\x12\x35"
+_IMU_TOPICS = ["sensor_combined", "sensor_gyro_fifo", "sensor_accel_fifo", "sensor_gyro", "sensor_accel",
+               "vehicle_angular_velocity", "vehicle_acceleration"]
+_AUX_TOPICS = ["esc_status", "vehicle_thrust_setpoint", "actuator_controls_0", "sensor_gyro_fft"]
+
+
+def sniff(path: Path, head: bytes) -> bool:
+    """Whether the file starts with the ULog magic bytes."""
+    return head.startswith(_MAGIC)
+
+
+def _open(path: Path, topics):
+    """Parse the file with pyulog (only ``topics``), turning its failures into LogFormatError and warnings."""
+    try:
+        from pyulog import ULog
+    except ImportError as e:  # pragma: no cover - pinned dependency
+        raise LogFormatError(f"{path}: reading a ULog needs pyulog (pip install pyulog)") from e
+    size = path.stat().st_size
+    bar = progress(total=size, desc=f"reading {path.name}", unit="B", unit_scale=True)
+    fh = ProgressFile(path, bar)
+    try:
+        with captured_output() as out:
+            ulog = ULog(fh, topics)
+    except Exception as e:  # pyulog raises several kinds (ULogException, struct.error, IndexError …)
+        raise LogFormatError(f"{path}: not a readable ULog ({type(e).__name__}: {e})") from None
+    finally:
+        fh.close()
+        bar.close()
+    said = out.getvalue().strip()
+    if ulog.file_corruption or said:
+        warnings.warn(f"{path}: the ULog is damaged (pyulog: {said or 'corruption detected'}); the samples up to "
+                      "and around the damage are read, what could not be parsed is lost", stacklevel=3)
+    return ulog
+
+
+def _params(ulog) -> dict:
+    params = dict(ulog.initial_parameters)
+    for _, name, value in ulog.changed_parameters:
+        params[name] = value
+    return {k: (float(v) if isinstance(v, float) else int(v)) for k, v in params.items()}
+
+
+def _topics(ulog) -> dict:
+    return {(d.name, d.multi_id): d.data for d in ulog.data_list}
+
+
+def _vec(data, prefix, n=3):
+    return np.column_stack([np.asarray(data[f"{prefix}[{k}]"], float) for k in range(n)])
+
+
+def _unroll(data):
+    """A FIFO topic's messages as single samples: times [s] and values (N, 3) in SI units."""
+    n = np.asarray(data["samples"], int)
+    dt = np.asarray(data["dt"], float) * 1e-6
+    t0 = np.asarray(data["timestamp_sample"], float) * 1e-6
+    scale = np.asarray(data["scale"], float)
+    width = sum(1 for key in data if re.fullmatch(r"x\[\d+\]", key))
+    k = np.arange(width)
+    mask = k[None, :] < n[:, None]
+    t = (t0[:, None] + k[None, :] * dt[:, None])[mask]
+    xyz = [np.column_stack([data[f"{a}[{i}]"] for i in range(width)]).astype(float) * scale[:, None]
+           for a in "xyz"]
+    return t, np.column_stack([v[mask] for v in xyz])
+
+
+def _imu_streams(topics) -> dict:
+    """Stream name -> (kind, t [s], gyro, acc-source (t, values) or None)."""
+    out = {}
+    for (name, i), d in topics.items():
+        if name == "sensor_combined":
+            t = np.asarray(d["timestamp"], float) * 1e-6
+            t_acc = t + np.asarray(d["accelerometer_timestamp_relative"], float) * 1e-6
+            out[f"{name}[{i}]"] = ("raw", t, _vec(d, "gyro_rad"), (t_acc, _vec(d, "accelerometer_m_s2")))
+        elif name == "sensor_gyro_fifo":
+            t, g = _unroll(d)
+            acc = topics.get(("sensor_accel_fifo", i))
+            out[f"{name}[{i}]"] = ("raw", t, g, _unroll(acc) if acc is not None else None)
+        elif name == "sensor_gyro":
+            acc = topics.get(("sensor_accel", i))
+            ta = None if acc is None else (np.asarray(acc["timestamp_sample"], float) * 1e-6,
+                                           np.column_stack([acc[a] for a in "xyz"]).astype(float))
+            out[f"{name}[{i}]"] = ("raw", np.asarray(d["timestamp_sample"], float) * 1e-6,
+                                   np.column_stack([d[a] for a in "xyz"]).astype(float), ta)
+        elif name == "vehicle_angular_velocity":
+            acc = topics.get(("vehicle_acceleration", i))
+            ta = None if acc is None else (np.asarray(acc["timestamp_sample"], float) * 1e-6, _vec(acc, "xyz"))
+            out[f"{name}[{i}]"] = ("filtered", np.asarray(d["timestamp_sample"], float) * 1e-6, _vec(d, "xyz"), ta)
+    return out
+
+
+def _sorted_unique(t, *arrays):
+    order = np.argsort(t, kind="stable")
+    t = t[order]
+    keep = np.r_[True, np.diff(t) > 0]
+    return (t[keep],) + tuple(a[order][keep] for a in arrays), int((~keep).sum())
+
+
+def list_streams(path) -> pd.DataFrame:
+    """Every IMU stream of the ULog (see the module text), one row each; columns of :func:`stream_table`."""
+    path = Path(path)
+    ulog = _open(path, _IMU_TOPICS)
+    rows = []
+    for name, (kind, t, _, _) in _imu_streams(_topics(ulog)).items():
+        rows.append(dict(stream=name, kind=kind, rate_hz=rate_of(t), samples=len(t),
+                         duration_s=float(t[-1] - t[0]) if len(t) else 0.0))
+    return stream_table(rows)
+
+
+def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.DataFrame:
+    """Read one IMU stream of a ULog (the default of :func:`list_streams` unless ``stream`` names one).
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.ulg`` file.
+    stream : str, optional
+        E.g. ``"sensor_combined[0]"``, ``"sensor_gyro_fifo[0]"``, ``"vehicle_angular_velocity[0]"``.
+    fs : float, optional
+        Nominal rate [Hz] for ``attrs["fs"]`` (default: the median rate of the timestamps).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The log; ``attrs`` as in :func:`imuvib.formats.streams.build_log` plus ``gyro_fft`` and ``dropouts``.
+
+    Raises
+    ------
+    LogFormatError
+        When the file is not a readable ULog, holds no IMU stream, or ``stream`` is not one of them.
+    """
+    path = Path(path)
+    ulog = _open(path, _IMU_TOPICS + _AUX_TOPICS)
+    topics = _topics(ulog)
+    streams = _imu_streams(topics)
+    table = stream_table([dict(stream=k, kind=v[0], rate_hz=rate_of(v[1]), samples=len(v[1]),
+                               duration_s=float(v[1][-1] - v[1][0]) if len(v[1]) else 0.0)
+                          for k, v in streams.items()])
+    row = pick_stream(table, stream, path)
+    kind, t, gyro, acc_src = streams[row["stream"]]
+    (t, gyro), dup = _sorted_unique(t, gyro)
+    if dup:
+        warnings.warn(f"{path}: {dup} samples of {row['stream']} repeat a timestamp and are left out", stacklevel=2)
+    if acc_src is None and ("sensor_combined", 0) in topics:
+        d = topics[("sensor_combined", 0)]
+        acc_src = (np.asarray(d["timestamp"], float) * 1e-6, _vec(d, "accelerometer_m_s2"))
+    if acc_src is None:
+        raise LogFormatError(f"{path}: stream {row['stream']} has no accelerometer to go with it")
+    (ta, av), _ = _sorted_unique(np.asarray(acc_src[0], float), np.asarray(acc_src[1], float))
+    acc, keep = fill_onto(t, ta, av, what="accelerometer", path=path)
+    t, gyro = t[keep], gyro[keep]
+    columns = _aux_columns(topics, t)
+    params = _params(ulog)
+    info = ulog.msg_info_dict
+    sensor = " ".join(str(info[k]) for k in ("ver_hw", "sys_name") if k in info) or "PX4"
+    log = build_log(t, gyro, acc, fs=fs, path=path, fmt=FORMAT, stream=row["stream"], kind=kind, sensor=sensor,
+                    description=f"PX4 ULog {path.name}, {row['stream']} ({kind})", params=params, **columns)
+    log.attrs["dropouts"] = {"count": len(ulog.dropouts),
+                             "total_s": float(sum(d.duration for d in ulog.dropouts)) * 1e-3}
+    fft = [d for (name, _), d in topics.items() if name == "sensor_gyro_fft"]
+    if fft:
+        log.attrs["gyro_fft"] = _fft_summary(fft[0])
+    return log
+
+
+def _aux_columns(topics, t) -> dict:
+    columns = {}
+    esc = topics.get(("esc_status", 0))
+    if esc is not None:
+        n = int(np.max(esc["esc_count"])) if len(esc["esc_count"]) else 0
+        te = np.asarray(esc["timestamp"], float) * 1e-6
+        for k in range(n):
+            key = f"esc[{k}].esc_rpm"
+            if key in esc:
+                columns[f"rpm_{k + 1}"] = hold_onto(t, te, np.abs(np.asarray(esc[key], float)))
+    thrust = topics.get(("vehicle_thrust_setpoint", 0))
+    controls = topics.get(("actuator_controls_0", 0))
+    if thrust is not None:
+        columns["throttle"] = hold_onto(t, np.asarray(thrust["timestamp"], float) * 1e-6,
+                                        np.clip(-np.asarray(thrust["xyz[2]"], float), 0.0, 1.0))
+    elif controls is not None and "control[3]" in controls:
+        columns["throttle"] = hold_onto(t, np.asarray(controls["timestamp"], float) * 1e-6,
+                                        np.clip(np.asarray(controls["control[3]"], float), 0.0, 1.0))
+    return columns
+
+
+def _fft_summary(d) -> dict:
+    """The onboard FFT's peak frequencies [Hz]: median of the strongest peak per axis, and its rate."""
+    t = np.asarray(d["timestamp"], float) * 1e-6
+    out = {"rate_hz": rate_of(t), "messages": len(t)}
+    for axis in "xyz":
+        key = f"peak_frequencies_{axis}[0]"
+        if key in d:
+            f = np.asarray(d[key], float)
+            f = f[np.isfinite(f) & (f > 0)]
+            out[f"peak_{axis}_median_hz"] = float(np.median(f)) if f.size else None
+    if "fs" in d:
+        out["gyro_rate_hz"] = float(np.median(d["fs"]))
+    return out

@@ -1,0 +1,271 @@
+"""What the flight-controller and robot-log readers share: stream tables, time bases, holding telemetry, frames.
+
+A file may hold several IMU streams (a message, topic or sensor instance each). Every reader describes them with
+:func:`stream_table` (one row per stream, the default marked), picks one with :func:`pick_stream`, and builds the
+log with :func:`build_log`, which also fills ``attrs`` ``stream``, ``kind``, ``params``, ``frame`` and ``jitter``.
+Motor speed and throttle are put on the IMU time base by :func:`hold_onto` (zero-order hold from their own
+timestamps, never across a gap of either time base).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io as _io
+import warnings
+
+import numpy as np
+import pandas as pd
+
+from ..conventions import BODY_FRAME
+from ..schema import GAP_FACTOR, LogFormatError, make_log
+
+__all__ = ["STREAM_COLUMNS", "FLU_TO_FRD", "stream_table", "pick_stream", "rate_of", "hold_onto", "fill_onto",
+           "jitter_of", "build_log", "frame_attrs", "captured_output", "ProgressFile"]
+
+#: Columns of :func:`imuvib.io.list_streams`.
+STREAM_COLUMNS = ["stream", "kind", "rate_hz", "samples", "duration_s", "default"]
+#: REP-103 body axes (x forward, y left, z up) to the project's (x forward, y right, z down).
+FLU_TO_FRD = np.diag([1.0, -1.0, -1.0])
+
+
+def rate_of(t) -> float:
+    """Sample rate [Hz] from timestamps ``t`` [s]: one over the median positive interval (NaN if none)."""
+    dt = np.diff(np.asarray(t, float))
+    dt = dt[dt > 0]
+    return float(1.0 / np.median(dt)) if dt.size else float("nan")
+
+
+def stream_table(rows: list[dict]) -> pd.DataFrame:
+    """The streams of a file as a DataFrame with :data:`STREAM_COLUMNS`; ``default`` marks one row.
+
+    Parameters
+    ----------
+    rows : list of dict
+        One per stream with keys ``stream``, ``kind`` (``"raw"`` or ``"filtered"``), ``rate_hz``, ``samples``,
+        ``duration_s``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The default is the highest-rate raw stream, or the highest-rate stream when none is raw (ties: the first).
+    """
+    df = pd.DataFrame(rows, columns=STREAM_COLUMNS[:-1])
+    df["default"] = False
+    if len(df):
+        pool = df[df["kind"] == "raw"] if (df["kind"] == "raw").any() else df
+        rates = pool["rate_hz"].fillna(-1.0) + 1e-9 * pool["samples"]
+        df.loc[rates.idxmax(), "default"] = True
+    return df.reset_index(drop=True)
+
+
+def pick_stream(table: pd.DataFrame, stream, path) -> pd.Series:
+    """The row of ``table`` named ``stream`` (the default row when None).
+
+    Raises
+    ------
+    LogFormatError
+        When the file has no IMU stream, or ``stream`` is not one of them (the message lists them).
+    """
+    if len(table) == 0:
+        raise LogFormatError(f"{path}: no IMU stream in the file")
+    if stream is None:
+        return table[table["default"]].iloc[0]
+    hit = table[table["stream"] == stream]
+    if len(hit) == 0:
+        raise LogFormatError(f"{path}: no IMU stream {stream!r}; the file has: "
+                             f"{', '.join(map(repr, table['stream']))}")
+    return hit.iloc[0]
+
+
+def _run_starts(t: np.ndarray, fs: float) -> np.ndarray:
+    """For each sample of ``t``, the time of the first sample of its contiguous run."""
+    start = np.r_[True, np.diff(t) > GAP_FACTOR / fs]
+    return t[np.flatnonzero(start)][np.cumsum(start) - 1]
+
+
+def hold_onto(t, t_src, values, *, fs: float | None = None, max_age: float | None = None) -> np.ndarray:
+    """Values sampled at ``t_src`` held (zero-order) onto the time base ``t`` [s], never across a gap.
+
+    A sample of ``t`` takes the latest source value at or before it, provided that value is no older than
+    ``max_age`` [s] (default 2.5 median source intervals: a telemetry dropout is a gap too) and was taken within
+    the same contiguous run of ``t`` (no value crosses a gap of the IMU time base). Elsewhere NaN.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Target time base [s], increasing.
+    t_src : array_like, shape (M,)
+        Source timestamps [s].
+    values : array_like, shape (M,) or (M, K)
+        Source values.
+    fs : float, optional
+        Nominal rate of ``t`` [Hz] (default: from ``t``).
+    max_age : float, optional
+        Oldest value held [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (N,) or (N, K), float, NaN where no value applies.
+    """
+    t = np.asarray(t, float)
+    t_src = np.asarray(t_src, float)
+    values = np.asarray(values, float)
+    order = np.argsort(t_src, kind="stable")
+    t_src, values = t_src[order], values[order]
+    out = np.full((len(t),) + values.shape[1:], np.nan)
+    if len(t_src) == 0 or len(t) == 0:
+        return out
+    fs = fs or rate_of(t)
+    if max_age is None:
+        src_dt = np.diff(t_src)
+        max_age = 2.5 * float(np.median(src_dt[src_dt > 0])) if np.any(src_dt > 0) else np.inf
+    j = np.searchsorted(t_src, t, side="right") - 1
+    ok = j >= 0
+    jj = np.where(ok, j, 0)
+    age = t - t_src[jj]
+    ok &= age <= max_age
+    ok &= t_src[jj] >= _run_starts(t, fs) - 1.0 / fs
+    out[ok] = values[jj[ok]]
+    return out
+
+
+def fill_onto(t, t_src, values, *, what: str, path, fs: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A companion sensor (e.g. the accelerometer of a gyro stream) on the IMU time base ``t``, never NaN.
+
+    Linear interpolation from the source's own timestamps within each contiguous run of the source; IMU samples
+    before the first or after the last source sample are cut (returned as a mask), and samples inside a source gap
+    take the last value before it. Both are reported by a warning with the count.
+
+    Returns
+    -------
+    (values, keep) : (numpy.ndarray, numpy.ndarray of bool)
+        ``values`` of shape (N, K) for the kept samples ``t[keep]``.
+    """
+    t = np.asarray(t, float)
+    t_src = np.asarray(t_src, float)
+    values = np.asarray(values, float).reshape(len(t_src), -1)
+    if len(t_src) == 0:
+        raise LogFormatError(f"{path}: no {what} samples to go with the stream")
+    keep = (t >= t_src[0]) & (t <= t_src[-1])
+    if not keep.any():
+        raise LogFormatError(f"{path}: the {what} samples do not overlap the stream in time")
+    cut = int((~keep).sum())
+    if cut:
+        warnings.warn(f"{path}: {cut} of {len(t)} samples cut at the ends of the stream: no {what} sample there",
+                      stacklevel=3)
+    tk = t[keep]
+    out = np.column_stack([np.interp(tk, t_src, values[:, k]) for k in range(values.shape[1])])
+    held = hold_onto(tk, t_src, values, max_age=np.inf)
+    j = np.searchsorted(t_src, tk, side="right") - 1
+    jn = np.clip(j + 1, 0, len(t_src) - 1)
+    src_fs = rate_of(t_src)
+    jp = np.clip(j, 0, None)
+    in_gap = ((t_src[jn] - t_src[jp]) > GAP_FACTOR / src_fs) & \
+        (np.minimum(tk - t_src[jp], t_src[jn] - tk) > 0.5 / src_fs)
+    if in_gap.any():
+        out[in_gap] = held[in_gap]
+        warnings.warn(f"{path}: {int(in_gap.sum())} samples fall in gaps of the {what}: the last {what} value "
+                      "before each gap is held", stacklevel=3)
+    return out, keep
+
+
+def jitter_of(t, fs: float) -> dict:
+    """Spread of the sample intervals within contiguous runs: ``{"std_s", "p99_abs_dev_s", "relative_std"}``."""
+    dt = np.diff(np.asarray(t, float))
+    dt = dt[dt <= GAP_FACTOR / fs]
+    if dt.size == 0:
+        return {"std_s": 0.0, "p99_abs_dev_s": 0.0, "relative_std": 0.0}
+    med = float(np.median(dt))
+    return {"std_s": float(np.std(dt)), "p99_abs_dev_s": float(np.percentile(np.abs(dt - med), 99)),
+            "relative_std": float(np.std(dt) / med) if med > 0 else 0.0}
+
+
+def frame_attrs(source: str, rotation) -> dict:
+    """``attrs["frame"]``: the axes as logged (``source``), the body frame, and ``rotation`` (v_body = R v_log)."""
+    return {"logged": source, "body": BODY_FRAME, "rotation": np.asarray(rotation, float).tolist()}
+
+
+def build_log(t, gyro, acc, *, fs: float | None, path, fmt: str, stream: str, kind: str, sensor: str,
+              description: str, params: dict | None = None, frame: dict | None = None, **columns) -> pd.DataFrame:
+    """The log of one stream, with the attrs every flight-log reader sets.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Time [s], strictly increasing.
+    gyro, acc : array_like, shape (N, 3)
+        Angular rate [rad/s] and specific force [m/s²], body frame FRD.
+    fs : float or None
+        Nominal rate [Hz]; None: the median rate of ``t``.
+    path, fmt, stream, kind, sensor, description
+        Go to ``attrs`` (``source`` = ``str(path)``, ``format`` = ``fmt``).
+    params : dict, optional
+        The parameters logged in the file.
+    frame : dict, optional
+        See :func:`frame_attrs` (default: logged in the body frame, identity).
+    **columns
+        Extra log columns (``rpm_1`` …, ``throttle``, ``mag``).
+
+    Returns
+    -------
+    pandas.DataFrame
+    """
+    t = np.asarray(t, float)
+    if len(t) == 0:
+        raise LogFormatError(f"{path}: stream {stream!r} has no samples")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        i = int(np.flatnonzero(dt <= 0)[0]) + 1
+        raise LogFormatError(f"{path}: stream {stream!r}: time does not increase at sample {i} "
+                             f"(t={t[i]!r} after {t[i - 1]!r})")
+    fs = float(fs) if fs else rate_of(t)
+    df = make_log(t, gyro=gyro, acc=acc, fs=fs, sensor=sensor, source=str(path), description=description,
+                  **columns)
+    df.attrs.update(format=fmt, stream=stream, kind=kind, params=dict(params or {}),
+                    frame=frame or frame_attrs(BODY_FRAME, np.eye(3)), jitter=jitter_of(t, fs))
+    return df
+
+
+@contextlib.contextmanager
+def captured_output():
+    """Collect what a reader library prints to stdout/stderr (returned as a StringIO) instead of showing it."""
+    buf = _io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
+        yield buf
+
+
+class ProgressFile(_io.RawIOBase):
+    """A read-only binary file that advances a progress bar (``bar.update(nbytes)``) as it is read."""
+
+    def __init__(self, path, bar):
+        self._fh = open(path, "rb")
+        self._bar = bar
+
+    def readable(self) -> bool:  # noqa: D102
+        return True
+
+    def seekable(self) -> bool:  # noqa: D102
+        return True
+
+    def seek(self, offset, whence=0):  # noqa: D102
+        return self._fh.seek(offset, whence)
+
+    def tell(self):  # noqa: D102
+        return self._fh.tell()
+
+    def readinto(self, b):  # noqa: D102
+        n = self._fh.readinto(b)
+        if n:
+            self._bar.update(n)
+        return n
+
+    def read(self, size=-1):  # noqa: D102
+        data = self._fh.read(size)
+        if data:
+            self._bar.update(len(data))
+        return data
+
+    def close(self):  # noqa: D102
+        self._fh.close()
+        super().close()
