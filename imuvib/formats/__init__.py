@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from . import acquisition_csv, adis_eval_csv, project_csv, px4_ulog
+from . import acquisition_csv, adis_eval_csv, ardupilot_dataflash, project_csv, px4_ulog
 
 __all__ = ["READERS", "HEAD_BYTES", "reader_for", "by_name"]
 
@@ -20,7 +20,7 @@ HEAD_BYTES = 64 * 1024
 
 #: The format modules, in the order they are tried (most specific signature first; the evaluation-software CSV,
 #: recognised by its column header alone, last).
-READERS: list[ModuleType] = [project_csv, acquisition_csv, px4_ulog, adis_eval_csv]
+READERS: list[ModuleType] = [project_csv, acquisition_csv, px4_ulog, ardupilot_dataflash, adis_eval_csv]
 
 
 def by_name(name: str) -> ModuleType:

@@ -1,0 +1,347 @@
+"""ArduPilot DataFlash binary log (``.bin``), indexed with :mod:`pymavlink`'s ``DFReader`` (LGPL-3.0).
+
+A DataFlash log is a sequence of records ``A3 95 <type> <body>``, each type described by an ``FMT`` record (name,
+length, struct format, column names). ``DFReader_binary`` finds the ``FMT`` records and the offset of every record;
+the records of the types needed here are then decoded all at once with numpy (same struct layout), instead of one
+Python object per record.
+
+IMU streams (``list_streams``):
+
+* ``IMU[i]`` — the gyro/accelerometer the attitude controller uses, after ``INS_GYRO_FILTER`` /
+  ``INS_ACCEL_FILTER`` (``filtered``), at the logging rate; old logs name the instances ``IMU``, ``IMU2``, ``IMU3``.
+* ``GYR[i]`` — the gyro at the sensor rate (``INS_RAW_LOG_OPT``; ``raw`` unless its bit 2 "post filter" is set),
+  with the accelerometer of ``ACC[i]`` interpolated onto its times.
+* ``ISBH/gyro[i]``, ``ISBH/accel[i]`` — the batch sampler (``INS_LOG_BAT_MASK``): bursts of ``smp_cnt`` int16
+  samples per axis at ``smp_rate``, value = raw / ``mul``, the first at ``SampleUS``; raw unless
+  ``INS_LOG_BAT_OPT`` bit 1 (post-filter) is set. The bursts are separate segments, listed in ``attrs["gaps"]``,
+  never joined. Gyro and accelerometer bursts alternate in time, so the other sensor comes from ``IMU[i]``
+  (held from its own timestamps); ``attrs["companion"]`` says so.
+
+Time ``TimeUS`` [µs] since boot (``TimeMS`` in old logs). Motor speed from ``ESC`` (``RPM``, ArduPilot converts
+the ESC's eRPM with ``SERVO_BLH_POLES`` / ``SERVO_FTW_POLES`` before logging) or the ``RPM`` sensor; throttle from
+``CTUN.ThO`` (0–1), else the mean of the motor outputs ``RCOU`` scaled by ``MOT_PWM_MIN``/``MOT_PWM_MAX``.
+``PARM`` records give ``attrs["params"]``. ArduPilot logs in the body frame FRD.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..progress import progress
+from ..schema import LogFormatError
+from .streams import build_log, captured_output, fill_onto, hold_onto, pick_stream, rate_of, stream_table
+
+__all__ = ["FORMAT", "sniff", "read", "list_streams", "records"]
+
+FORMAT = "ardupilot-dataflash"
+_HEAD = b"\xa3\x95\x80"
+_NP = {"b": "i1", "B": "u1", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4", "q": "<i8", "Q": "<u8", "f": "<f4",
+       "d": "<f8", "e": "<f2"}
+
+
+def sniff(path: Path, head: bytes) -> bool:
+    """Whether the file starts with a DataFlash ``FMT`` record."""
+    return head.startswith(_HEAD)
+
+
+class _Log:
+    """The indexed file: ``DFReader_binary`` offsets and formats, the raw bytes, what was lost."""
+
+    def __init__(self, path: Path):
+        try:
+            from pymavlink import DFReader
+        except ImportError as e:  # pragma: no cover - pinned dependency
+            raise LogFormatError(f"{path}: reading a DataFlash log needs pymavlink (pip install pymavlink)") from e
+        self.path = path
+        size = path.stat().st_size
+        with progress(total=100, desc=f"indexing {path.name}", unit="%") as bar:
+            last = [0]
+
+            def tick(pct):
+                bar.update(max(0, pct - last[0]))
+                last[0] = max(last[0], pct)
+            try:
+                with captured_output() as out:
+                    self.reader = DFReader.DFReader_binary(str(path), zero_time_base=False, progress_callback=tick)
+            except Exception as e:
+                raise LogFormatError(f"{path}: not a readable DataFlash log ({type(e).__name__}: {e})") from None
+        self.data = np.frombuffer(self.reader.data_map, dtype=np.uint8)
+        self.names = {fmt.name: t for t, fmt in self.reader.formats.items()}
+        end = 0
+        self.partial = 0
+        for t, offs in enumerate(self.reader.offsets):
+            if offs and t in self.reader.formats:
+                n = self.reader.formats[t].len
+                good = [o for o in offs if o + n <= size]
+                self.partial += len(offs) - len(good)
+                if good:
+                    end = max(end, good[-1] + n)
+        self.lost = size - end
+        said = out.getvalue().strip()
+        if self.lost > 0 or self.partial:
+            warnings.warn(f"{path}: the log is damaged or truncated: {self.lost} of {size} bytes after the last "
+                          f"complete record are lost ({self.partial} partial record(s))"
+                          + (f"; pymavlink: {said.splitlines()[0]}" if said else ""), stacklevel=3)
+
+    def has(self, name: str) -> bool:
+        t = self.names.get(name)
+        return t is not None and len(self.reader.offsets[t]) > 0
+
+    def records(self, name: str) -> dict:
+        """All records of type ``name`` as numpy columns (scaled as the format's multipliers say)."""
+        t = self.names.get(name)
+        if t is None:
+            return {}
+        fmt = self.reader.formats[t]
+        offs = np.asarray(self.reader.offsets[t], dtype=np.int64)
+        offs = offs[offs + fmt.len <= len(self.data)]
+        from pymavlink.DFReader import FORMAT_TO_STRUCT
+
+        fields, mults = [], []
+        for c, col, mul in zip(fmt.format, fmt.columns, fmt.msg_mults):
+            code = FORMAT_TO_STRUCT[c][0]
+            if c == "a":
+                fields.append((col, "<i2", (32,)))
+            elif code.endswith("s"):
+                fields.append((col, f"S{code[:-1]}"))
+            else:
+                fields.append((col, _NP[code]))
+            mults.append(mul)
+        dtype = np.dtype(fields)
+        if dtype.itemsize != fmt.len - 3:
+            raise LogFormatError(f"{self.path}: FMT of {name} says {fmt.len - 3} bytes, its fields take "
+                                 f"{dtype.itemsize}")
+        raw = self.data[(offs + 3)[:, None] + np.arange(dtype.itemsize)[None, :]]
+        rec = raw.reshape(-1).view(dtype) if len(offs) else np.zeros(0, dtype)
+        out = {}
+        for (col, *_), mul in zip(fields, mults):
+            v = rec[col]
+            out[col] = v.astype(float) * mul if mul is not None else v
+        return out
+
+    def time(self, rec: dict) -> np.ndarray:
+        if "TimeUS" in rec:
+            return np.asarray(rec["TimeUS"], float) * 1e-6
+        if "TimeMS" in rec:
+            return np.asarray(rec["TimeMS"], float) * 1e-3
+        raise LogFormatError(f"{self.path}: a record has neither TimeUS nor TimeMS")
+
+    def params(self) -> dict:
+        rec = self.records("PARM")
+        if not rec:
+            return {}
+        return {n.decode("ascii", "replace").rstrip("\x00"): float(v) for n, v in zip(rec["Name"], rec["Value"])}
+
+
+def records(path, name: str) -> dict:
+    """All records of type ``name`` in a DataFlash log as numpy columns (e.g. ``records(p, "VIBE")``)."""
+    return _Log(Path(path)).records(name)
+
+
+def _instances(rec: dict, name: str, log: _Log) -> dict:
+    """``{instance: mask}`` for a record type with an ``I`` / ``Instance`` / ``IMU`` field (else instance 0)."""
+    for key in ("I", "Instance", "IMU", "C"):
+        if key in rec:
+            inst = np.asarray(rec[key], int)
+            return {int(i): inst == i for i in np.unique(inst)}
+    n = len(next(iter(rec.values()))) if rec else 0
+    return {0: np.ones(n, bool)}
+
+
+def _imu_sources(log: _Log) -> dict:
+    """Stream name -> (kind, t, gyro, acc) for IMU and GYR/ACC; acc may be (t, values) to interpolate."""
+    out = {}
+    names = ["IMU"] + [f"IMU{k}" for k in range(2, 5)]
+    for nm in names:
+        if not log.has(nm):
+            continue
+        rec = log.records(nm)
+        t = log.time(rec)
+        for i, m in _instances(rec, nm, log).items():
+            inst = i if nm == "IMU" else int(nm[3:]) - 1
+            g = np.column_stack([rec[f"Gyr{a}"][m] for a in "XYZ"]).astype(float)
+            a = np.column_stack([rec[f"Acc{a}"][m] for a in "XYZ"]).astype(float)
+            out[f"IMU[{inst}]"] = ("filtered", t[m], g, (t[m], a))
+    if log.has("GYR") and log.has("ACC"):
+        opt = int(log.params().get("INS_RAW_LOG_OPT", 0))
+        g_rec, a_rec = log.records("GYR"), log.records("ACC")
+        tg = np.asarray(g_rec.get("SampleUS", g_rec.get("TimeUS")), float) * 1e-6
+        ta = np.asarray(a_rec.get("SampleUS", a_rec.get("TimeUS")), float) * 1e-6
+        ai = _instances(a_rec, "ACC", log)
+        for i, m in _instances(g_rec, "GYR", log).items():
+            if i not in ai:
+                continue
+            g = np.column_stack([g_rec[f"Gyr{a}"][m] for a in "XYZ"]).astype(float)
+            a = np.column_stack([a_rec[f"Acc{a}"][ai[i]] for a in "XYZ"]).astype(float)
+            out[f"GYR[{i}]"] = ("filtered" if opt & 4 else "raw", tg[m], g, (ta[ai[i]], a))
+    return out
+
+
+def _batches(log: _Log) -> dict:
+    """Batch-sampler streams: name -> (kind, t, values (N, 3), instance, sensor, info)."""
+    if not (log.has("ISBH") and log.has("ISBD")):
+        return {}
+    h, d = log.records("ISBH"), log.records("ISBD")
+    opt = int(log.params().get("INS_LOG_BAT_OPT", 0))
+    n_imu = max(1, len([k for k in _imu_sources(log) if k.startswith("IMU[")]))
+    chunks = {}
+    for j, n in enumerate(np.asarray(d["N"], int)):
+        chunks.setdefault(n, []).append(j)
+    seg = {}
+    incomplete = []
+    for k, n in enumerate(np.asarray(h["N"], int)):
+        kind_i = int(h["type"][k])
+        inst = int(h["instance"][k])
+        cnt, rate, mul = int(h["smp_cnt"][k]), float(h["smp_rate"][k]), float(h["mul"][k])
+        js = sorted(chunks.get(n, []), key=lambda j: int(d["seqno"][j]))
+        if not js:
+            incomplete.append((n, 0, cnt))
+            continue
+        xyz = np.column_stack([np.concatenate([d[a][j] for j in js]) for a in "xyz"]).astype(float) / mul
+        seqs = np.asarray([int(d["seqno"][j]) for j in js])
+        expected = int(np.ceil(cnt / 32))
+        if len(js) < expected or np.any(np.diff(seqs) != 1) or seqs[0] != 0:
+            incomplete.append((n, len(js) * 32, cnt))
+        xyz = xyz[:cnt]
+        t = float(h["SampleUS"][k]) * 1e-6 + np.arange(len(xyz)) / rate
+        sensor = "accel" if kind_i == 0 else "gyro"
+        post = bool(opt & 2) or (bool(opt & 4) and inst >= n_imu)
+        name = f"ISBH/{sensor}[{inst}]"
+        seg.setdefault(name, []).append((t, xyz, "filtered" if post else "raw", rate, inst % n_imu, sensor))
+    out = {}
+    for name, parts in seg.items():
+        t = np.concatenate([p[0] for p in parts])
+        v = np.concatenate([p[1] for p in parts])
+        order = np.argsort(t, kind="stable")
+        out[name] = (parts[0][2], t[order], v[order], parts[0][4], parts[0][5],
+                     {"bursts": len(parts), "smp_rate_hz": float(np.median([p[3] for p in parts]))})
+    if incomplete:
+        lost = sum(c - min(g, c) for _, g, c in incomplete)
+        warnings.warn(f"{log.path}: {len(incomplete)} batch-sampler burst(s) incomplete (the log ends or chunks "
+                      f"are missing): {lost} samples of them are not in the file", stacklevel=4)
+    return out
+
+
+def _table(log: _Log, imu: dict, batches: dict) -> pd.DataFrame:
+    rows = [dict(stream=k, kind=v[0], rate_hz=rate_of(v[1]), samples=len(v[1]),
+                 duration_s=float(v[1][-1] - v[1][0]) if len(v[1]) else 0.0) for k, v in imu.items()]
+    rows += [dict(stream=k, kind=v[0], rate_hz=v[5]["smp_rate_hz"], samples=len(v[1]),
+                  duration_s=float(v[1][-1] - v[1][0]) if len(v[1]) else 0.0) for k, v in batches.items()]
+    return stream_table(rows)
+
+
+def list_streams(path) -> pd.DataFrame:
+    """Every IMU stream of the log (see the module text), one row each; columns of :func:`stream_table`."""
+    log = _Log(Path(path))
+    return _table(log, _imu_sources(log), _batches(log))
+
+
+def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.DataFrame:
+    """Read one IMU stream of a DataFlash log (the default of :func:`list_streams` unless ``stream`` names one).
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.bin`` file.
+    stream : str, optional
+        E.g. ``"IMU[0]"``, ``"GYR[0]"``, ``"ISBH/gyro[0]"``.
+    fs : float, optional
+        Nominal rate [Hz] (default: the batch ``smp_rate``, or the median rate of the timestamps).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The log (``attrs`` of :func:`imuvib.formats.streams.build_log`, and ``companion``, ``bursts`` for batches).
+
+    Raises
+    ------
+    LogFormatError
+        When the file is not a readable DataFlash log, has no IMU stream, or ``stream`` is not one of them.
+    """
+    path = Path(path)
+    log = _Log(path)
+    imu, batches = _imu_sources(log), _batches(log)
+    row = pick_stream(_table(log, imu, batches), stream, path)
+    name = row["stream"]
+    extra = {}
+    if name in imu:
+        kind, t, gyro, (ta, av) = imu[name]
+        t, idx = np.unique(t, return_index=True)
+        gyro = gyro[idx]
+        acc, keep = fill_onto(t, ta, av, what="accelerometer", path=path)
+        t, gyro = t[keep], gyro[keep]
+    else:
+        kind, t, values, inst, sensor, info = batches[name]
+        fs = fs or info["smp_rate_hz"]
+        other = imu.get(f"IMU[{inst}]")
+        if other is None:
+            raise LogFormatError(f"{path}: batch stream {name} has no IMU[{inst}] to take the "
+                                 f"{'accelerometer' if sensor == 'gyro' else 'gyro'} from")
+        t, idx = np.unique(t, return_index=True)
+        values = values[idx]
+        companion = other[3][1] if sensor == "gyro" else other[2]
+        held = hold_onto(t, other[1], companion, fs=fs, max_age=np.inf)
+        held = np.where(np.isnan(held), np.nanmean(companion, axis=0), held)
+        gyro, acc = (values, held) if sensor == "gyro" else (held, values)
+        extra = {"companion": f"{'acc' if sensor == 'gyro' else 'gyro'}_* held from IMU[{inst}] "
+                              f"({rate_of(other[1]):.3g} Hz): the batch sampler logs gyro and accelerometer "
+                              "bursts at different times", "bursts": info["bursts"]}
+    columns = _aux_columns(log, t)
+    params = log.params()
+    log_df = build_log(t, gyro, acc, fs=fs, path=path, fmt=FORMAT, stream=name, kind=kind,
+                       sensor=_sensor(log), description=f"ArduPilot DataFlash {path.name}, {name} ({kind})",
+                       params=params, **columns)
+    log_df.attrs.update(extra)
+    if log.lost:
+        log_df.attrs["lost_bytes"] = int(log.lost)
+    return log_df
+
+
+def _sensor(log: _Log) -> str:
+    rec = log.records("MSG")
+    if rec:
+        for m in rec["Message"]:
+            text = m.decode("ascii", "replace").rstrip("\x00")
+            if text.startswith(("ArduCopter", "APM:Copter", "ArduPlane", "ArduRover", "ArduSub", "APM:")):
+                return text
+    return "ArduPilot"
+
+
+def _aux_columns(log: _Log, t: np.ndarray) -> dict:
+    columns = {}
+    if log.has("ESC"):
+        rec = log.records("ESC")
+        te = log.time(rec)
+        for i, m in sorted(_instances(rec, "ESC", log).items()):
+            columns[f"rpm_{i + 1}"] = hold_onto(t, te[m], np.abs(rec["RPM"][m]))
+    elif log.has("RPM"):
+        rec = log.records("RPM")
+        tr = log.time(rec)
+        if "rpm1" in rec:
+            for k in (1, 2):
+                v = np.asarray(rec[f"rpm{k}"], float)
+                if np.any(v > 0):
+                    columns[f"rpm_{k}"] = hold_onto(t, tr, np.where(v >= 0, v, np.nan))
+        else:
+            for i, m in sorted(_instances(rec, "RPM", log).items()):
+                columns[f"rpm_{i + 1}"] = hold_onto(t, tr[m], rec["RPM"][m])
+    if log.has("CTUN"):
+        rec = log.records("CTUN")
+        # ThO is 0-1; the 2015-era ThrOut is 0-1000
+        thr = rec["ThO"] if "ThO" in rec else (np.asarray(rec["ThrOut"], float) / 1000.0 if "ThrOut" in rec else None)
+        if thr is not None:
+            columns["throttle"] = hold_onto(t, log.time(rec), np.clip(thr, 0.0, 1.0))
+    if "throttle" not in columns and log.has("RCOU"):
+        rec = log.records("RCOU")
+        p = log.params()
+        lo, hi = p.get("MOT_PWM_MIN", 0) or 1000.0, p.get("MOT_PWM_MAX", 0) or 2000.0
+        chans = [rec[c] for k in range(1, 5) for c in (f"C{k}", f"Ch{k}") if c in rec]
+        if not chans:
+            return columns
+        pwm = np.column_stack(chans).astype(float)
+        columns["throttle"] = hold_onto(t, log.time(rec), np.clip((pwm.mean(axis=1) - lo) / (hi - lo), 0.0, 1.0))
+    return columns
