@@ -18,17 +18,21 @@ silently; gaps in time (a step over 1.5 sample periods) are listed in ``attrs["g
 
 from __future__ import annotations
 
+import copy
 import inspect
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from . import formats
-from .conventions import ACC, COLUMNS, GYRO, MAG, NULLABLE, REF, REQUIRED, UNITS
+from .conventions import ACC, BODY_FRAME, COLUMNS, GYRO, MAG, NULLABLE, REF, REQUIRED, UNITS
+from .formats.streams import stream_table
+from .ratecheck import check_rate
 from .formats.project_csv import MAGIC
 from .schema import GAP_FACTOR, LogFormatError, find_gaps, make_log, validate_log
 
-__all__ = ["load_log", "save_log", "LogFormatError", "validate_log", "find_gaps", "make_log",
+__all__ = ["load_log", "save_log", "list_streams", "check_rate", "rotate_log", "LogFormatError", "validate_log", "find_gaps", "make_log",
            "GYRO", "ACC", "MAG", "REF", "REQUIRED", "UNITS", "COLUMNS", "NULLABLE", "MAGIC", "GAP_FACTOR"]
 
 
@@ -58,13 +62,24 @@ def save_log(df: pd.DataFrame, path) -> Path:
     return formats.project_csv.write(df, path)
 
 
-def load_log(path, **options) -> pd.DataFrame:
+def load_log(path, *, stream: str | None = None, fs: float | None = None, duration: float | None = None,
+             to_body=None, **options) -> pd.DataFrame:
     """Read a log file in any format of :mod:`imuvib.formats`, recognised from the file's content.
 
     Parameters
     ----------
     path : str or Path
-        The file.
+        The file (a ROS 2 bag may be its directory).
+    stream : str, optional
+        Which IMU stream of the file to read (a value of :func:`list_streams`'s ``stream`` column); default the
+        file's default stream.
+    fs : float, optional
+        Sample rate [Hz]: for files without a time column, or the nominal rate to record in ``attrs["fs"]``.
+    duration : float, optional
+        Length [s] of a file without a time column (instead of ``fs``).
+    to_body : array_like, shape (3, 3), optional
+        Rotation applied to the vector columns after reading, ``v_body = to_body @ v_file`` (e.g. the EuRoC sensor
+        frame to a body frame); ``attrs["frame"]`` records it.
     **options
         Passed to the format's reader: e.g. ``fs`` [Hz] and ``duration`` [s] for files without a time column (the
         evaluation software's CSV; for the project's CSV ``fs``, if given, must agree with the file), ``keep_stale``
@@ -85,23 +100,103 @@ def load_log(path, **options) -> pd.DataFrame:
         For an option the format's reader does not take.
     """
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such log file")
-    with open(path, "rb") as fh:
-        head = fh.read(formats.HEAD_BYTES)
-    if not head.strip():
-        raise LogFormatError(f"{path}: empty file")
-    reader = formats.reader_for(path, head)
-    if reader is None:
-        known = ", ".join(m.FORMAT for m in formats.READERS)
-        raise LogFormatError(f"{path}: not a recognised log: no format recognises its content (known: {known}); "
-                             "a CSV of the ADIS16405 evaluation software needs a header naming the registers "
-                             "(XGYRO, XACCL, ...)")
-    options = {k: v for k, v in options.items() if v is not None}
+    reader = _reader(path)
+    options = {k: v for k, v in dict(options, stream=stream, fs=fs, duration=duration).items() if v is not None}
     accepted = inspect.signature(reader.read).parameters
     if not any(p.kind is p.VAR_KEYWORD for p in accepted.values()):
         unknown = [k for k in options if k not in accepted]
         if unknown:
             raise TypeError(f"load_log: option(s) {', '.join(unknown)} do not apply to {reader.FORMAT} files "
                             f"({path})")
-    return reader.read(path, **options)
+    log = reader.read(path, **options)
+    return log if to_body is None else rotate_log(log, to_body)
+
+
+def _reader(path: Path):
+    """The format module that recognises ``path`` (a file, or a ROS 2 bag directory)."""
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such log file")
+    if path.is_dir():
+        head = b""
+    else:
+        with open(path, "rb") as fh:
+            head = fh.read(formats.HEAD_BYTES)
+        if not head.strip():
+            raise LogFormatError(f"{path}: empty file")
+    reader = formats.reader_for(path, head)
+    if reader is None:
+        known = ", ".join(m.FORMAT for m in formats.READERS)
+        raise LogFormatError(f"{path}: not a recognised log: no format recognises its content (known: {known}); "
+                             "a CSV of the ADIS16405 evaluation software needs a header naming the registers "
+                             "(XGYRO, XACCL, ...)")
+    return reader
+
+
+def list_streams(path) -> pd.DataFrame:
+    """Every IMU stream in a log file, one row each.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file (any format of :func:`load_log`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``stream`` (the value for ``load_log(path, stream=...)``), ``kind`` (``"raw"``: before the flight
+        controller's filters, ``"filtered"``: after them), ``rate_hz`` [Hz], ``samples``, ``duration_s`` [s] and
+        ``default`` (bool: the stream :func:`load_log` reads without ``stream=``: the highest-rate raw stream, or
+        the highest-rate stream when none is raw). A format with one stream per file gives one row.
+
+    Raises
+    ------
+    FileNotFoundError, LogFormatError
+        As :func:`load_log`.
+    """
+    path = Path(path)
+    reader = _reader(path)
+    if hasattr(reader, "list_streams"):
+        return reader.list_streams(path)
+    if "duration" in inspect.signature(reader.read).parameters:
+        return stream_table([dict(stream=reader.FORMAT, kind="raw", rate_hz=float("nan"), samples=0,
+                                  duration_s=float("nan"))])
+    log = reader.read(path)
+    t = np.asarray(log.index, float)
+    return stream_table([dict(stream=log.attrs.get("stream", reader.FORMAT), kind=log.attrs.get("kind", "raw"),
+                              rate_hz=float(log.attrs["fs"]), samples=len(log), duration_s=float(t[-1] - t[0]))])
+
+
+def rotate_log(log: pd.DataFrame, rotation) -> pd.DataFrame:
+    """The log with its vector columns turned into another frame: ``v_new = rotation @ v``.
+
+    Parameters
+    ----------
+    log : pandas.DataFrame
+        A log.
+    rotation : array_like, shape (3, 3)
+        A proper rotation matrix (orthonormal, determinant +1), e.g. sensor to body.
+
+    Returns
+    -------
+    pandas.DataFrame
+        A copy; ``attrs["frame"]["rotation"]`` composes ``rotation`` with what the reader applied.
+
+    Raises
+    ------
+    ValueError
+        If ``rotation`` is not a 3×3 rotation matrix.
+    """
+    R = np.asarray(rotation, float)
+    if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise ValueError(f"to_body must be a 3x3 rotation matrix (orthonormal, det +1), got {R.tolist()}")
+    out = log.copy()
+    out.attrs = copy.deepcopy(log.attrs)
+    for cols in (GYRO, ACC, MAG):
+        if all(c in out.columns for c in cols):
+            out[cols] = out[cols].to_numpy(float) @ R.T
+    frame = dict(out.attrs.get("frame") or {"logged": "as read", "rotation": np.eye(3).tolist()})
+    frame["rotation"] = (R @ np.asarray(frame.get("rotation", np.eye(3)), float)).tolist()
+    frame["to_body"] = R.tolist()
+    frame["body"] = BODY_FRAME
+    out.attrs["frame"] = frame
+    return out

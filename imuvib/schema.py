@@ -22,7 +22,7 @@ import pandas as pd
 
 from .conventions import ACC, COLUMNS, GYRO, MAG, NULLABLE, REF, REQUIRED, UNITS
 
-__all__ = ["LogFormatError", "validate_log", "find_gaps", "make_log", "jsonable", "GAP_FACTOR"]
+__all__ = ["LogFormatError", "validate_log", "find_gaps", "contiguous_runs", "make_log", "jsonable", "GAP_FACTOR"]
 
 #: A step in time larger than this many nominal periods is reported as a gap.
 GAP_FACTOR = 1.5
@@ -83,6 +83,33 @@ def find_gaps(t: np.ndarray, fs: float) -> list[list[float]]:
     dt = np.diff(t)
     idx = np.flatnonzero(dt > GAP_FACTOR / fs)
     return [[float(t[i]), float(t[i + 1])] for i in idx]
+
+
+def contiguous_runs(log, *, min_samples: int = 1) -> list[slice]:
+    """The contiguous runs of a log: row slices between its gaps (``attrs["gaps"]``, else found from the index).
+
+    Parameters
+    ----------
+    log : pandas.DataFrame
+        A log (index ``t`` [s], ``attrs["fs"]`` [Hz]).
+    min_samples : int
+        Leave out runs shorter than this.
+
+    Returns
+    -------
+    list of slice
+        Row-position slices, in time order, covering every sample of every run kept.
+    """
+    t = np.asarray(log.index, float)
+    if len(t) == 0:
+        return []
+    fs = log.attrs.get("fs") or (1.0 / np.median(np.diff(t)) if len(t) > 1 else 1.0)
+    gaps = log.attrs.get("gaps")
+    if gaps is None:
+        gaps = find_gaps(t, fs)
+    after = np.searchsorted(t, [b for _, b in gaps]) if gaps else np.array([], int)
+    edges = [0, *sorted(int(i) for i in after if 0 < i < len(t)), len(t)]
+    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:]) if b - a >= max(1, min_samples)]
 
 
 def make_log(t, *, gyro, acc, fs: float, sensor: str, source: str, description: str, **columns) -> pd.DataFrame:

@@ -11,16 +11,18 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from . import acquisition_csv, adis_eval_csv, ardupilot_dataflash, project_csv, px4_ulog
+from . import acquisition_csv, adis_eval_csv, ardupilot_dataflash, betaflight_blackbox, euroc_csv, generic_csv, mcap, project_csv, px4_ulog, ros1_bag, ros2_bag
 
 __all__ = ["READERS", "HEAD_BYTES", "reader_for", "by_name"]
 
 #: Bytes of the file's head given to each ``sniff``.
 HEAD_BYTES = 64 * 1024
 
-#: The format modules, in the order they are tried (most specific signature first; the evaluation-software CSV,
-#: recognised by its column header alone, last).
-READERS: list[ModuleType] = [project_csv, acquisition_csv, px4_ulog, ardupilot_dataflash, adis_eval_csv]
+#: The format modules, in the order they are tried: binary signatures and magic lines first, then the CSVs
+#: recognised by their column header (EuRoC, the evaluation software), and last any other delimited text
+#: (:mod:`generic_csv`, which needs the caller's column mapping).
+READERS: list[ModuleType] = [project_csv, acquisition_csv, px4_ulog, ardupilot_dataflash, ros1_bag, ros2_bag, mcap,
+                             betaflight_blackbox, euroc_csv, adis_eval_csv, generic_csv]
 
 
 def by_name(name: str) -> ModuleType:

@@ -87,6 +87,19 @@ class _Log:
                           f"complete record are lost ({self.partial} partial record(s))"
                           + (f"; pymavlink: {said.splitlines()[0]}" if said else ""), stacklevel=3)
 
+    def close(self) -> None:
+        """Release the file (the decoded columns are copies)."""
+        del self.data
+        with captured_output():
+            self.reader.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
     def has(self, name: str) -> bool:
         t = self.names.get(name)
         return t is not None and len(self.reader.offsets[t]) > 0
@@ -139,7 +152,8 @@ class _Log:
 
 def records(path, name: str) -> dict:
     """All records of type ``name`` in a DataFlash log as numpy columns (e.g. ``records(p, "VIBE")``)."""
-    return _Log(Path(path)).records(name)
+    with _Log(Path(path)) as log:
+        return log.records(name)
 
 
 def _instances(rec: dict, name: str, log: _Log) -> dict:
@@ -236,8 +250,8 @@ def _table(log: _Log, imu: dict, batches: dict) -> pd.DataFrame:
 
 def list_streams(path) -> pd.DataFrame:
     """Every IMU stream of the log (see the module text), one row each; columns of :func:`stream_table`."""
-    log = _Log(Path(path))
-    return _table(log, _imu_sources(log), _batches(log))
+    with _Log(Path(path)) as log:
+        return _table(log, _imu_sources(log), _batches(log))
 
 
 def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.DataFrame:
@@ -263,7 +277,11 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
         When the file is not a readable DataFlash log, has no IMU stream, or ``stream`` is not one of them.
     """
     path = Path(path)
-    log = _Log(path)
+    with _Log(path) as log:
+        return _read(log, path, stream, fs)
+
+
+def _read(log: _Log, path: Path, stream, fs) -> pd.DataFrame:
     imu, batches = _imu_sources(log), _batches(log)
     row = pick_stream(_table(log, imu, batches), stream, path)
     name = row["stream"]

@@ -1,0 +1,192 @@
+"""Betaflight / INAV / Cleanflight blackbox logs (``.bbl``, ``.bfl``), decoded by ``orangebox`` — an optional extra.
+
+**Why an optional extra.** The blackbox decoder on the package index, ``orangebox``, is GPL-3.0; imuvib is MIT, so
+it is not a dependency: ``pip install imuvib[blackbox]`` adds it, and without it reading a blackbox log raises a
+:class:`LogFormatError` that says so. (Writing our own decoder of the blackbox format — its I/P/S/E frames, the
+eight predictors and seven integer encodings, and the corruption recovery — was weighed and left for later: the
+tested decoder gives correct data now; the format is recognised here from its header line either way.)
+
+A file may hold several logs (one per arming); each is a stream: ``log<k>/gyroADC`` (the gyro after Betaflight's
+filters, ``filtered``) and, when the header's ``debug_mode`` is ``GYRO_SCALED`` (6), ``log<k>/debug`` (the gyro
+before them, ``raw``, in ``debug[0..2]``). Units: the gyro fields are [°/s] times the header's ``gyro_scale``
+(1.0 in Betaflight), the accelerometer ``accSmooth`` is in counts of the header's ``acc_1G`` per g; ``time`` [µs].
+Axes: the flight controller's frame after board alignment, x forward, y left, z up (at rest the accelerometer reads
++``acc_1G`` on z), turned to x forward, y right, z down. Motor speed: ``eRPM[k]`` (bidirectional DShot, in units of
+100 eRPM) / (``motor_poles`` / 2) → ``rpm_k`` [rev/min]; throttle from ``rcCommand[3]`` (1000–2000 µs → 0–1). The
+header's settings (filters, rates, ``blackbox_*``) are ``attrs["params"]``. Frames whose time repeats or goes back
+(a corrupt start) are left out with a warning that counts them.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import struct
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..conventions import DEG2RAD, G0
+from ..progress import progress
+from ..schema import LogFormatError
+from .streams import FLU_TO_FRD, build_log, captured_output, frame_attrs, hold_onto, pick_stream, rate_of, \
+    stream_table
+
+__all__ = ["FORMAT", "MISSING", "GYRO_SCALED", "sniff", "read", "list_streams"]
+
+FORMAT = "betaflight-blackbox"
+#: The message when the optional decoder is not installed.
+MISSING = ("reading a Betaflight blackbox log needs the optional decoder orangebox (GPL-3.0, kept out of imuvib's "
+           "MIT dependencies): pip install 'imuvib[blackbox]' (or pip install orangebox==0.4.0)")
+#: Betaflight's ``debug_mode`` value whose ``debug[0..2]`` hold the unfiltered gyro [°/s].
+GYRO_SCALED = 6
+_HEADER = b"H Product:Blackbox flight data recorder"
+
+
+def sniff(path: Path, head: bytes) -> bool:
+    """Whether the file starts with a blackbox header line."""
+    return head.startswith(_HEADER)
+
+
+def _parser(path: Path, index: int = 1):
+    try:
+        from orangebox import Parser
+    except ImportError:
+        raise LogFormatError(f"{path}: {MISSING}") from None
+    logging.getLogger("orangebox").setLevel(logging.ERROR)
+    try:
+        with captured_output():
+            return Parser.load(str(path), index)
+    except Exception as e:
+        raise LogFormatError(f"{path}: the blackbox header cannot be read ({type(e).__name__}: {e})") from None
+
+
+def _params(headers: dict) -> dict:
+    out = {}
+    for k, v in headers.items():
+        if isinstance(v, (int, float)):
+            out[k] = v
+        elif isinstance(v, (list, tuple)) and all(isinstance(x, (int, float)) for x in v):
+            out[k] = list(v)
+        elif isinstance(v, str) and len(v) < 200:
+            out[k] = v
+    return out
+
+
+@functools.lru_cache(maxsize=4)
+def _decode(path_str: str, mtime: float, index: int) -> dict:
+    """One log of the file as numpy columns (only the fields used), with its header; cached per file version."""
+    path = Path(path_str)
+    parser = _parser(path, index)
+    names = parser.field_names
+    want = [n for n in names if n == "time" or n.startswith(("gyroADC[", "accSmooth[", "debug[", "eRPM[",
+                                                             "rcCommand[3]"))]
+    if "time" not in want or not any(n.startswith("gyroADC[") for n in want):
+        raise LogFormatError(f"{path}: log {index} has no time/gyroADC fields (fields: {', '.join(names)})")
+    idx = [names.index(n) for n in want]
+    chunks, buf = [], []
+    with captured_output(), progress(desc=f"decoding {path.name} log {index}", unit="frame") as bar:
+        try:
+            for frame in parser.frames():
+                row = frame.data
+                buf.append([row[i] if isinstance(row[i], (int, float)) else np.nan for i in idx])
+                if len(buf) == 8192:
+                    chunks.append(np.asarray(buf, float))
+                    bar.update(len(buf))
+                    buf = []
+        except (struct.error, IndexError, ValueError, KeyError, EOFError) as e:
+            warnings.warn(f"{path}: log {index} is damaged after {sum(map(len, chunks)) + len(buf)} frames "
+                          f"({type(e).__name__}); the frames before the damage are read", stacklevel=4)
+    if buf:
+        chunks.append(np.asarray(buf, float))
+    data = np.concatenate(chunks) if chunks else np.zeros((0, len(want)))
+    return {"columns": {n: data[:, k] for k, n in enumerate(want)}, "headers": dict(parser.headers),
+            "log_count": int(parser.reader.log_count)}
+
+
+def _log(path: Path, index: int) -> dict:
+    return _decode(str(path.resolve()), path.stat().st_mtime, index)
+
+
+def _streams(path: Path) -> list[dict]:
+    first = _log(path, 1)
+    rows = []
+    for k in range(1, first["log_count"] + 1):
+        d = _log(path, k)
+        t = d["columns"]["time"] * 1e-6
+        rate = rate_of(t)
+        dur = float(np.nanmax(t) - np.nanmin(t)) if len(t) else 0.0
+        rows.append(dict(stream=f"log{k}/gyroADC", kind="filtered", rate_hz=rate, samples=len(t), duration_s=dur))
+        if int(d["headers"].get("debug_mode", 0)) == GYRO_SCALED and "debug[0]" in d["columns"]:
+            rows.append(dict(stream=f"log{k}/debug", kind="raw", rate_hz=rate, samples=len(t), duration_s=dur))
+    return rows
+
+
+def list_streams(path) -> pd.DataFrame:
+    """Every log of the file and its gyro streams (see the module text); columns of :func:`stream_table`."""
+    return stream_table(_streams(Path(path)))
+
+
+def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.DataFrame:
+    """Read one log's gyro stream of a blackbox file (see the module text).
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.bbl`` / ``.bfl`` file.
+    stream : str, optional
+        ``"log<k>/gyroADC"`` or ``"log<k>/debug"``; default the highest-rate raw stream (the longest log's).
+    fs : float, optional
+        Nominal rate [Hz] (default: the median rate of the frame times).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The log in the body frame FRD.
+
+    Raises
+    ------
+    LogFormatError
+        Without the optional decoder, for an unreadable header, or a ``stream`` the file does not have.
+    """
+    path = Path(path)
+    row = pick_stream(stream_table(_streams(path)), stream, path)
+    index = int(row["stream"].split("/")[0][3:])
+    d = _log(path, index)
+    c, h = d["columns"], d["headers"]
+    t = c["time"] * 1e-6
+    keep = np.isfinite(t)
+    if keep.any():
+        keep &= t > np.r_[-np.inf, np.maximum.accumulate(np.where(np.isfinite(t), t, -np.inf))[:-1]]
+    if (~keep).any():
+        warnings.warn(f"{path}: log {index}: {int((~keep).sum())} of {len(t)} frames have a time that repeats or "
+                      "goes back (corrupt frames) and are left out", stacklevel=2)
+    src = "debug" if row["stream"].endswith("/debug") else "gyroADC"
+    scale = struct.unpack("<f", struct.pack("<I", int(h.get("gyro_scale", 0x3F800000))))[0]
+    gyro = np.column_stack([c[f"{src}[{k}]"] for k in range(3)]) * scale * DEG2RAD
+    acc_1g = float(h.get("acc_1G", 0) or 0)
+    if not acc_1g or "accSmooth[0]" not in c:
+        raise LogFormatError(f"{path}: log {index} has no accelerometer (accSmooth fields, acc_1G header)")
+    acc = np.column_stack([c[f"accSmooth[{k}]"] for k in range(3)]) / acc_1g * G0
+    bad = keep & ~(np.isfinite(gyro).all(axis=1) & np.isfinite(acc).all(axis=1))
+    if bad.any():
+        warnings.warn(f"{path}: log {index}: {int(bad.sum())} frames lack gyro or accelerometer values and are "
+                      "left out", stacklevel=2)
+        keep &= ~bad
+    t, gyro, acc = t[keep], gyro[keep], acc[keep]
+    columns = {}
+    poles = float(h.get("motor_poles", 14) or 14)
+    for k in range(8):
+        key = f"eRPM[{k}]"
+        if key in c:
+            columns[f"rpm_{k + 1}"] = hold_onto(t, t, c[key][keep] * 100.0 / (poles / 2.0))
+    if "rcCommand[3]" in c:
+        columns["throttle"] = np.clip((c["rcCommand[3]"][keep] - 1000.0) / 1000.0, 0.0, 1.0)
+    frame = frame_attrs("flight-controller frame after board alignment: x forward, y left, z up", FLU_TO_FRD)
+    log = build_log(t, gyro @ FLU_TO_FRD.T, acc @ FLU_TO_FRD.T, fs=fs, path=path, fmt=FORMAT,
+                    stream=row["stream"], kind=row["kind"], sensor=str(h.get("Firmware revision", "Betaflight")),
+                    description=f"blackbox {path.name}, {row['stream']} ({row['kind']})", params=_params(h),
+                    frame=frame, **columns)
+    return log

@@ -1,0 +1,204 @@
+"""ROS recordings, read with :mod:`rosbags` (Apache-2.0): ROS 1 bags, ROS 2 bags (sqlite3 or MCAP storage) and
+plain MCAP files.
+
+Every ``sensor_msgs/Imu`` topic is an IMU stream (``list_streams``; with several, pass ``stream="/topic"``).
+Time is the message ``header.stamp`` (the sensor's time, not the recording time), made relative to the first
+stamp (``attrs["t0_unix_s"]`` keeps it). ``angular_velocity`` [rad/s] and ``linear_acceleration`` [m/s²] are in
+the REP-103 body frame (x forward, y left, z up): they are turned to x forward, y right, z down
+(:data:`imuvib.formats.streams.FLU_TO_FRD`), and ``attrs["frame"]`` says so, with the message ``frame_id``.
+Messages are deserialised one at a time into preallocated arrays (never a list of message objects).
+
+The three container formats are recognised from their content (ROS 1 ``#ROSBAG V2.0``, MCAP magic bytes, SQLite
+header, a directory with ``metadata.yaml``); :mod:`imuvib.formats.ros1_bag`, :mod:`~imuvib.formats.ros2_bag` and
+:mod:`~imuvib.formats.mcap` are the registry entries.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..progress import progress
+from ..schema import LogFormatError
+from .streams import FLU_TO_FRD, build_log, frame_attrs, pick_stream, rate_of, stream_table
+
+__all__ = ["IMU_TYPE", "ROS1_MAGIC", "MCAP_MAGIC", "SQLITE_MAGIC", "container", "read_bag", "list_bag_streams", "entry"]
+
+IMU_TYPE = "sensor_msgs/msg/Imu"
+ROS1_MAGIC = b"#ROSBAG V2.0"
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+SQLITE_MAGIC = b"SQLite format 3\x00"
+_FORMATS = {"ros1": "ros1-bag", "ros2": "ros2-bag", "mcap": "mcap"}
+
+
+def container(path: Path, head: bytes) -> str | None:
+    """``"ros1"``, ``"ros2"`` (a bag directory or its ``.db3``), ``"mcap"`` or None, from the content."""
+    path = Path(path)
+    if path.is_dir():
+        meta = path / "metadata.yaml"
+        return "ros2" if meta.exists() else None
+    if head.startswith(ROS1_MAGIC):
+        return "ros1"
+    if head.startswith(MCAP_MAGIC):
+        meta = path.parent / "metadata.yaml"
+        return "ros2" if meta.exists() and path.name in meta.read_text(errors="replace") else "mcap"
+    if head.startswith(SQLITE_MAGIC):
+        return "ros2" if b"messages" in head and b"topics" in head else None
+    return None
+
+
+@contextlib.contextmanager
+def _reader(path: Path, kind: str):
+    """An open rosbags AnyReader; a file whose suffix does not match its content is linked under the right one."""
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError as e:  # pragma: no cover - pinned dependency
+        raise LogFormatError(f"{path}: reading ROS bags needs rosbags (pip install rosbags)") from e
+    want = {"ros1": ".bag", "mcap": ".mcap"}.get(kind)
+    if kind == "ros2" and path.is_file():
+        want = ".mcap" if open(path, "rb").read(8) == MCAP_MAGIC else ".db3"
+    with tempfile.TemporaryDirectory() as tmp:
+        target = path
+        if want and path.suffix != want:
+            target = Path(tmp) / (path.stem + want)
+            os.symlink(path.resolve(), target)
+        store = get_typestore(Stores.ROS1_NOETIC if kind == "ros1" else Stores.ROS2_HUMBLE)
+        try:
+            reader = AnyReader([target], default_typestore=store)
+            reader.open()
+        except Exception as e:  # rosbags raises AnyReaderError, ReaderError, KeyError … on bad files
+            raise LogFormatError(f"{path}: not a readable {_FORMATS[kind]} ({type(e).__name__}: {e})") from None
+        try:
+            yield reader
+        finally:
+            reader.close()
+
+
+def _imu_connections(reader) -> dict:
+    topics = {}
+    for c in reader.connections:
+        if c.msgtype in (IMU_TYPE, "sensor_msgs/Imu"):
+            topics.setdefault(c.topic, []).append(c)
+    return topics
+
+
+def list_bag_streams(path, kind: str) -> pd.DataFrame:
+    """One row per ``sensor_msgs/Imu`` topic (rate and duration from the recording times); see :func:`stream_table`.
+
+    Raises
+    ------
+    LogFormatError
+        When the file cannot be read.
+    """
+    path = Path(path)
+    rows = []
+    with _reader(path, kind) as reader:
+        for topic, conns in _imu_connections(reader).items():
+            n = sum(c.msgcount for c in conns)
+            t = np.fromiter((ts for _, ts, _ in reader.messages(connections=conns)), dtype=np.int64, count=n) * 1e-9
+            rows.append(dict(stream=topic, kind="raw", rate_hz=rate_of(t), samples=n,
+                             duration_s=float(t[-1] - t[0]) if n else 0.0))
+    return stream_table(rows)
+
+
+def read_bag(path, kind: str, *, stream: str | None = None, fs: float | None = None) -> pd.DataFrame:
+    """Read one ``sensor_msgs/Imu`` topic of a ROS 1 / ROS 2 bag or an MCAP file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The bag (file, or ROS 2 directory).
+    kind : {"ros1", "ros2", "mcap"}
+        The container, from :func:`container`.
+    stream : str, optional
+        The topic; needed when the file has several IMU topics.
+    fs : float, optional
+        Nominal rate [Hz] (default: the median rate of the header stamps).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The log in the body frame FRD; ``attrs["stream"]`` is the topic.
+
+    Raises
+    ------
+    LogFormatError
+        When the file has no IMU topic, several and no ``stream``, or the stamps do not increase.
+    """
+    path = Path(path)
+    with _reader(path, kind) as reader:
+        topics = _imu_connections(reader)
+        if not topics:
+            found = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections})
+            raise LogFormatError(f"{path}: no sensor_msgs/Imu topic in the recording; topics: "
+                                 f"{', '.join(found) or 'none'}")
+        if stream is None and len(topics) > 1:
+            raise LogFormatError(f"{path}: several IMU topics ({', '.join(topics)}): pass stream=<topic>")
+        table = stream_table([dict(stream=k, kind="raw", rate_hz=np.nan, samples=sum(c.msgcount for c in v),
+                                   duration_s=np.nan) for k, v in topics.items()])
+        topic = pick_stream(table, stream, path)["stream"]
+        conns = topics[topic]
+        n = sum(c.msgcount for c in conns)
+        stamp = np.empty(n, np.int64)
+        g = np.empty((n, 3))
+        a = np.empty((n, 3))
+        frame_id = ""
+        k = 0
+        for conn, _, raw in progress(reader.messages(connections=conns), total=n, desc=f"reading {topic}",
+                                     unit="msg"):
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+            except Exception as e:
+                raise LogFormatError(f"{path}: message {k} of {topic} cannot be decoded ({e})") from None
+            stamp[k] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            w, f = msg.angular_velocity, msg.linear_acceleration
+            g[k] = (w.x, w.y, w.z)
+            a[k] = (f.x, f.y, f.z)
+            frame_id = frame_id or msg.header.frame_id
+            k += 1
+    stamp, g, a = stamp[:k], g[:k], a[:k]
+    if k and np.all(stamp == 0):
+        raise LogFormatError(f"{path}: {topic}: every header stamp is zero; the sensor time is missing")
+    order = np.argsort(stamp, kind="stable")
+    if np.any(np.diff(stamp) < 0):
+        back = int(np.sum(np.diff(stamp) < 0))
+        warnings.warn(f"{path}: {topic}: {back} header stamps go back in time; the samples are sorted by stamp",
+                      stacklevel=2)
+        stamp, g, a = stamp[order], g[order], a[order]
+    dup = np.r_[False, np.diff(stamp) == 0]
+    if dup.any():
+        raise LogFormatError(f"{path}: {topic}: {int(dup.sum())} messages repeat the header stamp of the one "
+                             f"before (first at message {int(np.flatnonzero(dup)[0])})")
+    t0 = int(stamp[0])
+    t = (stamp - t0) * 1e-9
+    frame = frame_attrs(f"REP-103 FLU (x forward, y left, z up), frame_id {frame_id!r}", FLU_TO_FRD)
+    log = build_log(t, g @ FLU_TO_FRD.T, a @ FLU_TO_FRD.T, fs=fs, path=path, fmt=_FORMATS[kind], stream=topic,
+                    kind="raw", sensor=frame_id or "ROS IMU", frame=frame,
+                    description=f"{_FORMATS[kind]} {path.name}, topic {topic}")
+    log.attrs["t0_unix_s"] = t0 * 1e-9
+    return log
+
+
+def entry(kind: str):
+    """``(sniff, read, list_streams)`` of the registry module for the container ``kind``."""
+
+    def sniff(path: Path, head: bytes) -> bool:
+        return container(path, head) == kind
+
+    def list_streams(path) -> pd.DataFrame:
+        return list_bag_streams(path, kind)
+
+    def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.DataFrame:
+        return read_bag(path, kind, stream=stream, fs=fs)
+
+    sniff.__doc__ = f"Whether the content is a {_FORMATS[kind]} recording (see :func:`container`)."
+    list_streams.__doc__ = "One row per sensor_msgs/Imu topic (see :func:`list_bag_streams`)."
+    read.__doc__ = "Read one IMU topic (see :func:`read_bag`)."
+    return sniff, read, list_streams
