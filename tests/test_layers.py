@@ -11,7 +11,7 @@ PKG = Path(__file__).resolve().parents[1] / "imuvib"
 #: Layer of every module (a package's modules take the package's layer). Lowest first.
 LAYERS = {
     "base": {"__init__", "conventions", "checks", "earth", "datasheet", "rotations", "quaternion", "progress"},
-    "data": {"io", "schema", "formats", "simulate", "data", "broad"},
+    "data": {"io", "schema", "formats", "ratecheck", "simulate", "data", "broad"},
     "analysis": {"allan", "spectra", "filters", "wavelet", "attitude", "evaluate", "firmware", "advise"},
     "hardware": {"adis16405", "protocol", "acquire", "emulator"},
     "book": {"plots", "book", "tuning", "report", "chapters", "explorer", "scan", "cli", "__main__"},

@@ -288,7 +288,7 @@ def _read(log: _Log, path: Path, stream, fs) -> pd.DataFrame:
     extra = {}
     if name in imu:
         kind, t, gyro, (ta, av) = imu[name]
-        t, idx = np.unique(t, return_index=True)
+        t, idx = _unique_times(t, path, name)
         gyro = gyro[idx]
         acc, keep = fill_onto(t, ta, av, what="accelerometer", path=path)
         t, gyro = t[keep], gyro[keep]
@@ -299,7 +299,7 @@ def _read(log: _Log, path: Path, stream, fs) -> pd.DataFrame:
         if other is None:
             raise LogFormatError(f"{path}: batch stream {name} has no IMU[{inst}] to take the "
                                  f"{'accelerometer' if sensor == 'gyro' else 'gyro'} from")
-        t, idx = np.unique(t, return_index=True)
+        t, idx = _unique_times(t, path, name)
         values = values[idx]
         companion = other[3][1] if sensor == "gyro" else other[2]
         held = hold_onto(t, other[1], companion, fs=fs, max_age=np.inf)
@@ -317,6 +317,16 @@ def _read(log: _Log, path: Path, stream, fs) -> pd.DataFrame:
     if log.lost:
         log_df.attrs["lost_bytes"] = int(log.lost)
     return log_df
+
+
+def _unique_times(t: np.ndarray, path: Path, name: str):
+    """Sorted distinct times and their first indices; a warning counts the samples left out (repeated times,
+    overlapping bursts)."""
+    t_u, idx = np.unique(t, return_index=True)
+    if len(t_u) < len(t):
+        warnings.warn(f"{path}: {name}: {len(t) - len(t_u)} of {len(t)} samples repeat a time already taken "
+                      "(repeated timestamps or overlapping bursts) and are left out", stacklevel=4)
+    return t_u, idx
 
 
 def _sensor(log: _Log) -> str:
