@@ -13,6 +13,7 @@ G0 = 9.80665
 ROT_HZ = 2.0          # rotation-rate oscillation [Hz]
 ROT_AMP = 0.5         # its amplitude [rad/s]
 VIB_AMP = 2.0         # motor-line amplitude on acc_y [m/s²]
+ROS_RPM = 600.0       # the ROS fixtures' line: 10 Hz
 
 
 def signal(t, rpm):
@@ -220,7 +221,7 @@ def write_ros(path: Path, kind: str, *, fs=100.0, seconds=3.0, topics=("/imu/dat
     Vector3 = store.types["geometry_msgs/msg/Vector3"]
     Quaternion = store.types["geometry_msgs/msg/Quaternion"]
     t = np.arange(int(seconds * fs)) / fs
-    gyro, acc = signal(t, 0.0)
+    gyro, acc = signal(t, ROS_RPM)
     flu = np.diag([1.0, -1.0, -1.0])
     gyro, acc = gyro @ flu.T, acc @ flu.T
     stamps = t0_ns + np.round(t * 1e9).astype(np.int64)

@@ -84,7 +84,8 @@ def _decode(path_str: str, mtime: float, index: int) -> dict:
     want = [n for n in names if n == "time" or n.startswith(("gyroADC[", "accSmooth[", "debug[", "eRPM[",
                                                              "rcCommand[3]"))]
     if "time" not in want or not any(n.startswith("gyroADC[") for n in want):
-        raise LogFormatError(f"{path}: log {index} has no time/gyroADC fields (fields: {', '.join(names)})")
+        raise LogFormatError(f"{path}: log {index}: the header defines no time/gyroADC fields (fields: "
+                             f"{', '.join(names) or 'none'}): the header is missing or incomplete")
     idx = [names.index(n) for n in want]
     chunks, buf = [], []
     with captured_output(), progress(desc=f"decoding {path.name} log {index}", unit="frame") as bar:

@@ -66,10 +66,33 @@ def _open(path: Path, topics):
         fh.close()
         bar.close()
     said = out.getvalue().strip()
+    cut = _partial_tail(path)
+    if cut and not ulog.file_corruption:
+        warnings.warn(f"{path}: the ULog ends inside a message (the last {cut} bytes are a partial message, "
+                      "left out): the log was cut short, e.g. by a crash or power loss; what the logger did not "
+                      "write after that is not in the file", stacklevel=3)
     if ulog.file_corruption or said:
         warnings.warn(f"{path}: the ULog is damaged (pyulog: {said or 'corruption detected'}); the samples up to "
                       "and around the damage are read, what could not be parsed is lost", stacklevel=3)
     return ulog
+
+
+def _partial_tail(path: Path) -> int:
+    """Bytes of a partial last message (0 when the messages end exactly at the end of the file)."""
+    import mmap
+    import struct
+
+    size = path.stat().st_size
+    if size <= 16:
+        return 0
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        pos, unpack = 16, struct.Struct("<H").unpack_from
+        while pos + 3 <= size:
+            nxt = pos + 3 + unpack(mm, pos)[0]
+            if nxt > size:
+                return size - pos
+            pos = nxt
+        return size - pos
 
 
 def _params(ulog) -> dict:
