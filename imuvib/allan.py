@@ -829,10 +829,34 @@ def analyse_log(log, taus=None, **fit_kw) -> NoiseAnalysis:
     fs = float(log.attrs["fs"]) if "fs" in log.attrs else None
     if fs is None:
         raise ValueError("log.attrs has no 'fs' [Hz]")
+    log = longest_run(log)
     res = allan_deviation(log[axes].to_numpy(dtype=float), fs, taus)
     cols = {a: res.column(j) for j, a in enumerate(axes)}
     terms = {a: fit_noise_terms(r, **fit_kw) for a, r in cols.items()}
     return NoiseAnalysis(adev=cols, terms=terms, fs=fs, duration=len(log) / fs)
+
+
+def longest_run(log):
+    """The log itself when it has no gap; else its longest contiguous run, with a warning that says so.
+
+    A cluster of the Allan variance must not span a gap (the missing samples are not zero rate), so a log with
+    gaps is analysed on its longest gap-free stretch (:func:`imuvib.schema.contiguous_runs`).
+    """
+    import warnings
+
+    from .schema import contiguous_runs
+
+    runs = contiguous_runs(log)
+    if len(runs) <= 1:
+        return log
+    best = max(runs, key=lambda r: r.stop - r.start)
+    n = best.stop - best.start
+    warnings.warn(f"{log.attrs.get('source') or 'log'}: {len(runs) - 1} gap(s): the Allan deviation uses the longest "
+                  f"contiguous run, {n} of {len(log)} samples from t={float(log.index[best.start]):.6g} s "
+                  "(no cluster spans a gap)", stacklevel=3)
+    out = log.iloc[best]
+    out.attrs = {**log.attrs, "gaps": []}
+    return out
 
 
 def to_display(axis: str, term: str, value):

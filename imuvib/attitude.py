@@ -694,6 +694,10 @@ def mechanize(log, *, integration="trapezoidal", latitude_deg=50.08, longitude_d
     """
     if feedback is not None and not isinstance(feedback, Feedback):
         raise ValueError(f"feedback must be a Feedback or None, got {type(feedback).__name__}")
+    kw = dict(integration=integration, latitude_deg=latitude_deg, longitude_deg=longitude_deg, height_m=height_m,
+              gyro_filter=gyro_filter, acc_filter=acc_filter, feedback=feedback, calibration=calibration)
+    if isinstance(log, pd.DataFrame) and len(log.attrs.get("gaps") or []) > 0:
+        return mechanize_runs(log, heading0=heading0, **kw)
     pre = _prepare(log, integration, latitude_deg, height_m, heading0, gyro_filter, acc_filter, calibration)
     gyro = pre.gyro
     bias = None
@@ -721,6 +725,38 @@ def mechanize(log, *, integration="trapezoidal", latitude_deg=50.08, longitude_d
                      alignment=dict(roll=pre.extra["roll0"], pitch=pre.extra["pitch0"], yaw=pre.extra["yaw0"],
                                     samples=pre.n_align))
     return out
+
+
+def mechanize_runs(log, *, heading0=0.0, **kw) -> pd.DataFrame:
+    """:func:`mechanize` that re-aligns at every gap instead of integrating through it.
+
+    Each contiguous run (:func:`imuvib.schema.contiguous_runs`) is mechanized on its own, aligned from its own
+    first samples, the heading carried on from the end of the run before. A run of a single sample holds the
+    attitude of the run before. ``attrs["realigned_at"]`` lists the run starts [s]; a warning says how many.
+    """
+    import warnings
+
+    from .schema import contiguous_runs
+
+    parts, starts, yaw = [], [], float(heading0)
+    for r in contiguous_runs(log):
+        sub = log.iloc[r]
+        sub.attrs = {**log.attrs, "gaps": []}
+        starts.append(float(log.index[r.start]))
+        if len(sub) < 2:
+            last = parts[-1].iloc[[-1]] if parts else None
+            parts.append(pd.DataFrame(np.nan if last is None else last.to_numpy(), index=sub.index,
+                                      columns=None if last is None else last.columns))
+            continue
+        out = mechanize(sub, heading0=yaw, **kw)
+        yaw = float(out["yaw"].iloc[-1])
+        parts.append(out)
+    first = next(p for p in parts if "alignment" in p.attrs)
+    result = pd.concat(parts)[first.columns]
+    result.attrs = {**first.attrs, "realigned_at": starts[1:]}
+    warnings.warn(f"{log.attrs.get('source') or 'log'}: mechanization re-aligned at {len(starts) - 1} gap(s) "
+                  "instead of integrating through them", stacklevel=3)
+    return result
 
 
 def _bias_from_rest(pre: _Prepared) -> np.ndarray:
@@ -858,4 +894,5 @@ def tune_feedback(log, *, gains, rise_times, angles=("roll", "pitch"), reference
 
 
 __all__ = ["EARTH_RATE", "normal_gravity", "earth_rate_ned", "coarse_alignment", "Feedback", "loop_poles", "mechanize",
+           "mechanize_runs",
            "rms_error", "reference_angles", "tune_feedback", "rest_mask"]

@@ -90,6 +90,55 @@ def psd(x, fs, *, nperseg: int | None = None, overlap: float = 0.5, window: str 
     return f, P
 
 
+def psd_log(log, columns, *, nperseg: int | None = None, overlap: float = 0.5, **psd_kw):
+    """Welch PSD of log columns that never lets a segment span a gap: segments are taken within each contiguous
+    run (:func:`imuvib.schema.contiguous_runs`) and averaged over all runs, weighted by their segment count.
+
+    Parameters
+    ----------
+    log : pandas.DataFrame
+        A log (``attrs["fs"]`` [Hz], ``attrs["gaps"]``).
+    columns : str or list of str
+        Column(s) to analyse.
+    nperseg : int, optional
+        Segment length; default ``min(1024, longest run)``. Runs shorter than it are left out.
+    overlap : float
+        Segment overlap fraction.
+    **psd_kw
+        Passed to :func:`psd`.
+
+    Returns
+    -------
+    f : ndarray
+        Frequencies [Hz].
+    P : ndarray
+        PSD [unit²/Hz], shape (nf,) or (nf, m).
+
+    Raises
+    ------
+    ValueError
+        If no run is as long as ``nperseg``.
+    """
+    from .schema import contiguous_runs
+
+    fs = _check_fs(float(log.attrs["fs"]))
+    x = log[columns].to_numpy(dtype=float)
+    runs = contiguous_runs(log, min_samples=2)
+    longest = max(r.stop - r.start for r in runs)
+    nperseg = min(NPERSEG, longest) if nperseg is None else int(nperseg)
+    total, count, f = 0.0, 0, None
+    for r in runs:
+        n = r.stop - r.start
+        if n < nperseg:
+            continue
+        segs = 1 + (n - nperseg) // max(1, nperseg - int(overlap * nperseg))
+        f, P = psd(x[r], fs, nperseg=nperseg, overlap=overlap, **psd_kw)
+        total, count = total + segs * P, count + segs
+    if f is None:
+        raise ValueError(f"no contiguous run of the log is {nperseg} samples long (longest {longest})")
+    return f, total / count
+
+
 def spectrogram(x, fs, *, nperseg: int = SPEC_NPERSEG, overlap: float = SPEC_OVERLAP, window: str = "hann",
                 detrend: str = "constant"):
     """Short-time PSD of a 1-D signal (``scipy.signal.spectrogram``, density scaling).

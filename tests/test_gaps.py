@@ -1,0 +1,72 @@
+"""Analyses that take a log respect its gaps: Welch segments within runs, Allan deviation on a gap-free run,
+mechanization re-aligned at a gap. Truth: closed forms (Parseval for a sine, integrated constant rate)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from imuvib import allan, attitude, io, spectra
+from imuvib.conventions import G0
+
+
+def _log(t, gyro, acc, fs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return io.make_log(t, gyro=gyro, acc=acc, fs=fs, sensor="", source="test", description="")
+
+
+def _bursts(n_bursts=6, n=1024, fs=2000.0, f=125.0, amp=0.3, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.concatenate([k * 1.0 + np.arange(n) / fs for k in range(n_bursts)])
+    phase = np.repeat(rng.uniform(0, 2 * np.pi, n_bursts), n)
+    gyro = np.zeros((len(t), 3))
+    gyro[:, 0] = amp * np.sin(2 * np.pi * f * t + phase)
+    acc = np.tile([0.0, 0.0, -G0], (len(t), 1))
+    return _log(t, gyro, acc, fs)
+
+
+def test_psd_log_averages_within_runs():
+    log = _bursts()
+    assert len(log.attrs["gaps"]) == 5
+    f, P = spectra.psd_log(log, "gyro_x")
+    assert f[np.argmax(P)] == pytest.approx(125.0, abs=2.0)
+    assert np.trapezoid(P, f) == pytest.approx(0.3 ** 2 / 2, rel=0.02)       # Parseval: A²/2
+    with pytest.raises(ValueError, match="no contiguous run"):
+        spectra.psd_log(log, "gyro_x", nperseg=2048)
+
+
+def test_psd_log_equals_psd_without_gaps():
+    t = np.arange(5000) / 1000.0
+    g = np.column_stack([np.sin(2 * np.pi * 50 * t), np.zeros_like(t), np.zeros_like(t)])
+    log = _log(t, g, np.tile([0.0, 0.0, -G0], (len(t), 1)), 1000.0)
+    f1, P1 = spectra.psd_log(log, ["gyro_x"])
+    f2, P2 = spectra.psd(log[["gyro_x"]].to_numpy(), 1000.0)
+    assert np.allclose(P1, P2)
+
+
+def test_allan_uses_the_longest_run_only():
+    rng = np.random.default_rng(3)
+    t = np.r_[np.arange(3000), 5000 + np.arange(7000)] / 100.0
+    log = _log(t, rng.normal(0, 0.01, (10000, 3)), rng.normal(0, 0.01, (10000, 3)) + [0, 0, -G0], 100.0)
+    with pytest.warns(UserWarning, match="longest contiguous run, 7000 of 10000 samples"):
+        an = allan.analyse_log(log)
+    assert an.duration == pytest.approx(70.0)
+
+
+def test_mechanization_realigns_at_a_gap_instead_of_integrating_through():
+    fs, rate = 100.0, 0.1
+    t = np.r_[np.arange(1000), 2000 + np.arange(1000)] / fs           # 10 s, a 10 s gap, 10 s
+    gyro = np.zeros((2000, 3))
+    gyro[:, 2] = rate
+    gyro[:100, 2] = 0.0                                                  # 1 s at rest to align
+    acc = np.tile([0.0, 0.0, -G0], (2000, 1))
+    log = _log(t, gyro, acc, fs)
+    with pytest.warns(UserWarning, match="re-aligned at 1 gap"):
+        out = attitude.mechanize(log)
+    assert out.attrs["realigned_at"] == [pytest.approx(20.0)]
+    # yaw grows only while samples exist: 9 s + 10 s at 0.1 rad/s (not 29 s through the gap); Earth rate is small
+    assert out["yaw"].iloc[-1] == pytest.approx(rate * (9.0 + 9.99), abs=0.01)
+    assert len(out) == len(log) and np.isfinite(out["roll"]).all()
