@@ -108,8 +108,9 @@ def plot_log(log, *, title: str | None = None, max_points: int = 20000, t0: floa
               (("acc_x", "acc_y", "acc_z"), 1.0, "specific force [m/s²]")]
     if all(c in part.columns for c in ("ref_roll", "ref_pitch", "ref_yaw")):
         panels.append((("ref_roll", "ref_pitch", "ref_yaw"), DEG, "reference attitude [°]"))
-    if "rpm" in part.columns:
-        panels.append((("rpm",), 1.0, "speed [rev/min]"))
+    speeds = tuple(c for c in part.columns if c == "rpm" or c.startswith("rpm_"))
+    if speeds:
+        panels.append((speeds, 1.0, "speed [rev/min]"))
     if "temp" in part.columns:
         panels.append((("temp",), 1.0, "temperature [°C]"))
     fig, axes = subplots(len(panels), 1, sharex=True, squeeze=False,
@@ -118,7 +119,8 @@ def plot_log(log, *, title: str | None = None, max_points: int = 20000, t0: floa
     axes = axes[:, 0]
     t = part.index.to_numpy()
     for ax, (cols, scale, ylabel) in zip(axes, panels):
-        for c, color in zip(cols, AXIS_COLORS if len(cols) == 3 else ("k",)):
+        colors = AXIS_COLORS if len(cols) == 3 else ("k",) if len(cols) == 1 else (None,) * len(cols)
+        for c, color in zip(cols, colors):
             ax.plot(t, part[c].to_numpy() * scale, color=color, lw=0.5, alpha=0.75 if len(cols) == 3 else 1.0,
                     label=c.split("_")[-1])
         label(ax, "", ylabel)

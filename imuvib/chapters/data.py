@@ -1,0 +1,198 @@
+"""Chapter 00 (the data sets): the real flight-controller logs of ``../shared``, their streams and rate checks.
+
+What the notebook ``00_data.ipynb`` shows about flight logs is built here: the survey table of real logs
+(:func:`survey`), one representative log per family (:data:`FAMILIES`, :func:`family_logs`), the sentence on
+where the vibration lines land at the logged rate (:func:`vibration_sentence`), a figure of their gyro spectra
+(:func:`plot_family_spectra`), and the note printed when ``../shared`` is absent (:func:`absent_note`).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import io, spectra
+from ..conventions import RPM
+from ..ratecheck import alias_frequency, firmware_band
+
+__all__ = ["FAMILIES", "flightlog_dir", "absent_note", "load_quietly", "survey", "family_logs", "vibration_facts",
+           "vibration_sentence", "plot_family_spectra", "selected_streams"]
+
+#: One real log per family of flight-controller / robot log (paths inside ``shared/data/flightlogs``).
+FAMILIES = {
+    "PX4 ULog": "ulog/frrs_ekf_failure.ulg",
+    "ArduPilot DataFlash": "dataflash/uob_2023-07-06_10-12-18.bin",
+    "Betaflight blackbox": "blackbox/fcbb_LOG00037.BFL",
+    "ROS 1 bag": "rosbag/robot_localization_test2.bag",
+    "EuRoC CSV": "csv/euroc_V1_01_easy_imu0.csv",
+}
+_ROOT = Path(__file__).resolve().parents[2]
+
+
+def flightlog_dir() -> Path | None:
+    """The folder of real flight logs: ``$IMUVIB_SHARED/data/flightlogs``, else ``shared/`` next to the repository
+    (or next to its parent, for a work tree); None when absent."""
+    env = os.environ.get("IMUVIB_SHARED")
+    candidates = [Path(env)] if env else [_ROOT.parent / "shared", _ROOT.parents[1] / "shared"]
+    for c in candidates:
+        d = c / "data" / "flightlogs"
+        if d.is_dir():
+            return d
+    return None
+
+
+def absent_note() -> str:
+    """The note shown instead of the real-log cells on a machine without ``../shared``."""
+    return ("The real flight-controller logs (../shared/data/flightlogs) are not on this machine, so this section "
+            "shows nothing; set IMUVIB_SHARED to the folder that holds data/flightlogs to see it.")
+
+
+def load_quietly(path, **kw) -> tuple[pd.DataFrame, list[str]]:
+    """``io.load_log(path, **kw)`` and the warnings it raised (as text), instead of printing them."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        log = io.load_log(path, **kw)
+    return log, [str(w.message) for w in caught]
+
+
+def _row(name: str, log: pd.DataFrame, warns: list[str]) -> dict:
+    t = np.asarray(log.index, float)
+    extra = [c for c in log.columns if c in RPM or c == "throttle"]
+    return {"file": name, "format": log.attrs["format"], "stream": log.attrs.get("stream", ""),
+            "kind": log.attrs.get("kind", ""), "rate_hz": round(float(log.attrs["fs"]), 1), "samples": len(log),
+            "duration_s": round(float(t[-1] - t[0]), 1), "gaps": len(log.attrs.get("gaps", [])),
+            "rpm/throttle": ", ".join(extra) or "-", "params": len(log.attrs.get("params") or {}),
+            "warnings": len(warns)}
+
+
+def survey(paths: dict, options: dict | None = None) -> pd.DataFrame:
+    """One row per log: format, stream, kind, rate [Hz], samples, duration [s], gaps, rpm/throttle columns,
+    parameter count, warning count; a file that does not load gets its error in ``format``.
+
+    Parameters
+    ----------
+    paths : dict
+        Display name -> path.
+    options : dict, optional
+        Display name -> ``load_log`` options (e.g. a CSV's column mapping).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by display name.
+    """
+    rows = []
+    for name, path in paths.items():
+        try:
+            log, warns = load_quietly(path, **(options or {}).get(name, {}))
+            rows.append(_row(name, log, warns))
+        except (io.LogFormatError, FileNotFoundError) as e:
+            rows.append({"file": name, "format": f"not read: {e}"})
+    return pd.DataFrame(rows).set_index("file")
+
+
+def family_logs(folder: Path | None = None) -> dict:
+    """``{family: (log, warnings)}`` for :data:`FAMILIES` found in ``folder`` (default :func:`flightlog_dir`);
+    empty when the folder is absent. A family whose reader needs an optional extra that is missing is left out."""
+    folder = folder or flightlog_dir()
+    out = {}
+    if folder is None:
+        return out
+    for family, rel in FAMILIES.items():
+        if (folder / rel).exists():
+            try:
+                out[family] = load_quietly(folder / rel)
+            except io.LogFormatError:
+                continue
+    return out
+
+
+def vibration_facts(log: pd.DataFrame) -> dict:
+    """Where the vibration lines land at the log's rate.
+
+    Returns
+    -------
+    dict
+        ``fs``, ``nyquist`` [Hz]; ``motor_hz`` (median motor rotation frequency from ``rpm_*`` [Hz], or None),
+        ``motor_alias_hz`` (where it appears), ``band`` (low, high, source) of the firmware's vibration filters or
+        None, and ``band_alias_hz`` (where its edges appear).
+    """
+    fs = float(log.attrs["fs"])
+    out = {"fs": fs, "nyquist": fs / 2, "motor_hz": None, "motor_alias_hz": None, "band": None,
+           "band_alias_hz": None}
+    cols = [c for c in RPM if c in log.columns]
+    if cols:
+        rpm = log[cols].to_numpy(float)
+        rpm = rpm[np.isfinite(rpm) & (rpm > 0)]
+        if rpm.size:
+            out["motor_hz"] = float(np.median(rpm) / 60.0)
+            out["motor_alias_hz"] = float(alias_frequency(out["motor_hz"], fs))
+    band = firmware_band(log.attrs.get("params") or {})
+    if band:
+        out["band"] = band
+        out["band_alias_hz"] = (float(alias_frequency(band[0], fs)), float(alias_frequency(band[1], fs)))
+    return out
+
+
+def vibration_sentence(name: str, log: pd.DataFrame) -> str:
+    """One sentence: the log's rate and Nyquist frequency, and where its motor lines (or the firmware's
+    vibration band) land — in place, or folded to which frequency."""
+    v = vibration_facts(log)
+    head = f"{name} ({log.attrs.get('stream', '')}) is logged at {v['fs']:.4g} Hz, so it shows up to {v['nyquist']:.4g} Hz"
+    parts = []
+    if v["motor_hz"] is not None:
+        where = ("in place" if v["motor_hz"] <= v["nyquist"]
+                 else f"folded to {v['motor_alias_hz']:.1f} Hz")
+        parts.append(f"its motors turn at {v['motor_hz']:.0f} Hz (median of the rpm columns), which appears {where}")
+    if v["band"] is not None:
+        lo, hi, src = v["band"]
+        if hi <= v["nyquist"]:
+            parts.append(f"the firmware's vibration filters are set for {lo:.0f}-{hi:.0f} Hz ({src}), inside "
+                         "the logged band")
+        else:
+            a, b = v["band_alias_hz"]
+            parts.append(f"the firmware's vibration filters are set for {lo:.0f}-{hi:.0f} Hz ({src}), partly above "
+                         f"it: {lo:.0f} Hz appears at {a:.0f} Hz and {hi:.0f} Hz at {b:.0f} Hz")
+    if not parts:
+        parts.append("the log names no motor speed and no vibration-filter setting to compare with")
+    return head + "; " + "; ".join(parts) + "."
+
+
+def plot_family_spectra(logs: dict, column: str = "gyro_x"):
+    """Gyro PSD of each family's log (Welch within contiguous runs), the Nyquist frequency marked.
+
+    Parameters
+    ----------
+    logs : dict
+        ``{family: (log, warnings)}`` from :func:`family_logs`.
+    column : str
+        The gyro column.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(logs), 1, figsize=(8, 1.9 * max(1, len(logs))), squeeze=False)
+    for ax, (family, (log, _)) in zip(axes[:, 0], logs.items()):
+        f, P = spectra.psd_log(log, column)
+        ax.semilogy(f[1:], np.sqrt(P[1:]) * 180 / np.pi, lw=0.8)
+        ax.axvline(log.attrs["fs"] / 2, color="k", ls=":", lw=0.8)
+        ax.set_title(f"{family}: {log.attrs.get('stream', '')} at {log.attrs['fs']:.4g} Hz", fontsize=9)
+        ax.set_ylabel("°/s/√Hz")
+    axes[-1, 0].set_xlabel("frequency [Hz] (dotted: Nyquist)")
+    fig.tight_layout()
+    return fig
+
+
+def selected_streams(log) -> pd.DataFrame:
+    """The IMU streams of the selected log's file (one row for a bundled data set)."""
+    from .. import data
+
+    path = data.path(log) if log in data.NAMES else Path(log)
+    return io.list_streams(path)
