@@ -10,7 +10,16 @@ File formats read by :func:`load_log` (one module each in :mod:`imuvib.formats`,
 (a) **the project's CSV** (written by :func:`save_log`), :mod:`imuvib.formats.project_csv`;
 (b) **a CSV written by the ADIS16405 evaluation software**, :mod:`imuvib.formats.adis_eval_csv` (no time column:
     pass ``fs=`` or ``duration=``);
-(c) **the acquisition script's CSV**, :mod:`imuvib.formats.acquisition_csv`.
+(c) **the acquisition script's CSV**, :mod:`imuvib.formats.acquisition_csv`;
+(d) **PX4 ULog** (:mod:`~imuvib.formats.px4_ulog`), **ArduPilot DataFlash** (:mod:`~imuvib.formats.ardupilot_dataflash`),
+    **ROS 1 / ROS 2 bags and MCAP** (:mod:`~imuvib.formats.ros_bags`), **Betaflight blackbox**
+    (:mod:`~imuvib.formats.betaflight_blackbox`, optional extra), **EuRoC CSV** (:mod:`~imuvib.formats.euroc_csv`)
+    and **any CSV given a column mapping** (:mod:`~imuvib.formats.generic_csv`).
+
+A flight log may hold several IMU streams: :func:`list_streams` lists them and ``load_log(path, stream=...)`` picks
+one; ``attrs`` then also hold ``stream``, ``kind`` (raw/filtered), ``params``, ``jitter`` and ``frame``, and motor
+speed / throttle come as ``rpm_1`` … [rev/min] and ``throttle`` [0–1] on the IMU time base. :func:`check_rate`
+says whether the logged rate shows the vibration.
 
 Malformed input raises :class:`LogFormatError`, naming the file and the line or column. Rows are never dropped
 silently; gaps in time (a step over 1.5 sample periods) are listed in ``attrs["gaps"]`` and reported by a warning.

@@ -40,7 +40,7 @@ from pathlib import Path
 import yaml
 
 from .filters import THESIS_EDGES
-from .io import load_log
+from .io import check_rate, load_log
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -138,11 +138,17 @@ def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dic
     lines = ["# imuvib report", "",
              "The chapters of the imuvib book, re-executed on the logs below. Each chapter's first cell shows the "
              "parameters it ran with (the cell papermill injected).", "",
-             "| role | file | samples | fs [Hz] | duration [s] | sensor |", "| --- | --- | --- | --- | --- | --- |"]
+             "| role | file | format | stream | samples | fs [Hz] | duration [s] | sensor |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    advice = []
     for kind, path in logs.items():
         log = load_log(path)
-        lines.append(f"| {kind} | `{path}` | {len(log)} | {log.attrs['fs']:.6g} | "
-                     f"{log.index[-1] - log.index[0]:.2f} | {log.attrs.get('sensor', '')} |")
+        lines.append(f"| {kind} | `{path}` | {log.attrs.get('format', '')} | {log.attrs.get('stream', '')} | "
+                     f"{len(log)} | {log.attrs['fs']:.6g} | {log.index[-1] - log.index[0]:.2f} | "
+                     f"{log.attrs.get('sensor', '')} |")
+        advice += [f"- {kind}: {w}" for w in check_rate(log)]
+    if advice:
+        lines += ["", "Rate check (`imuvib.io.check_rate`):", "", *advice]
     lines += ["", "Chapters: " + ", ".join(f"{{doc}}`notebooks/{ch.notebook}`" for ch, _ in chapters) + "."]
     (out / "intro.md").write_text("\n".join(lines) + "\n")
     shutil.copytree(ROOT / "_assets", out / "_assets", dirs_exist_ok=True)

@@ -1,6 +1,7 @@
 """python -m imuvib report: re-running the book on a user's log file."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -131,3 +132,22 @@ def test_chapters_that_need_a_higher_rate_are_left_out_and_said(tmp_path):
     assert ran == ["00_data", "02_vibration_spectra", "05_feedback_tuning"]
     assert len(skipped) == 2 and "03_filter_design left out: it needs a sample rate above 88 Hz" in skipped[0]
 
+
+
+FLIGHTLOGS = Path(os.environ.get("IMUVIB_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "data" / \
+    "flightlogs"
+
+
+@pytest.mark.skipif(not FLIGHTLOGS.is_dir(), reason="../shared/data/flightlogs not present")
+@pytest.mark.parametrize("rel, fmt", [("ulog/frrs_ekf_failure.ulg", "px4-ulog"),
+                                      ("dataflash/uob_2023-07-06_10-12-18.bin", "ardupilot-dataflash")])
+def test_report_on_a_real_flight_controller_log(tmp_path, rel, fmt):
+    out = tmp_path / "rep"
+    proc = _cli("--log", str(FLIGHTLOGS / rel), "--out", str(out), "--timeout", "900")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    html = out / "_build" / "html"
+    intro = (html / "intro.html").read_text()
+    assert Path(rel).name in intro and fmt in intro and "Rate check" in intro
+    executed = sorted(p.stem for p in (out / "notebooks").glob("*.ipynb"))
+    assert "00_data" in executed and "02_vibration_spectra" in executed
+    assert Path(rel).name in (html / "notebooks" / "00_data.html").read_text()
