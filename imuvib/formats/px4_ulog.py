@@ -22,6 +22,7 @@ parameters (initial values, later changes applied) go to ``attrs["params"]``; th
 
 from __future__ import annotations
 
+import io as _io
 import re
 import warnings
 from pathlib import Path
@@ -56,7 +57,7 @@ def _open(path: Path, topics):
         raise LogFormatError(f"{path}: reading a ULog needs pyulog (pip install pyulog)") from e
     size = path.stat().st_size
     bar = progress(total=size, desc=f"reading {path.name}", unit="B", unit_scale=True)
-    fh = ProgressFile(path, bar)
+    fh = _io.BufferedReader(ProgressFile(path, bar), buffer_size=1 << 20)
     try:
         with captured_output() as out:
             ulog = ULog(fh, topics)
