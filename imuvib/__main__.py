@@ -1,18 +1,6 @@
-"""``python -m imuvib COMMAND``: ``report`` (re-run the book on a new log), ``simulate`` (write the data sets)."""
+"""``python -m imuvib COMMAND``: the same as the ``imuvib`` command (:mod:`imuvib.cli`)."""
 
-import sys
-
-
-def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    commands = {"report": "imuvib.report", "simulate": "imuvib.simulate"}
-    if not argv or argv[0] not in commands:
-        print("usage: python -m imuvib {report,simulate} ...  (see python -m imuvib COMMAND --help)", file=sys.stderr)
-        return 2
-    import importlib
-
-    return importlib.import_module(commands[argv[0]]).main(argv[1:])
-
+from .cli import main
 
 if __name__ == "__main__":
     raise SystemExit(main())

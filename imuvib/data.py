@@ -26,16 +26,17 @@ from pathlib import Path
 import pandas as pd
 
 from . import simulate
+from .resources import cache_root
 from .io import load_log, save_log
 
 NAMES = tuple(simulate.DATASETS)
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def cache_dir() -> Path:
-    """Folder of the generated data sets (``$IMUVIB_CACHE`` or ``<repo>/data/cache/v<VERSION>``)."""
+    """Folder of the generated data sets: ``$IMUVIB_CACHE``, else ``v<VERSION>`` in
+    :func:`imuvib.resources.cache_root` (``data/cache`` in a checkout, the user cache directory otherwise)."""
     env = os.environ.get("IMUVIB_CACHE")
-    return Path(env) if env else ROOT / "data" / "cache" / f"v{simulate.VERSION}"
+    return Path(env) if env else cache_root() / f"v{simulate.VERSION}"
 
 
 def path(name: str) -> Path:

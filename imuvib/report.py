@@ -41,8 +41,8 @@ import yaml
 
 from .filters import THESIS_EDGES
 from .io import load_log
+from .resources import book_root
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @dataclass(frozen=True)
@@ -101,11 +101,12 @@ class ReportError(RuntimeError):
     """A chapter failed; the message names the notebook and the cell."""
 
 
-def applicable(logs: dict[str, Path], root: Path = ROOT, skipped: list | None = None) -> list[tuple[Chapter, Path]]:
+def applicable(logs: dict[str, Path], root: Path | None = None, skipped: list | None = None) -> list[tuple[Chapter, Path]]:
     """Chapters that exist in the book and apply to the given logs: ``[(chapter, log_path)]``.
 
     A chapter whose ``min_fs`` the log's rate does not exceed is left out; with ``skipped`` (a list) a line saying
-    so is appended for each."""
+    so is appended for each. ``root`` is the book's folder (default :func:`imuvib.resources.book_root`)."""
+    root = book_root() if root is None else Path(root)
     out = []
     rates = {}
     for ch in CHAPTERS:
@@ -125,7 +126,8 @@ def applicable(logs: dict[str, Path], root: Path = ROOT, skipped: list | None = 
 
 
 def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dict[str, Path]) -> None:
-    config = yaml.safe_load((ROOT / "_config.yml").read_text())
+    root = book_root()
+    config = yaml.safe_load((root / "_config.yml").read_text())
     config["title"] = "imuvib report: " + ", ".join(p.name for p in logs.values())
     config["execute"]["execute_notebooks"] = "off"
     config["bibtex_bibfiles"] = ["references.bib"]
@@ -133,8 +135,8 @@ def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dic
     toc = {"format": "jb-book", "root": "intro",
            "chapters": [{"file": f"notebooks/{ch.notebook}"} for ch, _ in chapters] + [{"file": "references"}]}
     (out / "_toc.yml").write_text(yaml.safe_dump(toc, sort_keys=False))
-    shutil.copy(ROOT / "book" / "references.bib", out / "references.bib")
-    shutil.copy(ROOT / "book" / "references.md", out / "references.md")
+    shutil.copy(root / "book" / "references.bib", out / "references.bib")
+    shutil.copy(root / "book" / "references.md", out / "references.md")
     lines = ["# imuvib report", "",
              "The chapters of the imuvib book, re-executed on the logs below. Each chapter's first cell shows the "
              "parameters it ran with (the cell papermill injected).", "",
@@ -145,7 +147,7 @@ def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dic
                      f"{log.index[-1] - log.index[0]:.2f} | {log.attrs.get('sensor', '')} |")
     lines += ["", "Chapters: " + ", ".join(f"{{doc}}`notebooks/{ch.notebook}`" for ch, _ in chapters) + "."]
     (out / "intro.md").write_text("\n".join(lines) + "\n")
-    shutil.copytree(ROOT / "_assets", out / "_assets", dirs_exist_ok=True)
+    shutil.copytree(root / "_assets", out / "_assets", dirs_exist_ok=True)
 
 
 def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool = True, full: bool = False,
@@ -165,7 +167,8 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
         raise ValueError("give a motion log (--log) and/or a static log (--static)")
     for path in logs.values():
         load_log(path)  # a broken log fails here, before anything is written
-    if build and not (ROOT / "_assets" / "vendor" / ".installed").exists():
+    root = book_root()
+    if build and not (root / "_assets" / "vendor" / ".installed").exists():
         raise ReportError("the offline MathJax and widget scripts are missing: run `make assets` (or `make book`) first")
     skipped: list[str] = []
     chapters = applicable(logs, skipped=skipped)
@@ -179,13 +182,13 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
     shutil.rmtree(out / "_build", ignore_errors=True)
     times = []
     for k, (ch, log) in enumerate(chapters, start=1):
-        src = ROOT / "notebooks" / f"{ch.notebook}.ipynb"
+        src = root / "notebooks" / f"{ch.notebook}.ipynb"
         dst = nb_dir / src.name
         echo(f"[{k}/{len(chapters)}] {ch.notebook} on {log.name} ...", end="", flush=True)
         t0 = time.perf_counter()
         nbformat.write(report_notebook(nbformat.read(src, as_version=4), full=full), dst)
         try:
-            pm.execute_notebook(str(dst), str(dst), parameters={ch.param: str(log)}, cwd=str(ROOT / "notebooks"),
+            pm.execute_notebook(str(dst), str(dst), parameters={ch.param: str(log)}, cwd=str(root / "notebooks"),
                                 kernel_name="python3", execution_timeout=timeout, progress_bar=False,
                                 report_mode=False, log_output=False)
         except pm.PapermillExecutionError as e:
@@ -200,9 +203,10 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
         return nb_dir
     echo("rendering the book ...", flush=True)
     t0 = time.perf_counter()
-    jb = Path(sys.executable).with_name("jupyter-book")
-    proc = subprocess.run([str(jb), "build", str(out), "-W", "-n", "--keep-going"],
-                          capture_output=True, text=True)
+    # Jupyter Book's command line, run by this interpreter (an installed package has no jupyter-book script beside
+    # it when its dependencies come from elsewhere)
+    jb = [sys.executable, "-c", "import sys; from jupyter_book.cli.main import main; sys.argv[0] = 'jupyter-book'; main()"]
+    proc = subprocess.run([*jb, "build", str(out), "-W", "-n", "--keep-going"], capture_output=True, text=True)
     if proc.returncode != 0:
         shutil.rmtree(out / "_build" / "html", ignore_errors=True)
         raise ReportError("the book build failed:\n" + (proc.stdout + proc.stderr)[-4000:])

@@ -10,7 +10,8 @@ PKG = Path(__file__).resolve().parents[1] / "imuvib"
 
 #: Layer of every module (a package's modules take the package's layer). Lowest first.
 LAYERS = {
-    "base": {"__init__", "conventions", "checks", "earth", "datasheet", "rotations", "quaternion", "progress"},
+    "base": {"__init__", "conventions", "checks", "earth", "datasheet", "rotations", "quaternion", "progress",
+             "resources"},
     "data": {"io", "schema", "formats", "simulate", "data", "broad"},
     "analysis": {"allan", "spectra", "filters", "wavelet", "attitude", "evaluate", "firmware", "advise"},
     "hardware": {"adis16405", "protocol", "acquire", "emulator"},

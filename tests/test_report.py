@@ -46,7 +46,7 @@ def test_report_on_a_saved_bundled_log_with_reference(tmp_path):
         # the sections on the bundled data are left out, and the report says so where they were
         tags = [c["metadata"].get("tags", []) for c in nb["cells"]]
         assert not any(report.BUNDLED_TAG in t for t in tags)
-        src = nbformat.read(report.ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
+        src = nbformat.read(report.book_root() / "notebooks" / f"{name}.ipynb", as_version=4)
         if any(report.BUNDLED_TAG in c.metadata.get("tags", []) for c in src.cells):
             assert "on the bundled data sets (the thesis reproduction), are left out" in \
                 (html / "notebooks" / f"{name}.html").read_text()
