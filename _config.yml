@@ -40,7 +40,18 @@ latex:
     targetname: imuvib.tex
 
 sphinx:
+  # The API reference (book/api.md) is generated from the docstrings (numpydoc style, read by napoleon)
+  extra_extensions: [sphinx.ext.autodoc, sphinx.ext.napoleon]
   config:
+    autodoc_member_order: bysource
+    autodoc_typehints: none          # the numpydoc sections state types and units
+    add_module_names: false
+    napoleon_google_docstring: false
+    napoleon_use_rtype: false
+    napoleon_use_ivar: true          # "Attributes" sections as fields (dataclass fields are documented as members)
+    # Types in numpydoc sections are prose ("(N, 3) array_like", "float, optional"): not cross-references. Every
+    # other reference (functions, modules, data) is still checked by -n.
+    nitpick_ignore_regex: [[py:class, ".*"], [py:obj, ".*"]]
     # MathJax and the ipywidgets renderer come from the book itself (make assets), not from a CDN
     html_static_path: [_assets]
     mathjax_path: vendor/mathjax/tex-mml-chtml.js

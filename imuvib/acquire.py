@@ -12,7 +12,7 @@ On start the host stops a bridge that may still be streaming, asks for the bridg
 reads both back, reads DIAG_STAT (which clears it), then streams until ``--duration`` seconds have passed (default:
 until Ctrl-C).
 
-Output: ``FILE`` (CSV, see :func:`imuvib.adis16405.read_acquisition_csv`) written as it goes, flushed and fsync'd every
+Output: ``FILE`` (CSV, see :func:`imuvib.formats.acquisition_csv.read_acquisition_csv`) written as it goes, flushed and fsync'd every
 0.25 s, so Ctrl-C, a crash or a pulled cable leaves a valid log of every sample received; and ``FILE`` with suffix
 ``.json``: a summary (counts of lost frames, missed data-ready edges, stale samples, CRC errors, skipped bytes,
 measured and nominal rate, device, settings), rewritten every 2 s and at the end. An existing output is refused unless

@@ -12,8 +12,8 @@ Conventions
 * *Counts* are the sign-extended integer register values; SI values are ``counts * LSB`` (temperature:
   ``TEMP_OFFSET + counts * TEMP_LSB``).
 * **Mounting.** The sensor axes (the x/y/z arrows printed on the ADIS16405 package) are assumed aligned with the
-  body frame (x forward, y right, z down), i.e. :data:`MOUNTING` is the identity: ``v_body = MOUNTING @ v_sensor``.
-  Mount the package with its z arrow pointing down, or pass ``mounting=`` to :func:`read_acquisition_csv`. The
+  body frame (x forward, y right, z down), i.e. :data:`imuvib.datasheet.MOUNTING` is the identity: ``v_body = MOUNTING @ v_sensor``.
+  Mount the package with its z arrow pointing down, or pass ``mounting=`` to :func:`imuvib.formats.acquisition_csv.read_acquisition_csv`. The
   accelerometers measure specific force, so a level sensor at rest reads (0, 0, −g) in this frame.
 """
 
@@ -76,7 +76,7 @@ def burst_counts(words) -> np.ndarray:
     Parameters
     ----------
     words : array_like, shape (..., 12)
-        Raw 16-bit burst words in :data:`BURST_WORDS` order (ND/EA bits may be set).
+        Raw 16-bit burst words in :data:`imuvib.datasheet.BURST_WORDS` order (ND/EA bits may be set).
 
     Returns
     -------

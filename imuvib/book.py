@@ -9,7 +9,7 @@ def glue(name: str, value, *, display: bool = False):
     """``myst_nb.glue`` for numbers and objects, with numpy scalars turned into Python ones.
 
     myst-nb formats a glued number from its ``repr``; a numpy scalar's repr (``np.float64(1.3)``) would not format,
-    so it is converted first. Use in prose as ``{glue:text}`name:.3g```.
+    so it is converted first. In prose, cite it with the ``glue:text`` role of MyST, e.g. with the format ``.3g``.
     """
     from myst_nb import glue as _glue
 

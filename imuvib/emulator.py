@@ -26,7 +26,7 @@ Faults (``--faults key=p,...``, probabilities per frame, seeded): ``drop`` (fram
 ``corrupt`` (one random bit flipped), ``garbage`` (1–64 random bytes before the frame), ``stale`` (burst read before the
 next sample: previous values, ND clear), ``miss`` (the bridge misses a data-ready edge: drdy advances, no frame).
 If the host does not read, the transmit buffer fills and frames are dropped with the TX_OVERFLOW flag. Everything
-injected in the latest streaming session is recorded (:attr:`Emulator.log`, written to ``--fault-log`` on STOP and at
+injected in the latest streaming session is recorded (``Emulator.log``, written to ``--fault-log`` on STOP and at
 exit) so a test can compare the host's counts with the truth.
 """
 
@@ -271,7 +271,7 @@ class Emulator:
         Bridge timer value at the first START (default random); e.g. ``2**32 - 500_000`` to test the timestamp
         wrap.
     fault_log : str or Path, optional
-        JSON file written with :attr:`log` at every STOP and at exit.
+        JSON file written with ``log`` at every STOP and at exit.
     silent : bool
         Never answer (a dead bridge).
     tx_buffer : int

@@ -39,7 +39,7 @@ OVERHEAD = HEADER.size + CRC_SIZE  #: bytes of a frame besides its payload (17)
 
 
 class T(IntEnum):
-    """Frame types. 0x0_: device → host, 0x1_: host → device."""
+    """Frame types. Types ``0x0?`` go from the device to the host, types ``0x1?`` from the host to the device."""
 
     SAMPLE = 0x01  #: drdy u32 + 12 burst words u16
     REG_VALUE = 0x02  #: reply to READ_REG: addr u8, value u16

@@ -48,7 +48,7 @@ def read_acquisition_csv(path, *, keep_stale: bool = False, mounting=None):
     keep_stale : bool
         Keep samples whose ND flag was clear (a repeated, stale read). Dropped by default.
     mounting : (3, 3) array_like, optional
-        Sensor-to-body rotation, ``v_body = mounting @ v_sensor``; default the identity (:data:`MOUNTING`).
+        Sensor-to-body rotation, ``v_body = mounting @ v_sensor``; default the identity (:data:`imuvib.datasheet.MOUNTING`).
 
     Returns
     -------
@@ -59,11 +59,11 @@ def read_acquisition_csv(path, *, keep_stale: bool = False, mounting=None):
         timestamps against the data-ready counter), ``fs_nominal`` (from SMPL_PRD), ``sensor`` = "ADIS16405",
         ``source``, ``description``, counts ``n_samples``, ``n_lost`` (sequence gaps), ``n_missed_drdy``,
         ``n_stale``, ``n_error_flag``, ``meta`` (the acquisition settings), and ``gaps`` (intervals where samples
-        are missing, from :func:`imuvib.io.validate_log`, which also warns about them).
+        are missing, from :func:`imuvib.schema.validate_log`, which also warns about them).
 
     Raises
     ------
-    imuvib.io.LogFormatError
+    imuvib.schema.LogFormatError
         A ``ValueError`` naming the file and line, for a missing header, a malformed row or a log without samples.
         A truncated last line (the writer was killed mid-line) is dropped with a warning instead.
     """

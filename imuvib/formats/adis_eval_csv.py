@@ -2,7 +2,7 @@
 
 Columns named after the output registers (``XGYRO_OUT``, ``XACCL_OUT``, ``XMAGN_OUT``, ``TEMP_OUT``, ``SUPPLY_OUT``
 ...; matched by the substrings XGYRO, YACCL, ... in any case), optional free-text lines above them, no time column.
-Values are either scaled (°/s, g, mgauss, °C, V) or raw LSB counts (all integers, |acc| of order 300 LSB per g);
+Values are either scaled (°/s, g, mgauss, °C, V) or raw LSB counts (all integers, an accelerometer magnitude of order 300 LSB per g);
 counts are converted with the data-sheet scale factors of :mod:`imuvib.datasheet`. The sample rate comes from
 ``fs=`` or from ``duration=`` (samples / duration, as the thesis had to do). The sensor axes are taken as the body
 axes.
