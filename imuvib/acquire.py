@@ -388,6 +388,166 @@ def write_json_atomic(path, obj):
 
 
 # ------------------------------------------------------------------------------------------------ recording
+def _check_outputs(out, force: bool) -> tuple[Path, Path]:
+    """The log path and its summary's; refuses a ``.json`` log name and, without ``force``, existing files."""
+    out = Path(out)
+    jpath = summary_path(out)
+    if out.suffix.lower() == ".json":
+        raise AcquisitionError(f"--out {out} must not end in .json (the summary is written next to it)", EXIT_USAGE)
+    if not force:
+        for p in (out, jpath):
+            if p.exists():
+                raise AcquisitionError(f"{p} exists; use --force to overwrite it", EXIT_USAGE)
+    return out, jpath
+
+
+def _register_settings(rate: float, filter_taps: int, duration, err) -> tuple[int, float, int]:
+    """``(SMPL_PRD, nominal rate [Hz], SENS_AVG)`` for the requested rate and filter; usage errors raised."""
+    try:
+        smpl_prd, fs_nominal = adis.smpl_prd_for_rate(rate)
+        sens = adis.sens_avg(filter_taps)
+    except ValueError as exc:
+        raise AcquisitionError(str(exc), EXIT_USAGE) from None
+    if duration is not None and not duration > 0:
+        raise AcquisitionError(f"--duration must be positive, got {duration}", EXIT_USAGE)
+    if abs(fs_nominal - rate) > 1e-3 * rate:
+        print(f"note: {rate:g} Hz is not an ADIS16405 rate; using {fs_nominal:.4f} Hz (SMPL_PRD 0x{smpl_prd:02X})",
+              file=err)
+    return smpl_prd, fs_nominal, sens
+
+
+def _log_meta(port: str, baud: int, device: dict, settings: dict, gyro_range_dps: int) -> dict:
+    """The ``# meta:`` header of an acquisition log: where, when, the device, the settings and the scale factors."""
+    start_utc = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+    return {"format": adis.LOG_VERSION, "port": port, "baud": baud, "start_utc": start_utc, **device, **settings,
+            "gyro_lsb": adis.gyro_lsb(gyro_range_dps), "acc_lsb": adis.ACC_LSB, "mag_lsb": adis.MAG_LSB,
+            "temp_lsb": adis.TEMP_LSB, "temp_offset": adis.TEMP_OFFSET, "supply_lsb": adis.SUPPLY_LSB,
+            "aux_lsb": adis.AUX_LSB,
+            "units": {"counts": "raw register counts (sign-extended)", "gyro_lsb": "rad/s", "acc_lsb": "m/s^2",
+                      "mag_lsb": "uT", "temp": "degC = temp_offset + temp_lsb * TEMP_OUT",
+                      "t_dev_us": "bridge data-ready time, unwrapped, us", "t_host_s": "host monotonic, s"},
+            "mounting": "identity: sensor axes = body axes (x forward, y right, z down)",
+            "imuvib": __version__}
+
+
+class _Session:
+    """One recording: the bridge, the stream tracker, the log writer, and what the summary reports."""
+
+    def __init__(self, bridge: Bridge, out: Path, jpath: Path, meta: dict, device: dict, settings: dict,
+                 force: bool, err, warnings: list):
+        self.bridge, self.out, self.jpath, self.meta = bridge, out, jpath, meta
+        self.device, self.settings, self.err, self.warnings = device, settings, err, warnings
+        self.tty = hasattr(err, "isatty") and err.isatty()
+        self.tracker = StreamTracker(device["timer_hz"])
+        self.writer = LogWriter(out, meta, force=force, us_per_tick=self.tracker.us_per_tick)
+        self.status, self.t0, self.summary = "complete", None, {}
+        self.temp = float("nan")
+        self._prog_prev = (0, 0.0)
+
+    def warn(self, msg: str) -> None:
+        self.warnings.append(msg)
+        print(msg, file=self.err)
+
+    def take(self, samples, t_host: float) -> None:
+        """Track and write the samples received at host time ``t_host`` [s, monotonic]."""
+        rows, t_dev = self.tracker.update(samples, t_host - self.t0)
+        if len(rows):
+            self.writer.write(rows, t_dev, t_host - self.t0)
+            self.temp = adis.TEMP_OFFSET + adis.TEMP_LSB * float(adis.burst_counts(rows["words"][-1])[10])
+
+    def write_summary(self, final: bool = False) -> dict:
+        tr, pc = self.tracker, self.bridge.parser.counts()
+        c = tr.counts()
+        fs, fs_nominal = tr.fit.fs, self.settings["fs_nominal"]
+        span = tr.t_dev * tr.us_per_tick * 1e-6
+        self.summary.update({
+            "log": str(self.out), "status": self.status if final else "recording", "port": self.meta["port"],
+            "baud": self.meta["baud"], "start_utc": self.meta["start_utc"],
+            "duration_s": (time.monotonic() - self.t0) if self.t0 else 0.0, "device": self.device,
+            "settings": self.settings, "samples": c["samples"], "rows_written": self.writer.rows,
+            "lost_frames": c["lost_frames"], "missed_drdy": c["missed_drdy"], "stale": c["stale"],
+            "error_flag": c["error_flag"], "duplicates": c["duplicates"], "bad_time": c["bad_time"],
+            "restarts": c["restarts"], "bridge_flags_seen": c["flags_seen"],
+            "crc_errors": pc["crc_errors"], "bad_headers": pc["bad_headers"],
+            "skipped_bytes": pc["skipped_bytes"], "bytes_received": pc["bytes_in"],
+            "first_seq": tr.first_seq, "last_seq": tr.final_seq, "last_drdy": tr.last_drdy if tr.samples else None,
+            "fs_measured": fs if np.isfinite(fs) else None, "fs_nominal": fs_nominal,
+            "fs_mean": (tr.x / span) if span > 0 else None,
+            "clock_error_ppm": (fs / fs_nominal - 1) * 1e6 if np.isfinite(fs) else None,
+            "warnings": self.warnings,
+        })
+        write_json_atomic(self.jpath, self.summary)
+        return self.summary
+
+    def print_progress(self, now: float) -> None:
+        tr, parser = self.tracker, self.bridge.parser
+        n, te = tr.x, tr.t_dev * tr.us_per_tick * 1e-6
+        fs_win = (n - self._prog_prev[0]) / (te - self._prog_prev[1]) if te > self._prog_prev[1] else float("nan")
+        self._prog_prev = (n, te)
+        lost = tr.lost_frames + tr.missed_drdy
+        pct = 100.0 * lost / max(1, lost + tr.samples)
+        line = (f"{now - self.t0:7.1f} s  {tr.samples:9d} samples  {fs_win:8.2f} Hz  lost {lost} ({pct:.2f} %)  "
+                f"crc {parser.crc_errors}  skipped {parser.skipped_bytes} B  {self.temp:.1f} °C")
+        print(("\r" + line) if self.tty else line, end="" if self.tty else "\n", file=self.err, flush=True)
+
+    def stream(self, stop: threading.Event, duration, stall_timeout: float) -> None:
+        """START, then read, write, flush and report until ``duration``, ``stop`` or a stall."""
+        self.write_summary()
+        self.t0 = time.monotonic()
+        self.bridge.on_samples = self.take  # samples that arrive while waiting for a reply (START, STOP)
+        self.bridge.request(P.T.START)
+        last_data = last_flush = last_summary = last_progress = time.monotonic()
+        progress_every = 0.5 if self.tty else 10.0
+        while True:
+            now = time.monotonic()
+            if stop.is_set():
+                self.status = "interrupted"
+                return
+            if duration is not None and now - self.t0 >= duration:
+                return
+            if now - last_data > stall_timeout:
+                self.status = "stalled"
+                self.warn(f"error: no sample from {self.meta['port']} for {stall_timeout:g} s; stopping (log kept)")
+                return
+            samples, _, t_host, nbytes = self.bridge.read()
+            if nbytes:
+                last_data = t_host
+            self.take(samples, t_host)
+            now = time.monotonic()
+            if now - last_flush >= FLUSH_INTERVAL:
+                self.writer.flush()
+                last_flush = now
+            if now - last_summary >= SUMMARY_INTERVAL:
+                self.write_summary()
+                last_summary = now
+            if now - last_progress >= progress_every:
+                self.print_progress(now)
+                last_progress = now
+
+    def finish(self, port_ok: bool) -> dict:
+        """STOP the stream (keeping samples still in flight), close the log, write the final summary."""
+        import serial
+
+        if port_ok and self.t0 is not None:
+            try:
+                self.bridge.request(P.T.STOP, timeout=0.5, retries=2)
+            except (AcquisitionError, serial.SerialException, OSError) as exc:
+                self.warn(f"warning: could not stop the stream cleanly: {exc}")
+        self.writer.close()
+        if self.tty:
+            print(file=self.err)
+        fs, fs_nominal = self.tracker.fit.fs, self.settings["fs_nominal"]
+        if np.isfinite(fs) and abs(fs / fs_nominal - 1) > 0.05:
+            self.warn(f"warning: measured rate {fs:.3f} Hz differs from nominal {fs_nominal:.3f} Hz by "
+                      f"{100 * (fs / fs_nominal - 1):+.1f} % (the ADIS16405 clock is specified ±3 %)")
+        s = self.write_summary(final=True)
+        fs_txt = f"{s['fs_measured']:.4f}" if s["fs_measured"] else "?"
+        print(f"{self.status}: {s['samples']} samples in {self.out} ({fs_txt} Hz measured, {fs_nominal:.4f} nominal; "
+              f"lost {s['lost_frames']}, missed data-ready {s['missed_drdy']}, stale {s['stale']}, "
+              f"CRC errors {s['crc_errors']}, skipped {s['skipped_bytes']} B); summary {self.jpath}", file=self.err)
+        return s
+
+
 def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, filter_taps: int = 1,
            duration: float | None = None, force: bool = False, stop: threading.Event | None = None,
            progress=None, stall_timeout: float = 2.0) -> dict:
@@ -417,6 +577,11 @@ def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, fil
     stall_timeout : float
         Seconds without any sample after which the stream counts as stalled.
 
+    Returns
+    -------
+    dict
+        The summary, as written to the JSON file beside the log.
+
     Raises
     ------
     AcquisitionError
@@ -425,27 +590,10 @@ def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, fil
         ``status`` says why) and leave a valid log.
     """
     err = progress if progress is not None else sys.stderr
-    tty = hasattr(err, "isatty") and err.isatty()
     stop = stop if stop is not None else threading.Event()
-    out = Path(out)
-    jpath = summary_path(out)
-    if out.suffix.lower() == ".json":
-        raise AcquisitionError(f"--out {out} must not end in .json (the summary is written next to it)", EXIT_USAGE)
-    if not force:
-        for p in (out, jpath):
-            if p.exists():
-                raise AcquisitionError(f"{p} exists; use --force to overwrite it", EXIT_USAGE)
-    try:
-        smpl_prd, fs_nominal = adis.smpl_prd_for_rate(rate)
-        sens = adis.sens_avg(filter_taps)
-    except ValueError as exc:
-        raise AcquisitionError(str(exc), EXIT_USAGE) from None
-    if duration is not None and not duration > 0:
-        raise AcquisitionError(f"--duration must be positive, got {duration}", EXIT_USAGE)
-    if abs(fs_nominal - rate) > 1e-3 * rate:
-        print(f"note: {rate:g} Hz is not an ADIS16405 rate; using {fs_nominal:.4f} Hz (SMPL_PRD 0x{smpl_prd:02X})",
-              file=err)
-    warnings = []
+    out, jpath = _check_outputs(out, force)
+    smpl_prd, fs_nominal, sens = _register_settings(rate, filter_taps, duration, err)
+    warnings: list[str] = []
 
     def warn(msg):
         warnings.append(msg)
@@ -460,127 +608,22 @@ def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, fil
             device = configure(bridge, smpl_prd, sens, warn=warn)
         except serial.SerialException as exc:
             raise AcquisitionError(f"serial port {port} failed during configuration: {exc}", EXIT_PORT) from None
-        start_utc = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
         g_range, taps = adis.decode_sens_avg(sens)
         settings = {"smpl_prd": f"0x{smpl_prd:02X}", "sens_avg": f"0x{sens:04X}", "filter_taps": taps,
                     "gyro_range_dps": g_range, "fs_nominal": fs_nominal, "rate_requested": rate,
                     "filter_cutoff_hz": adis.filter_cutoff(taps, fs_nominal)}
-        meta = {"format": adis.LOG_VERSION, "port": port, "baud": baud, "start_utc": start_utc, **device, **settings,
-                "gyro_lsb": adis.gyro_lsb(g_range), "acc_lsb": adis.ACC_LSB, "mag_lsb": adis.MAG_LSB,
-                "temp_lsb": adis.TEMP_LSB, "temp_offset": adis.TEMP_OFFSET, "supply_lsb": adis.SUPPLY_LSB,
-                "aux_lsb": adis.AUX_LSB,
-                "units": {"counts": "raw register counts (sign-extended)", "gyro_lsb": "rad/s", "acc_lsb": "m/s^2",
-                          "mag_lsb": "uT", "temp": "degC = temp_offset + temp_lsb * TEMP_OUT",
-                          "t_dev_us": "bridge data-ready time, unwrapped, us", "t_host_s": "host monotonic, s"},
-                "mounting": "identity: sensor axes = body axes (x forward, y right, z down)",
-                "imuvib": __version__}
-        tracker = StreamTracker(device["timer_hz"])
-        writer = LogWriter(out, meta, force=force, us_per_tick=tracker.us_per_tick)
-        status, t0 = "complete", None
-        summary = {}
-
-        def make_summary(final=False):
-            c = tracker.counts()
-            pc = bridge.parser.counts()
-            elapsed = (time.monotonic() - t0) if t0 else 0.0
-            fs = tracker.fit.fs
-            span = tracker.t_dev * tracker.us_per_tick * 1e-6
-            summary.update({
-                "log": str(out), "status": status if final else "recording", "port": port, "baud": baud,
-                "start_utc": start_utc, "duration_s": elapsed, "device": device, "settings": settings,
-                "samples": c["samples"], "rows_written": writer.rows,
-                "lost_frames": c["lost_frames"], "missed_drdy": c["missed_drdy"], "stale": c["stale"],
-                "error_flag": c["error_flag"], "duplicates": c["duplicates"], "bad_time": c["bad_time"],
-                "restarts": c["restarts"], "bridge_flags_seen": c["flags_seen"],
-                "crc_errors": pc["crc_errors"], "bad_headers": pc["bad_headers"],
-                "skipped_bytes": pc["skipped_bytes"], "bytes_received": pc["bytes_in"],
-                "first_seq": tracker.first_seq, "last_seq": tracker.final_seq,
-                "last_drdy": tracker.last_drdy if tracker.samples else None,
-                "fs_measured": fs if np.isfinite(fs) else None, "fs_nominal": fs_nominal,
-                "fs_mean": (tracker.x / span) if span > 0 else None,
-                "clock_error_ppm": (fs / fs_nominal - 1) * 1e6 if np.isfinite(fs) else None,
-                "warnings": warnings,
-            })
-            write_json_atomic(jpath, summary)
-            return summary
-
-        last_flush = last_summary = last_progress = time.monotonic()
-        last_data = None
-        progress_every = 0.5 if tty else 10.0
-        prog_prev = (0, 0.0)
-        temp = float("nan")
+        session = _Session(bridge, out, jpath, _log_meta(port, baud, device, settings, g_range), device, settings,
+                           force, err, warnings)
         port_ok = True
-
-        def keep(samples, t_host):  # samples that arrive while waiting for a reply (START, STOP)
-            rows, t_dev = tracker.update(samples, t_host - t0)
-            writer.write(rows, t_dev, t_host - t0)
-
         try:
-            make_summary()
-            t0 = time.monotonic()
-            bridge.on_samples = keep
-            bridge.request(P.T.START)
-            last_data = time.monotonic()
-            while True:
-                now = time.monotonic()
-                if stop.is_set():
-                    status = "interrupted"
-                    break
-                if duration is not None and now - t0 >= duration:
-                    break
-                if now - last_data > stall_timeout:
-                    status = "stalled"
-                    warn(f"error: no sample from {port} for {stall_timeout:g} s; stopping (log kept)")
-                    break
-                samples, frames, t_host, nbytes = bridge.read()
-                if nbytes:
-                    last_data = t_host
-                rows, t_dev = tracker.update(samples, t_host - t0)
-                if len(rows):
-                    writer.write(rows, t_dev, t_host - t0)
-                    temp = adis.TEMP_OFFSET + adis.TEMP_LSB * float(adis.burst_counts(rows["words"][-1])[10])
-                now = time.monotonic()
-                if now - last_flush >= FLUSH_INTERVAL:
-                    writer.flush()
-                    last_flush = now
-                if now - last_summary >= SUMMARY_INTERVAL:
-                    make_summary()
-                    last_summary = now
-                if now - last_progress >= progress_every:
-                    n, te = tracker.x, tracker.t_dev * tracker.us_per_tick * 1e-6
-                    fs_win = (n - prog_prev[0]) / (te - prog_prev[1]) if te > prog_prev[1] else float("nan")
-                    prog_prev = (n, te)
-                    lost = tracker.lost_frames + tracker.missed_drdy
-                    pct = 100.0 * lost / max(1, lost + tracker.samples)
-                    line = (f"{now - t0:7.1f} s  {tracker.samples:9d} samples  {fs_win:8.2f} Hz  lost {lost} "
-                            f"({pct:.2f} %)  crc {bridge.parser.crc_errors}  skipped {bridge.parser.skipped_bytes} B"
-                            f"  {temp:.1f} °C")
-                    print(("\r" + line) if tty else line, end="" if tty else "\n", file=err, flush=True)
-                    last_progress = now
+            session.stream(stop, duration, stall_timeout)
         except serial.SerialException as exc:
-            status = f"port error: {exc}"
+            session.status = f"port error: {exc}"
             port_ok = False
-            warn(f"error: serial port {port} failed: {exc} (log kept)")
+            session.warn(f"error: serial port {port} failed: {exc} (log kept)")
         finally:
-            if port_ok and t0 is not None:
-                # stop the stream; samples still in flight before the ACK are kept
-                try:
-                    bridge.request(P.T.STOP, timeout=0.5, retries=2)
-                except (AcquisitionError, serial.SerialException, OSError) as exc:
-                    warn(f"warning: could not stop the stream cleanly: {exc}")
-            writer.close()
-            if tty:
-                print(file=err)
-            fs = tracker.fit.fs
-            if np.isfinite(fs) and abs(fs / fs_nominal - 1) > 0.05:
-                warn(f"warning: measured rate {fs:.3f} Hz differs from nominal {fs_nominal:.3f} Hz by "
-                     f"{100 * (fs / fs_nominal - 1):+.1f} % (the ADIS16405 clock is specified ±3 %)")
-            s = make_summary(final=True)
-            fs_txt = f"{s['fs_measured']:.4f}" if s["fs_measured"] else "?"
-            print(f"{status}: {s['samples']} samples in {out} ({fs_txt} Hz measured, {fs_nominal:.4f} nominal; "
-                  f"lost {s['lost_frames']}, missed data-ready {s['missed_drdy']}, stale {s['stale']}, "
-                  f"CRC errors {s['crc_errors']}, skipped {s['skipped_bytes']} B); summary {jpath}", file=err)
-        return summary
+            session.finish(port_ok)
+        return session.summary
     finally:
         ser.close()
 
