@@ -68,6 +68,44 @@ def read_acquisition_csv(path, *, keep_stale: bool = False, mounting=None):
         A truncated last line (the writer was killed mid-line) is dropped with a warning instead.
     """
     path = Path(path)
+    meta, columns, header_line, body = _read_header(path)
+    first = header_line + 1  # line number of the first data row
+    body = _drop_truncated_line(path, body, first)
+    values = _parse_rows(path, body, columns, first)
+    col = {c: values[:, i] for i, c in enumerate(LOG_COLUMNS)}
+    t_us = col["t_dev_us"]
+    nonincr = np.flatnonzero(np.diff(t_us) <= 0)
+    if nonincr.size:
+        k = nonincr[0] + 1
+        _fail(path, first + k, f"device time t_dev_us {t_us[k]:.0f} does not increase (previous {t_us[k - 1]:.0f})")
+    counts = _sequence_counts(col)
+    keep = np.ones(len(t_us), bool) if keep_stale else col["nd"].astype(bool)
+    si = counts_to_si(np.column_stack([col[w] for w in BURST_WORDS])[keep],
+                      gyro_lsb=float(meta.get("gyro_lsb", GYRO_LSB)), mounting=mounting)
+    names = [f"{s}_{a}" for s in ("gyro", "acc", "mag") for a in "xyz"] + ["temp"]
+    t = (t_us[keep] - (t_us[0] if len(t_us) else 0.0)) * 1e-6
+    df = pd.DataFrame({k: si[k] for k in names}, index=pd.Index(t, name="t"))
+    fs_nom = float(meta["fs_nominal"]) if meta.get("fs_nominal") is not None else float("nan")
+    fs = counts.pop("fs")
+    df.attrs.update({
+        "fs": fs if np.isfinite(fs) else fs_nom,
+        "fs_nominal": fs_nom,
+        "sensor": "ADIS16405",
+        "source": str(path),
+        "description": (f"ADIS16405 serial acquisition ({meta.get('port', '?')}, started "
+                        f"{meta.get('start_utc', '?')}, SMPL_PRD {meta.get('smpl_prd', '?')}, "
+                        f"SENS_AVG {meta.get('sens_avg', '?')})"),
+        "n_samples": int(len(df)),
+        **counts,
+        "mounting": (np.eye(3) if mounting is None else np.asarray(mounting, float)).tolist(),
+        "meta": meta,
+    })
+    lines_of_rows = first + np.flatnonzero(keep)
+    return validate_log(df, where=str(path), line_of=lambda i: f"line {lines_of_rows[i]}")
+
+
+def _read_header(path: Path) -> tuple[dict, list[str], int, bytes]:
+    """``(meta, column names, line number of the header row, the bytes after it)``."""
     meta, columns, header_line = {}, None, 0
     with open(path, "rb") as fh:
         while True:  # comment lines, then the header row
@@ -96,89 +134,68 @@ def read_acquisition_csv(path, *, keep_stale: bool = False, mounting=None):
     missing = [c for c in LOG_COLUMNS if c not in columns]
     if missing:
         _fail(path, header_line, f"header lacks columns {missing}")
-    first = header_line + 1  # line number of the first data row
+    return meta, columns, header_line, body
+
+
+def _drop_truncated_line(path: Path, body: bytes, first: int) -> bytes:
+    """``body`` without a last line that has no newline (the writer was interrupted mid-line), with a warning."""
     cut = body.rfind(b"\n") + 1
-    if cut < len(body):  # the last line has no newline: the writer was interrupted mid-line
+    if cut < len(body):
         lineno = first + body.count(b"\n", 0, cut)
         warnings.warn(f"{path}, line {lineno}: dropped a truncated last line "
-                      "(acquisition interrupted mid-write)", RuntimeWarning, stacklevel=2)
+                      "(acquisition interrupted mid-write)", RuntimeWarning, stacklevel=3)
         body = body[:cut]
+    return body
+
+
+def _parse_rows(path: Path, body: bytes, columns: list[str], first: int) -> np.ndarray:
+    """The data rows as floats in :data:`LOG_COLUMNS` order; an error naming the line for a malformed row."""
+    if not body:
+        return np.empty((0, len(LOG_COLUMNS)))
 
     def line_text(k):
         return body.split(b"\n")[k][:80].decode("utf-8", errors="replace")
 
     ncol = len(columns)
-    if body:
-        try:
-            df = pd.read_csv(_io.BytesIO(body), header=None, names=columns, dtype="float64",
-                             skip_blank_lines=False, engine="c")
-        except pd.errors.ParserError as exc:  # too many fields: "... Expected 20 fields in line 7, saw 21"
-            m = re.search(r"line (\d+), saw (\d+)", str(exc))
-            if not m:
-                _fail(path, first, f"cannot parse rows: {exc}")
-            k = int(m.group(1)) - 1
-            _fail(path, first + k, f"expected {ncol} comma-separated fields, got {m.group(2)}: {line_text(k)!r}")
-        except ValueError as exc:  # non-numeric field: find the line
-            for k, row in enumerate(body.split(b"\n")):
-                try:
-                    [float(x) for x in row.split(b",")]
-                except ValueError:
-                    _fail(path, first + k, f"non-numeric field in {line_text(k)!r}")
+    try:
+        df = pd.read_csv(_io.BytesIO(body), header=None, names=columns, dtype="float64",
+                         skip_blank_lines=False, engine="c")
+    except pd.errors.ParserError as exc:  # too many fields: "... Expected 20 fields in line 7, saw 21"
+        m = re.search(r"line (\d+), saw (\d+)", str(exc))
+        if not m:
             _fail(path, first, f"cannot parse rows: {exc}")
-        values = df[list(LOG_COLUMNS)].to_numpy()
-        nan_rows = np.flatnonzero(np.isnan(values).any(axis=1))
-        if nan_rows.size:
-            k = int(nan_rows[0])
-            got = line_text(k)
-            n = len(got.split(",")) if got else 0
-            what = f"expected {ncol} comma-separated fields, got {n}" if n != ncol else "empty field"
-            _fail(path, first + k, f"{what}: {got!r}")
-    else:
-        values = np.empty((0, len(LOG_COLUMNS)))
-    col = {c: values[:, i] for i, c in enumerate(LOG_COLUMNS)}
-    t_us = col["t_dev_us"]
-    nonincr = np.flatnonzero(np.diff(t_us) <= 0)
-    if nonincr.size:
-        k = nonincr[0] + 1
-        _fail(path, first + k, f"device time t_dev_us {t_us[k]:.0f} does not increase (previous {t_us[k - 1]:.0f})")
+        k = int(m.group(1)) - 1
+        _fail(path, first + k, f"expected {ncol} comma-separated fields, got {m.group(2)}: {line_text(k)!r}")
+    except ValueError as exc:  # non-numeric field: find the line
+        for k, row in enumerate(body.split(b"\n")):
+            try:
+                [float(x) for x in row.split(b",")]
+            except ValueError:
+                _fail(path, first + k, f"non-numeric field in {line_text(k)!r}")
+        _fail(path, first, f"cannot parse rows: {exc}")
+    values = df[list(LOG_COLUMNS)].to_numpy()
+    nan_rows = np.flatnonzero(np.isnan(values).any(axis=1))
+    if nan_rows.size:
+        k = int(nan_rows[0])
+        got = line_text(k)
+        n = len(got.split(",")) if got else 0
+        what = f"expected {ncol} comma-separated fields, got {n}" if n != ncol else "empty field"
+        _fail(path, first + k, f"{what}: {got!r}")
+    return values
 
+
+def _sequence_counts(col: dict) -> dict:
+    """Lost frames, missed data-ready edges, stale and flagged samples, and the rate fitted to the counters."""
     seq = col["seq"].astype(np.int64)
     drdy = col["drdy"].astype(np.int64)
-    nd = col["nd"].astype(bool)
     dseq = np.diff(seq) % (1 << 32)
     ddr = np.diff(drdy) % (1 << 32)
     ok = (dseq > 0) & (dseq < (1 << 31))
     # START resets seq and drdy to 0, so the first row's values count what was lost before it
     n_lost = int((dseq[ok] - 1).sum()) + (int(seq[0]) if len(seq) else 0)
     n_missed = int(np.clip(ddr[ok] - dseq[ok], 0, None).sum()) + (int(drdy[0] - seq[0]) if len(seq) else 0)
-    fs = _fit_rate(drdy, t_us * 1e-6, ok)
-
-    keep = np.ones(len(seq), bool) if keep_stale else nd
-    counts = np.column_stack([col[w] for w in BURST_WORDS])[keep]
-    glsb = float(meta.get("gyro_lsb", GYRO_LSB))
-    si = counts_to_si(counts, gyro_lsb=glsb, mounting=mounting)
-    names = [f"{s}_{a}" for s in ("gyro", "acc", "mag") for a in "xyz"] + ["temp"]
-    t = (t_us[keep] - (t_us[0] if len(t_us) else 0.0)) * 1e-6
-    df = pd.DataFrame({k: si[k] for k in names}, index=pd.Index(t, name="t"))
-    fs_nom = float(meta["fs_nominal"]) if meta.get("fs_nominal") is not None else float("nan")
-    df.attrs.update({
-        "fs": fs if np.isfinite(fs) else fs_nom,
-        "fs_nominal": fs_nom,
-        "sensor": "ADIS16405",
-        "source": str(path),
-        "description": (f"ADIS16405 serial acquisition ({meta.get('port', '?')}, started "
-                        f"{meta.get('start_utc', '?')}, SMPL_PRD {meta.get('smpl_prd', '?')}, "
-                        f"SENS_AVG {meta.get('sens_avg', '?')})"),
-        "n_samples": int(len(df)),
-        "n_lost": n_lost,
-        "n_missed_drdy": n_missed,
-        "n_stale": int((~nd).sum()),
-        "n_error_flag": int(col["ea"].astype(bool).sum()),
-        "mounting": (np.eye(3) if mounting is None else np.asarray(mounting, float)).tolist(),
-        "meta": meta,
-    })
-    lines_of_rows = first + np.flatnonzero(keep)
-    return validate_log(df, where=str(path), line_of=lambda i: f"line {lines_of_rows[i]}")
+    return {"fs": _fit_rate(drdy, col["t_dev_us"] * 1e-6, ok), "n_lost": n_lost, "n_missed_drdy": n_missed,
+            "n_stale": int((~col["nd"].astype(bool)).sum()), "n_error_flag": int(col["ea"].astype(bool).sum())}
 
 
 def _fit_rate(drdy, t, ok) -> float:
