@@ -41,6 +41,10 @@ from imuvib import __version__
 from imuvib import adis16405 as adis
 from imuvib import protocol as P
 
+__all__ = ["EXIT_OK", "EXIT_USAGE", "EXIT_PORT", "EXIT_DEVICE", "FLUSH_INTERVAL", "SUMMARY_INTERVAL",
+           "AcquisitionError", "summary_path", "open_port", "Bridge", "configure", "RateFit", "StreamTracker",
+           "LogWriter", "write_json_atomic", "record", "main"]
+
 EXIT_OK, EXIT_USAGE, EXIT_PORT, EXIT_DEVICE = 0, 2, 3, 4
 _M32 = (1 << 32) - 1
 FLUSH_INTERVAL = 0.25  #: s between flush + fsync of the CSV

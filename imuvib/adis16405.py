@@ -26,6 +26,10 @@ from .datasheet import (ACC_LSB, ACC_RANGE, ARW, AUX_LSB, BURST_WORDS, FS_MAX, G
                         TEMP_OFFSET, VRW, check_mounting, counts_to_si)
 from .formats.acquisition_csv import LOG_COLUMNS, LOG_MAGIC, LOG_VERSION, read_acquisition_csv  # noqa: F401
 
+__all__ = ["REGISTERS", "DEFAULTS", "ND_BIT", "EA_BIT", "DIAG_STAT_BITS", "sign_extend", "burst_counts",
+           "burst_flags", "encode_burst", "decode_diag_stat", "sample_rate", "smpl_prd_for_rate", "sens_avg",
+           "decode_sens_avg", "gyro_lsb", "filter_cutoff"]
+
 # --------------------------------------------------------------------------------------------- register map
 #: Register byte addresses (lower byte; the upper byte is at address + 1), datasheet Table 8.
 REGISTERS = {

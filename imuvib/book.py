@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["glue", "glue_figure"]
+
 
 def glue(name: str, value, *, display: bool = False):
     """``myst_nb.glue`` for numbers and objects, with numpy scalars turned into Python ones.

@@ -23,6 +23,8 @@ import pandas as pd
 
 from . import quaternion as quat
 
+__all__ = ["C_BS", "C_NE", "load_trial", "inclination_error", "inclination_rmse", "trials"]
+
 #: body ← sensor (z up → z down) and NED ← ENU.
 C_BS = np.diag([1.0, -1.0, -1.0])
 C_NE = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])

@@ -29,6 +29,8 @@ from . import simulate
 from .resources import cache_root
 from .io import load_log, save_log
 
+__all__ = ["NAMES", "cache_dir", "path", "load", "display_name", "summary"]
+
 NAMES = tuple(simulate.DATASETS)
 
 

@@ -51,6 +51,9 @@ from imuvib.conventions import G0
 from imuvib import adis16405 as adis
 from imuvib import protocol as P
 
+__all__ = ["FAULT_KINDS", "FIRMWARE", "TIMER_HZ", "parse_faults", "StationaryModel", "ReplayModel",
+           "bartlett_filter", "SensorRegisters", "Emulator", "pty_emulator", "spawn", "main"]
+
 FAULT_KINDS = ("drop", "corrupt", "garbage", "stale", "miss")
 FIRMWARE = (1, 0)
 TIMER_HZ = 1_000_000

@@ -13,10 +13,13 @@ import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
 
-#: Display conversions (multiply an SI value by these).
-DEG = 180.0 / np.pi  #: rad → °
-G0 = 9.80665  #: standard gravity [m/s²], for mg display
-MG = 1000.0 / G0  #: m/s² → mg
+from .conventions import G0, MG_PER_MPS2, RAD2DEG  # noqa: F401 - G0 re-exported for the notebooks
+
+__all__ = ["DEG", "MG", "COLORS", "AXIS_COLORS", "STYLE", "use_style", "subplots", "label", "plot_log"]
+
+#: Display conversions (multiply an SI value by these): rad → ° and m/s² → mg (from :mod:`imuvib.conventions`).
+DEG = RAD2DEG
+MG = MG_PER_MPS2
 
 #: Semantic colours shared by all chapters.
 COLORS = {

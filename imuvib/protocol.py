@@ -31,6 +31,10 @@ from enum import IntEnum, IntFlag
 
 import numpy as np
 
+__all__ = ["SYNC", "VERSION", "HEADER", "CRC_SIZE", "OVERHEAD", "T", "Status", "Flag", "PAYLOAD_LEN",
+           "SAMPLE_SIZE", "SAMPLE_DTYPE", "crc16", "Frame", "encode", "reg_payload", "ack_payload", "info_payload",
+           "encode_samples", "Parser"]
+
 SYNC = b"\xa5\x5a"
 VERSION = 1
 HEADER = struct.Struct("<2sBBBIIH")  #: sync, ver, type, len, seq, t_us, flags (15 bytes)

@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["IDENTITY", "multiply", "conjugate", "normalize", "from_rotvec", "to_rotvec", "to_dcm", "rotate",
+           "from_euler", "euler_from_dcm", "to_euler", "cumulative_product"]
+
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 

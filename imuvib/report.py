@@ -43,6 +43,8 @@ from .filters import THESIS_EDGES
 from .io import load_log
 from .resources import book_root
 
+__all__ = ["Chapter", "CHAPTERS", "BUNDLED_TAG", "report_notebook", "ReportError", "applicable", "run", "main"]
+
 
 
 @dataclass(frozen=True)

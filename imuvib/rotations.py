@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["euler_to_dcm", "euler_rates_to_body", "wrap_angle"]
+
 
 def euler_to_dcm(roll, pitch, yaw) -> np.ndarray:
     """Body-to-navigation DCM ``C_bn`` for Euler angles [rad]; scalars give (3, 3), arrays (N, 3, 3)."""
