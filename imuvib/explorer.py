@@ -1,0 +1,788 @@
+"""An interactive filter explorer that runs in the rendered book: no kernel, no server, no network.
+
+The reader picks a data set and a filter family, moves the cutoff or order and the notch frequency and width, and
+sees at once the magnitude and group delay, the filtered signal, the residual vibration spectrum and, as numbers,
+the power left in the vibration band and the group delay at 2 and 10 Hz.
+
+How it works
+------------
+The figure is a Bokeh document (bokeh |version| pinned in requirements.txt) whose controls drive client-side
+``CustomJS`` callbacks; BokehJS itself is served from the book (``make assets`` copies it from the installed bokeh
+package into ``_assets/vendor/bokeh/``, and :func:`html` points the page at it). Bokeh was chosen over Plotly
+because its callbacks run arbitrary JavaScript on the controls' values: biquads and moving averages are computed
+in the browser from their formulas, while Plotly's offline interactivity is precomputed frames only (and
+``plotly.min.js`` alone is bigger than BokehJS with its widgets).
+
+* Equiripple FIR (:func:`imuvib.filters.fir_lowpass`) and elliptic IIR (:func:`imuvib.filters.iir_lowpass`) designs
+  need Parks–McClellan and elliptic-function solvers, so a grid of them is designed here in Python
+  (:func:`design_grid`: pass/stop edges × orders) and the controls step through it, to the nearest grid point.
+* Moving averages, notch banks and the firmware low-pass + notch chains are computed in the browser by
+  :data:`ENGINE_JS`, from the formulas the package uses: the notch of :func:`imuvib.filters.harmonic_notch`
+  (``scipy.signal.iirnotch``, PX4's ``NotchFilter``), the biquad low-pass of PX4 and ArduPilot
+  (``LowPassFilter2p``, :func:`biquad_lowpass`) and Betaflight's PT1 (:func:`pt1_lowpass`).
+* The same engine evaluates every design: its response and group delay, the filtered excerpt, Welch spectra and
+  the band power. :func:`evaluate` computes the same quantities with :mod:`imuvib.filters` and
+  :mod:`imuvib.spectra`; the tests run the engine under node and require agreement to 1e-6.
+
+Start-up follows the package: FIR and IIR grid designs start from zero state, the moving average averages the
+samples received so far, notch banks and the firmware chains start in the steady state of the first sample (as
+PX4 and ArduPilot reset their filters). The band power is taken after the first ``skip_s`` seconds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from scipy import signal
+
+from . import data
+from . import filters as flt
+from . import spectra
+from .plots import DEG
+
+__all__ = ["DATASETS", "FAMILIES", "GRID_EDGES", "FIR_ORDERS", "IIR_ORDERS", "BOKEH_FILES", "ENGINE_JS",
+           "Excerpt", "State", "excerpt", "excerpts", "design_grid", "biquad_lowpass", "pt1_lowpass",
+           "reference_filter", "evaluate", "spec", "build", "html", "show", "facts"]
+
+#: Bundled data sets the explorer offers besides the one the notebook names.
+DATASETS = ("bellanca_varying", "bellanca_high_rpm", "rotip_vibration", "motor_pad")
+
+#: Filter families: key (used by the engine) → label of the control.
+FAMILIES = {
+    "fir": "FIR, equiripple (precomputed grid)",
+    "iir": "IIR, elliptic (precomputed grid)",
+    "ma": "moving average",
+    "notch": "notch bank",
+    "chain_biquad": "firmware chain: notches + biquad low-pass (PX4, ArduPilot)",
+    "chain_pt1": "firmware chain: notches + PT1 low-pass (Betaflight)",
+}
+
+#: Pass/stop edges [Hz] of the FIR and IIR grids: the thesis's five (Table 4.3) and five between them.
+GRID_EDGES = ((4.0, 10.0), (6.0, 14.0), (8.0, 16.0), (10.0, 18.0), (12.0, 20.0), (16.0, 24.0), (20.0, 28.0),
+              (26.0, 34.0), (30.0, 38.0), (36.0, 44.0))
+#: Orders of the FIR grid (taps − 1) and of the IIR grid.
+FIR_ORDERS = tuple(range(10, 151, 10))
+IIR_ORDERS = tuple(range(2, 11))
+
+#: BokehJS files the page loads (copied from the bokeh package by ``make assets``).
+BOKEH_FILES = ("bokeh.min.js", "bokeh-widgets.min.js")
+
+#: Which controls each family uses, and the range (start, end, step, default) of its order control.
+_CONTROLS = {"fir": ("cutoff", "order"), "iir": ("cutoff", "order"), "ma": ("order",),
+             "notch": ("f0", "width", "harmonics"), "chain_biquad": ("cutoff", "f0", "width", "harmonics"),
+             "chain_pt1": ("cutoff", "f0", "width", "harmonics")}
+_ORDER_RANGES = {"fir": (FIR_ORDERS[0], FIR_ORDERS[-1], 10, 110), "iir": (IIR_ORDERS[0], IIR_ORDERS[-1], 1, 7),
+                 "ma": (2, 300, 1, 100)}
+_ORDER_TITLES = {"fir": "FIR order (grid)", "iir": "IIR order (grid)", "ma": "moving-average length [samples]"}
+NPERSEG = 256
+NOTCH_FMIN = 10.0
+DELAY_FREQS = (2.0, 10.0)
+
+
+@dataclass(frozen=True)
+class Excerpt:
+    """A few seconds of one channel of a log, as the explorer offers it.
+
+    Attributes
+    ----------
+    name : str
+        Label of the data set (its bundled name or the file name).
+    channel : str
+        Column of the log, e.g. ``"gyro_y"``.
+    fs : float
+        Sample rate [Hz].
+    t0 : float
+        Time of the first sample in the log [s].
+    x : ndarray
+        The samples, SI units (rad/s for a gyroscope, m/s² for an accelerometer).
+    f0 : float
+        Default notch fundamental [Hz]: the median of ``rpm``/60 over the excerpt, or the strongest line in the
+        vibration band when the log has no ``rpm`` column.
+    """
+
+    name: str
+    channel: str
+    fs: float
+    t0: float
+    x: np.ndarray
+    f0: float
+
+
+@dataclass(frozen=True)
+class State:
+    """A position of the explorer's controls.
+
+    ``family`` is a key of :data:`FAMILIES`; ``cutoff`` [Hz] (FIR/IIR: the pass edge, snapped to the grid; chains: the
+    low-pass cutoff); ``order`` (FIR/IIR: snapped to the grid; moving average: its length); ``f0`` [Hz] notch
+    fundamental, ``width`` [Hz] −3 dB width of each notch, ``harmonics`` how many harmonics are notched.
+    """
+
+    dataset: str
+    family: str = "iir"
+    cutoff: float = 16.0
+    order: float = 7
+    f0: float = 100.0
+    width: float = 8.0
+    harmonics: int = 3
+
+
+def _unit(channel):
+    """Display scale and unit of a channel (rad/s → °/s for gyroscopes)."""
+    return (DEG, "°/s") if channel.startswith("gyro") else (1.0, "m/s²")
+
+
+def excerpt(log, *, channel: str = "gyro_y", seconds: float = 8.0, name: str | None = None) -> Excerpt:
+    """Cut ``seconds`` of ``channel`` out of a log for the explorer.
+
+    Parameters
+    ----------
+    log : str, Path or DataFrame
+        A bundled data set name or log file path (:func:`imuvib.data.load`), or a loaded log (``attrs["fs"]``).
+    channel : str
+        Column to take.
+    seconds : float
+        Length of the excerpt [s]; the whole log if it is shorter.
+    name : str, optional
+        Label; default :func:`imuvib.data.display_name` of ``log``.
+
+    Returns
+    -------
+    Excerpt
+        With an ``rpm`` column, the window (on a 1 s grid) where the fundamental ``rpm/60`` is steadiest relative
+        to its median, among windows with a median above 10 Hz; otherwise the middle of the log.
+
+    Raises
+    ------
+    TypeError
+        If ``log`` is neither a name, a path nor a DataFrame.
+    ValueError
+        If ``channel`` is not a column of the log, or ``seconds`` is not positive.
+    """
+    if isinstance(log, (str, Path)):
+        label, log = name or data.display_name(log), data.load(log)
+    elif hasattr(log, "attrs") and hasattr(log, "columns"):
+        label = name or str(log.attrs.get("source", "log"))
+    else:
+        raise TypeError(f"log must be a data set name, a path or a DataFrame, got {type(log).__name__}")
+    if channel not in log.columns:
+        raise ValueError(f"channel {channel!r} is not a column of {label} (columns: {', '.join(log.columns)})")
+    if not seconds > 0:
+        raise ValueError(f"seconds must be positive, got {seconds}")
+    fs = float(log.attrs["fs"])
+    n = min(len(log), int(round(seconds * fs)))
+    starts = np.arange(0, len(log) - n + 1, max(1, int(round(fs))))
+    start = int(starts[len(starts) // 2])
+    f0 = math.nan
+    if "rpm" in log.columns:
+        f = log["rpm"].to_numpy(dtype=float) / 60.0
+        med = np.array([np.median(f[s:s + n]) for s in starts])
+        spread = np.array([np.std(f[s:s + n]) for s in starts]) / np.maximum(med, 1e-9)
+        ok = np.flatnonzero(med > NOTCH_FMIN)
+        if ok.size:
+            i = ok[np.argmin(spread[ok])]
+            start, f0 = int(starts[i]), float(med[i])
+    x = log[channel].to_numpy(dtype=float)[start:start + n]
+    if not np.isfinite(f0):
+        lo, hi = flt.vibration_band(fs)
+        fp, P = spectra.psd(x, fs, nperseg=min(NPERSEG, n))
+        sel = (fp >= lo) & (fp <= hi)
+        f0 = float(fp[sel][np.argmax(P[sel])]) if np.any(sel) else fs / 4
+    return Excerpt(name=label, channel=channel, fs=fs, t0=float(log.index[start]), x=x, f0=round(f0, 1))
+
+
+def excerpts(log, *, channel: str = "gyro_y", seconds: float = 8.0, others=DATASETS) -> dict[str, Excerpt]:
+    """:func:`excerpt` of ``log`` first, then of each bundled data set in ``others`` (by label, no duplicates)."""
+    out = {}
+    for item in (log, *others):
+        ex = excerpt(item, channel=channel, seconds=seconds)
+        out.setdefault(ex.name, ex)
+    return out
+
+
+def design_grid(fs, *, edges=GRID_EDGES, fir_orders=FIR_ORDERS, iir_orders=IIR_ORDERS) -> dict:
+    """The precomputed FIR and IIR designs the explorer steps through, at ``fs`` [Hz].
+
+    Every pass/stop pair of ``edges`` (those whose stop edge lies below 0.45 fs) is designed at every order:
+    :func:`imuvib.filters.fir_lowpass` with ``order=`` (1 dB / 80 dB weights) and :func:`imuvib.filters.iir_lowpass`
+    (elliptic) with ``order=``.
+
+    Returns
+    -------
+    dict
+        ``{"fir": …, "iir": …}``, each with ``f_pass``, ``f_stop`` [Hz], ``orders``, ``order_min`` (per edge: the
+        smallest order meeting 1 dB / 80 dB — FIR searched up to 150, None when the cap binds — ) and ``designs``
+        (``[edge][order]`` dicts with ``b`` (FIR taps) or ``sos``, ``meets_spec``, ``ripple_db``, ``atten_db``).
+        JSON-serialisable.
+
+    Raises
+    ------
+    ValueError
+        If no edge pair fits below 0.45 fs.
+    """
+    fs = float(fs)
+    edges = [(float(a), float(b)) for a, b in edges if b < 0.45 * fs]
+    if not edges:
+        raise ValueError(f"no grid edge pair has its stop edge below 0.45 fs = {0.45 * fs:g} Hz")
+    out = {}
+    for kind, orders in (("fir", fir_orders), ("iir", iir_orders)):
+        designs, order_min = [], []
+        for fp, fst in edges:
+            row = []
+            for n in orders:
+                d = (flt.fir_lowpass(fs, fp, fst, order=n) if kind == "fir"
+                     else flt.iir_lowpass(fs, fp, fst, family="ellip", order=n))
+                coef = {"b": d.b.tolist()} if kind == "fir" else {"sos": d.sos.tolist()}
+                row.append(dict(coef, meets_spec=d.info["meets_spec"], ripple_db=d.info["ripple_achieved_db"],
+                                atten_db=d.info["atten_achieved_db"]))
+            designs.append(row)
+            best = flt.fir_lowpass(fs, fp, fst) if kind == "fir" else flt.iir_lowpass(fs, fp, fst)
+            order_min.append(best.order if best.info["meets_spec"] else None)
+        out[kind] = dict(f_pass=[e[0] for e in edges], f_stop=[e[1] for e in edges], orders=list(orders),
+                         order_min=order_min, designs=designs)
+    return out
+
+
+def _steady_apply(sos):
+    """``apply_fn`` of a :class:`~imuvib.filters.Filter` running ``sos`` from the steady state of the first sample."""
+
+    def run(v):
+        zi = signal.sosfilt_zi(sos)
+        return signal.sosfilt(sos, v, axis=0, zi=zi.reshape(zi.shape + (1,) * (v.ndim - 1)) * v[0])[0]
+
+    def apply_fn(x, axis, zero_phase):
+        y = run(np.moveaxis(x, axis, 0))
+        return np.moveaxis(run(y[::-1])[::-1] if zero_phase else y, 0, axis)
+
+    return apply_fn
+
+
+def _check_cutoff(fs, fc):
+    fs, fc = float(fs), float(fc)
+    if not fs > 0:
+        raise ValueError(f"fs must be positive, got {fs} Hz")
+    if not 0 < fc < fs / 2:
+        raise ValueError(f"cutoff must lie in (0, fs/2 = {fs / 2:g}) Hz, got {fc:g} Hz")
+    return fs, fc
+
+
+def biquad_lowpass(fs, fc) -> flt.Filter:
+    """The two-pole low-pass of PX4 and ArduPilot (``LowPassFilter2p``): ``scipy.signal.butter(2, fc, fs=fs)``.
+
+    Parameters
+    ----------
+    fs, fc : float
+        Sample rate and cutoff [Hz], ``0 < fc < fs/2``.
+
+    Returns
+    -------
+    Filter
+        One second-order section, started in the steady state of the first sample (the firmware's ``reset(x)``).
+    """
+    fs, fc = _check_cutoff(fs, fc)
+    sos = signal.butter(2, fc, fs=fs, output="sos")
+    return flt.Filter(name=f"biquad LPF {fc:g} Hz", fs=fs, order=2, kind="iir", sos=sos, info=dict(fc=fc),
+                      apply_fn=_steady_apply(sos))
+
+
+def pt1_lowpass(fs, fc) -> flt.Filter:
+    """Betaflight's first-order low-pass (``pt1FilterGain``): ``y += k (x − y)``, ``k = ω/(ω + 1)``, ``ω = 2π fc/fs``.
+
+    Parameters
+    ----------
+    fs, fc : float
+        Sample rate and cutoff [Hz], ``0 < fc < fs/2``.
+
+    Returns
+    -------
+    Filter
+        ``b = (k, 0, 0)``, ``a = (1, k − 1, 0)`` as one section, started in the steady state of the first sample.
+    """
+    fs, fc = _check_cutoff(fs, fc)
+    w = 2 * np.pi * fc / fs
+    k = w / (w + 1)
+    sos = np.array([[k, 0.0, 0.0, 1.0, k - 1.0, 0.0]])
+    return flt.Filter(name=f"PT1 {fc:g} Hz", fs=fs, order=1, kind="iir", sos=sos, info=dict(fc=fc, k=k),
+                      apply_fn=_steady_apply(sos))
+
+
+def _nearest(values, v):
+    return int(np.argmin(np.abs(np.asarray(values, dtype=float) - v)))
+
+
+def reference_filter(ex: Excerpt, state: State) -> flt.Filter:
+    """The :mod:`imuvib.filters` design of a control ``state`` on excerpt ``ex`` — what the page shows, designed
+    by the package (FIR/IIR: at the grid point nearest the controls).
+
+    Raises
+    ------
+    ValueError
+        If ``state.family`` is not a key of :data:`FAMILIES`.
+    """
+    fs, fam = ex.fs, state.family
+    if fam not in FAMILIES:
+        raise ValueError(f"family must be one of {', '.join(FAMILIES)}, got {fam!r}")
+    if fam in ("fir", "iir"):
+        edges = [e for e in GRID_EDGES if e[1] < 0.45 * fs]
+        fp, fst = edges[_nearest([e[0] for e in edges], state.cutoff)]
+        orders = FIR_ORDERS if fam == "fir" else IIR_ORDERS
+        n = orders[_nearest(orders, state.order)]
+        return (flt.fir_lowpass(fs, fp, fst, order=n) if fam == "fir"
+                else flt.iir_lowpass(fs, fp, fst, family="ellip", order=n))
+    if fam == "ma":
+        return flt.moving_average(max(2, int(round(state.order))), fs=fs)
+    bank = flt.harmonic_notch(fs, state.f0, harmonics=tuple(range(1, int(state.harmonics) + 1)),
+                              bandwidth_hz=state.width, f_min=NOTCH_FMIN)
+    if fam == "notch":
+        return bank
+    low = pt1_lowpass(fs, state.cutoff) if fam == "chain_pt1" else biquad_lowpass(fs, state.cutoff)
+    return flt.cascade(bank, low)
+
+
+def evaluate(ex: Excerpt, filt: flt.Filter, *, n_freq: int = 401, skip_s: float = 2.0) -> dict:
+    """What the page shows for ``filt`` on ``ex``, computed by :mod:`imuvib.filters` and :mod:`imuvib.spectra`.
+
+    Returns
+    -------
+    dict
+        ``f`` [Hz] (``n_freq`` points, 0 … fs/2), ``mag`` (|H|), ``gd`` [s]; ``y`` the filtered excerpt (SI);
+        ``psd_f`` [Hz], ``psd_raw``, ``psd_filt`` [unit²/Hz] (Welch, 256-sample Hann segments, after ``skip_s``
+        seconds); ``band`` [Hz] (:func:`imuvib.filters.vibration_band`), ``band_raw``, ``band_filt`` [unit²] and
+        ``residual_db``; ``delays`` [s] at 2 and 10 Hz.
+    """
+    fs = ex.fs
+    f = np.linspace(0.0, fs / 2, n_freq)
+    y = filt.apply(ex.x)
+    k = int(round(skip_s * fs))
+    nper = min(NPERSEG, ex.x.size - k)
+    psd_f, p_raw = spectra.psd(ex.x[k:], fs, nperseg=nper)
+    p_filt = spectra.psd(y[k:], fs, nperseg=nper)[1]
+    band = flt.vibration_band(fs)
+    b_raw = spectra.band_power(ex.x[k:], fs, *band, nperseg=nper)
+    b_filt = spectra.band_power(y[k:], fs, *band, nperseg=nper)
+    return dict(f=f, mag=np.abs(filt.response(f)), gd=filt.group_delay(f), y=y, psd_f=psd_f, psd_raw=p_raw,
+                psd_filt=p_filt, band=band, band_raw=b_raw, band_filt=b_filt,
+                residual_db=10 * np.log10(b_filt / b_raw), delays=filt.group_delay(np.array(DELAY_FREQS)))
+
+
+def spec(sets: dict[str, Excerpt], *, skip_s: float = 2.0, n_freq: int = 401) -> dict:
+    """Everything the page's JavaScript needs, JSON-serialisable: the excerpts, one :func:`design_grid` per sample
+    rate, the families' controls and the analysis settings (``nperseg``, ``skip_s`` [s], ``n_freq``,
+    ``delay_freqs`` [Hz], ``notch_fmin`` [Hz]).
+
+    Raises
+    ------
+    ValueError
+        If ``sets`` is empty or an excerpt is shorter than ``skip_s`` plus one 256-sample segment.
+    """
+    if not sets:
+        raise ValueError("the explorer needs at least one excerpt")
+    grids, datasets = {}, {}
+    for key, ex in sets.items():
+        if ex.x.size < round(skip_s * ex.fs) + NPERSEG:
+            raise ValueError(f"{key}: {ex.x.size} samples is too short (needs {skip_s:g} s + {NPERSEG} samples)")
+        g = f"{ex.fs:g}"
+        if g not in grids:
+            grids[g] = design_grid(ex.fs)
+        scale, unit = _unit(ex.channel)
+        datasets[key] = dict(fs=ex.fs, t0=ex.t0, x=ex.x.tolist(), f0=ex.f0, channel=ex.channel, grid=g,
+                             band=list(flt.vibration_band(ex.fs)), scale=scale, unit=unit)
+    fams = {k: dict(label=v, controls=list(_CONTROLS[k]), order=list(_ORDER_RANGES.get(k, ())),
+                    order_title=_ORDER_TITLES.get(k, "")) for k, v in FAMILIES.items()}
+    return dict(datasets=datasets, grids=grids, families=fams, nperseg=NPERSEG, skip_s=skip_s, n_freq=n_freq,
+                delay_freqs=list(DELAY_FREQS), notch_fmin=NOTCH_FMIN)
+
+
+#: The in-browser engine (JavaScript): designs of the biquad and moving-average families, responses, group delays,
+#: filtering, Welch spectra and band power; ``IMUVIB_EXPLORER.evaluate(spec, state)`` is what the page calls.
+ENGINE_JS = r"""const IMUVIB_EXPLORER = (() => {
+  "use strict";
+  const TWO_PI = 2 * Math.PI;
+
+  // ---- designs computed in the browser (the package's formulas) ------------------------------------------
+  // notch: scipy.signal.iirnotch(fc, fc/bw, fs), imuvib.filters._notch_coefficients (PX4 NotchFilter)
+  function notch(fc, bw, fs) {
+    const g = 1 / (1 + Math.tan(Math.PI * bw / fs));
+    const c = -2 * g * Math.cos(TWO_PI * fc / fs);
+    return [g, c, g, 1, c, 2 * g - 1];
+  }
+  // notch centres of imuvib.filters.harmonic_notch: k*f0 folded to its alias, off below fmin or above 0.499 fs
+  function centres(f0, harmonics, fs, fmin) {
+    const out = [];
+    for (let k = 1; k <= harmonics; k++) {
+      const f = k * f0;
+      const m = ((f + fs / 2) % fs + fs) % fs;
+      const c = Math.abs(m - fs / 2);
+      if (c >= fmin && c <= 0.499 * fs) out.push(c);
+    }
+    return out;
+  }
+  function notchBank(f0, harmonics, bw, fs, fmin) {
+    const c = centres(f0, harmonics, fs, fmin);
+    if (!c.length) return [[1, 0, 0, 1, 0, 0]];
+    return c.map((fc) => notch(fc, bw, fs));
+  }
+  // PX4 math::LowPassFilter2p / ArduPilot LowPassFilter2p (= scipy.signal.butter(2, fc, fs=fs)); off at fc >= fs/2
+  function biquadLowpass(fc, fs) {
+    if (!(fc > 0) || fc >= fs / 2) return [1, 0, 0, 1, 0, 0];
+    fc = Math.max(fc, 0.001 * fs);
+    const om = Math.tan(Math.PI * fc / fs), r = 2 * Math.cos(Math.PI / 4) * om;
+    const c = 1 + r + om * om, b0 = om * om / c;
+    return [b0, 2 * b0, b0, 1, 2 * (om * om - 1) / c, (1 - r + om * om) / c];
+  }
+  // Betaflight pt1FilterGain: k = w/(w+1), w = 2 pi fc dt; y += k (x - y)
+  function pt1Lowpass(fc, fs) {
+    const w = TWO_PI * fc / fs, k = w / (w + 1);
+    return [k, 0, 0, 1, k - 1, 0];
+  }
+
+  // ---- responses ------------------------------------------------------------------------------------------
+  // sum_k c_k e^{-j w k} and sum_k k c_k e^{-j w k}
+  function poly(c, w) {
+    let re = 0, im = 0, kre = 0, kim = 0;
+    for (let k = 0; k < c.length; k++) {
+      const cr = Math.cos(w * k), ci = -Math.sin(w * k);
+      re += c[k] * cr; im += c[k] * ci; kre += k * c[k] * cr; kim += k * c[k] * ci;
+    }
+    return [re, im, kre, kim];
+  }
+  function ratioRe(p) { // Re(sum k c z^-k / sum c z^-k)
+    const d = p[0] * p[0] + p[1] * p[1];
+    return (p[2] * p[0] + p[3] * p[1]) / d;
+  }
+  // complex response [re[], im[]] and group delay [s] of a cascade of FIR taps and/or sections
+  function response(design, f, fs) {
+    const n = f.length, re = new Array(n), im = new Array(n), gd = new Array(n);
+    const sym = design.b ? isSymmetric(design.b) : false;
+    const parts = [];
+    if (design.b) parts.push([design.b, [1]]);
+    if (design.sos) for (const s of design.sos) parts.push([s.slice(0, 3), s.slice(3, 6)]);
+    for (let i = 0; i < n; i++) {
+      const w = TWO_PI * f[i] / fs;
+      let hr = 1, hi = 0, tau = 0;
+      for (const [b, a] of parts) {
+        const pb = poly(b, w), pa = poly(a, w);
+        const d = pa[0] * pa[0] + pa[1] * pa[1];
+        const sr = (pb[0] * pa[0] + pb[1] * pa[1]) / d, si = (pb[1] * pa[0] - pb[0] * pa[1]) / d;
+        const nr = hr * sr - hi * si;
+        hi = hr * si + hi * sr; hr = nr;
+        if (!(sym && a.length === 1)) tau += ratioRe(pb) - ratioRe(pa);
+      }
+      if (sym) tau += (design.b.length - 1) / 2; // linear phase: exactly half the length (as imuvib.filters)
+      re[i] = hr; im[i] = hi; gd[i] = tau / fs;
+    }
+    return { re, im, gd };
+  }
+  function isSymmetric(b) {
+    let m = 0;
+    for (const v of b) m = Math.max(m, Math.abs(v));
+    for (let k = 0; k < b.length; k++) if (Math.abs(b[k] - b[b.length - 1 - k]) > 1e-14 * m) return false;
+    return true;
+  }
+
+  // ---- filtering ------------------------------------------------------------------------------------------
+  function fir(b, x) { // zero initial state (scipy.signal.lfilter)
+    const y = new Array(x.length);
+    for (let i = 0; i < x.length; i++) {
+      let s = 0;
+      for (let k = 0; k < b.length && k <= i; k++) s += b[k] * x[i - k];
+      y[i] = s;
+    }
+    return y;
+  }
+  function movingAverage(n, x) { // the thesis's mov_aver: the mean of the samples so far, then of the last n
+    const y = new Array(x.length);
+    let s = 0;
+    for (let i = 0; i < x.length; i++) {
+      s += x[i];
+      if (i >= n) s -= x[i - n];
+      y[i] = s / Math.min(i + 1, n);
+    }
+    return y;
+  }
+  // second-order sections, transposed direct form II (scipy.signal.sosfilt); steady: start in the steady state
+  // of the first sample (scipy.signal.sosfilt_zi * x[0]), otherwise from zero
+  function sosfilt(sos, x, steady) {
+    let u = x.slice();
+    for (const s of sos) {
+      const [b0, b1, b2, , a1, a2] = s;
+      let z1 = 0, z2 = 0;
+      if (steady) {
+        const g = (b0 + b1 + b2) / (1 + a1 + a2), u0 = u[0], y0 = g * u0;
+        z2 = b2 * u0 - a2 * y0;
+        z1 = b1 * u0 - a1 * y0 + z2;
+      }
+      const y = new Array(u.length);
+      for (let i = 0; i < u.length; i++) {
+        const xi = u[i], yi = b0 * xi + z1;
+        z1 = b1 * xi - a1 * yi + z2;
+        z2 = b2 * xi - a2 * yi;
+        y[i] = yi;
+      }
+      u = y;
+    }
+    return u;
+  }
+  function apply(design, x) {
+    if (design.ma) return movingAverage(design.ma, x);
+    if (design.b) return fir(design.b, x);
+    return sosfilt(design.sos, x, design.steady);
+  }
+
+  // ---- spectra (scipy.signal.welch: periodic Hann, mean removed per segment, density, one-sided, mean) -----
+  function fft(re, im) { // in place, radix 2
+    const n = re.length;
+    for (let i = 1, j = 0; i < n; i++) {
+      let bit = n >> 1;
+      for (; j & bit; bit >>= 1) j ^= bit;
+      j ^= bit;
+      if (i < j) { [re[i], re[j]] = [re[j], re[i]]; [im[i], im[j]] = [im[j], im[i]]; }
+    }
+    for (let len = 2; len <= n; len <<= 1) {
+      const ang = -TWO_PI / len;
+      for (let i = 0; i < n; i += len) {
+        for (let k = 0; k < len / 2; k++) {
+          const wr = Math.cos(ang * k), wi = Math.sin(ang * k);
+          const a = i + k, b = a + len / 2;
+          const tr = re[b] * wr - im[b] * wi, ti = re[b] * wi + im[b] * wr;
+          re[b] = re[a] - tr; im[b] = im[a] - ti; re[a] += tr; im[a] += ti;
+        }
+      }
+    }
+  }
+  function welch(x, fs, nperseg) {
+    const step = nperseg / 2, nseg = Math.floor((x.length - step) / step);
+    const w = [];
+    let s2 = 0;
+    for (let k = 0; k < nperseg; k++) { w.push(0.5 - 0.5 * Math.cos(TWO_PI * k / nperseg)); s2 += w[k] * w[k]; }
+    const nf = nperseg / 2 + 1, P = new Array(nf).fill(0), f = [];
+    for (let k = 0; k < nf; k++) f.push(k * fs / nperseg);
+    for (let s = 0; s < nseg; s++) {
+      const seg = x.slice(s * step, s * step + nperseg);
+      const mean = seg.reduce((a, v) => a + v, 0) / nperseg;
+      const re = seg.map((v, k) => (v - mean) * w[k]), im = new Array(nperseg).fill(0);
+      fft(re, im);
+      for (let k = 0; k < nf; k++) {
+        const one = (k === 0 || k === nf - 1) ? 1 : 2;
+        P[k] += one * (re[k] * re[k] + im[k] * im[k]) / (fs * s2) / nseg;
+      }
+    }
+    return { f, P };
+  }
+  function bandPower(f, P, lo, hi) {
+    let s = 0;
+    for (let k = 0; k < f.length; k++) if (f[k] >= lo && f[k] <= hi) s += P[k];
+    return s * (f[1] - f[0]);
+  }
+
+  // ---- what the page shows for one state of the controls --------------------------------------------------
+  function nearest(values, v) {
+    let best = 0;
+    for (let i = 1; i < values.length; i++) if (Math.abs(values[i] - v) < Math.abs(values[best] - v)) best = i;
+    return best;
+  }
+  function linspace(a, b, n) {
+    const out = [];
+    for (let i = 0; i < n; i++) out.push(a + (b - a) * i / (n - 1));
+    return out;
+  }
+  // the design for a state {dataset, family, cutoff, order, f0, width, harmonics} of the spec's controls
+  function design(spec, state) {
+    const ds = spec.datasets[state.dataset], fs = ds.fs, grid = spec.grids[ds.grid];
+    const fam = state.family, fmin = spec.notch_fmin;
+    if (fam === "fir" || fam === "iir") {
+      const g = grid[fam], ie = nearest(g.f_pass, state.cutoff), io = nearest(g.orders, state.order);
+      const d = g.designs[ie][io];
+      const label = `${fam === "fir" ? "equiripple FIR" : "elliptic IIR"} ${g.f_pass[ie]}/${g.f_stop[ie]} Hz, ` +
+        `order ${g.orders[io]}`;
+      return { b: d.b, sos: d.sos, fs, label, grid: { edge: ie, order: io, info: d } };
+    }
+    if (fam === "ma") {
+      const n = Math.max(2, Math.round(state.order));
+      return { b: new Array(n).fill(1 / n), ma: n, fs, label: `moving average of ${n} samples` };
+    }
+    const bank = notchBank(state.f0, state.harmonics, state.width, fs, fmin);
+    const nOn = centres(state.f0, state.harmonics, fs, fmin).length;
+    const nlabel = `${nOn} notch${nOn === 1 ? "" : "es"} (${state.width} Hz wide) at the harmonics of ${state.f0} Hz`;
+    if (fam === "notch") return { sos: bank, steady: true, fs, label: nlabel };
+    const lp = fam === "chain_pt1" ? pt1Lowpass(state.cutoff, fs) : biquadLowpass(state.cutoff, fs);
+    const lpl = fam === "chain_pt1" ? "PT1" : "biquad (2nd-order Butterworth)";
+    return { sos: bank.concat([lp]), steady: true, fs, label: `${nlabel}, then a ${lpl} low-pass at ${state.cutoff} Hz` };
+  }
+  function evaluate(spec, state) {
+    const ds = spec.datasets[state.dataset], fs = ds.fs, d = design(spec, state);
+    const f = linspace(0, fs / 2, spec.n_freq);
+    const r = response(d, f, fs);
+    const mag = r.re.map((v, i) => Math.hypot(v, r.im[i]));
+    const y = apply(d, ds.x);
+    const k = Math.round(spec.skip_s * fs);
+    const px = welch(ds.x.slice(k), fs, spec.nperseg), py = welch(y.slice(k), fs, spec.nperseg);
+    const [lo, hi] = ds.band;
+    const praw = bandPower(px.f, px.P, lo, hi), pfilt = bandPower(py.f, py.P, lo, hi);
+    const delays = response(d, spec.delay_freqs, fs).gd;
+    return { design: d, f, mag, gd: r.gd, y, psd_f: px.f, psd_raw: px.P, psd_filt: py.P, band_raw: praw,
+             band_filt: pfilt, residual_db: 10 * Math.log10(pfilt / praw), delays };
+  }
+  return { notch, centres, notchBank, biquadLowpass, pt1Lowpass, response, fir, movingAverage, sosfilt, apply,
+           welch, bandPower, design, evaluate };
+})();
+"""
+
+#: The callback of every control: read the controls, run the engine, update the plots and the numbers.
+_CALLBACK_JS = r"""const E = IMUVIB_EXPLORER;
+const S = window.__imuvibExplorerSpec || (window.__imuvibExplorerSpec = JSON.parse(spec));
+const ds = S.datasets[dataset.value], fam = S.families[family.value];
+if (cb_obj === dataset) {
+  f0.end = Math.floor(ds.fs / 2);
+  f0.value = ds.f0;
+  cutoff.end = Math.floor(0.45 * ds.fs);
+}
+if (cb_obj === family && fam.order.length) {
+  order.title = fam.order_title;
+  order.start = fam.order[0];
+  order.end = fam.order[1];
+  order.step = fam.order[2];
+  order.value = fam.order[3];
+}
+const controls = {cutoff, order, f0, width, harmonics};
+for (const k in controls) controls[k].visible = fam.controls.includes(k);
+const state = {dataset: dataset.value, family: family.value, cutoff: cutoff.value, order: order.value, f0: f0.value,
+               width: width.value, harmonics: harmonics.value};
+const r = E.evaluate(S, state);
+const db = (p) => 10 * Math.log10(Math.max(p, 1e-30)), s2 = ds.scale * ds.scale;
+src_resp.data = {f: r.f, mag_db: r.mag.map((m) => 20 * Math.log10(Math.max(m, 1e-6))),
+                 gd_ms: r.gd.map((g, i) => (r.mag[i] > 1e-3 ? 1e3 * g : NaN))};
+src_sig.data = {t: ds.x.map((_, i) => ds.t0 + i / ds.fs), raw: ds.x.map((v) => v * ds.scale),
+                filt: r.y.map((v) => v * ds.scale)};
+src_psd.data = {f: r.psd_f, raw: r.psd_raw.map((p) => db(p * s2)), filt: r.psd_filt.map((p) => db(p * s2))};
+band_box.left = ds.band[0];
+band_box.right = ds.band[1];
+const fmt = (v, d) => (Number.isFinite(v) ? v.toFixed(d) : "—");
+const rows = [["design", r.design.label]];
+if (r.design.grid) {
+  const info = r.design.grid.info, g = S.grids[ds.grid][family.value], nmin = g.order_min[r.design.grid.edge];
+  rows.push(["1 dB / 80 dB specification", `${info.meets_spec ? "met" : "not met"}: ripple ${fmt(info.ripple_db, 2)} dB, ` +
+             `attenuation ${fmt(info.atten_db, 1)} dB; smallest order meeting it: ${nmin === null ? "none up to 150" : nmin}`]);
+}
+const u2 = `(${ds.unit})²`;
+rows.push([`power in ${ds.band[0]}–${ds.band[1]} Hz`, `raw ${r.band_raw.toExponential(3)} ${u2}, filtered ` +
+           `${r.band_filt.toExponential(3)} ${u2}: <b>${fmt(r.residual_db, 1)} dB</b>`]);
+rows.push(["group delay", S.delay_freqs.map((f, i) => `<b>${fmt(1e3 * r.delays[i], 2)} ms</b> at ${f} Hz`).join(", ")]);
+numbers.text = "<table class='imuvib-explorer-numbers'>" +
+  rows.map(([k, v]) => `<tr><th style='text-align:left;padding-right:1em'>${k}</th><td>${v}</td></tr>`).join("") + "</table>";
+"""
+
+
+def _figures(first: Excerpt):
+    from bokeh.models import BoxAnnotation, ColumnDataSource, Range1d
+    from bokeh.plotting import figure
+
+    scale, unit = _unit(first.channel)
+    srcs = {k: ColumnDataSource(v, name=f"explorer-{k}") for k, v in dict(
+        response=dict(f=[], mag_db=[], gd_ms=[]), signal=dict(t=[], raw=[], filt=[]),
+        psd=dict(f=[], raw=[], filt=[])).items()}
+    kw = dict(width=420, height=260, tools="pan,box_zoom,wheel_zoom,reset,save", toolbar_location="above")
+    mag = figure(title="Magnitude", x_axis_label="frequency [Hz]", y_axis_label="gain [dB]",
+                 y_range=Range1d(-120, 5), **kw)
+    mag.line("f", "mag_db", source=srcs["response"], line_width=2)
+    gd = figure(title="Group delay", x_axis_label="frequency [Hz]", y_axis_label="group delay [ms]",
+                x_range=mag.x_range, **kw)
+    gd.line("f", "gd_ms", source=srcs["response"], line_width=2)
+    sig = figure(title="Signal", x_axis_label="time in the log [s]", y_axis_label=f"{first.channel} [{unit}]", **kw)
+    sig.line("t", "raw", source=srcs["signal"], color="#999999", legend_label="raw")
+    sig.line("t", "filt", source=srcs["signal"], line_width=2, legend_label="filtered")
+    psd = figure(title="Residual vibration spectrum", x_axis_label="frequency [Hz]",
+                 y_axis_label=f"PSD [dB re ({unit})²/Hz]", **kw)
+    band = BoxAnnotation(left=0, right=0, fill_alpha=0.08, fill_color="red", name="explorer-band")
+    psd.add_layout(band)
+    psd.line("f", "raw", source=srcs["psd"], color="#999999", legend_label="raw")
+    psd.line("f", "filt", source=srcs["psd"], line_width=2, legend_label="filtered")
+    for p in (sig, psd):
+        p.legend.location = "top_right"
+        p.legend.click_policy = "hide"
+    return (mag, gd, sig, psd), srcs, band
+
+
+def build(sets: dict[str, Excerpt], *, state: State | None = None, skip_s: float = 2.0):
+    """The explorer as a Bokeh document: controls, four plots and the numbers, driven by client-side callbacks.
+
+    Parameters
+    ----------
+    sets : dict
+        Label → :class:`Excerpt` (from :func:`excerpts`); the first is shown first.
+    state : State, optional
+        Initial position of the controls; default the first data set with the elliptic IIR 16/24 Hz of order 7
+        (the thesis's recommended IIR#3) and notches at the data set's fundamental.
+    skip_s : float
+        Start-up excluded from the spectra and the band power [s].
+
+    Returns
+    -------
+    bokeh.document.Document
+        One root (the layout); its ``document_ready`` callback draws the initial state in the browser.
+    """
+    from bokeh.document import Document
+    from bokeh.events import DocumentReady
+    from bokeh.layouts import column, gridplot, row
+    from bokeh.models import CustomJS, Div, Select, Slider
+
+    page = spec(sets, skip_s=skip_s)
+    first_key = next(iter(sets))
+    first = sets[first_key]
+    state = state or State(dataset=first_key, f0=first.f0)
+    if state.dataset not in sets or state.family not in FAMILIES:
+        raise ValueError(f"state names an unknown data set or family: {state}")
+    fs = sets[state.dataset].fs
+    dataset = Select(title="data set", value=state.dataset, options=list(sets), name="explorer-dataset", width=250)
+    family = Select(title="filter family", value=state.family, options=list(FAMILIES.items()),
+                    name="explorer-family", width=250)
+    lo, hi, step, _ = _ORDER_RANGES.get(state.family, _ORDER_RANGES["iir"])
+    sliders = dict(
+        cutoff=Slider(title="cutoff / pass edge [Hz]", start=2, end=math.floor(0.45 * fs), step=1, value=state.cutoff),
+        order=Slider(title=_ORDER_TITLES.get(state.family, "order"), start=lo, end=hi, step=step, value=state.order),
+        f0=Slider(title="notch fundamental [Hz]", start=5, end=math.floor(fs / 2), step=0.5, value=state.f0),
+        width=Slider(title="notch width (−3 dB) [Hz]", start=1, end=40, step=0.5, value=state.width),
+        harmonics=Slider(title="harmonics notched", start=1, end=3, step=1, value=state.harmonics))
+    for k, s in sliders.items():
+        s.name, s.width, s.visible = f"explorer-{k}", 250, k in _CONTROLS[state.family]
+    numbers = Div(text="(the numbers appear once the page's scripts have run)", name="explorer-numbers", width=840)
+    plots, srcs, band = _figures(first)
+    cb = CustomJS(args=dict(spec=json.dumps(page, separators=(",", ":")), dataset=dataset, family=family,
+                            src_resp=srcs["response"], src_sig=srcs["signal"], src_psd=srcs["psd"], band_box=band,
+                            numbers=numbers, **sliders), code=ENGINE_JS + "\n" + _CALLBACK_JS)
+    for w in (dataset, family):
+        w.js_on_change("value", cb)
+    for s in sliders.values():
+        s.js_on_change("value", cb)
+    controls = row(column(dataset, family), column(sliders["cutoff"], sliders["order"]),
+                   column(sliders["f0"], sliders["width"], sliders["harmonics"]))
+    layout = column(controls, numbers, gridplot([list(plots[:2]), list(plots[2:])], toolbar_location="right"))
+    doc = Document()
+    doc.add_root(layout)
+    doc.js_on_event(DocumentReady, cb)
+    return doc
+
+
+def html(sets: dict[str, Excerpt], *, state: State | None = None, js_root: str = "../_static/vendor/bokeh",
+         skip_s: float = 2.0) -> str:
+    """The explorer as an HTML fragment for a book page: ``<script src>`` tags of the vendored BokehJS
+    (:data:`BOKEH_FILES` under ``js_root``, relative to the page), the root ``<div>`` and the document's script.
+
+    ``js_root`` defaults to where Jupyter Book puts ``_assets/vendor/bokeh`` for a page in ``notebooks/``.
+    """
+    from bokeh.embed import components
+
+    doc = build(sets, state=state, skip_s=skip_s)
+    script, div = components(doc.roots[0])
+    tags = "".join(f'<script type="text/javascript" src="{js_root}/{f}"></script>' for f in BOKEH_FILES)
+    return f'<div class="imuvib-explorer">{tags}{div}{script}</div>'
+
+
+def show(sets: dict[str, Excerpt], **kw):
+    """:func:`html` as an ``IPython.display.HTML`` object, for a notebook cell."""
+    from IPython.display import HTML
+
+    return HTML(html(sets, **kw))
