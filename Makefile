@@ -31,7 +31,12 @@ $(ASSETS):
 	rm -rf _assets/.npm
 	touch $(ASSETS)
 
-assets: $(ASSETS)
+# BokehJS for the in-browser filter explorer (notebooks/03a), copied from the installed bokeh package (same version).
+BOKEH_JS := _assets/vendor/bokeh/bokeh.min.js
+$(BOKEH_JS): $(STAMP) $(ASSETS)
+	mkdir -p $(@D) && cp "$$($(BIN)/python -c 'import bokeh, pathlib; print(pathlib.Path(bokeh.__file__).parent / "server/static/js")')"/bokeh{,-widgets}.min.js $(@D)/
+
+assets: $(ASSETS) $(BOKEH_JS)
 
 # Execute every notebook on the bundled data and render the static HTML book to _build/html/.
 book: install assets

@@ -7,6 +7,8 @@ chapters:
   - file: notebooks/01_noise_analysis
   - file: notebooks/02_vibration_spectra
   - file: notebooks/03_filter_design
+    sections:
+      - file: notebooks/03a_filter_explorer
   - file: notebooks/04_filter_performance
   - file: notebooks/05_feedback_tuning
   - file: book/acquisition

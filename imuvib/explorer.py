@@ -37,6 +37,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from scipy import signal
 
 from . import data
@@ -44,9 +45,10 @@ from . import filters as flt
 from . import spectra
 from .plots import DEG
 
-__all__ = ["DATASETS", "FAMILIES", "GRID_EDGES", "FIR_ORDERS", "IIR_ORDERS", "BOKEH_FILES", "ENGINE_JS",
+__all__ = ["DATASETS", "FAMILIES", "SHORT", "GRID_EDGES", "FIR_ORDERS", "IIR_ORDERS", "BOKEH_FILES", "ENGINE_JS",
            "Excerpt", "State", "excerpt", "excerpts", "design_grid", "biquad_lowpass", "pt1_lowpass",
-           "reference_filter", "evaluate", "spec", "build", "html", "show", "facts"]
+           "reference_filter", "evaluate", "spec", "build", "html", "show", "overview", "plot_overview", "cheapest",
+           "cheapest_sentence", "page_size"]
 
 #: Bundled data sets the explorer offers besides the one the notebook names.
 DATASETS = ("bellanca_varying", "bellanca_high_rpm", "rotip_vibration", "motor_pad")
@@ -60,6 +62,10 @@ FAMILIES = {
     "chain_biquad": "firmware chain: notches + biquad low-pass (PX4, ArduPilot)",
     "chain_pt1": "firmware chain: notches + PT1 low-pass (Betaflight)",
 }
+
+#: Short names of the families, for prose.
+SHORT = {"fir": "equiripple FIR", "iir": "elliptic IIR", "ma": "moving average", "notch": "notch bank",
+         "chain_biquad": "notches + biquad chain", "chain_pt1": "notches + PT1 chain"}
 
 #: Pass/stop edges [Hz] of the FIR and IIR grids: the thesis's five (Table 4.3) and five between them.
 GRID_EDGES = ((4.0, 10.0), (6.0, 14.0), (8.0, 16.0), (10.0, 18.0), (12.0, 20.0), (16.0, 24.0), (20.0, 28.0),
@@ -351,7 +357,7 @@ def evaluate(ex: Excerpt, filt: flt.Filter, *, n_freq: int = 401, skip_s: float 
         ``f`` [Hz] (``n_freq`` points, 0 … fs/2), ``mag`` (|H|), ``gd`` [s]; ``y`` the filtered excerpt (SI);
         ``psd_f`` [Hz], ``psd_raw``, ``psd_filt`` [unit²/Hz] (Welch, 256-sample Hann segments, after ``skip_s``
         seconds); ``band`` [Hz] (:func:`imuvib.filters.vibration_band`), ``band_raw``, ``band_filt`` [unit²] and
-        ``residual_db``; ``delays`` [s] at 2 and 10 Hz.
+        ``residual_db``; ``delays`` [s] and ``gains`` (|H|) at 2 and 10 Hz.
     """
     fs = ex.fs
     f = np.linspace(0.0, fs / 2, n_freq)
@@ -365,7 +371,8 @@ def evaluate(ex: Excerpt, filt: flt.Filter, *, n_freq: int = 401, skip_s: float 
     b_filt = spectra.band_power(y[k:], fs, *band, nperseg=nper)
     return dict(f=f, mag=np.abs(filt.response(f)), gd=filt.group_delay(f), y=y, psd_f=psd_f, psd_raw=p_raw,
                 psd_filt=p_filt, band=band, band_raw=b_raw, band_filt=b_filt,
-                residual_db=10 * np.log10(b_filt / b_raw), delays=filt.group_delay(np.array(DELAY_FREQS)))
+                residual_db=10 * np.log10(b_filt / b_raw), delays=filt.group_delay(np.array(DELAY_FREQS)),
+                gains=np.abs(filt.response(np.array(DELAY_FREQS))))
 
 
 def spec(sets: dict[str, Excerpt], *, skip_s: float = 2.0, n_freq: int = 401) -> dict:
@@ -394,6 +401,92 @@ def spec(sets: dict[str, Excerpt], *, skip_s: float = 2.0, n_freq: int = 401) ->
                     order_title=_ORDER_TITLES.get(k, "")) for k, v in FAMILIES.items()}
     return dict(datasets=datasets, grids=grids, families=fams, nperseg=NPERSEG, skip_s=skip_s, n_freq=n_freq,
                 delay_freqs=list(DELAY_FREQS), notch_fmin=NOTCH_FMIN)
+
+
+def overview(ex: Excerpt, *, skip_s: float = 2.0) -> pd.DataFrame:
+    """Residual vibration against delay for every setting the explorer offers on ``ex``, by the package.
+
+    Rows: every FIR and IIR grid design, moving averages of 10–300 samples (step 10, at 320 Hz; scaled to the
+    rate), the notch bank at the excerpt's fundamental (3 harmonics, 8 Hz wide) and both firmware chains with that
+    bank and low-pass cutoffs of 10–100 Hz (step 10, below 0.45 fs).
+
+    Returns
+    -------
+    DataFrame
+        Columns ``family`` (a key of :data:`FAMILIES`), ``setting``, ``residual [dB]`` (band power filtered/raw in
+        :func:`imuvib.filters.vibration_band`), ``delay 2 Hz [ms]``, ``delay 10 Hz [ms]``, ``gain 2 Hz [dB]``.
+    """
+    fs = ex.fs
+    states = []
+    for fam, orders in (("fir", FIR_ORDERS), ("iir", IIR_ORDERS)):
+        states += [State(ex.name, fam, cutoff=fp, order=n) for fp, fst in GRID_EDGES if fst < 0.45 * fs
+                   for n in orders]
+    states += [State(ex.name, "ma", order=max(2, round(n * fs / flt.THESIS_FS))) for n in range(10, 301, 10)]
+    states.append(State(ex.name, "notch", f0=ex.f0))
+    states += [State(ex.name, fam, cutoff=fc, f0=ex.f0) for fam in ("chain_biquad", "chain_pt1")
+               for fc in range(10, 101, 10) if fc < 0.45 * fs]
+    rows = []
+    for s in states:
+        filt = reference_filter(ex, s)
+        r = evaluate(ex, filt, n_freq=2, skip_s=skip_s)
+        label = f"{filt.name}, order {filt.order}" if s.family in ("fir", "iir") else filt.name
+        rows.append({"family": s.family, "setting": label, "residual [dB]": float(r["residual_db"]),
+                     "delay 2 Hz [ms]": 1e3 * float(r["delays"][0]), "delay 10 Hz [ms]": 1e3 * float(r["delays"][1]),
+                     "gain 2 Hz [dB]": 20 * float(np.log10(r["gains"][0]))})
+    return pd.DataFrame(rows)
+
+
+def plot_overview(ax, table: pd.DataFrame, *, target_db: float = -20.0):
+    """Scatter an :func:`overview`: residual vibration [dB] against group delay at 2 Hz [ms] (log axis), one colour
+    per family, with the ``target_db`` line of :func:`cheapest`."""
+    from . import plots as ip
+
+    for i, (fam, grp) in enumerate(table.groupby("family", sort=False)):
+        ax.scatter(np.maximum(grp["delay 2 Hz [ms]"], 0.1), grp["residual [dB]"], s=12, color=f"C{i}",
+                   label=FAMILIES[fam])
+    ax.axhline(target_db, color=ip.COLORS["limit"], ls="--", lw=1)
+    ax.set_xscale("log")
+    ip.label(ax, "group delay at 2 Hz [ms]", "residual vibration in the band [dB]", legend=True)
+    return ax
+
+
+def cheapest(table: pd.DataFrame, target_db: float = -20.0, pass_db: float = 1.0) -> pd.DataFrame:
+    """Per family of an :func:`overview`, the setting with the smallest 2 Hz delay among those that leave at most
+    ``target_db`` in the band and pass the motion (gain at 2 Hz within ``pass_db`` of 0 dB: low-order equiripple
+    designs that fail their specification can attenuate everything); families that never qualify are left out.
+    Sorted by that delay."""
+    ok = table[(table["residual [dB]"] <= target_db) & (table["gain 2 Hz [dB]"].abs() <= pass_db)]
+    best = ok.loc[ok.groupby("family", sort=False)["delay 2 Hz [ms]"].idxmin()]
+    return best.sort_values("delay 2 Hz [ms]").reset_index(drop=True)
+
+
+def cheapest_sentence(table: pd.DataFrame, name: str, target_db: float = -20.0) -> str:
+    """The prose under the overview figure: which family reaches ``target_db`` with the least delay on ``name``
+    (passing the motion, see :func:`cheapest`), and what the other families need for it."""
+    best = cheapest(table, target_db)
+    missing = [SHORT[f] for f in FAMILIES if f in set(table["family"]) and f not in set(best["family"])]
+    if best.empty:
+        return f"On {name}, no setting the explorer offers leaves {target_db:g} dB or less in the band."
+    first, rest = best.iloc[0], best.iloc[1:]
+    text = (f"On {name}, the least delay that leaves {target_db:g} dB or less in the band is "
+            f"{first['delay 2 Hz [ms]']:.1f} ms at 2 Hz, with the {SHORT[first['family']]} ({first['setting']}, "
+            f"{first['residual [dB]']:.1f} dB)")
+    if len(rest):
+        text += "; the other families need " + ", ".join(
+            f"{r['delay 2 Hz [ms]']:.1f} ms ({SHORT[r['family']]}, {r['setting']})" for _, r in rest.iterrows())
+    text += "."
+    if missing:
+        text += f" Never reaching it while passing the motion: {', '.join(missing)}."
+    return text
+
+
+def page_size(fragment: str) -> float:
+    """Size [MB] of the explorer's page content: the HTML ``fragment`` of :func:`html` plus the vendored BokehJS
+    files it loads (as installed with the bokeh package)."""
+    import bokeh
+
+    js = Path(bokeh.__file__).parent / "server" / "static" / "js"
+    return (len(fragment.encode()) + sum((js / f).stat().st_size for f in BOKEH_FILES)) / 1e6
 
 
 #: The in-browser engine (JavaScript): designs of the biquad and moving-average families, responses, group delays,
@@ -622,9 +715,9 @@ ENGINE_JS = r"""const IMUVIB_EXPLORER = (() => {
     const px = welch(ds.x.slice(k), fs, spec.nperseg), py = welch(y.slice(k), fs, spec.nperseg);
     const [lo, hi] = ds.band;
     const praw = bandPower(px.f, px.P, lo, hi), pfilt = bandPower(py.f, py.P, lo, hi);
-    const delays = response(d, spec.delay_freqs, fs).gd;
+    const at = response(d, spec.delay_freqs, fs), gains = at.re.map((v, i) => Math.hypot(v, at.im[i]));
     return { design: d, f, mag, gd: r.gd, y, psd_f: px.f, psd_raw: px.P, psd_filt: py.P, band_raw: praw,
-             band_filt: pfilt, residual_db: 10 * Math.log10(pfilt / praw), delays };
+             band_filt: pfilt, residual_db: 10 * Math.log10(pfilt / praw), delays: at.gd, gains };
   }
   return { notch, centres, notchBank, biquadLowpass, pt1Lowpass, response, fir, movingAverage, sosfilt, apply,
            welch, bandPower, design, evaluate };
@@ -670,7 +763,8 @@ if (r.design.grid) {
 const u2 = `(${ds.unit})²`;
 rows.push([`power in ${ds.band[0]}–${ds.band[1]} Hz`, `raw ${r.band_raw.toExponential(3)} ${u2}, filtered ` +
            `${r.band_filt.toExponential(3)} ${u2}: <b>${fmt(r.residual_db, 1)} dB</b>`]);
-rows.push(["group delay", S.delay_freqs.map((f, i) => `<b>${fmt(1e3 * r.delays[i], 2)} ms</b> at ${f} Hz`).join(", ")]);
+rows.push(["group delay (gain)", S.delay_freqs.map((f, i) => `<b>${fmt(1e3 * r.delays[i], 2)} ms</b> ` +
+           `(${fmt(20 * Math.log10(r.gains[i]), 2)} dB) at ${f} Hz`).join(", ")]);
 numbers.text = "<table class='imuvib-explorer-numbers'>" +
   rows.map(([k, v]) => `<tr><th style='text-align:left;padding-right:1em'>${k}</th><td>${v}</td></tr>`).join("") + "</table>";
 """

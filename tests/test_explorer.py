@@ -127,6 +127,7 @@ def test_engine_evaluates_every_family_as_the_package(ex, page):
             assert js[k] == pytest.approx(py[k], rel=1e-6), f"{k} {msg}"
         assert js["residual_db"] == pytest.approx(py["residual_db"], abs=1e-6), msg
         np.testing.assert_allclose(arr(js["delays"]), py["delays"], rtol=1e-6, atol=1e-9, err_msg=msg)
+        np.testing.assert_allclose(arr(js["gains"]), py["gains"], rtol=0, atol=1e-6, err_msg=msg)
 
 
 @needs_node
