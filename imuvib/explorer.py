@@ -436,17 +436,22 @@ def overview(ex: Excerpt, *, skip_s: float = 2.0) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def plot_overview(ax, table: pd.DataFrame, *, target_db: float = -20.0):
+def plot_overview(ax, table: pd.DataFrame, *, target_db: float = -20.0, pass_db: float = 1.0):
     """Scatter an :func:`overview`: residual vibration [dB] against group delay at 2 Hz [ms] (log axis), one colour
-    per family, with the ``target_db`` line of :func:`cheapest`."""
+    per family, with the ``target_db`` line of :func:`cheapest`; settings that do not pass the motion (gain at 2 Hz
+    off 0 dB by more than ``pass_db``) are drawn hollow. The legend goes under the axes."""
     from . import plots as ip
 
     for i, (fam, grp) in enumerate(table.groupby("family", sort=False)):
-        ax.scatter(np.maximum(grp["delay 2 Hz [ms]"], 0.1), grp["residual [dB]"], s=12, color=f"C{i}",
-                   label=FAMILIES[fam])
+        ok = grp["gain 2 Hz [dB]"].abs() <= pass_db
+        x = np.maximum(grp["delay 2 Hz [ms]"], 0.1)
+        ax.scatter(x[ok], grp["residual [dB]"][ok], s=12, color=f"C{i}", label=SHORT[fam])
+        ax.scatter(x[~ok], grp["residual [dB]"][~ok], s=12, facecolors="none", edgecolors=f"C{i}")
     ax.axhline(target_db, color=ip.COLORS["limit"], ls="--", lw=1)
     ax.set_xscale("log")
-    ip.label(ax, "group delay at 2 Hz [ms]", "residual vibration in the band [dB]", legend=True)
+    ip.label(ax, "group delay at 2 Hz [ms]", "residual vibration in the band [dB]")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3,
+              title=f"hollow: gain at 2 Hz more than {pass_db:g} dB off 0 dB")
     return ax
 
 
@@ -778,7 +783,7 @@ def _figures(first: Excerpt):
     srcs = {k: ColumnDataSource(v, name=f"explorer-{k}") for k, v in dict(
         response=dict(f=[], mag_db=[], gd_ms=[]), signal=dict(t=[], raw=[], filt=[]),
         psd=dict(f=[], raw=[], filt=[])).items()}
-    kw = dict(width=420, height=260, tools="pan,box_zoom,wheel_zoom,reset,save", toolbar_location="above")
+    kw = dict(width=335, height=240, tools="pan,box_zoom,wheel_zoom,reset,save", toolbar_location="above")
     mag = figure(title="Magnitude", x_axis_label="frequency [Hz]", y_axis_label="gain [dB]",
                  y_range=Range1d(-120, 5), **kw)
     mag.line("f", "mag_db", source=srcs["response"], line_width=2)
@@ -830,9 +835,9 @@ def build(sets: dict[str, Excerpt], *, state: State | None = None, skip_s: float
     if state.dataset not in sets or state.family not in FAMILIES:
         raise ValueError(f"state names an unknown data set or family: {state}")
     fs = sets[state.dataset].fs
-    dataset = Select(title="data set", value=state.dataset, options=list(sets), name="explorer-dataset", width=250)
+    dataset = Select(title="data set", value=state.dataset, options=list(sets), name="explorer-dataset", width=215)
     family = Select(title="filter family", value=state.family, options=list(FAMILIES.items()),
-                    name="explorer-family", width=250)
+                    name="explorer-family", width=215)
     lo, hi, step, _ = _ORDER_RANGES.get(state.family, _ORDER_RANGES["iir"])
     sliders = dict(
         cutoff=Slider(title="cutoff / pass edge [Hz]", start=2, end=math.floor(0.45 * fs), step=1, value=state.cutoff),
@@ -841,8 +846,8 @@ def build(sets: dict[str, Excerpt], *, state: State | None = None, skip_s: float
         width=Slider(title="notch width (−3 dB) [Hz]", start=1, end=40, step=0.5, value=state.width),
         harmonics=Slider(title="harmonics notched", start=1, end=3, step=1, value=state.harmonics))
     for k, s in sliders.items():
-        s.name, s.width, s.visible = f"explorer-{k}", 250, k in _CONTROLS[state.family]
-    numbers = Div(text="(the numbers appear once the page's scripts have run)", name="explorer-numbers", width=840)
+        s.name, s.width, s.visible = f"explorer-{k}", 215, k in _CONTROLS[state.family]
+    numbers = Div(text="(the numbers appear once the page's scripts have run)", name="explorer-numbers", width=680)
     plots, srcs, band = _figures(first)
     cb = CustomJS(args=dict(spec=json.dumps(page, separators=(",", ":")), dataset=dataset, family=family,
                             src_resp=srcs["response"], src_sig=srcs["signal"], src_psd=srcs["psd"], band_box=band,

@@ -112,3 +112,79 @@ def test_book_has_every_chapter(chromium):
     manifest = {p.name: len(re.findall(r"<img", p.read_text())) for p in (HTML / "notebooks").glob("*.html")}
     (ROOT / "artifacts").mkdir(exist_ok=True)
     (ROOT / "artifacts" / "figures_per_page.json").write_text(json.dumps(manifest, indent=1))
+
+
+EXPLORER = HTML / "notebooks" / "03a_filter_explorer.html"
+
+#: Injected first into a copy of the explorer page: records script errors and console errors, waits for the
+#: document_ready callback to draw, then moves controls the way a reader does and records what the plots hold.
+EXPLORER_PROBE = """<script>
+// a stored theme mode, as after a first visit: with none, pydata-sphinx-theme logs "Got invalid theme mode" itself
+try { localStorage.setItem("mode", "auto"); } catch (e) {}
+window.__errs = [];
+window.addEventListener("error", (e) => window.__errs.push("error: " + e.message));
+window.addEventListener("unhandledrejection", (e) => window.__errs.push("rejection: " + e.reason));
+const __ce = console.error;
+console.error = (...a) => { window.__errs.push("console.error: " + a.join(" ")); __ce(...a); };
+const __wait = (ms) => new Promise((r) => setTimeout(r, ms));
+async function __probe() {
+  const out = {steps: []};
+  let doc = null;
+  for (let i = 0; i < 100 && !doc; i++) {
+    const d = window.Bokeh && Bokeh.documents.length ? Bokeh.documents[0] : null;
+    const src = d && d.get_model_by_name("explorer-response");
+    if (src && src.data.mag_db && src.data.mag_db.length) doc = d; else await __wait(100);
+  }
+  if (doc) {
+    const m = (n) => doc.get_model_by_name("explorer-" + n);
+    const snap = (what) => out.steps.push({what, mag: Array.from(m("response").data.mag_db),
+      raw: Array.from(m("signal").data.raw).slice(0, 50), numbers: m("numbers").text, order_visible: m("order").visible});
+    snap("initial");
+    m("cutoff").value = 36; await __wait(600); snap("cutoff 36 Hz");
+    m("family").value = "notch"; await __wait(600); snap("notch bank");
+    m("width").value = 20; await __wait(600); snap("notch 20 Hz wide");
+    m("dataset").value = m("dataset").options[1]; await __wait(600); snap("second data set");
+  }
+  out.errors = window.__errs;
+  const pre = document.createElement("pre");
+  pre.id = "explorer-probe";
+  pre.textContent = JSON.stringify(out);
+  document.body.appendChild(pre);
+}
+window.addEventListener("load", () => __probe());
+</script>"""
+
+
+def test_filter_explorer_responds_offline(chromium, tmp_path):
+    """The explorer page, offline: moving a control changes the plotted response, and no error appears."""
+    import html as _html
+
+    assert EXPLORER.exists(), "the explorer page (notebooks/03a_filter_explorer) was not rendered"
+
+    def probe(page):
+        # a copy with <base> pointing into the build, so every relative URL (vendored BokehJS, CSS) resolves as there
+        copy = tmp_path / f"probe_{page.stem}.html"
+        base = f'<base href="{page.parent.as_uri()}/">'
+        copy.write_text(re.sub(r"<head[^>]*>", lambda m: m.group(0) + base + EXPLORER_PROBE, page.read_text(), count=1))
+        proc, netlog = _run(chromium, copy, tmp_path, "--dump-dom")
+        m = re.search(r'<pre id="explorer-probe">(.*?)</pre>', proc.stdout, re.S)
+        assert m, f"{page.name}: the probe did not finish: {proc.stderr[-1500:]}"
+        return json.loads(_html.unescape(m.group(1))), netlog
+
+    res, netlog = probe(EXPLORER)
+    # errors the book's theme raises on every page (a page without the explorer) are not the explorer's
+    theirs = set(probe(HTML / "book" / "intro.html")[0]["errors"])
+    ours = [e for e in res["errors"] if e not in theirs]
+    assert ours == [], ours
+    steps = {s["what"]: s for s in res["steps"]}
+    assert list(steps) == ["initial", "cutoff 36 Hz", "notch bank", "notch 20 Hz wide", "second data set"], res
+    changed = lambda a, b: max(abs(x - y) for x, y in zip(steps[a]["mag"], steps[b]["mag"])) > 1.0  # noqa: E731
+    assert "elliptic IIR 16/24 Hz" in steps["initial"]["numbers"]
+    assert changed("initial", "cutoff 36 Hz") and "36/44 Hz" in steps["cutoff 36 Hz"]["numbers"]
+    assert changed("cutoff 36 Hz", "notch bank") and "notch" in steps["notch bank"]["numbers"]
+    assert not steps["notch bank"]["order_visible"] and steps["initial"]["order_visible"]
+    assert changed("notch bank", "notch 20 Hz wide") and "20 Hz wide" in steps["notch 20 Hz wide"]["numbers"]
+    assert steps["second data set"]["raw"] != steps["notch 20 Hz wide"]["raw"]
+    assert "ms</b>" in steps["second data set"]["numbers"] and " dB</b>" in steps["second data set"]["numbers"]
+    off = _requests_off_machine(netlog)
+    assert not off, f"requests left the machine: {off[:5]}"
