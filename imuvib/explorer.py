@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -201,7 +201,25 @@ def excerpt(log, *, channel: str = "gyro_y", seconds: float = 8.0, name: str | N
 
 
 def excerpts(log, *, channel: str = "gyro_y", seconds: float = 8.0, others=DATASETS) -> dict[str, Excerpt]:
-    """:func:`excerpt` of ``log`` first, then of each bundled data set in ``others`` (by label, no duplicates)."""
+    """The data sets the explorer offers: :func:`excerpt` of ``log`` first, then of each bundled data set.
+
+    Parameters
+    ----------
+    log : str, Path or DataFrame
+        The log shown first (see :func:`excerpt`).
+    channel : str
+        Column taken from every log.
+    seconds : float
+        Length of each excerpt [s].
+    others : sequence of str
+        Bundled data set names offered besides ``log`` (default :data:`DATASETS`); a duplicate of ``log`` is
+        dropped.
+
+    Returns
+    -------
+    dict
+        Label → :class:`Excerpt`, ``log`` first.
+    """
     out = {}
     for item in (log, *others):
         ex = excerpt(item, channel=channel, seconds=seconds)
@@ -295,7 +313,8 @@ def biquad_lowpass(fs, fc) -> flt.Filter:
 
 
 def pt1_lowpass(fs, fc) -> flt.Filter:
-    """Betaflight's first-order low-pass (``pt1FilterGain``): ``y += k (x − y)``, ``k = ω/(ω + 1)``, ``ω = 2π fc/fs``.
+    """Betaflight's first-order low-pass (``pt1FilterGain``): ``y += k (x − y)``, ``k = ω/(ω + 1)``,
+    ``ω = 2π fc/fs``.
 
     Parameters
     ----------
@@ -320,8 +339,22 @@ def _nearest(values, v):
 
 
 def reference_filter(ex: Excerpt, state: State) -> flt.Filter:
-    """The :mod:`imuvib.filters` design of a control ``state`` on excerpt ``ex`` — what the page shows, designed
-    by the package (FIR/IIR: at the grid point nearest the controls).
+    """The :mod:`imuvib.filters` design of a control ``state`` — what the page shows, designed by the package.
+
+    Parameters
+    ----------
+    ex : Excerpt
+        Gives the sample rate.
+    state : State
+        Position of the controls; FIR and IIR are designed at the grid point nearest to them (as the page snaps).
+
+    Returns
+    -------
+    Filter
+        FIR: :func:`imuvib.filters.fir_lowpass` (``order=``); IIR: :func:`imuvib.filters.iir_lowpass` (elliptic,
+        ``order=``); moving average: :func:`imuvib.filters.moving_average`; notch bank:
+        :func:`imuvib.filters.harmonic_notch` on harmonics ``1…state.harmonics``; chains: that bank cascaded with
+        :func:`biquad_lowpass` or :func:`pt1_lowpass`.
 
     Raises
     ------
@@ -351,6 +384,16 @@ def reference_filter(ex: Excerpt, state: State) -> flt.Filter:
 def evaluate(ex: Excerpt, filt: flt.Filter, *, n_freq: int = 401, skip_s: float = 2.0) -> dict:
     """What the page shows for ``filt`` on ``ex``, computed by :mod:`imuvib.filters` and :mod:`imuvib.spectra`.
 
+    Parameters
+    ----------
+    ex : Excerpt
+    filt : Filter
+        At the excerpt's rate.
+    n_freq : int
+        Points of the response, 0 … fs/2.
+    skip_s : float
+        Start-up left out of the spectra and band power [s].
+
     Returns
     -------
     dict
@@ -376,9 +419,23 @@ def evaluate(ex: Excerpt, filt: flt.Filter, *, n_freq: int = 401, skip_s: float 
 
 
 def spec(sets: dict[str, Excerpt], *, skip_s: float = 2.0, n_freq: int = 401) -> dict:
-    """Everything the page's JavaScript needs, JSON-serialisable: the excerpts, one :func:`design_grid` per sample
-    rate, the families' controls and the analysis settings (``nperseg``, ``skip_s`` [s], ``n_freq``,
-    ``delay_freqs`` [Hz], ``notch_fmin`` [Hz]).
+    """Everything the page's JavaScript needs.
+
+    Parameters
+    ----------
+    sets : dict
+        Label → :class:`Excerpt`.
+    skip_s : float
+        Start-up left out of the spectra and band power [s].
+    n_freq : int
+        Points of the plotted response.
+
+    Returns
+    -------
+    dict
+        JSON-serialisable: the excerpts (samples in SI units, display scale and unit), one :func:`design_grid` per
+        sample rate, the families' controls and the analysis settings (``nperseg``, ``skip_s`` [s], ``n_freq``,
+        ``delay_freqs`` [Hz], ``notch_fmin`` [Hz]).
 
     Raises
     ------
@@ -404,7 +461,8 @@ def spec(sets: dict[str, Excerpt], *, skip_s: float = 2.0, n_freq: int = 401) ->
 
 
 def overview(ex: Excerpt, *, skip_s: float = 2.0) -> pd.DataFrame:
-    """Residual vibration against delay for every setting the explorer offers on ``ex``, by the package.
+    """Residual vibration against delay for every setting the explorer offers on ``ex``, by the package
+    (:func:`reference_filter` and :func:`evaluate`; ``skip_s`` [s] of start-up are left out).
 
     Rows: every FIR and IIR grid design, moving averages of 10–300 samples (step 10, at 320 Hz; scaled to the
     rate), the notch bank at the excerpt's fundamental (3 harmonics, 8 Hz wide) and both firmware chains with that
@@ -437,9 +495,23 @@ def overview(ex: Excerpt, *, skip_s: float = 2.0) -> pd.DataFrame:
 
 
 def plot_overview(ax, table: pd.DataFrame, *, target_db: float = -20.0, pass_db: float = 1.0):
-    """Scatter an :func:`overview`: residual vibration [dB] against group delay at 2 Hz [ms] (log axis), one colour
-    per family, with the ``target_db`` line of :func:`cheapest`; settings that do not pass the motion (gain at 2 Hz
-    off 0 dB by more than ``pass_db``) are drawn hollow. The legend goes under the axes."""
+    """Scatter an :func:`overview`: residual vibration [dB] against group delay at 2 Hz [ms] (log axis).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    table : DataFrame
+        From :func:`overview`.
+    target_db : float
+        Residual [dB] drawn as a dashed line (the target of :func:`cheapest`).
+    pass_db : float
+        Settings whose gain at 2 Hz is off 0 dB by more than this [dB] (they do not pass the motion) are hollow.
+
+    Returns
+    -------
+    matplotlib Axes
+        One colour per family, the legend under the axes.
+    """
     from . import plots as ip
 
     for i, (fam, grp) in enumerate(table.groupby("family", sort=False)):
@@ -456,18 +528,46 @@ def plot_overview(ax, table: pd.DataFrame, *, target_db: float = -20.0, pass_db:
 
 
 def cheapest(table: pd.DataFrame, target_db: float = -20.0, pass_db: float = 1.0) -> pd.DataFrame:
-    """Per family of an :func:`overview`, the setting with the smallest 2 Hz delay among those that leave at most
-    ``target_db`` in the band and pass the motion (gain at 2 Hz within ``pass_db`` of 0 dB: low-order equiripple
-    designs that fail their specification can attenuate everything); families that never qualify are left out.
-    Sorted by that delay."""
+    """Per family, the setting with the least delay that reaches a residual-vibration target and passes the motion.
+
+    Parameters
+    ----------
+    table : DataFrame
+        From :func:`overview`.
+    target_db : float
+        Largest residual vibration in the band [dB].
+    pass_db : float
+        Largest deviation of the gain at 2 Hz from 0 dB [dB] (low-order equiripple designs that fail their
+        specification can attenuate everything, the motion included).
+
+    Returns
+    -------
+    DataFrame
+        Rows of ``table``, one per family that qualifies, sorted by the delay at 2 Hz.
+    """
     ok = table[(table["residual [dB]"] <= target_db) & (table["gain 2 Hz [dB]"].abs() <= pass_db)]
     best = ok.loc[ok.groupby("family", sort=False)["delay 2 Hz [ms]"].idxmin()]
     return best.sort_values("delay 2 Hz [ms]").reset_index(drop=True)
 
 
 def cheapest_sentence(table: pd.DataFrame, name: str, target_db: float = -20.0) -> str:
-    """The prose under the overview figure: which family reaches ``target_db`` with the least delay on ``name``
-    (passing the motion, see :func:`cheapest`), and what the other families need for it."""
+    """The prose under the overview figure, built from :func:`cheapest`.
+
+    Parameters
+    ----------
+    table : DataFrame
+        From :func:`overview`.
+    name : str
+        Data set label for the sentence.
+    target_db : float
+        Residual-vibration target [dB].
+
+    Returns
+    -------
+    str
+        Which family reaches ``target_db`` with the least delay at 2 Hz, what the other families need for it and
+        which never reach it while passing the motion.
+    """
     best = cheapest(table, target_db)
     missing = [SHORT[f] for f in FAMILIES if f in set(table["family"]) and f not in set(best["family"])]
     if best.empty:
@@ -486,12 +586,159 @@ def cheapest_sentence(table: pd.DataFrame, name: str, target_db: float = -20.0) 
 
 
 def page_size(fragment: str) -> float:
-    """Size [MB] of the explorer's page content: the HTML ``fragment`` of :func:`html` plus the vendored BokehJS
-    files it loads (as installed with the bokeh package)."""
+    """Size of the explorer's page content.
+
+    Parameters
+    ----------
+    fragment : str
+        From :func:`html`.
+
+    Returns
+    -------
+    float
+        Bytes of ``fragment`` plus the vendored BokehJS files it loads (as installed with the bokeh package) [MB].
+    """
     import bokeh
 
     js = Path(bokeh.__file__).parent / "server" / "static" / "js"
     return (len(fragment.encode()) + sum((js / f).stat().st_size for f in BOKEH_FILES)) / 1e6
+
+
+def _figures(first: Excerpt):
+    from bokeh.models import BoxAnnotation, ColumnDataSource, Range1d
+    from bokeh.plotting import figure
+
+    scale, unit = _unit(first.channel)
+    srcs = {k: ColumnDataSource(v, name=f"explorer-{k}") for k, v in dict(
+        response=dict(f=[], mag_db=[], gd_ms=[]), signal=dict(t=[], raw=[], filt=[]),
+        psd=dict(f=[], raw=[], filt=[])).items()}
+    kw = dict(width=315, height=240, tools="pan,box_zoom,wheel_zoom,reset,save", toolbar_location="above")
+    mag = figure(title="Magnitude", x_axis_label="frequency [Hz]", y_axis_label="gain [dB]",
+                 y_range=Range1d(-120, 5), **kw)
+    mag.line("f", "mag_db", source=srcs["response"], line_width=2)
+    gd = figure(title="Group delay", x_axis_label="frequency [Hz]", y_axis_label="group delay [ms]",
+                x_range=mag.x_range, **kw)
+    gd.line("f", "gd_ms", source=srcs["response"], line_width=2)
+    sig = figure(title="Signal", x_axis_label="time in the log [s]", y_axis_label=f"{first.channel} [{unit}]", **kw)
+    sig.line("t", "raw", source=srcs["signal"], color="#999999", legend_label="raw")
+    sig.line("t", "filt", source=srcs["signal"], line_width=2, legend_label="filtered")
+    psd = figure(title="Residual vibration spectrum", x_axis_label="frequency [Hz]",
+                 y_axis_label=f"PSD [dB re ({unit})²/Hz]", **kw)
+    band = BoxAnnotation(left=0, right=0, fill_alpha=0.08, fill_color="red", name="explorer-band")
+    psd.add_layout(band)
+    psd.line("f", "raw", source=srcs["psd"], color="#999999", legend_label="raw")
+    psd.line("f", "filt", source=srcs["psd"], line_width=2, legend_label="filtered")
+    for p in (sig, psd):
+        p.legend.location = "top_right"
+        p.legend.click_policy = "hide"
+        p.legend.label_text_font_size = "8pt"
+        p.legend.background_fill_alpha = 0.6
+    return (mag, gd, sig, psd), srcs, band
+
+
+def build(sets: dict[str, Excerpt], *, state: State | None = None, skip_s: float = 2.0):
+    """The explorer as a Bokeh document: controls, four plots and the numbers, driven by client-side callbacks.
+
+    Parameters
+    ----------
+    sets : dict
+        Label → :class:`Excerpt` (from :func:`excerpts`); the first is shown first.
+    state : State, optional
+        Initial position of the controls; default the first data set with the elliptic IIR 16/24 Hz of order 7
+        (the thesis's recommended IIR#3) and notches at the data set's fundamental.
+    skip_s : float
+        Start-up excluded from the spectra and the band power [s].
+
+    Returns
+    -------
+    bokeh.document.Document
+        One root (the layout); its ``document_ready`` callback draws the initial state in the browser.
+    """
+    from bokeh.document import Document
+    from bokeh.events import DocumentReady
+    from bokeh.layouts import column, gridplot, row
+    from bokeh.models import CustomJS, Div, Select, Slider
+
+    page = spec(sets, skip_s=skip_s)
+    first_key = next(iter(sets))
+    first = sets[first_key]
+    state = state or State(dataset=first_key, f0=first.f0)
+    if state.dataset not in sets or state.family not in FAMILIES:
+        raise ValueError(f"state names an unknown data set or family: {state}")
+    fs = sets[state.dataset].fs
+    dataset = Select(title="data set", value=state.dataset, options=list(sets), name="explorer-dataset", width=215)
+    family = Select(title="filter family", value=state.family, options=list(FAMILIES.items()),
+                    name="explorer-family", width=215)
+    lo, hi, step, _ = _ORDER_RANGES.get(state.family, _ORDER_RANGES["iir"])
+    sliders = dict(
+        cutoff=Slider(title="cutoff / pass edge [Hz]", start=2, end=math.floor(0.45 * fs), step=1, value=state.cutoff),
+        order=Slider(title=_ORDER_TITLES.get(state.family, "order"), start=lo, end=hi, step=step, value=state.order),
+        f0=Slider(title="notch fundamental [Hz]", start=5, end=math.floor(fs / 2), step=0.5, value=state.f0),
+        width=Slider(title="notch width (−3 dB) [Hz]", start=1, end=40, step=0.5, value=state.width),
+        harmonics=Slider(title="harmonics notched", start=1, end=3, step=1, value=state.harmonics))
+    for k, s in sliders.items():
+        s.name, s.width, s.visible = f"explorer-{k}", 215, k in _CONTROLS[state.family]
+    numbers = Div(text="(the numbers appear once the page's scripts have run)", name="explorer-numbers", width=660)
+    plots, srcs, band = _figures(first)
+    cb = CustomJS(args=dict(spec=json.dumps(page, separators=(",", ":")), dataset=dataset, family=family,
+                            src_resp=srcs["response"], src_sig=srcs["signal"], src_psd=srcs["psd"], band_box=band,
+                            numbers=numbers, **sliders), code=ENGINE_JS + "\n" + _CALLBACK_JS)
+    for w in (dataset, family):
+        w.js_on_change("value", cb)
+    for s in sliders.values():
+        s.js_on_change("value", cb)
+    controls = row(column(dataset, family), column(sliders["cutoff"], sliders["order"]),
+                   column(sliders["f0"], sliders["width"], sliders["harmonics"]))
+    layout = column(controls, numbers, gridplot([list(plots[:2]), list(plots[2:])], toolbar_location="right"))
+    doc = Document()
+    doc.add_root(layout)
+    doc.js_on_event(DocumentReady, cb)
+    return doc
+
+
+def html(sets: dict[str, Excerpt], *, state: State | None = None, js_root: str = "../_static/vendor/bokeh",
+         skip_s: float = 2.0) -> str:
+    """The explorer as an HTML fragment for a book page.
+
+    Parameters
+    ----------
+    sets, state, skip_s
+        As :func:`build`.
+    js_root : str
+        URL of the folder holding :data:`BOKEH_FILES`, relative to the page; the default is where Jupyter Book
+        puts ``_assets/vendor/bokeh`` (filled by ``make assets``) for a page in ``notebooks/``.
+
+    Returns
+    -------
+    str
+        ``<script src>`` tags of the vendored BokehJS, the root ``<div>`` and the document's script
+        (``bokeh.embed.components``): nothing is loaded from the network.
+    """
+    from bokeh.embed import components
+
+    doc = build(sets, state=state, skip_s=skip_s)
+    script, div = components(doc.roots[0])
+    tags = "".join(f'<script type="text/javascript" src="{js_root}/{f}"></script>' for f in BOKEH_FILES)
+    return f'<div class="imuvib-explorer">{tags}{div}{script}</div>'
+
+
+def show(sets: dict[str, Excerpt], **kw):
+    """:func:`html` as an ``IPython.display.HTML`` object, for a notebook cell.
+
+    Parameters
+    ----------
+    sets : dict
+        Label → :class:`Excerpt`.
+    **kw
+        Passed to :func:`html`.
+
+    Returns
+    -------
+    IPython.display.HTML
+    """
+    from IPython.display import HTML
+
+    return HTML(html(sets, **kw))
 
 
 #: The in-browser engine (JavaScript): designs of the biquad and moving-average families, responses, group delays,
@@ -708,7 +955,8 @@ ENGINE_JS = r"""const IMUVIB_EXPLORER = (() => {
     if (fam === "notch") return { sos: bank, steady: true, fs, label: nlabel };
     const lp = fam === "chain_pt1" ? pt1Lowpass(state.cutoff, fs) : biquadLowpass(state.cutoff, fs);
     const lpl = fam === "chain_pt1" ? "PT1" : "biquad (2nd-order Butterworth)";
-    return { sos: bank.concat([lp]), steady: true, fs, label: `${nlabel}, then a ${lpl} low-pass at ${state.cutoff} Hz` };
+    const label = `${nlabel}, then a ${lpl} low-pass at ${state.cutoff} Hz`;
+    return { sos: bank.concat([lp]), steady: true, fs, label };
   }
   function evaluate(spec, state) {
     const ds = spec.datasets[state.dataset], fs = ds.fs, d = design(spec, state);
@@ -762,8 +1010,10 @@ const fmt = (v, d) => (Number.isFinite(v) ? v.toFixed(d) : "—");
 const rows = [["design", r.design.label]];
 if (r.design.grid) {
   const info = r.design.grid.info, g = S.grids[ds.grid][family.value], nmin = g.order_min[r.design.grid.edge];
-  rows.push(["1 dB / 80 dB specification", `${info.meets_spec ? "met" : "not met"}: ripple ${fmt(info.ripple_db, 2)} dB, ` +
-             `attenuation ${fmt(info.atten_db, 1)} dB; smallest order meeting it: ${nmin === null ? "none up to 150" : nmin}`]);
+  const least = nmin === null ? "none up to 150" : nmin;
+  rows.push(["1 dB / 80 dB specification", `${info.meets_spec ? "met" : "not met"}: ` +
+             `ripple ${fmt(info.ripple_db, 2)} dB, attenuation ${fmt(info.atten_db, 1)} dB; ` +
+             `smallest order meeting it: ${least}`]);
 }
 const u2 = `(${ds.unit})²`;
 rows.push([`power in ${ds.band[0]}–${ds.band[1]} Hz`, `raw ${r.band_raw.toExponential(3)} ${u2}, filtered ` +
@@ -771,117 +1021,6 @@ rows.push([`power in ${ds.band[0]}–${ds.band[1]} Hz`, `raw ${r.band_raw.toExpo
 rows.push(["group delay (gain)", S.delay_freqs.map((f, i) => `<b>${fmt(1e3 * r.delays[i], 2)} ms</b> ` +
            `(${fmt(20 * Math.log10(r.gains[i]), 2)} dB) at ${f} Hz`).join(", ")]);
 numbers.text = "<table class='imuvib-explorer-numbers'>" +
-  rows.map(([k, v]) => `<tr><th style='text-align:left;padding-right:1em'>${k}</th><td>${v}</td></tr>`).join("") + "</table>";
+  rows.map(([k, v]) => `<tr><th style='text-align:left;padding-right:1em'>${k}</th><td>${v}</td></tr>`).join("") +
+  "</table>";
 """
-
-
-def _figures(first: Excerpt):
-    from bokeh.models import BoxAnnotation, ColumnDataSource, Range1d
-    from bokeh.plotting import figure
-
-    scale, unit = _unit(first.channel)
-    srcs = {k: ColumnDataSource(v, name=f"explorer-{k}") for k, v in dict(
-        response=dict(f=[], mag_db=[], gd_ms=[]), signal=dict(t=[], raw=[], filt=[]),
-        psd=dict(f=[], raw=[], filt=[])).items()}
-    kw = dict(width=335, height=240, tools="pan,box_zoom,wheel_zoom,reset,save", toolbar_location="above")
-    mag = figure(title="Magnitude", x_axis_label="frequency [Hz]", y_axis_label="gain [dB]",
-                 y_range=Range1d(-120, 5), **kw)
-    mag.line("f", "mag_db", source=srcs["response"], line_width=2)
-    gd = figure(title="Group delay", x_axis_label="frequency [Hz]", y_axis_label="group delay [ms]",
-                x_range=mag.x_range, **kw)
-    gd.line("f", "gd_ms", source=srcs["response"], line_width=2)
-    sig = figure(title="Signal", x_axis_label="time in the log [s]", y_axis_label=f"{first.channel} [{unit}]", **kw)
-    sig.line("t", "raw", source=srcs["signal"], color="#999999", legend_label="raw")
-    sig.line("t", "filt", source=srcs["signal"], line_width=2, legend_label="filtered")
-    psd = figure(title="Residual vibration spectrum", x_axis_label="frequency [Hz]",
-                 y_axis_label=f"PSD [dB re ({unit})²/Hz]", **kw)
-    band = BoxAnnotation(left=0, right=0, fill_alpha=0.08, fill_color="red", name="explorer-band")
-    psd.add_layout(band)
-    psd.line("f", "raw", source=srcs["psd"], color="#999999", legend_label="raw")
-    psd.line("f", "filt", source=srcs["psd"], line_width=2, legend_label="filtered")
-    for p in (sig, psd):
-        p.legend.location = "top_right"
-        p.legend.click_policy = "hide"
-    return (mag, gd, sig, psd), srcs, band
-
-
-def build(sets: dict[str, Excerpt], *, state: State | None = None, skip_s: float = 2.0):
-    """The explorer as a Bokeh document: controls, four plots and the numbers, driven by client-side callbacks.
-
-    Parameters
-    ----------
-    sets : dict
-        Label → :class:`Excerpt` (from :func:`excerpts`); the first is shown first.
-    state : State, optional
-        Initial position of the controls; default the first data set with the elliptic IIR 16/24 Hz of order 7
-        (the thesis's recommended IIR#3) and notches at the data set's fundamental.
-    skip_s : float
-        Start-up excluded from the spectra and the band power [s].
-
-    Returns
-    -------
-    bokeh.document.Document
-        One root (the layout); its ``document_ready`` callback draws the initial state in the browser.
-    """
-    from bokeh.document import Document
-    from bokeh.events import DocumentReady
-    from bokeh.layouts import column, gridplot, row
-    from bokeh.models import CustomJS, Div, Select, Slider
-
-    page = spec(sets, skip_s=skip_s)
-    first_key = next(iter(sets))
-    first = sets[first_key]
-    state = state or State(dataset=first_key, f0=first.f0)
-    if state.dataset not in sets or state.family not in FAMILIES:
-        raise ValueError(f"state names an unknown data set or family: {state}")
-    fs = sets[state.dataset].fs
-    dataset = Select(title="data set", value=state.dataset, options=list(sets), name="explorer-dataset", width=215)
-    family = Select(title="filter family", value=state.family, options=list(FAMILIES.items()),
-                    name="explorer-family", width=215)
-    lo, hi, step, _ = _ORDER_RANGES.get(state.family, _ORDER_RANGES["iir"])
-    sliders = dict(
-        cutoff=Slider(title="cutoff / pass edge [Hz]", start=2, end=math.floor(0.45 * fs), step=1, value=state.cutoff),
-        order=Slider(title=_ORDER_TITLES.get(state.family, "order"), start=lo, end=hi, step=step, value=state.order),
-        f0=Slider(title="notch fundamental [Hz]", start=5, end=math.floor(fs / 2), step=0.5, value=state.f0),
-        width=Slider(title="notch width (−3 dB) [Hz]", start=1, end=40, step=0.5, value=state.width),
-        harmonics=Slider(title="harmonics notched", start=1, end=3, step=1, value=state.harmonics))
-    for k, s in sliders.items():
-        s.name, s.width, s.visible = f"explorer-{k}", 215, k in _CONTROLS[state.family]
-    numbers = Div(text="(the numbers appear once the page's scripts have run)", name="explorer-numbers", width=680)
-    plots, srcs, band = _figures(first)
-    cb = CustomJS(args=dict(spec=json.dumps(page, separators=(",", ":")), dataset=dataset, family=family,
-                            src_resp=srcs["response"], src_sig=srcs["signal"], src_psd=srcs["psd"], band_box=band,
-                            numbers=numbers, **sliders), code=ENGINE_JS + "\n" + _CALLBACK_JS)
-    for w in (dataset, family):
-        w.js_on_change("value", cb)
-    for s in sliders.values():
-        s.js_on_change("value", cb)
-    controls = row(column(dataset, family), column(sliders["cutoff"], sliders["order"]),
-                   column(sliders["f0"], sliders["width"], sliders["harmonics"]))
-    layout = column(controls, numbers, gridplot([list(plots[:2]), list(plots[2:])], toolbar_location="right"))
-    doc = Document()
-    doc.add_root(layout)
-    doc.js_on_event(DocumentReady, cb)
-    return doc
-
-
-def html(sets: dict[str, Excerpt], *, state: State | None = None, js_root: str = "../_static/vendor/bokeh",
-         skip_s: float = 2.0) -> str:
-    """The explorer as an HTML fragment for a book page: ``<script src>`` tags of the vendored BokehJS
-    (:data:`BOKEH_FILES` under ``js_root``, relative to the page), the root ``<div>`` and the document's script.
-
-    ``js_root`` defaults to where Jupyter Book puts ``_assets/vendor/bokeh`` for a page in ``notebooks/``.
-    """
-    from bokeh.embed import components
-
-    doc = build(sets, state=state, skip_s=skip_s)
-    script, div = components(doc.roots[0])
-    tags = "".join(f'<script type="text/javascript" src="{js_root}/{f}"></script>' for f in BOKEH_FILES)
-    return f'<div class="imuvib-explorer">{tags}{div}{script}</div>'
-
-
-def show(sets: dict[str, Excerpt], **kw):
-    """:func:`html` as an ``IPython.display.HTML`` object, for a notebook cell."""
-    from IPython.display import HTML
-
-    return HTML(html(sets, **kw))

@@ -138,7 +138,8 @@ async function __probe() {
   if (doc) {
     const m = (n) => doc.get_model_by_name("explorer-" + n);
     const snap = (what) => out.steps.push({what, mag: Array.from(m("response").data.mag_db),
-      raw: Array.from(m("signal").data.raw).slice(0, 50), numbers: m("numbers").text, order_visible: m("order").visible});
+      raw: Array.from(m("signal").data.raw).slice(0, 50), numbers: m("numbers").text,
+      order_visible: m("order").visible});
     snap("initial");
     m("cutoff").value = 36; await __wait(600); snap("cutoff 36 Hz");
     m("family").value = "notch"; await __wait(600); snap("notch bank");

@@ -8,7 +8,6 @@ Truths: the package's designs and responses (grid and browser families must agre
 import json
 import shutil
 import subprocess
-from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -142,14 +141,15 @@ def test_engine_snaps_grid_controls_to_the_nearest_design(ex, page):
 
 @needs_node
 def test_biquad_lowpass_is_px4_lowpassfilter2p():
-    """PX4/ArduPilot LowPassFilter2p: Omega = tan(pi fc/fs), c = 1 + 2cos(pi/4) Omega + Omega², b0 = Omega²/c, ...; the
-    same as scipy's second-order Butterworth; PX4 passes the signal through at fc >= fs/2."""
+    """PX4/ArduPilot LowPassFilter2p: Omega = tan(pi fc/fs), c = 1 + 2cos(pi/4) Omega + Omega², b0 = Omega²/c, ...;
+    the same as scipy's second-order Butterworth; PX4 passes the signal through at fc >= fs/2."""
     cases = [(40.0, 320.0), (20.0, 100.0), (150.0, 8000.0), (30.0, 1000.0)]
     got = run_js(*[["biquadLowpass", [fc, fs]] for fc, fs in cases], ["biquadLowpass", [200.0, 320.0]])
     for (fc, fs), sec in zip(cases, got):
         om = np.tan(np.pi * fc / fs)
         c = 1 + 2 * np.cos(np.pi / 4) * om + om**2
-        px4 = [om**2 / c, 2 * om**2 / c, om**2 / c, 1.0, 2 * (om**2 - 1) / c, (1 - 2 * np.cos(np.pi / 4) * om + om**2) / c]
+        a2 = (1 - 2 * np.cos(np.pi / 4) * om + om**2) / c
+        px4 = [om**2 / c, 2 * om**2 / c, om**2 / c, 1.0, 2 * (om**2 - 1) / c, a2]
         np.testing.assert_allclose(sec, px4, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(sec, signal.butter(2, fc, fs=fs, output="sos")[0], rtol=1e-10, atol=1e-15)
         np.testing.assert_allclose(sec, X.biquad_lowpass(fs, fc).sos[0], rtol=1e-10, atol=1e-15)
@@ -271,3 +271,30 @@ def test_page_is_offline_and_small():
     total = len(frag.encode()) + sum((js / f).stat().st_size for f in X.BOKEH_FILES)
     assert total < 5e6, f"{total / 1e6:.2f} MB"
     assert list(sets)[0] == "bellanca_varying" and set(X.DATASETS) <= set(sets)
+
+
+def _table():
+    rows = [("fir", "F1", -30.0, 40.0, -0.1), ("fir", "F2", -25.0, 20.0, -3.0),  # F2 attenuates the motion
+            ("iir", "I1", -22.0, 9.0, -0.5), ("iir", "I2", -10.0, 2.0, -0.1), ("notch", "N", -12.0, 0.5, 0.0),
+            ("chain_pt1", "C", -21.0, 12.5, -0.2)]
+    return pd.DataFrame(rows, columns=["family", "setting", "residual [dB]", "delay 2 Hz [ms]", "gain 2 Hz [dB]"])
+
+
+def test_cheapest_and_its_sentence():
+    best = X.cheapest(_table(), -20.0)
+    assert list(best["setting"]) == ["I1", "C", "F1"]
+    text = X.cheapest_sentence(_table(), "pad", -20.0)
+    assert text.startswith("On pad, the least delay that leaves -20 dB or less in the band is 9.0 ms at 2 Hz, "
+                           "with the elliptic IIR (I1, -22.0 dB)")
+    assert "12.5 ms (notches + PT1 chain, C), 40.0 ms (equiripple FIR, F1)" in text
+    assert text.endswith("Never reaching it while passing the motion: notch bank.")
+    assert X.cheapest_sentence(_table(), "pad", -50.0) == ("On pad, no setting the explorer offers leaves -50 dB or "
+                                                          "less in the band.")
+
+
+def test_overview_covers_every_family(ex):
+    tab = X.overview(ex)
+    assert set(tab["family"]) == set(X.FAMILIES)
+    assert (tab["family"] == "fir").sum() == len(X.GRID_EDGES) * len(X.FIR_ORDERS)
+    row = tab[tab["setting"] == "MA 100"].iloc[0]  # 100 samples at 320 Hz: delay (100 − 1)/2 samples
+    assert row["delay 2 Hz [ms]"] == pytest.approx(1e3 * 99 / 2 / FS, rel=1e-9)
