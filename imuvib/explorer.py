@@ -70,8 +70,9 @@ SHORT = {"fir": "equiripple FIR", "iir": "elliptic IIR", "ma": "moving average",
 #: Pass/stop edges [Hz] of the FIR and IIR grids: the thesis's five (Table 4.3) and five between them.
 GRID_EDGES = ((4.0, 10.0), (6.0, 14.0), (8.0, 16.0), (10.0, 18.0), (12.0, 20.0), (16.0, 24.0), (20.0, 28.0),
               (26.0, 34.0), (30.0, 38.0), (36.0, 44.0))
-#: Orders of the FIR grid (taps − 1) and of the IIR grid.
+#: Orders of the FIR grid (taps − 1).
 FIR_ORDERS = tuple(range(10, 151, 10))
+#: Orders of the IIR grid.
 IIR_ORDERS = tuple(range(2, 11))
 
 #: BokehJS files the page loads (copied from the bokeh package by ``make assets``).
@@ -743,6 +744,8 @@ def show(sets: dict[str, Excerpt], **kw):
 
 #: The in-browser engine (JavaScript): designs of the biquad and moving-average families, responses, group delays,
 #: filtering, Welch spectra and band power; ``IMUVIB_EXPLORER.evaluate(spec, state)`` is what the page calls.
+#:
+#: :meta hide-value:
 ENGINE_JS = r"""const IMUVIB_EXPLORER = (() => {
   "use strict";
   const TWO_PI = 2 * Math.PI;
