@@ -6,7 +6,7 @@ the power left in the vibration band and the group delay at 2 and 10 Hz.
 
 How it works
 ------------
-The figure is a Bokeh document (bokeh |version| pinned in requirements.txt) whose controls drive client-side
+The figure is a Bokeh document (bokeh is pinned in requirements.txt) whose controls drive client-side
 ``CustomJS`` callbacks; BokehJS itself is served from the book (``make assets`` copies it from the installed bokeh
 package into ``_assets/vendor/bokeh/``, and :func:`html` points the page at it). Bokeh was chosen over Plotly
 because its callbacks run arbitrary JavaScript on the controls' values: biquads and moving averages are computed
