@@ -110,10 +110,10 @@ def write_ulog(path: Path, *, fs=250.0, seconds=4.0, rpm=6000.0, gap=(1.0, 1.2),
         tf = t0 + np.arange(int(seconds * fifo_fs)) / fifo_fs
         gg, aa = signal(tf - t0, rpm)
         for s in range(0, len(tf) - 31, 32):
-            ts = int(round(tf[s] * 1e6))
             for msg_id, v, scale in ((gf, gg, 1e-3), (af, aa, 1e-2)):
                 counts = np.round(v[s:s + 32] / scale).astype("<i2")
-                rows.append((tf[s + 31], msg_id, struct.pack("<QQIffB", ts + 31 * int(1e6 / fifo_fs), ts, 1,
+                t_last = int(round(tf[s + 31] * 1e6))           # timestamp_sample: the newest sample
+                rows.append((tf[s + 31], msg_id, struct.pack("<QQIffB", t_last + 50, t_last, 1,
                                                              1e6 / fifo_fs, scale, 32)
                              + counts[:, 0].tobytes() + counts[:, 1].tobytes() + counts[:, 2].tobytes()))
     rows.sort(key=lambda r: r[0])

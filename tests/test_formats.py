@@ -56,6 +56,10 @@ def test_ulog_streams_default_is_the_raw_fifo(tmp_path):
     assert np.median(np.diff(t)) == pytest.approx(1e-3, rel=1e-6)
     # the unrolled FIFO: 2 Hz rate about x [rad/s] (1e-3 rad/s per count), motor line at 6000 rpm = 100 Hz on y
     assert _amplitude(t, log["gyro_x"].to_numpy(), fw.ROT_HZ) == pytest.approx(fw.ROT_AMP, rel=2e-3)
+    # each sample at its own time: the values match the signal written at those times (to the 1e-3 count)
+    expected, _ = fw.signal(t, 6000.0)
+    assert t[0] == pytest.approx(0.0, abs=1e-6)
+    assert np.max(np.abs(log["gyro_x"].to_numpy() - expected[:, 0])) <= 0.5e-3 + 1e-6
     assert _peak_hz(log["acc_y"].to_numpy(), 1000.0) == pytest.approx(100.0, abs=0.5)
     assert log["acc_z"].mean() == pytest.approx(-fw.G0, abs=0.01)
 

@@ -7,7 +7,8 @@ IMU streams (``list_streams``):
   ``timestamp + accelerometer_timestamp_relative``).
 * ``sensor_gyro_fifo[i]`` — the gyro FIFO at the sensor rate (``SDLOG_PROFILE`` bit 8 "raw FIFO high-rate IMU"):
   each message holds ``samples`` (≤ 32) int16 values per axis, spaced ``dt`` [µs], times ``scale``; unrolled here
-  into single samples, the first at ``timestamp_sample``. The accelerometer comes from ``sensor_accel_fifo[i]``
+  into single samples, the newest at ``timestamp_sample`` (the drivers stamp a FIFO read with the data-ready time of
+  the watermark, i.e. of the last sample in it). The accelerometer comes from ``sensor_accel_fifo[i]``
   (bit 9), unrolled the same way and interpolated onto the gyro times, or else from ``sensor_combined``.
 * ``sensor_gyro[i]`` — one gyro's published samples (``raw``), accelerometer from ``sensor_accel[i]``.
 * ``vehicle_angular_velocity[0]`` — the rate controller's input after the gyro filters (``filtered``), with the
@@ -115,12 +116,12 @@ def _unroll(data):
     """A FIFO topic's messages as single samples: times [s] and values (N, 3) in SI units."""
     n = np.asarray(data["samples"], int)
     dt = np.asarray(data["dt"], float) * 1e-6
-    t0 = np.asarray(data["timestamp_sample"], float) * 1e-6
+    t_last = np.asarray(data["timestamp_sample"], float) * 1e-6
     scale = np.asarray(data["scale"], float)
     width = sum(1 for key in data if re.fullmatch(r"x\[\d+\]", key))
     k = np.arange(width)
     mask = k[None, :] < n[:, None]
-    t = (t0[:, None] + k[None, :] * dt[:, None])[mask]
+    t = (t_last[:, None] - (n[:, None] - 1 - k[None, :]) * dt[:, None])[mask]
     xyz = [np.column_stack([data[f"{a}[{i}]"] for i in range(width)]).astype(float) * scale[:, None]
            for a in "xyz"]
     return t, np.column_stack([v[mask] for v in xyz])
