@@ -40,6 +40,11 @@ def test_firmware_band_sentence():
     above = chapter.vibration_sentence("D", _log(200.0, params=params))
     assert "160 Hz at 40 Hz" in above                                         # 200 - 160
     assert "names no motor speed" in chapter.vibration_sentence("E", _log(200.0))
+    engine = _log(200.0)
+    engine["rpm"] = 3000.0                                                            # one engine: 50 Hz
+    engine.attrs.pop("stream")
+    assert chapter.vibration_sentence("F", engine).startswith("F is logged at 200 Hz")
+    assert "turn at 50 Hz" in chapter.vibration_sentence("F", engine)
 
 
 def test_survey_and_family_logs(tmp_path, monkeypatch):

@@ -124,7 +124,7 @@ def vibration_facts(log: pd.DataFrame) -> dict:
     fs = float(log.attrs["fs"])
     out = {"fs": fs, "nyquist": fs / 2, "motor_hz": None, "motor_alias_hz": None, "band": None,
            "band_alias_hz": None}
-    cols = [c for c in RPM if c in log.columns]
+    cols = [c for c in ["rpm", *RPM] if c in log.columns]
     if cols:
         rpm = log[cols].to_numpy(float)
         rpm = rpm[np.isfinite(rpm) & (rpm > 0)]
@@ -142,7 +142,8 @@ def vibration_sentence(name: str, log: pd.DataFrame) -> str:
     """One sentence: the log's rate and Nyquist frequency, and where its motor lines (or the firmware's
     vibration band) land — in place, or folded to which frequency."""
     v = vibration_facts(log)
-    head = f"{name} ({log.attrs.get('stream', '')}) is logged at {v['fs']:.4g} Hz, so it shows up to {v['nyquist']:.4g} Hz"
+    stream = log.attrs.get("stream")
+    head = f"{name}{f' ({stream})' if stream else ''} is logged at {v['fs']:.4g} Hz, so it shows up to {v['nyquist']:.4g} Hz"
     parts = []
     if v["motor_hz"] is not None:
         where = ("in place" if v["motor_hz"] <= v["nyquist"]
