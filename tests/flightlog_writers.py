@@ -249,3 +249,51 @@ def write_ros(path: Path, kind: str, *, fs=100.0, seconds=3.0, topics=("/imu/dat
             for c in conns:
                 writer.write(c, int(t0_ns + t[k] * 1e9 + 1e6), serialize(msg, Imu.__msgtype__))
     return path
+
+
+# ---------------------------------------------------------------- Betaflight blackbox ("Blackbox internals" doc)
+
+def _uvb(v: int) -> bytes:
+    """Unsigned variable-byte (7 bits per byte, low first) — field encoding 1."""
+    out = bytearray()
+    while True:
+        b = v & 0x7F
+        v >>= 7
+        out.append(b | (0x80 if v else 0))
+        if not v:
+            return bytes(out)
+
+
+def _svb(v: int) -> bytes:
+    """Signed variable-byte (zig-zag, then unsigned) — field encoding 0."""
+    return _uvb(((v << 1) ^ (v >> 31)) & 0xFFFFFFFF)
+
+
+def write_blackbox(path: Path, *, fs=1000.0, seconds=2.0, erpm_hundreds=(100, 110, 120, 130), poles=14,
+                   acc_1g=2048, debug_mode=0) -> Path:
+    """A Betaflight log of I-frames only (predictor 0, variable-byte encodings), in the flight controller's FLU
+    frame: gyroADC [°/s] = the FRD signal of :func:`signal` turned to FLU (integer °/s), accSmooth in counts of
+    ``acc_1g`` per g, eRPM[k] in hundreds of eRPM, rcCommand[3] = 1500 (half throttle)."""
+    names = ["loopIteration", "time", "gyroADC[0]", "gyroADC[1]", "gyroADC[2]", "accSmooth[0]", "accSmooth[1]",
+             "accSmooth[2]", "rcCommand[3]"] + [f"eRPM[{k}]" for k in range(len(erpm_hundreds))]
+    signed = [0, 0, 1, 1, 1, 1, 1, 1, 0] + [0] * len(erpm_hundreds)
+    enc = [1 if s == 0 else 0 for s in signed]
+    head = ["Product:Blackbox flight data recorder by Nicholas Sherlock", "Data version:2", "I interval:1",
+            "P interval:1/1", "P ratio:1", f"Field I name:{','.join(names)}",
+            f"Field I signed:{','.join(map(str, signed))}", f"Field I predictor:{','.join('0' * len(names))}",
+            f"Field I encoding:{','.join(map(str, enc))}", f"Field P predictor:{','.join('0' * len(names))}",
+            f"Field P encoding:{','.join(map(str, enc))}", "Firmware type:Cleanflight",
+            "Firmware revision:Betaflight 4.3.0 (test)", "gyro_scale:0x3f800000", f"acc_1G:{acc_1g}",
+            f"motor_poles:{poles}", f"debug_mode:{debug_mode}", "looptime:125", "gyro_lowpass_hz:200"]
+    out = bytearray("".join(f"H {h}\n" for h in head).encode())
+    t = np.arange(int(seconds * fs)) / fs
+    gyro, acc = signal(t, 0.0)
+    flu = np.diag([1.0, -1.0, -1.0])
+    g_deg = np.round(np.degrees(gyro @ flu.T)).astype(int)
+    a_cnt = np.round(acc @ flu.T / G0 * acc_1g).astype(int)
+    for k in range(len(t)):
+        vals = [k, 1_000_000 + int(round(t[k] * 1e6)), *g_deg[k], *a_cnt[k], 1500, *erpm_hundreds]
+        out += b"I" + b"".join((_svb if s else _uvb)(int(v)) for v, s in zip(vals, signed))
+    out += b"E\xffEnd of log\x00"
+    path.write_bytes(bytes(out))
+    return path

@@ -266,6 +266,24 @@ def test_generic_csv_needs_a_mapping_and_converts_units(tmp_path):
 
 # ------------------------------------------------------------------------------------------- blackbox (optional)
 
+def test_blackbox_units_axes_and_erpm(tmp_path):
+    pytest.importorskip("orangebox")
+    p = fw.write_blackbox(tmp_path / "f.bbl", erpm_hundreds=(100, 110, 120, 130), poles=14)
+    log = io.load_log(p)
+    assert log.attrs["format"] == "betaflight-blackbox" and log.attrs["stream"] == "log1/gyroADC"
+    assert log.attrs["kind"] == "filtered" and log.attrs["fs"] == pytest.approx(1000.0)
+    t = np.asarray(log.index) - 1.0
+    gyro, acc = fw.signal(t, 0.0)
+    # integer °/s in the log: within half a degree per second of the FRD signal after FLU -> FRD
+    assert np.max(np.abs(log[["gyro_x", "gyro_y", "gyro_z"]].to_numpy() - gyro)) <= np.radians(0.5) + 1e-12
+    assert np.allclose(log[["acc_x", "acc_y", "acc_z"]], acc, atol=fw.G0 / 2048)
+    # eRPM/100 in the log; mechanical rpm = eRPM / (poles / 2)
+    for k, e in enumerate((100, 110, 120, 130)):
+        assert np.allclose(log[f"rpm_{k + 1}"], e * 100 / 7)
+    assert np.allclose(log["throttle"], 0.5)
+    assert log.attrs["params"]["gyro_lowpass_hz"] == 200
+
+
 def test_blackbox_without_decoder_says_how_to_install(tmp_path, monkeypatch):
     p = tmp_path / "x.bbl"
     p.write_bytes(b"H Product:Blackbox flight data recorder by Nicholas Sherlock\nH Data version:2\n")
