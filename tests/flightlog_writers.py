@@ -157,10 +157,11 @@ class DataFlashWriter:
 
 
 def write_dataflash(path: Path, *, imu_fs=50.0, seconds=4.0, rpm=6000.0, batch_rate=2000.0, bursts=3,
-                    mul=1000, bat_opt=0, truncate_bytes=0, esc=True) -> Path:
+                    mul=1000, bat_opt=0, truncate_bytes=0, esc=True, raw_fs=None) -> Path:
     """A DataFlash log: IMU[0] at ``imu_fs``; ``bursts`` gyro batches of 1024 samples at ``batch_rate``, one per
     second from t=0.5 s (value = raw / ``mul``); ESC[0..3] at 10 Hz (rpm, +100 per motor); CTUN.ThO 0.35;
-    PARM INS_LOG_BAT_OPT=``bat_opt``; the last ``truncate_bytes`` bytes cut off."""
+    PARM INS_LOG_BAT_OPT=``bat_opt``; with ``raw_fs``, GYR[0] and ACC[0] at that rate (ACC half a sample later);
+    the last ``truncate_bytes`` bytes cut off."""
     w = DataFlashWriter()
     w.fmt(129, "PARM", "QNf", "TimeUS,Name,Value")
     w.fmt(130, "IMU", "QBffffff", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ")
@@ -168,6 +169,8 @@ def write_dataflash(path: Path, *, imu_fs=50.0, seconds=4.0, rpm=6000.0, batch_r
     w.fmt(132, "ISBD", "QHHaaa", "TimeUS,N,seqno,x,y,z")
     w.fmt(133, "ESC", "QBf", "TimeUS,Instance,RPM")
     w.fmt(134, "CTUN", "Qf", "TimeUS,ThO")
+    w.fmt(135, "GYR", "QBQfff", "TimeUS,I,SampleUS,GyrX,GyrY,GyrZ")
+    w.fmt(136, "ACC", "QBQfff", "TimeUS,I,SampleUS,AccX,AccY,AccZ")
     for name, value in (("INS_LOG_BAT_OPT", bat_opt), ("INS_LOG_BAT_MASK", 1), ("INS_HNTCH_ENABLE", 0)):
         w.rec("PARM", 1000, name.encode(), float(value))
     t0 = 2.0
@@ -182,6 +185,14 @@ def write_dataflash(path: Path, *, imu_fs=50.0, seconds=4.0, rpm=6000.0, batch_r
                 rows.append((tk, "ESC", (int(tk * 1e6), m, rpm + 100 * m)))
     for tk in t0 + np.arange(0, seconds, 0.1):
         rows.append((tk, "CTUN", (int(tk * 1e6), 0.35)))
+    if raw_fs:
+        tr = t0 + np.arange(int(seconds * raw_fs)) / raw_fs
+        gr, _ = signal(tr - t0, rpm)
+        _, ar = signal(tr + 0.5 / raw_fs - t0, rpm)
+        for k, tk in enumerate(tr):
+            rows.append((tk, "GYR", (int(round(tk * 1e6)) + 300, 0, int(round(tk * 1e6)), *gr[k])))
+            ta = tk + 0.5 / raw_fs
+            rows.append((ta, "ACC", (int(round(ta * 1e6)) + 300, 0, int(round(ta * 1e6)), *ar[k])))
     for n in range(bursts):
         start = t0 + 0.5 + n
         tb = start + np.arange(1024) / batch_rate

@@ -138,6 +138,20 @@ def test_dataflash_imu_stream_units(tmp_path):
     assert log["acc_z"].mean() == pytest.approx(-fw.G0, abs=1e-5)
 
 
+def test_dataflash_raw_gyr_acc_stream(tmp_path):
+    p = fw.write_dataflash(tmp_path / "r.bin", raw_fs=1000.0, bursts=0, rpm=3000.0)
+    st = io.list_streams(p).set_index("stream")
+    assert st.loc["GYR[0]", "kind"] == "raw" and bool(st.loc["GYR[0]", "default"])
+    with pytest.warns(UserWarning, match="cut at the ends"):          # the last gyro sample has no ACC after it
+        log = io.load_log(p)
+    assert log.attrs["stream"] == "GYR[0]" and log.attrs["fs"] == pytest.approx(1000.0)
+    t = np.asarray(log.index) - 2.0
+    gyro, acc = fw.signal(t, 3000.0)
+    assert np.allclose(log["gyro_x"], gyro[:, 0], atol=1e-6)
+    # ACC is logged half a sample later and interpolated onto the gyro times: a 50 Hz line, linear interpolation
+    assert np.max(np.abs(log["acc_y"] - acc[:, 1])) < fw.VIB_AMP * (2 * np.pi * 50 / 1000) ** 2 / 8 * 1.05
+
+
 def test_dataflash_truncated_says_how_much(tmp_path):
     p = fw.write_dataflash(tmp_path / "t.bin", truncate_bytes=300)
     with pytest.warns(UserWarning, match=r"bytes after the last complete record are lost"):
