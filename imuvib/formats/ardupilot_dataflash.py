@@ -105,7 +105,13 @@ class _Log:
         return t is not None and len(self.reader.offsets[t]) > 0
 
     def records(self, name: str) -> dict:
-        """All records of type ``name`` as numpy columns (scaled as the format's multipliers say)."""
+        """All records of type ``name`` as numpy columns (scaled as the format's multipliers say); decoded once."""
+        cache = self.__dict__.setdefault("_decoded", {})
+        if name not in cache:
+            cache[name] = self._decode(name)
+        return cache[name]
+
+    def _decode(self, name: str) -> dict:
         t = self.names.get(name)
         if t is None:
             return {}
