@@ -34,7 +34,20 @@ LOGGING_ADVICE = {
 
 
 def alias_frequency(f, fs: float):
-    """Where a line at ``f`` [Hz] appears in a signal sampled at ``fs`` [Hz]: in [0, fs/2] [Hz]."""
+    """Where a line appears after sampling.
+
+    Parameters
+    ----------
+    f : float or array_like
+        Line frequency [Hz].
+    fs : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    numpy.ndarray or float
+        The apparent frequency in [0, fs/2] [Hz]: ``|f - m fs|`` for the nearest multiple ``m``.
+    """
     f = np.asarray(f, float) % fs
     return np.where(f > fs / 2, fs - f, f)
 

@@ -38,7 +38,21 @@ _FORMATS = {"ros1": "ros1-bag", "ros2": "ros2-bag", "mcap": "mcap"}
 
 
 def container(path: Path, head: bytes) -> str | None:
-    """``"ros1"``, ``"ros2"`` (a bag directory or its ``.db3``), ``"mcap"`` or None, from the content."""
+    """The container a path holds, from its content.
+
+    Parameters
+    ----------
+    path : Path
+        A file, or a ROS 2 bag directory.
+    head : bytes
+        The file's first bytes (empty for a directory).
+
+    Returns
+    -------
+    str or None
+        ``"ros1"``, ``"ros2"`` (a bag directory, or its ``.db3`` / ``.mcap`` storage beside ``metadata.yaml``),
+        ``"mcap"`` (a plain MCAP file), or None.
+    """
     path = Path(path)
     if path.is_dir():
         meta = path / "metadata.yaml"

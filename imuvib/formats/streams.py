@@ -29,7 +29,18 @@ FLU_TO_FRD = np.diag([1.0, -1.0, -1.0])
 
 
 def rate_of(t) -> float:
-    """Sample rate [Hz] from timestamps ``t`` [s]: one over the median positive interval (NaN if none)."""
+    """Sample rate from timestamps.
+
+    Parameters
+    ----------
+    t : array_like
+        Timestamps [s].
+
+    Returns
+    -------
+    float
+        One over the median positive interval [Hz]; NaN when there is none.
+    """
     dt = np.diff(np.asarray(t, float))
     dt = dt[dt > 0]
     return float(1.0 / np.median(dt)) if dt.size else float("nan")
@@ -171,7 +182,21 @@ def fill_onto(t, t_src, values, *, what: str, path, fs: float | None = None) -> 
 
 
 def jitter_of(t, fs: float) -> dict:
-    """Spread of the sample intervals within contiguous runs: ``{"std_s", "p99_abs_dev_s", "relative_std"}``."""
+    """Spread of the sample intervals within contiguous runs (steps over 1.5 periods are gaps, left out).
+
+    Parameters
+    ----------
+    t : array_like
+        Timestamps [s].
+    fs : float
+        Nominal rate [Hz].
+
+    Returns
+    -------
+    dict
+        ``std_s`` (standard deviation of the intervals [s]), ``p99_abs_dev_s`` (99th percentile of their distance
+        from the median [s]) and ``relative_std`` (std / median).
+    """
     dt = np.diff(np.asarray(t, float))
     dt = dt[dt <= GAP_FACTOR / fs]
     if dt.size == 0:
@@ -182,7 +207,20 @@ def jitter_of(t, fs: float) -> dict:
 
 
 def frame_attrs(source: str, rotation) -> dict:
-    """``attrs["frame"]``: the axes as logged (``source``), the body frame, and ``rotation`` (v_body = R v_log)."""
+    """The ``attrs["frame"]`` record.
+
+    Parameters
+    ----------
+    source : str
+        The axes as logged.
+    rotation : array_like, shape (3, 3)
+        The rotation applied, ``v_body = rotation @ v_logged``.
+
+    Returns
+    -------
+    dict
+        ``logged``, ``body`` (:data:`imuvib.conventions.BODY_FRAME`) and ``rotation`` (nested lists, JSON-ready).
+    """
     return {"logged": source, "body": BODY_FRAME, "rotation": np.asarray(rotation, float).tolist()}
 
 
