@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.fft
 import scipy.optimize
+import scipy.special
 import scipy.stats
 
 #: Largest cluster size of the built-in grids, as a fraction of the record: m ≤ N / STOP_RATIO. At m = N/4 the
@@ -573,31 +574,56 @@ def allan_deviation(x, fs, taus=None, *, overlapping: bool = True, confidence: f
 
 #: Names of the five IEEE Std 952 terms, in model order.
 TERMS = ("quantization", "random_walk", "bias_instability", "rate_random_walk", "rate_ramp")
-#: An unresolved term's upper bound is at least this many standard errors above its estimate (97.7 % one-sided).
+#: Kinds accepted in ``extra_terms`` of :func:`fit_noise_terms` (each entry adds one process).
+EXTRA_KINDS = ("gauss_markov", "sinusoid")
+#: Family-wise one-sided level of the data's upper confidence limit (:func:`upper_limit`), used by the resolution
+#: rule and the model-free bounds.
+UPPER_LEVEL = 0.977
+#: Kept for compatibility: an unresolved term's bound is one-sided at this many sigmas (97.7 %).
 UPPER_BOUND_SIGMAS = 2.0
-#: A fitted term counts as resolved when its σ²-coefficient exceeds this many standard errors.
+#: Dropping a resolved term must raise the (misfit-scaled) χ² by more than this (≈ 3 σ for one parameter).
+RESOLVE_DELTA_CHI2 = 9.0
+#: A resolved term supplies at least half the model variance over at least this factor in τ.
+RESOLVE_TAU_FACTOR = 2.0
+#: Kept for compatibility (old name of the resolution threshold, in standard errors).
 RESOLVE_SIGMAS = 2.0
+#: Candidate starts of the fit window, in samples (the smallest whose fit passes is used).
+TAU_MIN_SAMPLES = (1, 2, 5, 10, 20, 50, 100, 200, 500)
+#: A fit is adequate when its goodness-of-fit p-value is at least this.
+ADEQUATE_P = 0.01
+#: The floor (ADEV minimum) is searched over τ ≤ T / FLOOR_RATIO only (beyond, 2–3 degrees of freedom remain).
+FLOOR_RATIO = 10
+#: The curve counts as a plateau around the floor when |d ln σ / d ln τ| < PLATEAU_SLOPE over ≥ PLATEAU_DECADES.
+PLATEAU_SLOPE = 0.1
+PLATEAU_DECADES = 0.5
+#: Noise exponent α (S ∝ f^α) that each term produces, for the EDF of the planner.
+TERM_ALPHA = {"quantization": 2, "random_walk": 0, "bias_instability": -1, "rate_random_walk": -2, "rate_ramp": -2}
 # Correlation of overlapping Allan-variance estimates at two cluster sizes with ratio r ≥ 1, per noise type α:
 # ρ = c + (1 − c)·r^(−β). Fitted to Monte-Carlo correlation matrices of 300 realisations of each power-law noise
 # (2^15 samples, the default grid): white PM ≈ 0.47 for any distinct pair, white FM 0.5/0.14 at r = 2/4,
 # flicker FM 0.65/0.25, random-walk FM 0.86/0.63/0.45 at r = 2/4/8.
 _CORR = {2: (0.47, 2.0), 1: (0.25, 1.2), 0: (0.0, 1.1), -1: (0.0, 0.75), -2: (0.0, 0.45)}
+_NAN2 = (float("nan"), float("nan"))
 
 
 @dataclass(frozen=True)
 class NoiseTerm:
-    """One fitted noise term.
+    """One noise term of a fit.
 
     Attributes
     ----------
     value : float
         Best estimate (``nan`` when the data do not resolve the term).
     low, high : float
-        Confidence interval (level of the fit). For an unresolved term ``low = 0`` and ``high`` is an upper bound.
+        Confidence interval (level of the fit), widened by the misfit. For an unresolved term ``low = 0`` and
+        ``high`` = ``bound``.
     tau_range : tuple of float
-        Averaging times [s] over which this term dominates the fitted σ² (``(nan, nan)`` if it never does).
+        Averaging times [s] over which this term supplies at least half the fitted σ² (``(nan, nan)`` if never).
     resolved : bool
-        Whether the term is resolved (coefficient above :data:`RESOLVE_SIGMAS` standard errors).
+        Whether the data resolve the term (the rule of :func:`fit_noise_terms`).
+    bound : float
+        Model-free upper bound from the data's upper confidence limit (:func:`upper_limit`) over the fit window
+        and longer τ; given for every term, the number to quote when the term is not resolved.
     """
 
     value: float
@@ -605,16 +631,23 @@ class NoiseTerm:
     high: float
     tau_range: tuple
     resolved: bool = True
+    bound: float = float("nan")
 
     @property
     def upper_bound(self) -> bool:
         """True when only an upper bound (``high``) is known."""
         return not self.resolved
 
+    @property
+    def quoted(self) -> float:
+        """The value when resolved, else the bound (what an export writes)."""
+        return self.value if self.resolved else self.bound
+
 
 @dataclass(frozen=True)
 class NoiseTerms:
-    """The five IEEE Std 952 terms fitted to an Allan deviation (units of x = the rate's units).
+    """The five IEEE Std 952 terms fitted to an Allan deviation (units of x = the rate's units), with the fit's
+    window, goodness of fit and the model-free floor.
 
     Attributes
     ----------
@@ -628,16 +661,37 @@ class NoiseTerms:
         K [x/√s] (σ = K·√(τ/3)).
     rate_ramp : NoiseTerm
         R [x/s] (σ = R·τ/√2).
-    adev_min : float
-        Minimum of the measured Allan deviation [x] (Analog Devices' "in-run bias stability").
-    tau_adev_min : float
-        τ of that minimum [s].
+    adev_min, tau_adev_min : float
+        The floor's value [x] and τ [s] (same as ``floor.value``, ``floor.tau_range[0]``).
     coefficients, covariance : ndarray
-        Fitted σ² coefficients (Q², N², B², K², R²) and their covariance.
-    tau_window : tuple of float
-        τ range [s] used in the fit.
+        Fitted σ² coefficients (Q², N², B², K², R²) and their covariance (delta method from the log fit).
+    tau_window, window : tuple of float
+        τ range [s] of the fit (τ_min, τ_max).
     confidence : float
         Level of the term intervals.
+    chi2 : float
+        Σ r² of the standardised log residuals in the window.
+    dof : float
+        Effective degrees of freedom of ``chi2`` (Satterthwaite, with the correlation of neighbouring ADEV points,
+        minus the fitted parameters).
+    p_value : float
+        Probability of a χ² at least this large if the model were right.
+    adequate : bool
+        ``p_value`` ≥ :data:`ADEQUATE_P` and every |residual| within the Bonferroni limit at that level.
+    residuals, residual_tau : ndarray
+        Standardised residuals (ln σ̂² − ln σ²_model)/sd per τ of the window, and those τ [s].
+    floor : NoiseTerm
+        ADEV minimum over τ ≤ T/10 with its interval, ``tau_range = (τ, τ)``.
+    floor_ieee : float
+        floor / 0.664 [x] (IEEE Std 952 reading of B).
+    plateau : bool
+        Whether the curve is flat (|slope| < 0.1) over ≥ 0.5 decade around the floor; without a plateau
+        ``floor_ieee`` is only the upper end of B.
+    extra : tuple of dict
+        Extra processes fitted (``{"kind": "gauss_markov", "sigma": [x], "tau_c": [s]}``,
+        ``{"kind": "sinusoid", "amplitude": [x], "frequency": [Hz]}``).
+    extra_terms : tuple of str
+        What was asked for.
     """
 
     quantization: NoiseTerm
@@ -649,26 +703,43 @@ class NoiseTerms:
     tau_adev_min: float = float("nan")
     coefficients: np.ndarray = field(repr=False, default=None)
     covariance: np.ndarray = field(repr=False, default=None)
-    tau_window: tuple = (float("nan"), float("nan"))
+    tau_window: tuple = _NAN2
     confidence: float = ONE_SIGMA
+    chi2: float = float("nan")
+    dof: float = float("nan")
+    p_value: float = float("nan")
+    adequate: bool = False
+    residuals: np.ndarray = field(repr=False, default=None)
+    residual_tau: np.ndarray = field(repr=False, default=None)
+    floor: NoiseTerm = None
+    floor_ieee: float = float("nan")
+    plateau: bool = False
+    extra: tuple = ()
+    extra_terms: tuple = ()
 
     def __iter__(self):
         return iter((name, getattr(self, name)) for name in TERMS)
 
     @property
+    def window(self) -> tuple:
+        """τ range [s] of the fit (τ_min, τ_max)."""
+        return self.tau_window
+
+    @property
     def bias_instability_ieee(self) -> float:
-        """ADEV minimum / 0.664 [x] (IEEE Std 952 / MathWorks convention for B)."""
-        return self.adev_min / BI_FACTOR
+        """Floor / 0.664 [x] (IEEE Std 952 / MathWorks convention for B)."""
+        return self.floor_ieee
 
     def adev(self, tau, terms=None) -> np.ndarray:
-        """Fitted Allan deviation at ``tau`` [s]; ``terms`` (names) restricts it to some terms."""
+        """Fitted Allan deviation at ``tau`` [s]; ``terms`` (names, or ``"extra"``) restricts it to some terms."""
         tau = np.asarray(tau, dtype=float)
-        g = _design(tau)
         c = np.array(self.coefficients, dtype=float)
         if terms is not None:
-            keep = np.array([t in terms for t in TERMS])
-            c = np.where(keep, c, 0.0)
-        return np.sqrt(g @ c)
+            c = np.where(np.array([t in terms for t in TERMS]), c, 0.0)
+        var = _design(tau) @ c
+        if terms is None or "extra" in terms:
+            var = var + sum((_extra_avar(e, tau) for e in self.extra), np.zeros_like(tau))
+        return np.sqrt(var)
 
 
 def _design(tau):
@@ -696,21 +767,333 @@ def _correlation(tau, alpha):
     return rho / np.outer(d, d)
 
 
-def fit_noise_terms(adev: AllanDeviation, *, axis: int = 0, tau_min: float | None = None,
-                    tau_max: float | None = None, confidence: float | None = None) -> NoiseTerms:
-    """Fit σ²(τ) = 3Q²/τ² + N²/τ + (2 ln2/π)B² + K²τ/3 + R²τ²/2 to an Allan deviation.
+# ---- extra processes (first-order Gauss–Markov = AR(1), sinusoid)
 
-    Method: non-negative weighted least squares on σ² (``scipy.optimize.nnls`` on rows divided by the standard
-    deviation of each σ̂², 2σ⁴/EDF, evaluated on the model and iterated), over every τ of the result within
-    [``tau_min``, ``tau_max``]. Each coefficient's standard error is the sandwich estimate (GᵀWG)⁻¹GᵀW·Σ·WG(GᵀWG)⁻¹
-    with Σ the covariance of the σ̂² including the strong correlation of overlapping estimates at nearby τ (model
-    correlation per identified noise type, from simulations; see :data:`_CORR`), so a dense τ grid does not
-    shrink the error bars. A term whose coefficient is below :data:`RESOLVE_SIGMAS` standard errors (or is
-    pinned at zero) is *unresolved*: ``value = nan``, ``low = 0`` and ``high`` an upper bound, the estimate plus
-    max(z, :data:`UPPER_BOUND_SIGMAS`) standard errors (one-sided ≥ 97.7 %). Standard errors come from the fit
-    with all five terms free, so trade-offs between neighbouring terms (N–B, K–R) widen them. In simulations
-    (tests/test_allan.py) the standardised errors of the five coefficients have spreads of 0.8–0.95, i.e. the
-    error bars are honest to slightly conservative.
+
+def gauss_markov_avar(tau, sigma: float, tau_c: float, fs: float | None = None) -> np.ndarray:
+    """Allan variance of a first-order Gauss–Markov process of std ``sigma`` [x] and correlation time ``tau_c`` [s].
+
+    With ``fs`` the exact AR(1) result for cluster size m = τ·fs (φ = exp(−1/(fs·τ_c)), stationary variance σ²):
+    AVAR = σ²/m² [m + (2φ(m(1−φ) − (1−φ^m)) − φ(1−φ^m)²)/(1−φ)²]; without ``fs`` (or where m(1−φ) < 10⁻², where
+    the two agree to O(1−φ)) the continuous-time form (2σ²τ_c/τ)[1 − (τ_c/2τ)(3 − 4e^(−τ/τ_c) + e^(−2τ/τ_c))].
+    """
+    tau = np.asarray(tau, dtype=float)
+    x = tau / tau_c
+    with np.errstate(all="ignore"):
+        cont = np.where(x < 1e-3, x**2 / 3 - x**3 / 4,
+                        1 - (3 - 4 * np.exp(-x) + np.exp(-2 * x)) / (2 * np.maximum(x, 1e-300)))
+        out = 2 * sigma**2 * tau_c / tau * cont
+        if fs is not None:
+            m = tau * fs
+            u = -math.expm1(-1.0 / (fs * tau_c))
+            phi = 1.0 - u
+            e = -np.expm1(-m / (fs * tau_c))
+            disc = sigma**2 / m**2 * (m + (2 * phi * (m * u - e) - phi * e**2) / u**2)
+            out = np.where(m * u >= 1e-2, disc, out)
+    return np.maximum(out, 0.0)
+
+
+def sinusoid_avar(tau, amplitude: float, frequency: float) -> np.ndarray:
+    """Allan variance A² sin⁴(πf₀τ)/(πf₀τ)² of a sinusoid of amplitude ``amplitude`` [x] at ``frequency`` [Hz]."""
+    u = np.pi * frequency * np.asarray(tau, dtype=float)
+    return amplitude**2 * np.sin(u) ** 4 / u**2
+
+
+def _extra_avar(e: dict, tau) -> np.ndarray:
+    if e["kind"] == "gauss_markov":
+        return gauss_markov_avar(tau, e["sigma"], e["tau_c"], e.get("fs"))
+    return sinusoid_avar(tau, e["amplitude"], e["frequency"])
+
+
+# ---- the log-space fit
+
+
+@dataclass
+class _Fit:
+    """One weighted log-space fit on one window (internal)."""
+
+    p: np.ndarray          # log parameters: ln c_j (5), then per extra process two logs
+    q: float               # Σ r²
+    r: np.ndarray          # standardised residuals
+    jac: np.ndarray        # d r / d p
+    parts: np.ndarray      # σ² of each process at the window's τ (n × (5 + extras))
+    kinds: tuple
+    dof: float = float("nan")
+    scale: float = 1.0     # Satterthwaite scale c of q ≈ c χ²_dof
+    p_value: float = float("nan")
+    r_max: float = float("nan")  # largest |r| a correct model gives with probability 1 − ADEQUATE_P
+    passed: bool = False
+
+
+def _smoothed_alpha(res) -> np.ndarray:
+    """Noise exponents with isolated identification glitches removed (running median over 9 τ)."""
+    a = np.asarray(res.alpha, dtype=float)
+    pad = np.pad(a, 4, mode="edge")
+    return np.median(np.lib.stride_tricks.sliding_window_view(pad, 9), axis=1).round().astype(np.int64)
+
+
+def _fit_edf(res) -> np.ndarray:
+    """EDF per τ for the fit: SP 1065 Table 5 on the smoothed noise exponents (overlapping estimator)."""
+    if not res.overlapping:
+        return np.asarray(res.edf, float)
+    return edf_overlapping(_smoothed_alpha(res), res.m, res.n_samples)
+
+
+def _ln_chi2_stats(edf):
+    """Mean and standard deviation of ln(χ²_ν/ν), ν = ``edf`` (digamma/trigamma)."""
+    h = np.asarray(edf, float) / 2.0
+    return scipy.special.digamma(h) - np.log(h), np.sqrt(scipy.special.polygamma(1, h))
+
+
+def _process_parts(p, kinds, t, fs):
+    """σ² of every process (columns) at τ = ``t`` for log parameters ``p``."""
+    cols = [_design(t) * np.exp(p[:5])]
+    k = 5
+    for kind in kinds:
+        a, b = math.exp(p[k]), math.exp(p[k + 1])
+        if kind == "gauss_markov":
+            cols.append(gauss_markov_avar(t, math.sqrt(a), b, fs)[:, None])
+        else:
+            cols.append(sinusoid_avar(t, math.sqrt(a), b)[:, None])
+        k += 2
+    return np.concatenate(cols, axis=1)
+
+
+def _solve(t, ly, sd, fs, kinds, p0, lo, hi, fixed=()):
+    """Minimise Σ((ln σ̂² − ln σ²_model)/sd)² over the log parameters, some held at their lower bound."""
+    free = np.ones(len(p0), bool)
+    free[list(fixed)] = False
+    p_fix = np.where(free, p0, lo)
+
+    def resid(pf):
+        p = p_fix.copy()
+        p[free] = pf
+        return (ly - np.log(np.maximum(_process_parts(p, kinds, t, fs).sum(axis=1), 1e-300))) / sd
+
+    x0 = np.clip(p0[free], lo[free] + 1e-9, hi[free] - 1e-9)
+    sol = scipy.optimize.least_squares(resid, x0, bounds=(lo[free], hi[free]), method="trf", x_scale=1.0,
+                                       max_nfev=400 * len(x0))
+    p = p_fix.copy()
+    p[free] = sol.x
+    jac = np.zeros((len(t), len(p0)))
+    jac[:, free] = sol.jac
+    return _Fit(p=p, q=float(sol.fun @ sol.fun), r=sol.fun, jac=jac, parts=_process_parts(p, kinds, t, fs),
+                kinds=tuple(kinds))
+
+
+def _limits(t, y, kinds, fs, t_all):
+    """Bounds of the log parameters: each coefficient from 'negligible everywhere' to '10× the data'."""
+    g = _design(t)
+    cmax = np.min(y[:, None] / g, axis=0)
+    lo = list(np.log(cmax * 1e-10))
+    hi = list(np.log(np.max(y[:, None] / g, axis=0) * 10))
+    for kind in kinds:
+        if kind == "gauss_markov":
+            lo += [math.log(y.min() * 1e-8), math.log(t.min() / 20)]
+            hi += [math.log(y.max() * 1e4), math.log(t_all.max() * 10)]
+        else:
+            lo += [math.log(y.min() * 1e-8), math.log(0.1 / t.max())]
+            hi += [math.log(y.max() * 1e2), math.log(min(0.5 * fs, 2.0 / t.min()))]
+    return np.array(lo), np.array(hi)
+
+
+def _add_extra(fit, kind, t, y, fs):
+    """Initial log parameters of one more process, placed at the largest positive residual."""
+    model = fit.parts.sum(axis=1)
+    k = int(np.argmax(fit.r))
+    excess = max(y[k] - model[k], 0.2 * y[k])
+    if kind == "gauss_markov":
+        tau_c = t[k] / 1.89
+        unit = gauss_markov_avar(t[k], 1.0, tau_c)
+        return [math.log(excess / unit), math.log(tau_c)]
+    return [math.log(excess / 0.525), math.log(0.371 / t[k])]
+
+
+def _fit_window(res, sel, extra_terms, fs):
+    """Fit the five terms (and the extra processes, added one at a time) on the τ selected by ``sel``."""
+    t = res.tau[sel]
+    y = res.adev[sel] ** 2
+    bias, sd = _ln_chi2_stats(_fit_edf(res)[sel])
+    ly = np.log(y) - bias
+    lo, hi = _limits(t, y, (), fs, res.tau)
+    cmax = np.min(y[:, None] / _design(t), axis=0)
+    best = None
+    for frac in (0.3, 0.03):
+        f = _solve(t, ly, sd, fs, (), np.log(cmax * frac), lo, hi)
+        best = f if best is None or f.q < best.q else best
+    for n_kind in range(len(extra_terms)):
+        kinds = tuple(extra_terms[:n_kind + 1])
+        lo, hi = _limits(t, y, kinds, fs, res.tau)
+        p0 = np.concatenate([best.p, _add_extra(best, kinds[-1], t, y, fs)])
+        best = _solve(t, ly, sd, fs, kinds, np.clip(p0, lo, hi), lo, hi)
+    _goodness(best, t, _smoothed_alpha(res)[sel])
+    return best, (t, ly, sd, lo, hi)
+
+
+def _goodness(fit, t, alpha):
+    """Effective dof (Satterthwaite with the ADEV-point correlation), scale and p-value of ``fit.q``."""
+    R = _correlation(t, alpha)
+    n = len(t)
+    tr1, tr2 = float(np.trace(R)), float(np.sum(R * R))
+    k = len(fit.p)
+    fit.scale = tr2 / tr1
+    fit.dof = max(1.0, tr1**2 / tr2 * (n - k) / n)
+    fit.p_value = float(scipy.stats.chi2.sf(fit.q / fit.scale, fit.dof))
+    fit.r_max = float(scipy.stats.norm.isf(ADEQUATE_P / (2 * n)))
+    fit.passed = bool(fit.p_value >= ADEQUATE_P and np.max(np.abs(fit.r)) <= fit.r_max)
+
+
+def _birge(fit) -> float:
+    return max(1.0, fit.q / fit.scale / fit.dof)
+
+
+def _log_cov(fit, t, alpha):
+    """Sandwich covariance of the log parameters with the ADEV-point correlation, times the Birge factor."""
+    J = fit.jac
+    M = np.linalg.pinv(J.T @ J)
+    return M @ J.T @ _correlation(t, alpha) @ J @ M * _birge(fit)
+
+
+def upper_limit(adev: AllanDeviation, *, axis: int = 0, tau_min: float | None = None) -> np.ndarray:
+    """The data's upper confidence limit per τ, at a family-wise one-sided level of :data:`UPPER_LEVEL`.
+
+    A line (a term of a fit, or a bound) is "below the data" when it stays under this curve at every τ. Over a
+    whole curve a per-point 97.7 % limit would be crossed somewhere by the true curve itself most of the time, so
+    the per-point level is 1 − 0.023/n_eff, n_eff = tr(R)²/tr(R²) the number of independent pieces of the
+    correlated ADEV points from ``tau_min`` on (Bonferroni over n_eff). The EDF come from the noise exponents
+    after a running median over 9 τ, so that one mis-identified point does not make its interval too narrow.
+
+    Parameters
+    ----------
+    adev : AllanDeviation
+        Result of :func:`allan_deviation`.
+    axis : int
+        Column.
+    tau_min : float, optional
+        First τ [s] of the stretch the limit is used on (default: the whole curve).
+
+    Returns
+    -------
+    ndarray
+        Upper limit per τ of ``adev.tau`` [units of x].
+    """
+    res = adev.column(axis)
+    use = res.tau >= (res.tau[0] if tau_min is None else tau_min * (1 - 1e-9))
+    alpha = _smoothed_alpha(res)
+    R = _correlation(res.tau[use], alpha[use]) if use.any() else np.eye(1)
+    n_eff = max(1.0, float(np.trace(R)) ** 2 / float(np.sum(R * R)))
+    tail = (1 - UPPER_LEVEL) / n_eff
+    edf = _fit_edf(res)
+    return res.adev * np.sqrt(edf / scipy.stats.chi2.ppf(tail, edf))
+
+
+def _upper_limit(res, tau_min=None):
+    return upper_limit(res, tau_min=tau_min)
+
+
+def _model_free_bounds(tau, hi) -> np.ndarray:
+    """Largest value of each term whose line stays below ``hi`` at every τ given (Q, N, B, K, R)."""
+    return np.array([np.min(hi * tau / math.sqrt(3)), np.min(hi * np.sqrt(tau)), np.min(hi / BI_FACTOR),
+                     np.min(hi * np.sqrt(3 / tau)), np.min(hi * math.sqrt(2) / tau)])
+
+
+def _dominance(parts, t, j):
+    """τ range where process ``j`` supplies ≥ half the model σ², and its extent as a ratio."""
+    share = parts[:, j] / np.maximum(parts.sum(axis=1), 1e-300)
+    dom = share >= 0.5
+    if not dom.any():
+        return _NAN2, 1.0
+    rng = (float(t[dom].min()), float(t[dom].max()))
+    return rng, rng[1] / rng[0]
+
+
+def _is_resolved(j, fit, window_data, res, upper, fs):
+    """The resolution rule: needed (Δχ²), dominant over ≥ 2× in τ, line below the data's upper limit."""
+    t, ly, sd, lo, hi = window_data
+    _, extent = _dominance(fit.parts, t, j)
+    if extent < RESOLVE_TAU_FACTOR:
+        return False
+    longer = res.tau >= t[0]
+    line = _design(res.tau[longer])[:, j] * math.exp(fit.p[j])
+    if np.any(np.sqrt(line) > upper[longer]):
+        return False
+    dropped = _solve(t, ly, sd, fs, fit.kinds, fit.p, lo, hi, fixed=(j,))
+    return (dropped.q - fit.q) / (fit.scale * _birge(fit)) > RESOLVE_DELTA_CHI2
+
+
+def _floor(res, confidence):
+    """ADEV minimum over τ ≤ T/10 with its interval, and the plateau flag."""
+    T = res.n_samples / res.fs
+    ok = np.flatnonzero(res.tau <= T / FLOOR_RATIO)
+    if not len(ok):
+        ok = np.arange(len(res.tau))
+    k = int(ok[np.argmin(res.adev[ok])])
+    lo, hi = chi2_interval(res.adev[k], res.edf[k], confidence)
+    floor = NoiseTerm(float(res.adev[k]), float(lo), float(hi), (float(res.tau[k]),) * 2, True,
+                      float(_upper_limit(res)[k]))
+    lt, la = np.log10(res.tau), np.log10(res.adev)
+    slope = np.array([np.polyfit(lt[w], la[w], 1)[0] if w.sum() >= 3 else np.nan
+                      for w in (np.abs(lt - x) <= 0.1 for x in lt)])
+    flat = np.abs(slope) < PLATEAU_SLOPE
+    a = b = k
+    while a > 0 and flat[a - 1]:
+        a -= 1
+    while b < len(flat) - 1 and flat[b + 1]:
+        b += 1
+    plateau = bool(flat[k] and lt[b] - lt[a] >= PLATEAU_DECADES)
+    return floor, plateau
+
+
+def _window_candidates(res, tau_min, tau_max, n_par):
+    """Windows (boolean masks) to try: the given one, or each start of :data:`TAU_MIN_SAMPLES` to ``tau_max``."""
+    T = res.n_samples / res.fs
+    top = T / STOP_RATIO * (1 + 1e-9) if tau_max is None else float(tau_max)
+    starts = [float(tau_min)] if tau_min is not None else [s / res.fs for s in TAU_MIN_SAMPLES]
+    out = []
+    for s in starts:
+        sel = (res.tau >= s * (1 - 1e-9)) & (res.tau <= top)
+        if sel.sum() >= n_par + 4:
+            out.append(sel)
+    if not out:
+        raise ValueError(f"fewer than {n_par + 4} τ of the Allan deviation fall in the fit window "
+                         f"[{starts[0]:.4g}, {top:.4g}] s: the record is too short for this fit "
+                         f"({res.n_samples} samples)")
+    return out
+
+
+def fit_noise_terms(adev: AllanDeviation, *, axis: int = 0, tau_min: float | None = None,
+                    tau_max: float | None = None, extra_terms=(), confidence: float | None = None) -> NoiseTerms:
+    """Fit the five IEEE Std 952 terms (and optional extra processes) to an Allan deviation, honestly.
+
+    The steps:
+
+    1. **Window.** τ_max = T/4 (or ``tau_max``); τ_min is ``tau_min`` or, by default, the smallest of
+       :data:`TAU_MIN_SAMPLES`/fs whose fit passes the goodness-of-fit test (the on-chip averaging filter and
+       vibration lines of a real part make the first samples non-white; there the intervals are 0.1 % wide and a
+       few-percent shape mismatch would dominate the fit). If none passes, the largest window that could be
+       fitted is used and the fit is flagged ``adequate = False``.
+    2. **Fit in log space.** Minimise Σ[(ln σ̂² − b − ln σ²_model)/s]² with s² = ψ₁(ν/2) and b = ψ(ν/2) − ln(ν/2)
+       the variance and mean of ln(χ²_ν/ν) (ν = the EDF of each point), over the logarithms of the coefficients
+       (positive by construction). Overshoot and undershoot cost the same.
+    3. **Goodness of fit.** q = Σ r²; an effective dof from the correlation of neighbouring overlapping ADEV
+       points (Satterthwaite, minus the parameters); p-value; ``adequate`` = p ≥ :data:`ADEQUATE_P` and no
+       standardised residual beyond the n-point Bonferroni limit at the same level (|r| ≤ Φ⁻¹(1 − 0.01/2n),
+       ≈ 3.9 for 100 points): the correlated curve carries few independent pieces of information, so a
+       localised misfit at one end (the on-chip filter's roll-off) barely moves the p-value.
+    4. **Intervals.** Sandwich covariance of the log coefficients with that correlation, times the Birge factor
+       max(1, χ²/dof), plus (automatic window) the scatter of the term over the windows that pass, in quadrature;
+       asymmetric and never negative.
+    5. **Resolution.** A term is resolved only if dropping it raises the misfit-scaled χ² by more than
+       :data:`RESOLVE_DELTA_CHI2`, it supplies ≥ half the model σ² over at least a factor 2 in τ, and its own line
+       stays below the data's upper limit (:func:`upper_limit`, 97.7 % family-wise) at every τ from τ_min on. Otherwise ``value`` is NaN and the
+       model-free ``bound`` is quoted: Q ≤ min σ_hi·τ/√3, N ≤ min σ_hi·√τ, B ≤ min σ_hi/0.664,
+       K ≤ min σ_hi·√(3/τ), R ≤ min σ_hi·√2/τ.
+    6. **Floor.** The ADEV minimum over τ ≤ T/10 with its interval, floor/0.664 and a plateau flag.
+
+    ``extra_terms`` adds, in order, first-order Gauss–Markov processes (exact AR(1) Allan variance,
+    :func:`gauss_markov_avar`) and sinusoids (:func:`sinusoid_avar`), e.g. ``("gauss_markov", "sinusoid")`` or
+    ``("gauss_markov",) * 3``, for data the five terms cannot describe; each is initialised at the largest
+    positive residual of the fit before it.
 
     Parameters
     ----------
@@ -719,76 +1102,78 @@ def fit_noise_terms(adev: AllanDeviation, *, axis: int = 0, tau_min: float | Non
     axis : int
         Column of a multi-column result to fit.
     tau_min, tau_max : float, optional
-        τ window [s] of the fit (default: every τ).
+        τ window [s] of the fit (default: automatic τ_min, τ_max = T/4).
+    extra_terms : sequence of str
+        Extra processes, each one of :data:`EXTRA_KINDS`.
     confidence : float, optional
         Level of the term intervals (default: the level of ``adev``'s intervals, 68.27 %).
 
     Returns
     -------
     NoiseTerms
+
+    Raises
+    ------
+    TypeError
+        ``adev`` is not an :class:`AllanDeviation`.
+    ValueError
+        Unknown extra term, a confidence outside (0, 1), or too few τ in the window.
     """
     if not isinstance(adev, AllanDeviation):
         raise TypeError("fit_noise_terms expects an AllanDeviation (from allan_deviation)")
+    extra_terms = (extra_terms,) if isinstance(extra_terms, str) else tuple(extra_terms)
+    bad = [e for e in extra_terms if e not in EXTRA_KINDS]
+    if bad:
+        raise ValueError(f"extra_terms {bad}: each must be one of {EXTRA_KINDS}")
     res = adev.column(axis)
     conf = res.confidence if confidence is None else float(confidence)
     if not 0 < conf < 1:
         raise ValueError(f"confidence must be in (0, 1), got {conf}")
+    fs = float(res.fs)
+    fits = [(sel,) + _fit_window(res, sel, extra_terms, fs)
+            for sel in _window_candidates(res, tau_min, tau_max, 5 + 2 * len(extra_terms))]
+    passing = [f for f in fits if f[1].passed]
+    sel, fit, wdata = passing[0] if passing else fits[-1]
+    return _assemble(res, sel, fit, wdata, passing, conf, extra_terms)
+
+
+def _assemble(res, sel, fit, wdata, passing, conf, extra_terms) -> NoiseTerms:
+    """Intervals, resolution, floor and goodness of fit of the chosen window's fit, as :class:`NoiseTerms`."""
+    t = wdata[0]
+    fs = float(res.fs)
     z = scipy.stats.norm.ppf(0.5 + conf / 2)
-    tau = res.tau
-    sel = np.ones(len(tau), bool)
-    if tau_min is not None:
-        sel &= tau >= tau_min
-    if tau_max is not None:
-        sel &= tau <= tau_max
-    if sel.sum() < 5:
-        raise ValueError(f"only {int(sel.sum())} τ in the fit window: at least 5 are needed")
-    t = tau[sel]
-    y = res.adev[sel] ** 2
-    edf = res.edf[sel]
-    G = _design(t)
-    rel_sd = np.sqrt(2.0 / edf)
-    scale = np.sqrt((G**2).sum(axis=0))
-    Gs = G / scale
-    model = y.copy()
-    for _ in range(6):
-        sd = np.maximum(model, 1e-300) * rel_sd
-        cs, _ = scipy.optimize.nnls(Gs / sd[:, None], y / sd, maxiter=50 * G.shape[1])
-        new = Gs @ cs
-        if np.allclose(new, model, rtol=1e-6, atol=0):
-            break
-        model = np.maximum(new, 1e-3 * y)
-    c = cs / scale
-    sd = np.maximum(Gs @ cs, 1e-300) * rel_sd
-    Sigma = _correlation(t, res.alpha[sel]) * np.outer(sd, sd)
-    wts = 1.0 / sd**2
-
-    def sandwich(cols):
-        Ga = Gs[:, cols]
-        M = Ga.T @ (Ga * wts[:, None])
-        A = (np.linalg.pinv(M) @ (Ga * wts[:, None]).T) / scale[cols][:, None]
-        return A, A @ Sigma @ A.T
-
-    # standard errors from the fit with all five terms free: a term pinned at zero by the constraint would
-    # otherwise hide its trade-off with its neighbours (K against R at long τ, N against B)
-    A_all, cov = sandwich(np.arange(5))
-    c_unc = A_all @ y
-    se = np.sqrt(np.maximum(np.diag(cov), 0))
-    model_terms = G * c
-    share = model_terms / np.maximum(model_terms.sum(axis=1, keepdims=True), 1e-300)
+    cov = _log_cov(fit, t, _smoothed_alpha(res)[sel])
+    se = np.sqrt(np.maximum(np.diag(cov)[:5], 0.0))
+    for j in range(5):  # the scatter between windows that pass and measure the term is a systematic error
+        vals = [f[1].p[j] for f in passing if _dominance(f[1].parts, f[2][0], j)[1] >= RESOLVE_TAU_FACTOR]
+        if len(vals) > 1:
+            se[j] = math.sqrt(se[j] ** 2 + np.var(vals, ddof=1))
+    upper = _upper_limit(res, t[0])
+    longer = res.tau >= t[0]
+    bounds = _model_free_bounds(res.tau[longer], upper[longer])
     terms = {}
     for j, name in enumerate(TERMS):
-        dom = share[:, j] >= 0.5
-        rng = (float(t[dom].min()), float(t[dom].max())) if dom.any() else (float("nan"), float("nan"))
-        if c[j] > 0 and c[j] >= RESOLVE_SIGMAS * se[j]:
-            lo = math.sqrt(max(c[j] - z * se[j], 0.0))
-            hi = math.sqrt(c[j] + z * se[j])
-            terms[name] = NoiseTerm(math.sqrt(c[j]), lo, hi, rng, True)
+        rng, _ = _dominance(fit.parts, t, j)
+        if _is_resolved(j, fit, wdata, res, upper, fs):
+            v = math.exp(fit.p[j] / 2)
+            terms[name] = NoiseTerm(v, v * math.exp(-z * se[j] / 2), v * math.exp(z * se[j] / 2), rng, True,
+                                    float(bounds[j]))
         else:
-            top = max(c[j], c_unc[j], 0.0) + max(z, UPPER_BOUND_SIGMAS) * se[j]
-            terms[name] = NoiseTerm(float("nan"), 0.0, math.sqrt(top), rng, False)
-    k = int(np.argmin(res.adev))
-    return NoiseTerms(**terms, adev_min=float(res.adev[k]), tau_adev_min=float(res.tau[k]), coefficients=c,
-                      covariance=cov, tau_window=(float(t.min()), float(t.max())), confidence=conf)
+            terms[name] = NoiseTerm(float("nan"), 0.0, float(bounds[j]), rng, False, float(bounds[j]))
+    c = np.exp(fit.p[:5])
+    extra, k = [], 5
+    for kind in fit.kinds:
+        a, b = math.exp(fit.p[k] / 2), math.exp(fit.p[k + 1])
+        extra.append(dict(kind=kind, sigma=a, tau_c=b, fs=fs) if kind == "gauss_markov"
+                     else dict(kind=kind, amplitude=a, frequency=b))
+        k += 2
+    floor, plateau = _floor(res, conf)
+    return NoiseTerms(**terms, adev_min=floor.value, tau_adev_min=floor.tau_range[0], coefficients=c,
+                      covariance=cov[:5, :5] * np.outer(c, c), tau_window=(float(t.min()), float(t.max())),
+                      confidence=conf, chi2=fit.q / fit.scale, dof=fit.dof, p_value=fit.p_value,
+                      adequate=fit.passed, residuals=fit.r, residual_tau=t, floor=floor,
+                      floor_ieee=floor.value / BI_FACTOR, plateau=plateau, extra=tuple(extra),
+                      extra_terms=tuple(extra_terms))
 
 
 # --------------------------------------------------------------------------------------------- logs, tables

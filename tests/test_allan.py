@@ -114,7 +114,7 @@ def test_white_noise_follows_n_over_sqrt_tau():
     assert fit.random_walk.resolved
     assert fit.random_walk.low <= n_dens <= fit.random_walk.high
     assert abs(fit.random_walk.value / n_dens - 1) < 0.01
-    assert fit.random_walk.high / fit.random_walk.low < 1.02
+    assert fit.random_walk.high / fit.random_walk.low < 1.04  # 99.7 %, with the scatter between passing windows
 
 
 def test_sinusoid_closed_form():
@@ -229,7 +229,9 @@ def test_fit_intervals_are_honest(five_term_fits):
     hits = [getattr(f68, k).low <= v <= getattr(f68, k).high for f68, _ in five_term_fits for k, v in TRUTH.items()]
     assert 0.45 <= np.mean(hits) <= 1.0
     widths = [getattr(f68, "random_walk").high / getattr(f68, "random_walk").low - 1 for f68, _ in five_term_fits]
-    assert max(widths) < 0.05  # N is pinned down to a few per cent, not a vacuous interval
+    # N is pinned down to a few per cent, not a vacuous interval (wider than the old fit by the scatter between
+    # the windows that pass, on purpose: issue 13)
+    assert max(widths) < 0.10
 
 
 def test_fit_unresolved_term_is_nan_or_bound():
