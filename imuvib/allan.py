@@ -1191,6 +1191,8 @@ DISPLAY_UNITS = {
 _SHORT = {"quantization": "Q", "random_walk": "N", "bias_instability": "B", "rate_random_walk": "K",
           "rate_ramp": "R"}
 _AXES = ("gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z")
+#: Fewest samples per axis :func:`analyse_log` accepts (a few clusters at the longest τ of a useful fit).
+MIN_LOG_SAMPLES = 256
 
 
 @dataclass(frozen=True)
@@ -1206,18 +1208,71 @@ class NoiseAnalysis:
     duration: float
 
 
-def analyse_log(log, taus=None, **fit_kw) -> NoiseAnalysis:
-    """Allan deviation (all six axes at once, default grid) and :func:`fit_noise_terms` for each axis of a log."""
-    axes = [a for a in _AXES if a in getattr(log, "columns", ())]
+def _log_axes(log) -> tuple[list, float]:
+    """Inertial columns and sample rate of a log, with clear errors naming the column."""
+    import pandas as pd
+
+    from .io import LogFormatError
+
+    if not isinstance(log, pd.DataFrame):
+        raise TypeError(f"expected a log (pandas.DataFrame from imuvib.io.load_log), got {type(log).__name__}")
+    axes = [a for a in _AXES if a in log.columns]
     if not axes:
-        raise ValueError(f"log has none of the columns {', '.join(_AXES)}")
-    fs = float(log.attrs["fs"]) if "fs" in log.attrs else None
-    if fs is None:
-        raise ValueError("log.attrs has no 'fs' [Hz]")
+        raise LogFormatError(f"log has none of the columns {', '.join(_AXES)}")
+    if "fs" not in log.attrs:
+        raise LogFormatError("log.attrs has no 'fs' [Hz]")
+    fs = float(log.attrs["fs"])
+    if len(log) < MIN_LOG_SAMPLES:
+        raise LogFormatError(f"log has {len(log)} samples: the noise fit needs at least {MIN_LOG_SAMPLES} (a few "
+                             "clusters at the longest averaging time); record a longer static log")
+    for a in axes:
+        x = log[a].to_numpy(dtype=float)
+        bad = ~np.isfinite(x)
+        if bad.any():
+            raise LogFormatError(f"column {a!r} has {int(bad.sum())} NaN/inf value(s), first at row "
+                                 f"{int(np.argmax(bad))}: the Allan deviation needs gap-free data")
+        if np.ptp(x) == 0:
+            raise LogFormatError(f"column {a!r} is constant ({x[0]:g}): no noise to analyse (sensor not running, "
+                                 "or a column of zeros)")
+    return axes, fs
+
+
+def analyse_log(log, taus=None, **fit_kw) -> NoiseAnalysis:
+    """Allan deviation (all inertial axes at once) and :func:`fit_noise_terms` for each axis of a log.
+
+    Parameters
+    ----------
+    log : pandas.DataFrame
+        A static log (:func:`imuvib.io.load_log`), SI units, ``attrs["fs"]`` [Hz].
+    taus : optional
+        τ grid, see :func:`allan_deviation`.
+    **fit_kw
+        Passed to :func:`fit_noise_terms` (``tau_min``, ``tau_max``, ``extra_terms``, ``confidence``).
+
+    Returns
+    -------
+    NoiseAnalysis
+
+    Raises
+    ------
+    TypeError
+        ``log`` is not a DataFrame.
+    imuvib.io.LogFormatError
+        No inertial column, no ``fs``, too few samples, NaN/inf or a constant column (named).
+    """
+    axes, fs = _log_axes(log)
     res = allan_deviation(log[axes].to_numpy(dtype=float), fs, taus)
     cols = {a: res.column(j) for j, a in enumerate(axes)}
     terms = {a: fit_noise_terms(r, **fit_kw) for a, r in cols.items()}
     return NoiseAnalysis(adev=cols, terms=terms, fs=fs, duration=len(log) / fs)
+
+
+def _analysis(log, analysis):
+    if analysis is not None:
+        return analysis
+    if isinstance(log, NoiseAnalysis):
+        return log
+    return analyse_log(log)
 
 
 def to_display(axis: str, term: str, value):
@@ -1228,17 +1283,32 @@ def to_display(axis: str, term: str, value):
 
 
 def noise_table(log, *, analysis: NoiseAnalysis | None = None):
-    """One row per axis: the five terms with their intervals in the thesis's display units.
+    """One row per axis: the five terms, the floor and the goodness of fit, in the thesis's display units.
 
     Accelerometers: Q [m/s], N [m/s/√h], B [m/s/h], K [m/s/h/√h], R [m/s/h²]; gyroscopes: Q [°], N [°/√h],
     B [°/h], K [°/h/√h], R [°/h²] (column ``units`` lists them). Each term ``X`` has columns ``X``, ``X low``,
-    ``X high``; an unresolved term has ``X`` = NaN and only its upper bound ``X high``. Bias instability is also
-    given both ways from the ADEV minimum: ``B (ADEV min)`` (Analog Devices' datasheet convention, "in-run bias
-    stability") and ``B (min/0.664)`` (IEEE Std 952 / MathWorks), with ``τ at min [s]``.
+    ``X high`` and ``X bound``; an unresolved term has ``X`` = NaN, ``X low`` = 0 and ``X high`` = its model-free
+    bound. Bias instability is given from the floor (the ADEV minimum over τ ≤ T/10, never at the last τ of the
+    grid): ``floor``, ``floor low``, ``floor high``, ``τ floor [s]``, ``floor/0.664``, ``plateau``; the fitted
+    ``B`` only when resolved. ``B (ADEV min)``, ``B (min/0.664)``, ``τ at min [s]`` are the same floor under
+    their former names. The fit is described by ``window min [s]``, ``window max [s]``, ``chi2/dof``, ``p``
+    and ``adequate``.
+
+    Parameters
+    ----------
+    log : pandas.DataFrame or NoiseAnalysis
+        A static log, or an analysis already made.
+    analysis : NoiseAnalysis, optional
+        Reuse an analysis of ``log``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by axis.
     """
     import pandas as pd
 
-    an = analysis if analysis is not None else analyse_log(log)
+    an = _analysis(log, analysis)
     rows = []
     for axis, nt in an.terms.items():
         row = {"axis": axis}
@@ -1246,43 +1316,396 @@ def noise_table(log, *, analysis: NoiseAnalysis | None = None):
         for term in TERMS:
             t = getattr(nt, term)
             s = _SHORT[term]
-            (v, lo, hi), unit = to_display(axis, term, [t.value, t.low, t.high])
-            row[s], row[f"{s} low"], row[f"{s} high"] = float(v), float(lo), float(hi)
+            (v, lo, hi, bd), unit = to_display(axis, term, [t.value, t.low, t.high, t.bound])
+            row[s], row[f"{s} low"], row[f"{s} high"], row[f"{s} bound"] = float(v), float(lo), float(hi), float(bd)
             units.append(unit)
-        bmin, unit_b = to_display(axis, "bias_instability", nt.adev_min)
-        row["B (ADEV min)"] = float(bmin)
-        row["B (min/0.664)"] = float(bmin) / BI_FACTOR
-        row["τ at min [s]"] = nt.tau_adev_min
+        (fv, fl, fh), _ = to_display(axis, "bias_instability", [nt.floor.value, nt.floor.low, nt.floor.high])
+        row.update({"floor": float(fv), "floor low": float(fl), "floor high": float(fh),
+                    "τ floor [s]": nt.floor.tau_range[0], "floor/0.664": float(fv) / BI_FACTOR,
+                    "plateau": nt.plateau, "B (ADEV min)": float(fv), "B (min/0.664)": float(fv) / BI_FACTOR,
+                    "τ at min [s]": nt.floor.tau_range[0], "window min [s]": nt.window[0],
+                    "window max [s]": nt.window[1], "chi2/dof": nt.chi2 / nt.dof, "p": nt.p_value,
+                    "adequate": nt.adequate})
         row["units"] = ", ".join(f"{_SHORT[t]} [{u}]" for t, u in zip(TERMS, units))
         rows.append(row)
     return pd.DataFrame(rows).set_index("axis")
 
 
-def kalibr_yaml(log, *, analysis: NoiseAnalysis | None = None, rostopic: str = "/imu0") -> str:
-    """The Kalibr ``imu.yaml`` noise block, continuous-time, from a static log.
+# --------------------------------------------------------------------------------------------- exports
 
-    ``*_noise_density`` is the white-noise density N [rad/s/√Hz, m/s²/√Hz] (the −½ line at τ = 1 s) and
-    ``*_random_walk`` the bias random walk K [rad/s²/√Hz, m/s³/√Hz] (the +½ line at τ = 3 s); Kalibr discretises
-    them itself (σ_d = N·√fs, σ_bd = K/√fs). Each value is the worst of the three axes. When K is not resolved
-    the upper bound is written (and a comment says so): a filter tuned with it is conservative.
+#: Keys of each export format: (noise density gyro, acc; random walk gyro, acc; rate key).
+_FORMATS = {
+    "kalibr": ("gyroscope_noise_density", "accelerometer_noise_density", "gyroscope_random_walk",
+               "accelerometer_random_walk", "update_rate"),
+    "vins": ("gyr_n", "acc_n", "gyr_w", "acc_w", None),
+    "orbslam3": ("IMU.NoiseGyro", "IMU.NoiseAcc", "IMU.GyroWalk", "IMU.AccWalk", "IMU.Frequency"),
+}
+_EXPORT_UNITS = {("gyro", "random_walk"): "rad/s/sqrt(Hz)", ("acc", "random_walk"): "m/s^2/sqrt(Hz)",
+                 ("gyro", "rate_random_walk"): "rad/s^2/sqrt(Hz)", ("acc", "rate_random_walk"): "m/s^3/sqrt(Hz)"}
+
+
+def _pick_axis(an: NoiseAnalysis, kind: str, term: str, axis) -> str | None:
+    """The axis a value comes from: ``axis`` (0–2, "x"/"y"/"z" or a column name) or the worst (largest quoted)."""
+    axes = [a for a in an.terms if a.startswith(kind)]
+    if not axes:
+        return None
+    if axis is not None:
+        suffix = {0: "x", 1: "y", 2: "z"}.get(axis, str(axis).split("_")[-1])
+        name = f"{kind}_{suffix}"
+        if name not in an.terms:
+            raise ValueError(f"axis={axis!r}: the log has no column {name!r} (has {', '.join(an.terms)})")
+        return name
+    return max(axes, key=lambda a: getattr(an.terms[a], term).quoted)
+
+
+def _export_value(an, kind, term, axis, inflight):
+    """(value, comment) of one exported quantity."""
+    a = _pick_axis(an, kind, term, axis)
+    nt = an.terms[a]
+    t = getattr(nt, term)
+    how = "fitted" if t.resolved else "upper bound (not resolved by this log)"
+    if not nt.adequate:
+        how += f"; fit not adequate (p = {nt.p_value:.2g})"
+    v = t.quoted
+    if inflight is not None and term == "random_walk":
+        f = float(inflight.loc[a, "factor"])
+        v *= f
+        how += f"; x {f:.3g} in-flight factor (imuvib.allan.inflight_noise)"
+    pick = "chosen axis" if axis is not None else "worst axis"
+    return v, f"{_EXPORT_UNITS[(kind, term)]}, continuous-time; {a} ({pick}); {how}"
+
+
+def noise_model(log_or_terms, *, format: str, axis=None, inflight=None, rostopic: str = "/imu0") -> str:
+    """The noise parameters as the text a VIO/calibration tool reads (YAML).
+
+    Every value is continuous-time (a white-noise density N [rad/s/√Hz, m/s²/√Hz] and a bias random walk
+    K [rad/s²/√Hz, m/s³/√Hz]; the tool discretises them itself: σ_d = N·√fs, σ_bd = K/√fs) and carries a comment
+    with its unit, the axis it came from and whether it is fitted or a bound. Formats:
+
+    * ``"kalibr"`` — Kalibr ``imu.yaml`` (also read by OpenVINS): ``*_noise_density``, ``*_random_walk``,
+      ``update_rate``, ``rostopic``;
+    * ``"vins"`` — VINS-Mono / VINS-Fusion ``acc_n gyr_n acc_w gyr_w`` (paste into the config; its OpenCV
+      ``%YAML:1.0`` header is left out);
+    * ``"orbslam3"`` — ORB-SLAM3 ``IMU.NoiseGyro IMU.NoiseAcc IMU.GyroWalk IMU.AccWalk IMU.Frequency``.
+
+    Parameters
+    ----------
+    log_or_terms : pandas.DataFrame or NoiseAnalysis
+        A static log, or its :func:`analyse_log` result.
+    format : str
+        One of ``"kalibr"``, ``"vins"``, ``"orbslam3"``.
+    axis : int or str, optional
+        0/1/2, "x"/"y"/"z": take every value from that axis (default: the worst axis of each quantity).
+    inflight : pandas.DataFrame, optional
+        :func:`inflight_noise` result: multiply the noise densities by its ``factor`` per axis.
+    rostopic : str
+        Kalibr's ``rostopic``.
+
+    Returns
+    -------
+    str
+        YAML text.
+
+    Raises
+    ------
+    ValueError
+        Unknown format or axis.
     """
-    an = analysis if analysis is not None else analyse_log(log)
-    lines = ["# IMU noise model (Kalibr imu.yaml), continuous time, from imuvib.allan (worst axis of three)"]
-    for kind, key, units in (("acc", "accelerometer", ("m/s^2/sqrt(Hz)", "m/s^3/sqrt(Hz)")),
-                             ("gyro", "gyroscope", ("rad/s/sqrt(Hz)", "rad/s^2/sqrt(Hz)"))):
-        axes = [a for a in an.terms if a.startswith(kind)]
-        if not axes:
+    if format not in _FORMATS:
+        raise ValueError(f"format={format!r}: expected one of {', '.join(_FORMATS)}")
+    an = _analysis(log_or_terms, None)
+    keys = _FORMATS[format]
+    lines = [f"# IMU noise model for {format}, from imuvib.allan (static log, {an.duration / 3600:.2f} h at "
+             f"{an.fs:g} Hz)"]
+    for key, kind, term in ((keys[0], "gyro", "random_walk"), (keys[1], "acc", "random_walk"),
+                            (keys[2], "gyro", "rate_random_walk"), (keys[3], "acc", "rate_random_walk")):
+        if not any(a.startswith(kind) for a in an.terms):
             continue
-        nd = [an.terms[a].random_walk for a in axes]
-        rw = [an.terms[a].rate_random_walk for a in axes]
-        n_val = max(t.value if t.resolved else t.high for t in nd)
-        k_val = max(t.value if t.resolved else t.high for t in rw)
-        k_note = "" if all(t.resolved for t in rw) else " (upper bound: not resolved by this log)"
-        lines.append(f"{key}_noise_density: {n_val:.6e}  # {units[0]}")
-        lines.append(f"{key}_random_walk: {k_val:.6e}  # {units[1]}{k_note}")
-    lines.append(f"rostopic: {rostopic}")
-    lines.append(f"update_rate: {an.fs:.6g}  # Hz")
+        v, note = _export_value(an, kind, term, axis, inflight)
+        lines.append(f"{key}: {v:.6e}  # {note}")
+    if keys[4]:
+        lines.append(f"{keys[4]}: {an.fs:.6g}  # Hz, the IMU's sample rate")
+    if format == "kalibr":
+        lines.append(f"rostopic: {rostopic}")
     return "\n".join(lines) + "\n"
+
+
+def kalibr_yaml(log, *, analysis: NoiseAnalysis | None = None, rostopic: str = "/imu0") -> str:
+    """The Kalibr ``imu.yaml`` noise block (continuous time, worst axis): ``noise_model(..., format="kalibr")``.
+
+    A key is marked "upper bound" only when the value written is one (the worst axis's term is not resolved).
+    """
+    return noise_model(_analysis(log, analysis), format="kalibr", rostopic=rostopic)
+
+
+# --------------------------------------------------------------------------------------------- planner
+
+
+def _required_edf(rel_error: float, confidence: float) -> float:
+    """EDF ν at which the χ² interval of σ at ``confidence`` spans ±``rel_error`` (the wider side)."""
+    def width(nu):
+        lo, hi = chi2_interval(1.0, nu, confidence)
+        return max(hi - 1.0, 1.0 - lo) - rel_error
+    hi = 10.0
+    while width(hi) > 0:
+        hi *= 4
+    return float(scipy.optimize.brentq(width, 0.5, hi, xtol=1e-6, rtol=1e-9))
+
+
+def _term_values(terms) -> dict:
+    if isinstance(terms, NoiseTerms):
+        return {name: (t.value if t.resolved else t.bound) for name, t in terms}
+    if isinstance(terms, dict):
+        bad = [k for k in terms if k not in TERMS]
+        if bad:
+            raise ValueError(f"unknown term(s) {bad}: expected names among {TERMS}")
+        vals = {k: float(v) for k, v in terms.items()}
+        if any(not math.isfinite(v) or v < 0 for v in vals.values()):
+            raise ValueError(f"term values must be finite and ≥ 0 (SI units), got {vals}")
+        return vals
+    raise TypeError(f"terms must be a NoiseTerms or a dict of SI values, got {type(terms).__name__}")
+
+
+def required_duration(terms, *, fs: float, rel_error: float = 0.25, confidence: float = 0.68):
+    """How long a static log sampled at ``fs`` must be to estimate each term to ±``rel_error``.
+
+    For each of ``random_walk``, ``bias_instability``, ``rate_random_walk`` and ``rate_ramp``: over the τ where
+    that term supplies at least half of the model σ² (from the given values), the shortest record T whose
+    overlapping-ADEV point at that τ has enough degrees of freedom (NIST SP 1065 Table 5 EDF for the term's noise
+    type, with τ ≤ T/4) for a χ² interval of ±``rel_error`` at ``confidence``. ``inf`` where the term never
+    dominates (or has no value). An unresolved term of a :class:`NoiseTerms` is planned with its bound, so its
+    duration is a lower limit.
+
+    Parameters
+    ----------
+    terms : NoiseTerms or dict
+        Fitted terms, or SI values by term name (e.g. datasheet values; missing terms are 0).
+    fs : float
+        Sample rate of the planned log [Hz].
+    rel_error : float
+        Wanted fractional half-width of the interval on σ at that τ.
+    confidence : float
+        Level of the interval.
+
+    Returns
+    -------
+    pandas.Series
+        Duration [s] per term name.
+
+    Raises
+    ------
+    TypeError, ValueError
+        Wrong ``terms``; ``fs``, ``rel_error`` or ``confidence`` out of range.
+    """
+    import pandas as pd
+
+    vals = _term_values(terms)
+    fs = float(fs)
+    if not math.isfinite(fs) or fs <= 0:
+        raise ValueError(f"fs must be finite and positive [Hz], got {fs}")
+    if not 0 < rel_error < 1 or not 0 < confidence < 1:
+        raise ValueError(f"rel_error and confidence must be in (0, 1), got {rel_error}, {confidence}")
+    nu = _required_edf(rel_error, confidence)
+    tau = np.geomspace(1.0 / fs, 1e8, 400)
+    c = np.array([vals.get(k, 0.0) or 0.0 for k in TERMS]) ** 2
+    parts = _design(tau) * c
+    total = parts.sum(axis=1)
+    out = {}
+    for j, name in enumerate(TERMS[1:], start=1):
+        dom = np.flatnonzero((parts[:, j] >= 0.5 * total) & (c[j] > 0))
+        best = math.inf
+        for k in dom:
+            m = max(1.0, round(tau[k] * fs))
+            n_lo = max(STOP_RATIO * m, 3 * m + 3)
+            f = lambda n: edf_overlapping(TERM_ALPHA[name], m, n) - nu  # noqa: E731
+            if f(n_lo) >= 0:
+                n_req = n_lo
+            else:
+                n_hi = 2 * n_lo
+                while f(n_hi) < 0:
+                    n_hi *= 2
+                n_req = scipy.optimize.brentq(f, n_lo, n_hi, xtol=0.5)
+            best = min(best, n_req / fs)
+        out[name] = best
+    return pd.Series(out, name="duration [s]")
+
+
+# --------------------------------------------------------------------------------------------- several runs
+
+
+@dataclass(frozen=True)
+class RunComparison:
+    """Result of :func:`compare_runs` (display units of :data:`DISPLAY_UNITS`).
+
+    Attributes
+    ----------
+    per_run : pandas.DataFrame
+        One row per (run, axis): N, B (fitted, NaN if unresolved), floor, K and their half-widths.
+    spread : pandas.DataFrame
+        Per axis and term: mean over runs, between-run std, relative std, and χ²/dof of the runs against their own
+        intervals (≫ 1: the intervals understate the run-to-run spread).
+    halves : pandas.DataFrame
+        Per (run, axis) for runs given as logs: N and K (or its bound) of the first and second half, their ratio;
+        ``changed`` when the random walk differs by more than its combined interval (warm-up, non-stationarity).
+    """
+
+    per_run: object
+    spread: object
+    halves: object
+
+
+def _run_terms(res: AllanDeviation, axis_name: str) -> dict:
+    nt = fit_noise_terms(res)
+    row = {}
+    for term, s in (("random_walk", "N"), ("bias_instability", "B"), ("rate_random_walk", "K")):
+        t = getattr(nt, term)
+        (v, lo, hi, bd), _ = to_display(axis_name, term, [t.value, t.low, t.high, t.bound])
+        row[s], row[f"{s} ±"], row[f"{s} bound"] = float(v), float((hi - lo) / 2) if t.resolved else np.nan, float(bd)
+    (f, fl, fh), _ = to_display(axis_name, "bias_instability", [nt.floor.value, nt.floor.low, nt.floor.high])
+    row["floor"], row["floor ±"] = float(f), float((fh - fl) / 2)
+    row["adequate"] = nt.adequate
+    return row
+
+
+def compare_runs(results, *, names=None) -> RunComparison:
+    """Compare several static runs of one sensor: per-run terms, between-run spread, stationarity.
+
+    Parameters
+    ----------
+    results : sequence of pandas.DataFrame or AllanDeviation
+        Static logs, or Allan deviations (one or several columns; columns are named like the log's axes if
+        there are six, else ``col0``, ``col1``, ...). The half-split stationarity check needs logs.
+    names : sequence of str, optional
+        Run names (default ``run1``, ``run2``, ...).
+
+    Returns
+    -------
+    RunComparison
+
+    Raises
+    ------
+    ValueError
+        Fewer than two runs.
+    """
+    import pandas as pd
+
+    results = list(results)
+    if len(results) < 2:
+        raise ValueError(f"compare_runs needs at least two runs, got {len(results)}")
+    names = list(names) if names is not None else [f"run{i + 1}" for i in range(len(results))]
+    rows, halves = [], []
+    for name, item in zip(names, results):
+        if isinstance(item, AllanDeviation):
+            k = item.n_columns
+            labels = list(_AXES) if k == 6 else [f"col{j}" for j in range(k)]
+            cols = {lab: item.column(j) for j, lab in enumerate(labels)}
+        else:
+            axes, fs = _log_axes(item)
+            res = allan_deviation(item[axes].to_numpy(dtype=float), fs)
+            cols = {a: res.column(j) for j, a in enumerate(axes)}
+            n2 = len(item) // 2
+            first = analyse_log(item.iloc[:n2])
+            second = analyse_log(item.iloc[n2:])
+            for a in axes:
+                h = {"run": name, "axis": a}
+                for term, s in (("random_walk", "N"), ("rate_random_walk", "K")):
+                    t1, t2 = getattr(first.terms[a], term), getattr(second.terms[a], term)
+                    h[f"{s} first"] = float(to_display(a, term, t1.quoted)[0])
+                    h[f"{s} second"] = float(to_display(a, term, t2.quoted)[0])
+                    h[f"{s} ratio"] = h[f"{s} second"] / h[f"{s} first"]
+                t1, t2 = first.terms[a].random_walk, second.terms[a].random_walk
+                h["changed"] = bool(t1.resolved and t2.resolved and (t2.low > t1.high or t1.low > t2.high))
+                halves.append(h)
+        for a, r in cols.items():
+            rows.append({"run": name, "axis": a, **_run_terms(r, a if a in _AXES else "gyro_x")})
+    per_run = pd.DataFrame(rows).set_index(["run", "axis"])
+    spread = []
+    for a, g in per_run.groupby(level="axis", sort=False):
+        for s in ("N", "B", "floor"):
+            v, e = g[s].to_numpy(float), g[f"{s} ±"].to_numpy(float)
+            ok = np.isfinite(v) & np.isfinite(e) & (e > 0)
+            w = 1 / e[ok] ** 2
+            mean_w = float(np.sum(w * v[ok]) / np.sum(w)) if ok.sum() else np.nan
+            chi2 = float(np.sum(((v[ok] - mean_w) / e[ok]) ** 2) / (ok.sum() - 1)) if ok.sum() > 1 else np.nan
+            spread.append({"axis": a, "term": s, "runs": int(np.isfinite(v).sum()), "mean": float(np.nanmean(v)),
+                           "std": float(np.nanstd(v, ddof=1)) if np.isfinite(v).sum() > 1 else np.nan,
+                           "rel std": float(np.nanstd(v, ddof=1) / np.nanmean(v)) if np.isfinite(v).sum() > 1
+                           else np.nan, "chi2/dof": chi2})
+    halves_df = pd.DataFrame(halves).set_index(["run", "axis"]) if halves else pd.DataFrame()
+    return RunComparison(per_run=per_run, spread=pd.DataFrame(spread).set_index(["axis", "term"]), halves=halves_df)
+
+
+# --------------------------------------------------------------------------------------------- in flight
+
+#: Default band [Hz] of :func:`inflight_noise` as fractions of fs: above attitude motion, below the roll-off.
+INFLIGHT_BAND = (0.08, 0.2)
+#: Half-width [Hz] cut around every engine harmonic (and its aliases) when the log has an ``rpm`` column.
+INFLIGHT_LINE_HALF_WIDTH = 1.5
+
+
+def _broadband_density(x: np.ndarray, fs: float, band, rpm=None) -> float:
+    """White-noise density N [x/√Hz] = √(S/2) from the median of the one-sided Welch PSD S over ``band``,
+    without the bins near engine harmonics (median: robust to lines that remain)."""
+    from scipy import signal
+
+    nper = int(min(len(x), 2 ** round(math.log2(max(64, 4 * fs)))))
+    f, s = signal.welch(x - np.mean(x), fs=fs, nperseg=nper)
+    keep = (f >= band[0]) & (f <= band[1])
+    if rpm is not None and np.any(np.asarray(rpm) > 0):
+        f0 = np.asarray(rpm, float)
+        f0 = f0[f0 > 0] / 60.0
+        for h in range(1, 40):
+            for fr in np.unique(np.round(h * np.percentile(f0, [25, 50, 75]), 1)):
+                a = abs(((fr + fs / 2) % fs) - fs / 2)  # alias into [0, fs/2]
+                keep &= np.abs(f - a) > INFLIGHT_LINE_HALF_WIDTH
+    if keep.sum() < 5:
+        raise ValueError(f"fewer than 5 PSD bins in the band {band} Hz free of engine lines: give another band")
+    return math.sqrt(float(np.median(s[keep])) / 2)
+
+
+def inflight_noise(flight_log, static, *, band=None):
+    """Broadband noise density of a flight against the static one, per axis (for VIO configurations).
+
+    The flight's density is √(S/2) of the median Welch PSD over ``band`` (default 8–20 % of fs: above the
+    attitude motion, below the on-chip filter's roll-off), leaving out the engine harmonics and their aliases
+    when the log has an ``rpm`` column; the static one is measured the same way on a static log, or taken from a
+    :func:`noise_table` (its N, or its bound).
+
+    Parameters
+    ----------
+    flight_log : pandas.DataFrame
+        The user's flight (SI units, ``attrs["fs"]``).
+    static : pandas.DataFrame
+        A static log of the same sensor, or its :func:`noise_table`.
+    band : (float, float), optional
+        Frequency band [Hz].
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index axis; columns ``static_density``, ``flight_density`` (both [rad/s/√Hz] or [m/s²/√Hz]),
+        ``factor`` (flight / static), ``band [Hz]``.
+    """
+    import pandas as pd
+
+    axes, fs = _log_axes(flight_log)
+    band = tuple(band) if band is not None else (INFLIGHT_BAND[0] * fs, INFLIGHT_BAND[1] * fs)
+    rpm = flight_log["rpm"].to_numpy(float) if "rpm" in flight_log.columns else None
+    table = static if isinstance(static, pd.DataFrame) and "N" in static.columns else None
+    if table is None:
+        s_axes, s_fs = _log_axes(static)
+    rows = []
+    for a in axes:
+        fl = _broadband_density(flight_log[a].to_numpy(float), fs, band, rpm)
+        if table is not None:
+            n = table.loc[a, "N"] if np.isfinite(table.loc[a, "N"]) else table.loc[a, "N bound"]
+            st = float(n) / DISPLAY_UNITS["gyro" if a.startswith("gyro") else "acc"]["random_walk"][1]
+        else:
+            srpm = static["rpm"].to_numpy(float) if "rpm" in static.columns else None
+            st = _broadband_density(static[a].to_numpy(float), s_fs, band, srpm)
+        rows.append({"axis": a, "static_density": st, "flight_density": fl, "factor": fl / st,
+                     "band [Hz]": f"{band[0]:.3g}–{band[1]:.3g}"})
+    return pd.DataFrame(rows).set_index("axis")
 
 
 # --------------------------------------------------------------------------------------------- plotting
@@ -1300,7 +1723,9 @@ def plot_adev(ax, res: AllanDeviation, *, column: int = 0, terms: NoiseTerms | N
                         label=f"{100 * r.confidence:.0f} % interval")
     if terms is not None:
         tt = np.geomspace(r.tau[0], r.tau[-1], 200)
-        ax.loglog(tt, terms.adev(tt) * scale, color="k", lw=0.9, label="5-term fit")
+        tt = np.geomspace(terms.window[0], terms.window[1], 200) if np.isfinite(terms.window[0]) else tt
+        ax.loglog(tt, terms.adev(tt) * scale, color="k", lw=0.9,
+                  label="fit" + (" (+ extra terms)" if terms.extra else " (5 terms)"))
         styles = dict(quantization=":", random_walk="--", bias_instability="-.", rate_random_walk=(0, (5, 2, 1, 2)),
                       rate_ramp=(0, (1, 3)))
         for name in TERMS:
@@ -1308,3 +1733,14 @@ def plot_adev(ax, res: AllanDeviation, *, column: int = 0, terms: NoiseTerms | N
                 ax.loglog(tt, terms.adev(tt, terms=(name,)) * scale, color="0.35", lw=0.8, ls=styles[name],
                           label=_SHORT[name])
     return line
+
+
+__all__ = [
+    "STOP_RATIO", "DEFAULT_NUM_TAUS", "MIN_SAMPLES", "ONE_SIGMA", "BI_FACTOR", "TERMS", "EXTRA_KINDS",
+    "UPPER_LEVEL", "ADEQUATE_P", "FLOOR_RATIO", "TAU_MIN_SAMPLES", "DISPLAY_UNITS", "MIN_LOG_SAMPLES",
+    "AllanDeviation", "NoiseTerm", "NoiseTerms", "NoiseAnalysis", "RunComparison",
+    "allan_deviation", "cluster_sizes", "noise_id", "edf_overlapping", "chi2_interval",
+    "fit_noise_terms", "upper_limit", "gauss_markov_avar", "sinusoid_avar",
+    "analyse_log", "to_display", "noise_table", "noise_model", "kalibr_yaml", "required_duration",
+    "compare_runs", "inflight_noise", "plot_adev",
+]
