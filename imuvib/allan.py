@@ -589,11 +589,15 @@ RESOLVE_TAU_FACTOR = 2.0
 RESOLVE_SIGMAS = 2.0
 #: Candidate starts of the fit window, in samples (the smallest whose fit passes is used).
 TAU_MIN_SAMPLES = (1, 2, 5, 10, 20, 50, 100, 200, 500)
+#: The scatter of a term over the passing windows that start within this factor of the chosen start (and in which
+#: the term dominates) is added to its interval as a systematic error.
+WINDOW_SCATTER_SPAN = 10.0
 #: A fit is adequate when its goodness-of-fit p-value is at least this.
 ADEQUATE_P = 0.01
 #: The floor (ADEV minimum) is searched over τ ≤ T / FLOOR_RATIO only (beyond, 2–3 degrees of freedom remain).
 FLOOR_RATIO = 10
-#: The curve counts as a plateau around the floor when |d ln σ / d ln τ| < PLATEAU_SLOPE over ≥ PLATEAU_DECADES.
+#: The curve counts as a plateau around the floor when some stretch of PLATEAU_DECADES that contains the floor has a
+#: log-log slope (one straight-line fit over the stretch) below PLATEAU_SLOPE in magnitude.
 PLATEAU_SLOPE = 0.1
 PLATEAU_DECADES = 0.5
 #: Noise exponent α (S ∝ f^α) that each term produces, for the EDF of the planner.
@@ -685,7 +689,7 @@ class NoiseTerms:
     floor_ieee : float
         floor / 0.664 [x] (IEEE Std 952 reading of B).
     plateau : bool
-        Whether the curve is flat (|slope| < 0.1) over ≥ 0.5 decade around the floor; without a plateau
+        Whether the curve is flat (|slope| < 0.1 over a 0.5-decade stretch that contains the floor); without a plateau
         ``floor_ieee`` is only the upper end of B.
     extra : tuple of dict
         Extra processes fitted (``{"kind": "gauss_markov", "sigma": [x], "tau_c": [s]}``,
@@ -749,7 +753,17 @@ def _design(tau):
 
 
 def _correlation(tau, alpha):
-    """Model correlation matrix of overlapping Allan-variance estimates (see :data:`_CORR`)."""
+    """Model correlation matrix of overlapping Allan-variance estimates (see :data:`_CORR`), made positive
+    definite."""
+    rho = _raw_correlation(tau, alpha)
+    w, v = np.linalg.eigh(rho)
+    rho = (v * np.maximum(w, 1e-9)) @ v.T
+    d = np.sqrt(np.diag(rho))
+    return rho / np.outer(d, d)
+
+
+def _raw_correlation(tau, alpha):
+    """ρ = c + (1 − c)·r^(−β) per pair of τ, the weaker noise type of the two deciding c and β."""
     lt = np.log(tau)
     dist = np.abs(lt[:, None] - lt[None, :])
     a = np.minimum(alpha[:, None], alpha[None, :])
@@ -761,10 +775,7 @@ def _correlation(tau, alpha):
         beta[sel] = bb
     rho = c + (1 - c) * np.exp(-beta * dist)
     np.fill_diagonal(rho, 1.0)
-    w, v = np.linalg.eigh(rho)
-    rho = (v * np.maximum(w, 1e-9)) @ v.T
-    d = np.sqrt(np.diag(rho))
-    return rho / np.outer(d, d)
+    return rho
 
 
 # ---- extra processes (first-order Gauss–Markov = AR(1), sinusoid)
@@ -774,8 +785,8 @@ def gauss_markov_avar(tau, sigma: float, tau_c: float, fs: float | None = None) 
     """Allan variance of a first-order Gauss–Markov process of std ``sigma`` [x] and correlation time ``tau_c`` [s].
 
     With ``fs`` the exact AR(1) result for cluster size m = τ·fs (φ = exp(−1/(fs·τ_c)), stationary variance σ²):
-    AVAR = σ²/m² [m + (2φ(m(1−φ) − (1−φ^m)) − φ(1−φ^m)²)/(1−φ)²]; without ``fs`` (or where m(1−φ) < 10⁻², where
-    the two agree to O(1−φ)) the continuous-time form (2σ²τ_c/τ)[1 − (τ_c/2τ)(3 − 4e^(−τ/τ_c) + e^(−2τ/τ_c))].
+    AVAR = σ²/m² [m + (2φ(m(1−φ) − (1−φ^m)) − φ(1−φ^m)²)/(1−φ)²]; without ``fs`` (or where m(1−φ) < 10⁻⁴, where
+    the two agree to O(1−φ) and the exact form would cancel) the continuous-time form (2σ²τ_c/τ)[1 − (τ_c/2τ)(3 − 4e^(−τ/τ_c) + e^(−2τ/τ_c))].
     """
     tau = np.asarray(tau, dtype=float)
     x = tau / tau_c
@@ -789,7 +800,7 @@ def gauss_markov_avar(tau, sigma: float, tau_c: float, fs: float | None = None) 
             phi = 1.0 - u
             e = -np.expm1(-m / (fs * tau_c))
             disc = sigma**2 / m**2 * (m + (2 * phi * (m * u - e) - phi * e**2) / u**2)
-            out = np.where(m * u >= 1e-2, disc, out)
+            out = np.where(m * u >= 1e-4, disc, out)
     return np.maximum(out, 0.0)
 
 
@@ -826,10 +837,13 @@ class _Fit:
 
 
 def _smoothed_alpha(res) -> np.ndarray:
-    """Noise exponents with isolated identification glitches removed (running median over 9 τ)."""
+    """Noise exponents without identification glitches: a running median over 9 τ, then made non-increasing with
+    τ (the inertial-sensor terms go from quantization through white noise and flicker to random walks as τ grows;
+    with few clusters the lag-1 method can return α = 1 at long τ, which would make the EDF 40× too large)."""
     a = np.asarray(res.alpha, dtype=float)
     pad = np.pad(a, 4, mode="edge")
-    return np.median(np.lib.stride_tricks.sliding_window_view(pad, 9), axis=1).round().astype(np.int64)
+    med = np.median(np.lib.stride_tricks.sliding_window_view(pad, 9), axis=1).round()
+    return np.minimum.accumulate(med).astype(np.int64)
 
 
 def _fit_edf(res) -> np.ndarray:
@@ -870,9 +884,15 @@ def _solve(t, ly, sd, fs, kinds, p0, lo, hi, fixed=()):
         p[free] = pf
         return (ly - np.log(np.maximum(_process_parts(p, kinds, t, fs).sum(axis=1), 1e-300))) / sd
 
+    def jac(pf):  # d r / d ln c_j = −(share of process j)/sd, exact for the five power-law terms
+        p = p_fix.copy()
+        p[free] = pf
+        parts = _process_parts(p, kinds, t, fs)
+        return -(parts / np.maximum(parts.sum(axis=1, keepdims=True), 1e-300))[:, free] / sd[:, None]
+
     x0 = np.clip(p0[free], lo[free] + 1e-9, hi[free] - 1e-9)
-    sol = scipy.optimize.least_squares(resid, x0, bounds=(lo[free], hi[free]), method="trf", x_scale=1.0,
-                                       max_nfev=400 * len(x0))
+    sol = scipy.optimize.least_squares(resid, x0, jac=jac if not kinds else "2-point", bounds=(lo[free], hi[free]),
+                                       method="trf", x_scale=1.0, max_nfev=400 * len(x0))
     p = p_fix.copy()
     p[free] = sol.x
     jac = np.zeros((len(t), len(p0)))
@@ -932,7 +952,7 @@ def _fit_window(res, sel, extra_terms, fs):
 
 def _goodness(fit, t, alpha):
     """Effective dof (Satterthwaite with the ADEV-point correlation), scale and p-value of ``fit.q``."""
-    R = _correlation(t, alpha)
+    R = _raw_correlation(t, alpha)
     n = len(t)
     tr1, tr2 = float(np.trace(R)), float(np.sum(R * R))
     k = len(fit.p)
@@ -951,7 +971,7 @@ def _log_cov(fit, t, alpha):
     """Sandwich covariance of the log parameters with the ADEV-point correlation, times the Birge factor."""
     J = fit.jac
     M = np.linalg.pinv(J.T @ J)
-    return M @ J.T @ _correlation(t, alpha) @ J @ M * _birge(fit)
+    return M @ J.T @ _raw_correlation(t, alpha) @ J @ M * _birge(fit)  # (an eigendecomposition costs more than the fit)
 
 
 def upper_limit(adev: AllanDeviation, *, axis: int = 0, tau_min: float | None = None) -> np.ndarray:
@@ -959,9 +979,10 @@ def upper_limit(adev: AllanDeviation, *, axis: int = 0, tau_min: float | None = 
 
     A line (a term of a fit, or a bound) is "below the data" when it stays under this curve at every τ. Over a
     whole curve a per-point 97.7 % limit would be crossed somewhere by the true curve itself most of the time, so
-    the per-point level is 1 − 0.023/n_eff, n_eff = tr(R)²/tr(R²) the number of independent pieces of the
-    correlated ADEV points from ``tau_min`` on (Bonferroni over n_eff). The EDF come from the noise exponents
-    after a running median over 9 τ, so that one mis-identified point does not make its interval too narrow.
+    the per-point level is 1 − 0.023/n for the n points from ``tau_min`` on (Bonferroni; conservative, as the
+    points are correlated). The EDF come from the noise exponents after a running median over 9 τ and made
+    non-increasing with τ (see :func:`fit_noise_terms`), so that mis-identified points do not make their
+    intervals too narrow.
 
     Parameters
     ----------
@@ -979,10 +1000,7 @@ def upper_limit(adev: AllanDeviation, *, axis: int = 0, tau_min: float | None = 
     """
     res = adev.column(axis)
     use = res.tau >= (res.tau[0] if tau_min is None else tau_min * (1 - 1e-9))
-    alpha = _smoothed_alpha(res)
-    R = _correlation(res.tau[use], alpha[use]) if use.any() else np.eye(1)
-    n_eff = max(1.0, float(np.trace(R)) ** 2 / float(np.sum(R * R)))
-    tail = (1 - UPPER_LEVEL) / n_eff
+    tail = (1 - UPPER_LEVEL) / max(1, int(use.sum()))
     edf = _fit_edf(res)
     return res.adev * np.sqrt(edf / scipy.stats.chi2.ppf(tail, edf))
 
@@ -1032,15 +1050,13 @@ def _floor(res, confidence):
     floor = NoiseTerm(float(res.adev[k]), float(lo), float(hi), (float(res.tau[k]),) * 2, True,
                       float(_upper_limit(res)[k]))
     lt, la = np.log10(res.tau), np.log10(res.adev)
-    slope = np.array([np.polyfit(lt[w], la[w], 1)[0] if w.sum() >= 3 else np.nan
-                      for w in (np.abs(lt - x) <= 0.1 for x in lt)])
-    flat = np.abs(slope) < PLATEAU_SLOPE
-    a = b = k
-    while a > 0 and flat[a - 1]:
-        a -= 1
-    while b < len(flat) - 1 and flat[b + 1]:
-        b += 1
-    plateau = bool(flat[k] and lt[b] - lt[a] >= PLATEAU_DECADES)
+    plateau = False
+    for shift in np.linspace(0.0, PLATEAU_DECADES, 11):  # every 0.5-decade stretch that contains the floor
+        w = (lt >= lt[k] - PLATEAU_DECADES + shift - 1e-9) & (lt <= lt[k] + shift + 1e-9)
+        if w.sum() >= 4 and lt[w].max() - lt[w].min() >= PLATEAU_DECADES - 0.05:
+            if abs(np.polyfit(lt[w], la[w], 1)[0]) < PLATEAU_SLOPE:
+                plateau = True
+                break
     return floor, plateau
 
 
@@ -1081,7 +1097,8 @@ def fit_noise_terms(adev: AllanDeviation, *, axis: int = 0, tau_min: float | Non
        ≈ 3.9 for 100 points): the correlated curve carries few independent pieces of information, so a
        localised misfit at one end (the on-chip filter's roll-off) barely moves the p-value.
     4. **Intervals.** Sandwich covariance of the log coefficients with that correlation, times the Birge factor
-       max(1, χ²/dof), plus (automatic window) the scatter of the term over the windows that pass, in quadrature;
+       max(1, χ²/dof), plus (automatic window) the scatter of the term over the passing windows that start within
+       :data:`WINDOW_SCATTER_SPAN` of the chosen start, in quadrature;
        asymmetric and never negative.
     5. **Resolution.** A term is resolved only if dropping it raises the misfit-scaled χ² by more than
        :data:`RESOLVE_DELTA_CHI2`, it supplies ≥ half the model σ² over at least a factor 2 in τ, and its own line
@@ -1144,8 +1161,9 @@ def _assemble(res, sel, fit, wdata, passing, conf, extra_terms) -> NoiseTerms:
     z = scipy.stats.norm.ppf(0.5 + conf / 2)
     cov = _log_cov(fit, t, _smoothed_alpha(res)[sel])
     se = np.sqrt(np.maximum(np.diag(cov)[:5], 0.0))
+    near = [f for f in passing if f[2][0][0] <= WINDOW_SCATTER_SPAN * t[0]]
     for j in range(5):  # the scatter between windows that pass and measure the term is a systematic error
-        vals = [f[1].p[j] for f in passing if _dominance(f[1].parts, f[2][0], j)[1] >= RESOLVE_TAU_FACTOR]
+        vals = [f[1].p[j] for f in near if _dominance(f[1].parts, f[2][0], j)[1] >= RESOLVE_TAU_FACTOR]
         if len(vals) > 1:
             se[j] = math.sqrt(se[j] ** 2 + np.var(vals, ddof=1))
     upper = _upper_limit(res, t[0])
@@ -1641,6 +1659,8 @@ def compare_runs(results, *, names=None) -> RunComparison:
 INFLIGHT_BAND = (0.08, 0.2)
 #: Half-width [Hz] cut around every engine harmonic (and its aliases) when the log has an ``rpm`` column.
 INFLIGHT_LINE_HALF_WIDTH = 1.5
+#: Number of engine harmonics cut (the median of the PSD is robust to the weaker ones left).
+INFLIGHT_HARMONICS = 4
 
 
 def _broadband_density(x: np.ndarray, fs: float, band, rpm=None) -> float:
@@ -1654,7 +1674,7 @@ def _broadband_density(x: np.ndarray, fs: float, band, rpm=None) -> float:
     if rpm is not None and np.any(np.asarray(rpm) > 0):
         f0 = np.asarray(rpm, float)
         f0 = f0[f0 > 0] / 60.0
-        for h in range(1, 40):
+        for h in range(1, INFLIGHT_HARMONICS + 1):
             for fr in np.unique(np.round(h * np.percentile(f0, [25, 50, 75]), 1)):
                 a = abs(((fr + fs / 2) % fs) - fs / 2)  # alias into [0, fs/2]
                 keep &= np.abs(f - a) > INFLIGHT_LINE_HALF_WIDTH

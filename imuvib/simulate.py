@@ -20,9 +20,18 @@ by central differences and converted to body rates, then decimated by picking sa
 ω_ib^b = ω_nb^b + C_nb ω_ie^n (Earth rate at the site; the transport rate, under 10 % of it at these speeds, is
 left out, as in the mechanization), the accelerometer the specific force f_b = C_nb (a_n − g_n).
 
+The ADIS16405 data sets (:func:`adis_noise`) follow the real part at short τ: the white noise is generated at the
+part's internal rate (819.2 Hz, SMPL_PRD = 0x01), passed through the on-chip SENS_AVG filter (two cascaded
+4-tap moving averages, the factory default 0x0402, the model of :func:`imuvib.emulator.bartlett_filter`) and read
+at the output instants (the latest internal sample, as the evaluation board's asynchronous reads did), so
+neighbouring samples are correlated and the per-sample noise is what the part outputs; the slow terms (B, K, R)
+are generated at the output rate. The thesis's quantization coefficients are *not* used: taken literally they
+would make the accelerometers 4–10× noisier per sample than the datasheet's 9 mg rms (see
+:func:`per_sample_noise`).
+
 Vibration is a sum of harmonics of a (time-varying) fundamental, evaluated at the sampling instants, so harmonics
-above the Nyquist frequency alias exactly as they would in an ideally sampled sensor (the ADIS16405's internal
-averaging filter is not modelled).
+above the Nyquist frequency alias exactly as they would in an ideally sampled sensor (the on-chip filter is applied
+to the sensor noise only, not to the vibration).
 
 Run ``python -m imuvib.simulate --all --out DIR`` to write every data set as the project's CSV.
 """
@@ -41,7 +50,8 @@ from .io import make_log, save_log
 from .rotations import euler_rates_to_body, euler_to_dcm, wrap_angle
 
 #: Bumped whenever a data set changes, so cached files are regenerated.
-VERSION = 7
+#: 8: ADIS16405 noise through the on-chip SENS_AVG filter at 819.2 Hz, no thesis quantization term (issue 14).
+VERSION = 8
 
 G0 = 9.80665
 #: The thesis's site (CTU Prague) [deg, deg, m].
@@ -192,10 +202,61 @@ def _smooth_steps(t: np.ndarray, times, values, width: float) -> np.ndarray:
     return ma[m - off: m - off + len(t)]
 
 
+#: The ADIS16405's internal sample rate [Hz] (SMPL_PRD = 0x01) and the factory-default SENS_AVG taps per stage.
+INTERNAL_FS = 819.2
+SENS_AVG_TAPS = 4
+
+
+def sens_avg_kernel(taps: int = SENS_AVG_TAPS) -> np.ndarray:
+    """Impulse response of the on-chip SENS_AVG filter: two cascaded ``taps``-point moving averages (DC gain 1)."""
+    return np.convolve(np.ones(taps), np.ones(taps)) / taps**2
+
+
+def onchip_white_noise(n: int, fs: float, density: float, rng: np.random.Generator, *,
+                       internal_fs: float = INTERNAL_FS, taps: int = SENS_AVG_TAPS) -> np.ndarray:
+    """White noise of density ``density`` [x/√Hz] as the ADIS16405 outputs it at ``fs`` [Hz].
+
+    Generated at ``internal_fs`` (std density·√internal_fs), filtered by :func:`sens_avg_kernel` and read at the
+    output instants k/fs (the latest internal sample). The filter has unit DC gain, so the long-τ random walk stays
+    ``density``, while the per-sample std drops to density·√internal_fs·√Σh² (×0.41 for 4 taps) and neighbouring
+    output samples are correlated.
+    """
+    if density == 0:
+        return np.zeros(n)
+    h = sens_avg_kernel(taps)
+    idx = np.floor(np.arange(n) * (internal_fs / fs)).astype(np.int64) + len(h) - 1
+    w = density * np.sqrt(internal_fs) * rng.standard_normal(int(idx[-1]) + 1)
+    return np.convolve(w, h, mode="full")[idx]
+
+
+def per_sample_noise(terms: dict, fs: float) -> float:
+    """Per-sample std [x] of white quantization + random walk at ``fs`` implied by IEEE Std 952 coefficients
+    taken literally: √(3Q²·fs² + N²·fs) (the σ(τ) model at τ = 1/fs)."""
+    return float(np.sqrt(3 * terms.get("quantization", 0.0) ** 2 * fs**2 + terms.get("random_walk", 0.0) ** 2 * fs))
+
+
+def adis_noise(n: int, fs: float, rng: np.random.Generator, axis_terms: dict, *, onchip: bool = True) -> np.ndarray:
+    """Noise of one ADIS16405 axis: N through the on-chip filter (:func:`onchip_white_noise`), B, K, R at ``fs``.
+
+    ``axis_terms`` are SI coefficients by term name; a ``quantization`` entry is ignored when ``onchip`` (the
+    part's short-τ behaviour comes from its filter, see the module notes).
+    """
+    slow = {k: v for k, v in axis_terms.items() if k not in ("quantization", "random_walk")}
+    if not onchip:
+        return sensor_noise(n, fs, rng, **axis_terms)
+    return onchip_white_noise(n, fs, axis_terms.get("random_walk", 0.0), rng) + sensor_noise(n, fs, rng, **slow)
+
+
+def bundled_noise_si() -> dict[str, dict[str, float]]:
+    """The noise terms the bundled ADIS16405 data sets are made with (SI): the thesis's Tables 4.1/4.2 without
+    the quantization term."""
+    return {a: dict(t, quantization=0.0) for a, t in thesis_noise_si().items()}
+
+
 def _adis_noise(n, fs, rng, scale=1.0):
-    """ADIS16405 noise for six axes at the thesis's levels (Tables 4.1, 4.2), times ``scale``; plus biases."""
-    terms = thesis_noise_si()
-    noise = np.column_stack([sensor_noise(n, fs, rng, **{k: v * scale for k, v in terms[a].items()})
+    """ADIS16405 noise for six axes at the thesis's levels (Tables 4.1, 4.2, no Q), times ``scale``; plus biases."""
+    terms = bundled_noise_si()
+    noise = np.column_stack([adis_noise(n, fs, rng, {k: v * scale for k, v in terms[a].items()})
                              for a in ["gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z"]])
     bias = np.concatenate([np.deg2rad([0.12, -0.08, 0.05]), np.array([0.06, -0.04, 0.09])])
     return noise + bias, terms, bias
@@ -208,7 +269,8 @@ FS_ADIS = 320.0
 
 
 def static(seed: int | None = None):
-    """1.3 h static run at 231.5859 Hz on a foam pad (thesis §4.1): noise of Tables 4.1/4.2, ADIS quantization."""
+    """1.3 h static run at 231.5859 Hz on a foam pad (thesis §4.1): N, B, K, R of Tables 4.1/4.2 through the on-chip
+    SENS_AVG filter (no thesis Q term), ADIS LSB quantization."""
     rng = _rng("static", seed)
     fs = FS_STATIC
     n = int(round(1.3 * 3600 * fs))
@@ -221,8 +283,10 @@ def static(seed: int | None = None):
     temp = adis.TEMP_OFFSET + np.round((temp - adis.TEMP_OFFSET) / adis.TEMP_LSB) * adis.TEMP_LSB
     truth = {a: dict(terms[a], bias=float(b)) for a, b in zip(["gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z"], bias)}
     log = make_log(t, gyro=gyro, acc=acc, temp=temp, fs=fs, sensor="ADIS16405 (simulated)", source="imuvib.simulate.static",
-                   description="Static 1.3 h run on a soft foam pad (thesis section 4.1): per-axis noise terms of "
-                               "thesis Tables 4.1 and 4.2, constant biases, 1.5 degC warm-up, ADIS16405 LSB quantization.")
+                   description="Static 1.3 h run on a soft foam pad (thesis section 4.1): per-axis N, B, K, R of "
+                               "thesis Tables 4.1 and 4.2 (no quantization term), white noise through the on-chip "
+                               "SENS_AVG filter (4 taps at 819.2 Hz), constant biases, 1.5 degC warm-up, ADIS16405 LSB "
+                               "quantization.")
     truth.update(_bias_truth(bias))
     log.attrs.update(truth=truth, attitude=dict(roll=roll0, pitch=pitch0, yaw=yaw0))
     return log
@@ -507,3 +571,12 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+__all__ = [
+    "VERSION", "G0", "SITE", "THESIS_TABLE_4_1", "THESIS_TABLE_4_2", "TO_SI", "INTERNAL_FS", "SENS_AVG_TAPS",
+    "thesis_noise_si", "bundled_noise_si", "flicker_noise", "sensor_noise", "sens_avg_kernel",
+    "onchip_white_noise", "per_sample_noise", "adis_noise", "adis_output", "kinematics", "harmonic_vibration",
+    "FS_STATIC", "FS_ADIS", "FS_FLIGHT", "static", "motor_pad", "rotip_still", "rotip_vibration",
+    "bellanca_varying", "bellanca_high_rpm", "flight", "DATASETS", "generate", "main",
+]

@@ -21,28 +21,65 @@ def _welch(x, fs):
     return signal.welch(x - x.mean(), fs=fs, nperseg=8192, detrend=False)
 
 
-@pytest.mark.parametrize("axis", GYRO)
-def test_static_gyro_white_noise_matches_angle_random_walk(static, axis):
-    # white rate noise N [rad/√s] has a flat one-sided PSD 2N² (flicker and LSB quantization are < 1 % above 10 Hz)
-    f, p = _welch(static[axis].to_numpy(), static.attrs["fs"])
-    band = (f > 10) & (f < 100)
-    n_est = np.sqrt(p[band].mean() / 2)
-    n_true = simulate.THESIS_TABLE_4_2[axis]["random_walk"] * np.pi / 180 / 60
-    assert n_est == pytest.approx(n_true, rel=0.03)
-
-
-@pytest.mark.parametrize("axis", ACC)
-def test_static_accel_quantization_and_velocity_random_walk(static, axis):
-    # PSD of white + differenced-white (quantization) noise: 2N² + 8 Q² fs sin²(π f / fs): linear in sin²
+@pytest.mark.parametrize("axis", GYRO + ACC)
+def test_static_white_noise_density_matches_thesis_random_walk(static, axis):
+    # below the on-chip filter's roll-off (|H|² > 0.99 under 8 Hz) the one-sided PSD of white rate noise N is 2N²
+    # (flicker < 1 % above 3 Hz; LSB quantization adds LSB²/(6 fs), included)
     fs = static.attrs["fs"]
     f, p = _welch(static[axis].to_numpy(), fs)
-    band = (f > 5) & (f < fs / 2 - 1)
-    s2 = np.sin(np.pi * f[band] / fs) ** 2
-    slope, intercept = np.polyfit(s2, p[band], 1)
-    q_est, n_est = np.sqrt(slope / (8 * fs)), np.sqrt(intercept / 2)
-    truth = simulate.THESIS_TABLE_4_1[axis]
-    assert q_est == pytest.approx(truth["quantization"], rel=0.03)
-    assert n_est == pytest.approx(truth["random_walk"] / 60, rel=0.15)
+    band = (f > 3) & (f < 8)
+    kind = "gyro" if axis.startswith("gyro") else "acc"
+    table = simulate.THESIS_TABLE_4_2 if kind == "gyro" else simulate.THESIS_TABLE_4_1
+    n_true = table[axis]["random_walk"] * simulate.TO_SI[kind]["random_walk"]
+    lsb = np.deg2rad(0.05) if kind == "gyro" else 0.00333 * 9.80665
+    n_est = np.sqrt((p[band].mean() - lsb**2 / (6 * fs)) / 2)
+    assert n_est == pytest.approx(n_true, rel=0.04)
+
+
+def _pick_lags(fs, fi=819.2, n=20000):
+    idx = np.floor(np.arange(n) * fi / fs).astype(int)
+    return np.diff(idx)
+
+
+@pytest.mark.parametrize("axis", GYRO + ACC)
+def test_static_per_sample_noise_and_correlation_follow_the_onchip_filter(static, axis):
+    # white noise at 819.2 Hz through two cascaded 4-tap moving averages (kernel 1 2 3 4 3 2 1 / 16), read at
+    # 231.5859 Hz: per-sample std N·√819.2·√(Σh²), Σh² = 44/256; lag-1 correlation = mean over the actual
+    # internal lags d between reads of Σh_k h_(k+d) / Σh²
+    fs = static.attrs["fs"]
+    x = static[axis].to_numpy()
+    k = int(fs)
+    slow = np.convolve(x, np.ones(k) / k, mode="same")
+    resid = (x - slow)[k:-k]
+    kind = "gyro" if axis.startswith("gyro") else "acc"
+    table = simulate.THESIS_TABLE_4_2 if kind == "gyro" else simulate.THESIS_TABLE_4_1
+    n_true = table[axis]["random_walk"] * simulate.TO_SI[kind]["random_walk"]
+    lsb = np.deg2rad(0.05) if kind == "gyro" else 0.00333 * 9.80665
+    expect = np.sqrt((n_true * np.sqrt(819.2)) ** 2 * 44 / 256 + lsb**2 / 12)
+    assert resid.std() == pytest.approx(expect, rel=0.03)
+    h = np.array([1, 2, 3, 4, 3, 2, 1]) / 16
+    ac = {d: np.sum(h[:len(h) - d] * h[d:]) / np.sum(h * h) if d < len(h) else 0.0 for d in range(10)}
+    rho = np.mean([ac[d] for d in _pick_lags(fs)]) * (expect**2 - lsb**2 / 12) / expect**2
+    r1 = np.corrcoef(resid[:-1], resid[1:])[0, 1]
+    assert r1 == pytest.approx(rho, abs=0.03)
+
+
+def test_static_accelerometers_per_sample_near_datasheet_not_thesis_q(static):
+    # datasheet output noise 9 mg rms (no filtering, 819.2 Hz); the thesis's Q taken literally would give 40-100 mg
+    fs = static.attrs["fs"]
+    for axis in ACC:
+        x = static[axis].to_numpy()
+        s = np.std(np.diff(x)) / np.sqrt(2) / 9.80665 * 1e3  # mg; differences remove the slow terms
+        implied = simulate.per_sample_noise(simulate.thesis_noise_si()[axis], fs) / 9.80665 * 1e3
+        assert s < 2 * 9.0 < implied / 2
+
+
+def test_sens_avg_kernel_is_the_emulators_filter():
+    from imuvib import emulator
+    impulse = np.zeros((40, 12), np.int64)
+    impulse[20, 1:7] = 16 * 1000
+    out = emulator.bartlett_filter(impulse, simulate.SENS_AVG_TAPS)[:, 1]
+    np.testing.assert_allclose(out[20:27], simulate.sens_avg_kernel() * 16 * 1000, atol=0.5)
 
 
 def test_static_is_quantized_to_adis_lsb_and_warms_up(static):

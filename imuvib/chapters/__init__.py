@@ -1,0 +1,1 @@
+"""Chapter modules: one per notebook of the book, holding its figures, tables and the facts its prose cites."""

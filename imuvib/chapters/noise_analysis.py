@@ -1,0 +1,497 @@
+"""Chapter 01 (noise analysis): the figures, tables and sentences of ``notebooks/01_noise_analysis.ipynb``.
+
+Everything the notebook shows is built here from an :class:`imuvib.allan.NoiseAnalysis` of the chapter's log, so
+the notebook only calls. Tables are returned as string-formatted DataFrames: no ``nan`` or ``None`` reaches the
+page — an unresolved term reads as its bound ("≤ x"), a value the source does not give as "–" (footnoted), and a
+number from a fit that did not pass its goodness-of-fit test carries "†".
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from .. import allan, simulate
+from .. import plots as ip
+
+__all__ = [
+    "THESIS_PM", "DATASHEET", "NOT_ADEQUATE", "MISSING", "SHORT_TAU_EXTRAS",
+    "kind_of", "display_factor", "fmt_term", "fit_extras",
+    "adev_figure", "temperature_figure", "uncertainty_figure", "vibration_line_demo",
+    "thesis_table", "fit_quality_table", "bias_table", "per_sample_table", "datasheet_table",
+    "planner_table", "long_terms_table", "export_block",
+    "record_facts", "fit_facts", "extras_facts", "bias_facts", "agreement_facts", "per_sample_facts",
+    "datasheet_facts", "planner_facts", "long_term_facts", "uncertainty_facts",
+]
+
+#: The thesis's ± values of Tables 4.1/4.2 (display units; eq. 4.1 errors), by axis and term.
+THESIS_PM = {
+    "acc_x": dict(quantization=0.0000098, random_walk=0.019, bias_instability=0.57, rate_random_walk=12.0),
+    "acc_y": dict(quantization=0.0000022, random_walk=0.012, bias_instability=0.55, rate_ramp=42.0),
+    "acc_z": dict(quantization=0.000025, random_walk=0.011, bias_instability=1.1, rate_ramp=17.0),
+    "gyro_x": dict(random_walk=0.063, bias_instability=3.4),
+    "gyro_y": dict(random_walk=0.047, bias_instability=3.6, rate_random_walk=160.0),
+    "gyro_z": dict(random_walk=0.10, bias_instability=13.0),
+}
+#: ADIS16405 datasheet (Rev. B, Table 1) in display units: random walk, in-run bias stability (the ADEV minimum),
+#: output noise per sample without filtering at 819.2 Hz.
+DATASHEET = {
+    "gyro": {"random_walk": 2.0, "floor": 0.007 * 3600, "per_sample": 0.9, "per_sample_unit": "°/s"},
+    "acc": {"random_walk": 0.2, "floor": 0.2e-3 * 9.80665 * 3600, "per_sample": 9.0, "per_sample_unit": "mg"},
+}
+#: Marker of a number from a fit that failed its goodness-of-fit test, and of a value the source does not give.
+NOT_ADEQUATE = " †"
+MISSING = "–"
+#: Extra processes tried when the five terms do not describe the data from two samples on.
+SHORT_TAU_EXTRAS = ("gauss_markov", "gauss_markov", "sinusoid")
+_PER_SAMPLE_SCALE = {"gyro": 180.0 / math.pi, "acc": 1000.0 / 9.80665}  # SI → °/s, mg
+
+
+def kind_of(axis: str) -> str:
+    """``"gyro"`` or ``"acc"`` for a column name."""
+    return "gyro" if axis.startswith("gyro") else "acc"
+
+
+def display_factor(axis: str, term: str) -> tuple[str, float]:
+    """(unit, factor SI → display) of a term on an axis (thesis units)."""
+    return allan.DISPLAY_UNITS[kind_of(axis)][term]
+
+
+def fmt_term(t: allan.NoiseTerm, k: float, adequate: bool = True, digits: int = 4) -> str:
+    """A term as text: "v [low, high]" when resolved, "≤ bound" when not; "†" when the fit was not adequate."""
+    if t.resolved:
+        s = f"{t.value * k:.{digits}g} [{t.low * k:.{digits}g}, {t.high * k:.{digits}g}]"
+    else:
+        s = f"≤ {t.bound * k:.3g}"
+    return s + ("" if adequate else NOT_ADEQUATE)
+
+
+def _num(v: float, fmt: str = ".4g") -> str:
+    return MISSING if v is None or not np.isfinite(v) else format(v, fmt)
+
+
+# --------------------------------------------------------------------------------------------- fits
+
+
+def fit_extras(an: allan.NoiseAnalysis, *, extra_terms=SHORT_TAU_EXTRAS) -> dict:
+    """Per axis, the fit from two samples on with the five terms alone and with ``extra_terms`` added.
+
+    Returns ``{axis: (five_terms_fit, extended_fit)}``: what the five IEEE terms cannot describe at short τ
+    (the on-chip filter, lines) and what first-order Gauss–Markov processes and a sinusoid make of it.
+    """
+    out = {}
+    for a, r in an.adev.items():
+        t0 = 2.0 / an.fs
+        out[a] = (allan.fit_noise_terms(r, tau_min=t0), allan.fit_noise_terms(r, tau_min=t0, extra_terms=extra_terms))
+    return out
+
+
+# --------------------------------------------------------------------------------------------- figures
+
+
+def adev_figure(an: allan.NoiseAnalysis, kind: str, *, title: str, datasheet: bool = True):
+    """Allan deviations of one sensor kind with the fit over its window and the standardised residuals under
+    each plot; optionally the datasheet's typical ARW/VRW line and in-run bias stability (thesis Figs 4.4/4.5)."""
+    axes = [a for a in an.terms if kind_of(a) == kind]
+    fig, axs = ip.subplots(2, len(axes), title=title, width=11, height=5.6, sharex=True,
+                           gridspec_kw={"height_ratios": [3, 1]}, squeeze=False)
+    unit, k = allan.DISPLAY_UNITS[kind]["bias_instability"]
+    for j, (a, c) in enumerate(zip(axes, ip.AXIS_COLORS)):
+        top, bot = axs[0, j], axs[1, j]
+        nt = an.terms[a]
+        allan.plot_adev(top, an.adev[a], terms=nt, scale=k, color=c, label=a)
+        if datasheet:
+            _datasheet_lines(top, an.adev[a].tau, kind, k)
+        status = "adequate" if nt.adequate else "NOT adequate"
+        ip.label(top, "", f"Allan deviation [{unit}]" if j == 0 else "",
+                 f"{a}: χ²/dof {nt.chi2:.3g}/{nt.dof:.3g}, p = {nt.p_value:.2g} ({status})")
+        top.title.set_fontsize(8.5)
+        top.axvspan(nt.window[0], nt.window[1], color="0.9", zorder=-5, lw=0)
+        bot.semilogx(nt.residual_tau, nt.residuals, ".", color=c, ms=3)
+        bot.axhline(0, color="k", lw=0.6)
+        for s in (-3, 3):
+            bot.axhline(s, color=ip.COLORS["limit"], lw=0.6, ls="--")
+        ip.label(bot, "averaging time τ [s]", "residual [σ]" if j == 0 else "")
+    axs[0, 0].legend(fontsize=6.5, loc="lower left")
+    return fig
+
+
+def _datasheet_lines(ax, tau, kind, k):
+    ds = DATASHEET[kind]
+    n_si = ds["random_walk"] / allan.DISPLAY_UNITS[kind]["random_walk"][1]
+    floor = ds["floor"]
+    t_cross = (n_si * k / floor) ** 2
+    tt = np.geomspace(tau[0], t_cross, 50)
+    ax.loglog(tt, n_si * k / np.sqrt(tt), color=ip.COLORS["limit"], lw=0.9, ls=":",
+              label="datasheet: random walk line")
+    ax.loglog([t_cross, tau[-1]], [floor, floor], color=ip.COLORS["limit"], lw=0.9, ls="-.",
+              label="datasheet: in-run bias stability")
+
+
+def temperature_figure(log: pd.DataFrame):
+    """Sensor temperature over the run (thesis Fig. 4.1), or ``None`` when the log has no ``temp`` column."""
+    if "temp" not in log:
+        return None
+    step = max(1, len(log) // 5000)
+    fig, ax = ip.subplots(title="Sensor temperature during the static run (thesis Fig. 4.1)")
+    ax.plot(log.index[::step] / 60, log["temp"].to_numpy()[::step], color=ip.COLORS["raw"])
+    ip.label(ax, "time [min]", "temperature [°C]")
+    return fig
+
+
+def uncertainty_figure(r: allan.AllanDeviation, axis: str):
+    """Relative uncertainty of the Allan deviation against τ: thesis eq. 4.1 and the EDF interval."""
+    fig, ax = ip.subplots(title=f"Relative uncertainty of the Allan deviation vs averaging time ({axis})")
+    ax.loglog(r.tau, r.error * 100, color="k", label="thesis eq. 4.1: 1/√(2(N/n − 1))")
+    ax.loglog(r.tau, (r.ci_high / r.adev - 1) * 100, color=ip.COLORS["estimate"], label="EDF interval, upper")
+    ax.loglog(r.tau, (1 - r.ci_low / r.adev) * 100, color=ip.COLORS["estimate"], ls="--",
+              label="EDF interval, lower")
+    ip.label(ax, "averaging time τ [s]", "relative uncertainty [%]", legend=True)
+    return fig
+
+
+def vibration_line_demo(log: pd.DataFrame, axis: str, *, f0: float = 16.0, minutes: float = 20.0):
+    """A line of amplitude 5·std at ``f0`` [Hz] added to the first ``minutes`` of ``axis``: the figure and the
+    facts (peak τ and height against the closed form, random walk of fits with and without the line, and after
+    a notch)."""
+    from scipy import signal
+
+    fs = float(log.attrs["fs"])
+    seg = log[axis].to_numpy()[: int(minutes * 60 * fs)]
+    amp = 5 * float(np.std(seg))
+    t = np.arange(len(seg)) / fs
+    lined = seg + amp * np.sin(2 * np.pi * f0 * t)
+    r0, r1 = allan.allan_deviation(seg, fs), allan.allan_deviation(lined, fs)
+    unit, s = display_factor(axis, "bias_instability")
+    fig, ax = ip.subplots(title=f"A {f0:g} Hz vibration line in the Allan deviation ({axis}, first {minutes:g} min)")
+    allan.plot_adev(ax, r0, scale=s, color=ip.COLORS["raw"], label="static noise only")
+    allan.plot_adev(ax, r1, scale=s, color=ip.COLORS["estimate"], label=f"with a {f0:g} Hz line")
+    u = np.pi * f0 * r1.tau
+    ax.loglog(r1.tau, amp * np.sin(u) ** 2 / u * s, color=ip.COLORS["limit"], ls="--", label="A·sin²(πf₀τ)/(πf₀τ)")
+    ax.plot([0.371 / f0], [0.7246 * amp * s], "kv", label="0.7246·A at τ = 0.371/f₀")
+    ax.set_ylim(0.3 * float(np.min(r0.adev)) * s, 3 * 0.7246 * amp * s)
+    ip.label(ax, "averaging time τ [s]", f"Allan deviation [{unit}]", legend=True)
+    b, a = signal.iirnotch(f0, 8.0, fs)
+    notched = allan.allan_deviation(signal.filtfilt(b, a, lined), fs)
+    kn = display_factor(axis, "random_walk")[1]
+    fits = {name: allan.fit_noise_terms(r) for name, r in (("ref", r0), ("line", r1), ("notch", notched))}
+    i_pk = int(np.argmax(r1.adev))
+    facts = {"tau_peak": float(r1.tau[i_pk]), "tau_pred": 0.371 / f0, "peak_ratio": float(r1.adev[i_pk] / (0.7246 * amp)),
+             **{f"N_{n}": fmt_term(f.random_walk, kn, f.adequate, 3) for n, f in fits.items()},
+             **{f"adequate_{n}": f.adequate for n, f in fits.items()}}
+    return fig, facts
+
+
+# --------------------------------------------------------------------------------------------- tables
+
+
+def thesis_table(an: allan.NoiseAnalysis, kind: str, truth: dict | None = None) -> pd.DataFrame:
+    """Table 4.1 (``"acc"``) or 4.2 (``"gyro"``) beside this log: the thesis's value ± its eq. 4.1 error, the
+    simulation's true value (bundled data), and this log's fit with its 68 % interval (or "≤ bound")."""
+    thesis = simulate.THESIS_TABLE_4_1 if kind == "acc" else simulate.THESIS_TABLE_4_2
+    rows = []
+    for a in (x for x in an.terms if kind_of(x) == kind):
+        nt = an.terms[a]
+        for term in allan.TERMS:
+            unit, k = display_factor(a, term)
+            th = thesis.get(a, {}).get(term, 0.0)
+            row = {"axis": a, "term": f"{term.replace('_', ' ')} [{unit}]",
+                   "thesis ± eq. 4.1": f"{th:.4g} ± {THESIS_PM[a][term]:.2g}" if th else MISSING}
+            if truth and a in truth:
+                row["simulation truth"] = f"{truth[a][term] * k:.4g}" if truth[a][term] else "0"
+            row["this log: fit [68 %]"] = fmt_term(getattr(nt, term), k, nt.adequate)
+            rows.append(row)
+    return pd.DataFrame(rows).set_index(["axis", "term"])
+
+
+def fit_quality_table(an: allan.NoiseAnalysis, extras: dict | None = None) -> pd.DataFrame:
+    """Per axis: the automatic window, χ²/dof, p and adequacy; with ``extras`` (:func:`fit_extras`) also the
+    five-term fit from two samples on and the extended one."""
+    rows = []
+    for a, nt in an.terms.items():
+        row = {"axis": a, "window [s]": f"{nt.window[0]:.3g}–{nt.window[1]:.4g}",
+               "χ²/dof": f"{nt.chi2:.3g}/{nt.dof:.3g}", "p": f"{nt.p_value:.2g}",
+               "adequate": "yes" if nt.adequate else "no"}
+        if extras:
+            five, ext = extras[a]
+            row["5 terms from 2 samples: p"] = f"{five.p_value:.2g}" + ("" if five.adequate else NOT_ADEQUATE)
+            row["+ 2 GM + sinusoid: p"] = f"{ext.p_value:.2g}" + ("" if ext.adequate else NOT_ADEQUATE)
+        rows.append(row)
+    return pd.DataFrame(rows).set_index("axis")
+
+
+def bias_table(an: allan.NoiseAnalysis) -> pd.DataFrame:
+    """Bias instability both ways: the floor (τ ≤ T/10) with its τ and interval, floor/0.664 with the plateau
+    flag, and the fitted B only when resolved (else its bound)."""
+    rows = []
+    for a, nt in an.terms.items():
+        unit, k = display_factor(a, "bias_instability")
+        f = nt.floor
+        mark = "" if nt.adequate else NOT_ADEQUATE
+        rows.append({"axis": a, "unit": unit,
+                     "floor (ADEV min) [68 %]": f"{f.value * k:.3g} [{f.low * k:.3g}, {f.high * k:.3g}]",
+                     "τ of floor [s]": f"{f.tau_range[0]:.3g}",
+                     "floor/0.664": f"{nt.floor_ieee * k:.3g}" + ("" if nt.plateau else " (upper end: no plateau)"),
+                     "fitted B [68 %]": fmt_term(nt.bias_instability, k, nt.adequate, 3),
+                     "plateau": "yes" if nt.plateau else "no"})
+    return pd.DataFrame(rows).set_index("axis")
+
+
+def _per_sample(x: np.ndarray) -> float:
+    """Per-sample white-noise std: std of first differences / √2 (slow terms removed; exact for white noise)."""
+    return float(np.std(np.diff(x)) / math.sqrt(2))
+
+
+def per_sample_table(log: pd.DataFrame, an: allan.NoiseAnalysis) -> pd.DataFrame:
+    """Per-sample noise of each axis against the datasheet (°/s, mg): this log, the datasheet's output noise
+    without filtering, and what the thesis's Table 4.1/4.2 coefficients taken literally imply at its 231.59 Hz."""
+    thesis = simulate.thesis_noise_si()
+    rows = []
+    for a in an.terms:
+        kind = kind_of(a)
+        s = _PER_SAMPLE_SCALE[kind]
+        ds = DATASHEET[kind]
+        rows.append({"axis": a, "unit": ds["per_sample_unit"],
+                     "this log": f"{_per_sample(log[a].to_numpy(float)) * s:.3g}",
+                     "datasheet, no filtering (819.2 Hz)": f"{ds['per_sample']:.2g}",
+                     "thesis's Q and N taken literally (231.59 Hz)":
+                         f"{simulate.per_sample_noise(thesis[a], simulate.FS_STATIC) * s:.3g}"})
+    return pd.DataFrame(rows).set_index("axis")
+
+
+def datasheet_table(an: allan.NoiseAnalysis) -> pd.DataFrame:
+    """Random walk and in-run bias stability (the floor, the datasheet's convention) against the datasheet."""
+    rows = []
+    for a, nt in an.terms.items():
+        kind = kind_of(a)
+        un, kn = display_factor(a, "random_walk")
+        ub, kb = display_factor(a, "bias_instability")
+        ds = DATASHEET[kind]
+        mark = "" if nt.adequate else NOT_ADEQUATE
+        rows.append({"axis": a, "random walk: datasheet": f"{ds['random_walk']:.3g} {un}",
+                     "random walk: this log": fmt_term(nt.random_walk, kn, nt.adequate, 3) + f" {un}",
+                     "bias stability (floor): datasheet": f"{ds['floor']:.3g} {ub}",
+                     "bias stability (floor): this log": f"{nt.floor.value * kb:.3g} {ub}" + mark})
+    return pd.DataFrame(rows).set_index("axis")
+
+
+_PLAN_TERMS = ("random_walk", "bias_instability", "rate_random_walk")
+
+
+def _datasheet_si(kind: str) -> dict:
+    ds = DATASHEET[kind]
+    n = ds["random_walk"] / allan.DISPLAY_UNITS[kind]["random_walk"][1]
+    b = ds["floor"] / allan.DISPLAY_UNITS[kind]["bias_instability"][1] / allan.BI_FACTOR
+    return {"random_walk": n, "bias_instability": b}
+
+
+def planner_table(an: allan.NoiseAnalysis | None, fs: float, *, rel_errors=(0.25, 0.10)) -> pd.DataFrame:
+    """Hours of static log needed at ``fs`` to estimate each term to ±rel at 68 %: for the datasheet values (N and
+    in-run stability read as B = floor/0.664; the datasheet gives no K) and for this log's fit (worst axis)."""
+    sources = {f"datasheet {k}": _datasheet_si(k) for k in ("gyro", "acc")}
+    if an is not None:
+        for a, nt in an.terms.items():
+            sources[f"this log, {a}"] = nt
+    rows = []
+    for name, terms in sources.items():
+        for rel in rel_errors:
+            d = allan.required_duration(terms, fs=fs, rel_error=rel)
+            row = {"source": name, "±": f"{rel:.0%}"}
+            for t in _PLAN_TERMS:
+                h = d[t] / 3600
+                row[f"{t.replace('_', ' ')} [h]"] = "never dominates" if not np.isfinite(h) else f"{h:.3g}"
+            rows.append(row)
+    return pd.DataFrame(rows).set_index(["source", "±"])
+
+
+def long_terms_table(an: allan.NoiseAnalysis, truth: dict | None = None) -> pd.DataFrame:
+    """Rate random walk and rate ramp per axis: fit or bound (display units), and the simulation's truth."""
+    rows = []
+    for a, nt in an.terms.items():
+        for term in ("rate_random_walk", "rate_ramp"):
+            unit, k = display_factor(a, term)
+            t = getattr(nt, term)
+            row = {"axis": a, "term": f"{term.replace('_', ' ')} [{unit}]",
+                   "resolved": "yes" if t.resolved else "no", "this log": fmt_term(t, k, nt.adequate, 3)}
+            if truth and a in truth:
+                row["simulation truth"] = f"{truth[a][term] * k:.3g}" if truth[a][term] else "0"
+            rows.append(row)
+    return pd.DataFrame(rows).set_index(["axis", "term"])
+
+
+def export_block(an: allan.NoiseAnalysis) -> str:
+    """The noise model as Kalibr/OpenVINS, VINS and ORB-SLAM3 read it (continuous time, worst axis)."""
+    return "\n".join(allan.noise_model(an, format=f) for f in ("kalibr", "vins", "orbslam3"))
+
+
+# --------------------------------------------------------------------------------------------- facts, sentences
+
+
+def _list(items) -> str:
+    items = list(items)
+    if not items:
+        return "none"
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def record_facts(log: pd.DataFrame, an: allan.NoiseAnalysis) -> dict:
+    """Samples, rate, duration; and the temperature sentence."""
+    facts = {"n_samples": len(log), "fs": float(log.attrs["fs"]), "duration_h": an.duration / 3600}
+    if "temp" in log:
+        span = float(log["temp"].max() - log["temp"].min())
+        facts["temp_text"] = (f"The temperature spans {span:.2f} °C (including the quantization of the sensor's "
+                              "thermometer), against the thesis's 1.5 °C.")
+    else:
+        facts["temp_text"] = "This log has no temperature channel, so whether it was isothermal cannot be checked here."
+    return facts
+
+
+def fit_facts(an: allan.NoiseAnalysis) -> dict:
+    """How many axes the five terms describe, the windows chosen, and the sentence that says so."""
+    ok = [a for a, nt in an.terms.items() if nt.adequate]
+    bad = [a for a in an.terms if a not in ok]
+    starts = [nt.window[0] for nt in an.terms.values()]
+    if not bad:
+        text = (f"The five-term model passes its goodness-of-fit test on all {len(ok)} axes, each from its own "
+                f"automatic window starting between {min(starts):.3g} s and {max(starts):.3g} s.")
+    else:
+        text = (f"The five-term model passes its goodness-of-fit test on {len(ok)} of the {len(an.terms)} axes; on "
+                f"{_list(bad)} it does not describe the data over any window tried, so every number from those "
+                f"axes is marked {NOT_ADEQUATE.strip()} and is a description, not a measurement.")
+    return {"n_adequate": len(ok), "n_axes": len(an.terms), "fit_text": text,
+            "win_lo": min(starts), "win_hi": max(starts)}
+
+
+def extras_facts(an: allan.NoiseAnalysis, extras: dict) -> dict:
+    """What the five terms miss from two samples on, and what the extra processes find."""
+    fail = [a for a, (five, _) in extras.items() if not five.adequate]
+    fixed = [a for a in fail if extras[a][1].adequate]
+    if not fail:
+        return {"extras_text": "From two samples on, the five terms alone already describe every axis, so the extra "
+                               "Gauss–Markov and sinusoid terms have nothing to add here."}
+    parts = []
+    for a in fail:
+        ext = extras[a][1]
+        gm = [e for e in ext.extra if e["kind"] == "gauss_markov"]
+        sn = [e for e in ext.extra if e["kind"] == "sinusoid"]
+        desc = ", ".join(f"τ_c = {e['tau_c']:.3g} s" for e in gm)
+        if sn:
+            desc += f"; a sinusoid near {sn[0]['frequency']:.3g} Hz"
+        parts.append(f"{a} ({desc}: p = {ext.p_value:.2g})")
+    text = (f"From two samples on, the five IEEE terms do not describe {_list(fail)} (p < {allan.ADEQUATE_P}). "
+            f"Adding two first-order Gauss–Markov processes and a sinusoid makes {len(fixed)} of these "
+            f"{len(fail)} adequate: {'; '.join(parts)}.")
+    return {"extras_text": text, "n_short_fail": len(fail), "n_short_fixed": len(fixed)}
+
+
+def bias_facts(an: allan.NoiseAnalysis) -> dict:
+    """Floors' τ range, plateau count and the sentence on the two bias-instability conventions."""
+    taus = [nt.floor.tau_range[0] for nt in an.terms.values()]
+    flat = [a for a, nt in an.terms.items() if nt.plateau]
+    resolved = [a for a, nt in an.terms.items() if nt.bias_instability.resolved]
+    above = [a for a in resolved
+             if an.terms[a].bias_instability.value * allan.BI_FACTOR > an.terms[a].floor.high]
+    text = (f"The floors lie at τ = {min(taus):.3g}–{max(taus):.3g} s. The curve is flat enough around its floor for "
+            f"floor/0.664 to be a bias instability on {len(flat)} of {len(taus)} axes"
+            + (f" ({_list(flat)})" if flat else "") + "; elsewhere floor/0.664 is only the upper end of B. "
+            f"The fitted B is resolved on {len(resolved)} axes"
+            + (f" ({_list(resolved)})" if resolved else "") + ", and "
+            + ("on none of them does its plateau 0.664·B run above the measured floor's interval."
+               if not above else f"on {_list(above)} its plateau runs above the measured floor."))
+    return {"floor_tau_lo": min(taus), "floor_tau_hi": max(taus), "n_plateau": len(flat), "bias_text": text}
+
+
+def agreement_facts(an: allan.NoiseAnalysis, truth: dict | None) -> dict:
+    """What agreement with the thesis shows: on the bundled data it is circular (they were made from the
+    thesis's values); it checks that the estimator recovers what was put in. On a real log: a comparison."""
+    thesis = simulate.thesis_noise_si()
+    dev = {a: abs(nt.random_walk.value / thesis[a]["random_walk"] - 1) * 100
+           for a, nt in an.terms.items() if nt.random_walk.resolved and a in thesis}
+    if truth:
+        cover = [getattr(an.terms[a], t).low <= truth[a][t] <= getattr(an.terms[a], t).high
+                 for a in an.terms for t in allan.TERMS
+                 if getattr(an.terms[a], t).resolved]
+        text = (f"The random walks agree with the thesis to within {max(dev.values()):.2g} % on the {len(dev)} axes "
+                "where they are resolved. This is circular: the bundled log was simulated from the thesis's own "
+                "values, so the agreement only shows that the estimator gives back what was put in — "
+                f"{sum(cover)} of the {len(cover)} resolved (axis, term) intervals contain the simulation's true "
+                "value — and says nothing about the thesis's sensor." if dev else
+                "No random walk is resolved on this log, so there is nothing to compare with the thesis.")
+    else:
+        text = ("This log is not the thesis's: its random walks differ from the thesis's Tables by "
+                + (f"{min(dev.values()):.2g}–{max(dev.values()):.2g} % " if dev else "an unknown amount ")
+                + "(other unit, other set-up), which compares two sensors, not two methods.")
+    return {"agreement_text": text, "rw_dev_max": max(dev.values()) if dev else float("nan")}
+
+
+def per_sample_facts(log: pd.DataFrame, an: allan.NoiseAnalysis) -> dict:
+    """Per-sample accelerometer noise of this log and of the thesis's Q taken literally, against the datasheet."""
+    acc = [a for a in an.terms if kind_of(a) == "acc"]
+    if not acc:
+        return {"per_sample_text": "This log has no accelerometer columns."}
+    s = _PER_SAMPLE_SCALE["acc"]
+    mine = [_per_sample(log[a].to_numpy(float)) * s for a in acc]
+    thesis = [simulate.per_sample_noise(simulate.thesis_noise_si()[a], simulate.FS_STATIC) * s for a in acc]
+    ds = DATASHEET["acc"]["per_sample"]
+    text = (f"Taken literally, the thesis's accelerometer quantization coefficients imply {min(thesis):.0f}–"
+            f"{max(thesis):.0f} mg per sample at 231.59 Hz, {min(thesis) / ds:.1f}–{max(thesis) / ds:.1f}× the "
+            f"datasheet's {ds:g} mg rms without filtering. This log has {min(mine):.3g}–{max(mine):.3g} mg per "
+            f"sample ({min(mine) / ds:.2g}–{max(mine) / ds:.2g}× the datasheet).")
+    return {"per_sample_text": text, "acc_per_sample_min": min(mine), "acc_per_sample_max": max(mine)}
+
+
+def datasheet_facts(an: allan.NoiseAnalysis) -> dict:
+    """Random walks and floors against the datasheet's typical values, as ratios and a sentence."""
+    parts = {}
+    for kind in ("gyro", "acc"):
+        axes = [a for a in an.terms if kind_of(a) == kind]
+        if not axes:
+            continue
+        k_n = allan.DISPLAY_UNITS[kind]["random_walk"][1]
+        k_b = allan.DISPLAY_UNITS[kind]["bias_instability"][1]
+        rw = [an.terms[a].random_walk.quoted * k_n / DATASHEET[kind]["random_walk"] for a in axes]
+        fl = [an.terms[a].floor.value * k_b / DATASHEET[kind]["floor"] for a in axes]
+        bound = any(not an.terms[a].random_walk.resolved for a in axes)
+        name = "gyroscope" if kind == "gyro" else "accelerometer"
+        parts[kind] = (f"the {name} random walk is {min(rw):.2g}–{max(rw):.2g}× the datasheet's typical value"
+                       + (" (some only as bounds)" if bound else "")
+                       + f" and its floor {min(fl):.2g}–{max(fl):.2g}× the in-run bias stability")
+    text = "On this log " + "; ".join(parts.values()) + (". The datasheet gives typical values without a spread, so "
+                                                           "\"above or below typical\" is as far as one log can go.")
+    return {"datasheet_text": text}
+
+
+def planner_facts(fs: float) -> dict:
+    """The answer to "how long must I record?" for the datasheet values at ``fs`` (±25 % and ±10 %)."""
+    g = {rel: allan.required_duration(_datasheet_si("gyro"), fs=fs, rel_error=rel) for rel in (0.25, 0.10)}
+    bi25, bi10 = g[0.25]["bias_instability"] / 60, g[0.10]["bias_instability"] / 60
+    text = (f"For the datasheet's gyroscope values at {fs:.6g} Hz, the bias instability needs {bi25:.3g} min of "
+            f"static log for ±25 % and {bi10:.3g} min for ±10 % (68 %): the floor is reached at tens of seconds, and "
+            "what costs time is averaging enough clusters there. The rate random walk has no datasheet value, so no "
+            "length can be planned for it from the datasheet; it needs a log long enough to reach past the floor, "
+            "whose length only a first log can tell — \"record 3 hours\" is a guess, this table is the reason.")
+    return {"planner_text": text, "bi25_min": bi25, "bi10_min": bi10}
+
+
+def long_term_facts(an: allan.NoiseAnalysis) -> dict:
+    """Counts of resolved long-τ terms and the list."""
+    res = [(a, t) for a, nt in an.terms.items() for t in ("rate_random_walk", "rate_ramp") if getattr(nt, t).resolved]
+    n = 2 * len(an.terms)
+    if not res:
+        text = f"None of the {n} long-τ terms is resolved here; each is an upper bound."
+    elif len(res) == 1:
+        text = f"Only one of the {n} long-τ terms is resolved here ({res[0][0]} {res[0][1].replace('_', ' ')})."
+    else:
+        text = (f"{len(res)} of the {n} long-τ terms are resolved here ("
+                + _list(f"{a} {t.replace('_', ' ')}" for a, t in res) + ").")
+    return {"n_long": n, "n_long_resolved": len(res), "long_text": text}
+
+
+def uncertainty_facts(r: allan.AllanDeviation) -> dict:
+    """Eq. 4.1 against the EDF interval at τ ≈ 100 s and at the last τ."""
+    i = int(np.argmin(np.abs(r.tau - 100)))
+    return {"err100": float(r.error[i] * 100), "ci100_hi": float((r.ci_high[i] / r.adev[i] - 1) * 100),
+            "ci100_lo": float((1 - r.ci_low[i] / r.adev[i]) * 100), "err_last": float(r.error[-1] * 100),
+            "ci_last_hi": float((r.ci_high[-1] / r.adev[-1] - 1) * 100), "tau_last": float(r.tau[-1])}
