@@ -37,9 +37,12 @@ The non-overlapping estimator (``overlapping=False``) uses K = ⌊N/m⌋ cluster
 EDF = K − 1, the same independence assumption as the thesis's eq. 4.1.
 
 Noise terms (:func:`fit_noise_terms`)
-    σ²(τ) = 3Q²/τ² + N²/τ + (2 ln2/π) B² + K² τ/3 + R² τ²/2, all coefficients ≥ 0, fitted by weighted non-negative
-    least squares on σ² with weights from the EDF (re-weighted on the model), and error bars from the sandwich
-    covariance that includes the strong correlation of neighbouring overlapping estimates (see the function).
+    σ²(τ) = 3Q²/τ² + N²/τ + (2 ln2/π) B² + K² τ/3 + R² τ²/2 (optionally plus Gauss–Markov processes and
+    sinusoids), fitted to ln σ² with weights from the variance of ln χ²_ν/ν, from an automatic τ_min chosen by a
+    goodness-of-fit test; terms are resolved only when the data need them, otherwise a model-free bound is given;
+    the floor (ADEV minimum over τ ≤ T/10) is reported with its τ, interval and a plateau flag (see the function).
+    Tables and exports: :func:`noise_table`, :func:`noise_model` (Kalibr, VINS, ORB-SLAM3), the static-log
+    planner :func:`required_duration`, :func:`compare_runs`, :func:`inflight_noise`.
 """
 
 from __future__ import annotations
@@ -1645,10 +1648,12 @@ def compare_runs(results, *, names=None) -> RunComparison:
             w = 1 / e[ok] ** 2
             mean_w = float(np.sum(w * v[ok]) / np.sum(w)) if ok.sum() else np.nan
             chi2 = float(np.sum(((v[ok] - mean_w) / e[ok]) ** 2) / (ok.sum() - 1)) if ok.sum() > 1 else np.nan
-            spread.append({"axis": a, "term": s, "runs": int(np.isfinite(v).sum()), "mean": float(np.nanmean(v)),
-                           "std": float(np.nanstd(v, ddof=1)) if np.isfinite(v).sum() > 1 else np.nan,
-                           "rel std": float(np.nanstd(v, ddof=1) / np.nanmean(v)) if np.isfinite(v).sum() > 1
-                           else np.nan, "chi2/dof": chi2})
+            finite = v[np.isfinite(v)]
+            spread.append({"axis": a, "term": s, "runs": len(finite),
+                           "mean": float(finite.mean()) if len(finite) else np.nan,
+                           "std": float(finite.std(ddof=1)) if len(finite) > 1 else np.nan,
+                           "rel std": float(finite.std(ddof=1) / finite.mean()) if len(finite) > 1 else np.nan,
+                           "chi2/dof": chi2})
     halves_df = pd.DataFrame(halves).set_index(["run", "axis"]) if halves else pd.DataFrame()
     return RunComparison(per_run=per_run, spread=pd.DataFrame(spread).set_index(["axis", "term"]), halves=halves_df)
 

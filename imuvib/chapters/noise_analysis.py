@@ -68,8 +68,18 @@ def fmt_term(t: allan.NoiseTerm, k: float, adequate: bool = True, digits: int = 
     return s + ("" if adequate else NOT_ADEQUATE)
 
 
-def _num(v: float, fmt: str = ".4g") -> str:
-    return MISSING if v is None or not np.isfinite(v) else format(v, fmt)
+def _p(p: float) -> str:
+    """A p-value as text ("< 1e-10" below that)."""
+    return "< 1e-10" if p < 1e-10 else f"{p:.2g}"
+
+
+def _duration(seconds: float) -> str:
+    """A duration as text in s, min or h; "never dominates" for inf."""
+    if not np.isfinite(seconds):
+        return "never dominates"
+    if seconds < 60:
+        return f"{seconds:.2g} s"
+    return f"{seconds / 60:.3g} min" if seconds < 3600 else f"{seconds / 3600:.3g} h"
 
 
 # --------------------------------------------------------------------------------------------- fits
@@ -212,12 +222,12 @@ def fit_quality_table(an: allan.NoiseAnalysis, extras: dict | None = None) -> pd
     rows = []
     for a, nt in an.terms.items():
         row = {"axis": a, "window [s]": f"{nt.window[0]:.3g}–{nt.window[1]:.4g}",
-               "χ²/dof": f"{nt.chi2:.3g}/{nt.dof:.3g}", "p": f"{nt.p_value:.2g}",
+               "χ²/dof": f"{nt.chi2:.3g}/{nt.dof:.3g}", "p": _p(nt.p_value),
                "adequate": "yes" if nt.adequate else "no"}
         if extras:
             five, ext = extras[a]
-            row["5 terms from 2 samples: p"] = f"{five.p_value:.2g}" + ("" if five.adequate else NOT_ADEQUATE)
-            row["+ 2 GM + sinusoid: p"] = f"{ext.p_value:.2g}" + ("" if ext.adequate else NOT_ADEQUATE)
+            row["5 terms from 2 samples: p"] = _p(five.p_value) + ("" if five.adequate else NOT_ADEQUATE)
+            row["+ 2 GM + sinusoid: p"] = _p(ext.p_value) + ("" if ext.adequate else NOT_ADEQUATE)
         rows.append(row)
     return pd.DataFrame(rows).set_index("axis")
 
@@ -229,7 +239,6 @@ def bias_table(an: allan.NoiseAnalysis) -> pd.DataFrame:
     for a, nt in an.terms.items():
         unit, k = display_factor(a, "bias_instability")
         f = nt.floor
-        mark = "" if nt.adequate else NOT_ADEQUATE
         rows.append({"axis": a, "unit": unit,
                      "floor (ADEV min) [68 %]": f"{f.value * k:.3g} [{f.low * k:.3g}, {f.high * k:.3g}]",
                      "τ of floor [s]": f"{f.tau_range[0]:.3g}",
@@ -288,20 +297,20 @@ def _datasheet_si(kind: str) -> dict:
 
 
 def planner_table(an: allan.NoiseAnalysis | None, fs: float, *, rel_errors=(0.25, 0.10)) -> pd.DataFrame:
-    """Hours of static log needed at ``fs`` to estimate each term to ±rel at 68 %: for the datasheet values (N and
-    in-run stability read as B = floor/0.664; the datasheet gives no K) and for this log's fit (worst axis)."""
+    """Length of static log needed at ``fs`` to estimate each term to ±rel at 68 %: for the datasheet values (N and
+    in-run stability read as B = floor/0.664; the datasheet gives no K) and for this log's resolved terms (an
+    unresolved term counts as absent: "never dominates")."""
     sources = {f"datasheet {k}": _datasheet_si(k) for k in ("gyro", "acc")}
     if an is not None:
         for a, nt in an.terms.items():
-            sources[f"this log, {a}"] = nt
+            sources[f"this log, {a}"] = {n: t.value for n, t in nt if t.resolved}
     rows = []
     for name, terms in sources.items():
         for rel in rel_errors:
             d = allan.required_duration(terms, fs=fs, rel_error=rel)
             row = {"source": name, "±": f"{rel:.0%}"}
             for t in _PLAN_TERMS:
-                h = d[t] / 3600
-                row[f"{t.replace('_', ' ')} [h]"] = "never dominates" if not np.isfinite(h) else f"{h:.3g}"
+                row[t.replace("_", " ")] = _duration(d[t])
             rows.append(row)
     return pd.DataFrame(rows).set_index(["source", "±"])
 
@@ -329,6 +338,11 @@ def export_block(an: allan.NoiseAnalysis) -> str:
 # --------------------------------------------------------------------------------------------- facts, sentences
 
 
+def _count(n: int, one: str, many: str) -> str:
+    """"one axis", "3 axes", "no axis"."""
+    return f"no {one}" if n == 0 else f"one {one}" if n == 1 else f"{n} {many}"
+
+
 def _list(items) -> str:
     items = list(items)
     if not items:
@@ -354,8 +368,10 @@ def fit_facts(an: allan.NoiseAnalysis) -> dict:
     bad = [a for a in an.terms if a not in ok]
     starts = [nt.window[0] for nt in an.terms.values()]
     if not bad:
+        where = (f"starting at {min(starts):.3g} s" if f"{min(starts):.3g}" == f"{max(starts):.3g}" else
+                 f"starting between {min(starts):.3g} s and {max(starts):.3g} s")
         text = (f"The five-term model passes its goodness-of-fit test on all {len(ok)} axes, each from its own "
-                f"automatic window starting between {min(starts):.3g} s and {max(starts):.3g} s.")
+                f"automatic window, {where}.")
     else:
         text = (f"The five-term model passes its goodness-of-fit test on {len(ok)} of the {len(an.terms)} axes; on "
                 f"{_list(bad)} it does not describe the data over any window tried, so every number from those "
@@ -377,6 +393,8 @@ def extras_facts(an: allan.NoiseAnalysis, extras: dict) -> dict:
         gm = [e for e in ext.extra if e["kind"] == "gauss_markov"]
         sn = [e for e in ext.extra if e["kind"] == "sinusoid"]
         desc = ", ".join(f"τ_c = {e['tau_c']:.3g} s" for e in gm)
+        if gm and max(e["tau_c"] for e in gm) < 2.0 / an.fs:
+            desc += " (shorter than two samples: the correlation of neighbouring samples)"
         if sn:
             desc += f"; a sinusoid near {sn[0]['frequency']:.3g} Hz"
         parts.append(f"{a} ({desc}: p = {ext.p_value:.2g})")
@@ -395,11 +413,14 @@ def bias_facts(an: allan.NoiseAnalysis) -> dict:
              if an.terms[a].bias_instability.value * allan.BI_FACTOR > an.terms[a].floor.high]
     text = (f"The floors lie at τ = {min(taus):.3g}–{max(taus):.3g} s. The curve is flat enough around its floor for "
             f"floor/0.664 to be a bias instability on {len(flat)} of {len(taus)} axes"
-            + (f" ({_list(flat)})" if flat else "") + "; elsewhere floor/0.664 is only the upper end of B. "
-            f"The fitted B is resolved on {len(resolved)} axes"
-            + (f" ({_list(resolved)})" if resolved else "") + ", and "
-            + ("on none of them does its plateau 0.664·B run above the measured floor's interval."
-               if not above else f"on {_list(above)} its plateau runs above the measured floor."))
+            + (f" ({_list(flat)})" if flat else "")
+            + ("; elsewhere floor/0.664 is only the upper end of B. " if len(flat) < len(taus) else ". ")
+            + f"The fitted B is resolved on {_count(len(resolved), 'axis', 'axes')}"
+            + (f" ({_list(resolved)})" if resolved else "")
+            + ("" if not resolved else
+               "; on none of them does its plateau 0.664·B run above the measured floor's interval." if not above
+               else f"; on {_list(above)} its plateau 0.664·B runs above the measured floor's interval.")
+            + ("" if resolved else "."))
     return {"floor_tau_lo": min(taus), "floor_tau_hi": max(taus), "n_plateau": len(flat), "bias_text": text}
 
 
@@ -467,9 +488,12 @@ def planner_facts(fs: float) -> dict:
     """The answer to "how long must I record?" for the datasheet values at ``fs`` (±25 % and ±10 %)."""
     g = {rel: allan.required_duration(_datasheet_si("gyro"), fs=fs, rel_error=rel) for rel in (0.25, 0.10)}
     bi25, bi10 = g[0.25]["bias_instability"] / 60, g[0.10]["bias_instability"] / 60
+    ds = _datasheet_si("gyro")
+    tau_b = ds["random_walk"] ** 2 / (allan.BI_FACTOR * ds["bias_instability"]) ** 2  # N/√τ = 0.664·B
     text = (f"For the datasheet's gyroscope values at {fs:.6g} Hz, the bias instability needs {bi25:.3g} min of "
-            f"static log for ±25 % and {bi10:.3g} min for ±10 % (68 %): the floor is reached at tens of seconds, and "
-            "what costs time is averaging enough clusters there. The rate random walk has no datasheet value, so no "
+            f"static log for ±25 % and {bi10:.3g} min for ±10 % (68 %): B takes over from the random walk at "
+            f"τ ≈ {tau_b:.2g} s, and what costs time is averaging enough clusters there. The rate random walk has "
+            "no datasheet value, so no "
             "length can be planned for it from the datasheet; it needs a log long enough to reach past the floor, "
             "whose length only a first log can tell — \"record 3 hours\" is a guess, this table is the reason.")
     return {"planner_text": text, "bi25_min": bi25, "bi10_min": bi10}
