@@ -298,12 +298,13 @@ def _datasheet_si(kind: str) -> dict:
 
 def planner_table(an: allan.NoiseAnalysis | None, fs: float, *, rel_errors=(0.25, 0.10)) -> pd.DataFrame:
     """Length of static log needed at ``fs`` to estimate each term to ±rel at 68 %: for the datasheet values (N and
-    in-run stability read as B = floor/0.664; the datasheet gives no K) and for this log's resolved terms (an
-    unresolved term counts as absent: "never dominates")."""
+    in-run stability read as B = floor/0.664; the datasheet gives no K) and for this log's axes whose random walk
+    and bias instability are both resolved (their resolved terms only; an unresolved one counts as absent)."""
     sources = {f"datasheet {k}": _datasheet_si(k) for k in ("gyro", "acc")}
     if an is not None:
         for a, nt in an.terms.items():
-            sources[f"this log, {a}"] = {n: t.value for n, t in nt if t.resolved}
+            if nt.random_walk.resolved and nt.bias_instability.resolved:
+                sources[f"this log, {a}"] = {n: t.value for n, t in nt if t.resolved}
     rows = []
     for name, terms in sources.items():
         for rel in rel_errors:
