@@ -575,7 +575,7 @@ if __name__ == "__main__":
 
 
 __all__ = [
-    "VERSION", "G0", "SITE", "THESIS_TABLE_4_1", "THESIS_TABLE_4_2", "TO_SI", "INTERNAL_FS", "SENS_AVG_TAPS",
+    "VERSION", "SITE", "THESIS_TABLE_4_1", "THESIS_TABLE_4_2", "TO_SI", "INTERNAL_FS", "SENS_AVG_TAPS",
     "thesis_noise_si", "bundled_noise_si", "flicker_noise", "sensor_noise", "sens_avg_kernel",
     "onchip_white_noise", "per_sample_noise", "adis_noise", "adis_output", "kinematics", "harmonic_vibration",
     "FS_STATIC", "FS_ADIS", "FS_FLIGHT", "static", "motor_pad", "rotip_still", "rotip_vibration",

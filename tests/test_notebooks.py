@@ -121,7 +121,6 @@ def test_parameters_cell_is_never_bundled(path):
 MAX_CELL_LINES = 15
 #: Notebooks still being thinned (issue 12), one per line; strict, so a thinned one must leave the list.
 SHAPE_PENDING = {
-    "01_noise_analysis.ipynb",
     "02_vibration_spectra.ipynb",
     "03_filter_design.ipynb",
     "04_filter_performance.ipynb",
