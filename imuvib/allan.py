@@ -1567,7 +1567,8 @@ class RunComparison:
         intervals (≫ 1: the intervals understate the run-to-run spread).
     halves : pandas.DataFrame
         Per (run, axis) for runs given as logs: N and K (or its bound) of the first and second half, their ratio;
-        ``changed`` when the random walk differs by more than its combined interval (warm-up, non-stationarity).
+        ``changed`` when the random walks of the halves differ by more than :data:`CHANGE_SIGMAS` combined standard
+        errors (warm-up, non-stationarity).
     """
 
     per_run: object
@@ -1586,6 +1587,17 @@ def _run_terms(res: AllanDeviation, axis_name: str) -> dict:
     row["floor"], row["floor ±"] = float(f), float((fh - fl) / 2)
     row["adequate"] = nt.adequate
     return row
+
+
+#: Two estimates differ when their log difference exceeds this many combined standard errors.
+CHANGE_SIGMAS = 3.0
+
+
+def _differ(t1: NoiseTerm, t2: NoiseTerm, confidence: float) -> bool:
+    """Whether two resolved terms differ by more than :data:`CHANGE_SIGMAS` combined (log) standard errors."""
+    z = scipy.stats.norm.ppf(0.5 + confidence / 2)
+    se = [(math.log(t.high) - math.log(t.low)) / (2 * z) for t in (t1, t2)]
+    return abs(math.log(t2.value / t1.value)) > CHANGE_SIGMAS * math.hypot(*se)
 
 
 def compare_runs(results, *, names=None) -> RunComparison:
@@ -1635,7 +1647,7 @@ def compare_runs(results, *, names=None) -> RunComparison:
                     h[f"{s} second"] = float(to_display(a, term, t2.quoted)[0])
                     h[f"{s} ratio"] = h[f"{s} second"] / h[f"{s} first"]
                 t1, t2 = first.terms[a].random_walk, second.terms[a].random_walk
-                h["changed"] = bool(t1.resolved and t2.resolved and (t2.low > t1.high or t1.low > t2.high))
+                h["changed"] = bool(t1.resolved and t2.resolved and _differ(t1, t2, first.terms[a].confidence))
                 halves.append(h)
         for a, r in cols.items():
             rows.append({"run": name, "axis": a, **_run_terms(r, a if a in _AXES else "gyro_x")})

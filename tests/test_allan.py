@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -334,7 +335,10 @@ def test_kalibr_yaml_continuous_units():
 
 # --------------------------------------------------------------------------------------------- real data (optional)
 
-REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "adis16405-static" / "adis16405_static_run1_counts.npz"
+_SHARED = Path(os.environ["IMUVIB_SHARED"]) if "IMUVIB_SHARED" in os.environ else next(
+    (p / "shared" for p in Path(__file__).resolve().parents[1:4] if (p / "shared" / "data").exists()),
+    Path(__file__).resolve().parents[2] / "shared")  # a worktree sits one level deeper than the main checkout
+REAL = _SHARED / "data" / "adis16405-static" / "adis16405_static_run1_counts.npz"
 
 
 @pytest.mark.skipif(not REAL.exists(), reason="real ADIS16405 static log not available")

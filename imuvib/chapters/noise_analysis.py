@@ -339,6 +339,12 @@ def export_block(an: allan.NoiseAnalysis) -> str:
 # --------------------------------------------------------------------------------------------- facts, sentences
 
 
+def _span(values) -> str:
+    """"a–b" of a list of ratios (one number when they round alike)."""
+    lo, hi = f"{min(values):.2g}", f"{max(values):.2g}"
+    return lo if lo == hi else f"{lo}–{hi}"
+
+
 def _count(n: int, one: str, many: str) -> str:
     """"one axis", "3 axes", "no axis"."""
     return f"no {one}" if n == 0 else f"one {one}" if n == 1 else f"{n} {many}"
@@ -398,7 +404,7 @@ def extras_facts(an: allan.NoiseAnalysis, extras: dict) -> dict:
             desc += " (shorter than two samples: the correlation of neighbouring samples)"
         if sn:
             desc += f"; a sinusoid near {sn[0]['frequency']:.3g} Hz"
-        parts.append(f"{a} ({desc}: p = {ext.p_value:.2g})")
+        parts.append(f"{a} ({desc}: p {'= ' if ext.p_value >= 1e-10 else ''}{_p(ext.p_value)})")
     text = (f"From two samples on, the five IEEE terms do not describe {_list(fail)} (p < {allan.ADEQUATE_P}). "
             f"Adding two first-order Gauss–Markov processes and a sinusoid makes {len(fixed)} of these "
             f"{len(fail)} adequate: {'; '.join(parts)}.")
@@ -473,13 +479,18 @@ def datasheet_facts(an: allan.NoiseAnalysis) -> dict:
             continue
         k_n = allan.DISPLAY_UNITS[kind]["random_walk"][1]
         k_b = allan.DISPLAY_UNITS[kind]["bias_instability"][1]
-        rw = [an.terms[a].random_walk.quoted * k_n / DATASHEET[kind]["random_walk"] for a in axes]
+        ratio = {a: an.terms[a].random_walk.quoted * k_n / DATASHEET[kind]["random_walk"] for a in axes}
+        fit = [v for a, v in ratio.items() if an.terms[a].random_walk.resolved]
+        bnd = [v for a, v in ratio.items() if not an.terms[a].random_walk.resolved]
         fl = [an.terms[a].floor.value * k_b / DATASHEET[kind]["floor"] for a in axes]
-        bound = any(not an.terms[a].random_walk.resolved for a in axes)
         name = "gyroscope" if kind == "gyro" else "accelerometer"
-        parts[kind] = (f"the {name} random walk is {min(rw):.2g}–{max(rw):.2g}× the datasheet's typical value"
-                       + (" (some only as bounds)" if bound else "")
-                       + f" and its floor {min(fl):.2g}–{max(fl):.2g}× the in-run bias stability")
+        rw = []
+        if fit:
+            rw.append(f"{_span(fit)}× the datasheet's typical value" + (f" on {len(fit)} axes" if bnd else ""))
+        if bnd:
+            rw.append(f"at most {_span(bnd)}× it" + (f" on {len(bnd)} axes" if fit else "")
+                      + " (not resolved: bounds only)")
+        parts[kind] = f"the {name} random walk is {' and '.join(rw)}, and its floor {_span(fl)}× the in-run bias stability"
     text = "On this log " + "; ".join(parts.values()) + (". The datasheet gives typical values without a spread, so "
                                                            "\"above or below typical\" is as far as one log can go.")
     return {"datasheet_text": text}
