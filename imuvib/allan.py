@@ -790,6 +790,22 @@ def gauss_markov_avar(tau, sigma: float, tau_c: float, fs: float | None = None) 
     With ``fs`` the exact AR(1) result for cluster size m = τ·fs (φ = exp(−1/(fs·τ_c)), stationary variance σ²):
     AVAR = σ²/m² [m + (2φ(m(1−φ) − (1−φ^m)) − φ(1−φ^m)²)/(1−φ)²]; without ``fs`` (or where m(1−φ) < 10⁻⁴, where
     the two agree to O(1−φ) and the exact form would cancel) the continuous-time form (2σ²τ_c/τ)[1 − (τ_c/2τ)(3 − 4e^(−τ/τ_c) + e^(−2τ/τ_c))].
+
+    Parameters
+    ----------
+    tau : array_like
+        Averaging times [s].
+    sigma : float
+        Stationary standard deviation of the process [x].
+    tau_c : float
+        Correlation time [s].
+    fs : float, optional
+        Sample rate [Hz] for the exact discrete (AR(1)) form.
+
+    Returns
+    -------
+    ndarray
+        Allan variance [x²].
     """
     tau = np.asarray(tau, dtype=float)
     x = tau / tau_c
@@ -808,7 +824,22 @@ def gauss_markov_avar(tau, sigma: float, tau_c: float, fs: float | None = None) 
 
 
 def sinusoid_avar(tau, amplitude: float, frequency: float) -> np.ndarray:
-    """Allan variance A² sin⁴(πf₀τ)/(πf₀τ)² of a sinusoid of amplitude ``amplitude`` [x] at ``frequency`` [Hz]."""
+    """Allan variance A² sin⁴(πf₀τ)/(πf₀τ)² of a sinusoid of amplitude ``amplitude`` [x] at ``frequency`` [Hz].
+
+    Parameters
+    ----------
+    tau : array_like
+        Averaging times [s].
+    amplitude : float
+        Amplitude A [x].
+    frequency : float
+        Frequency f₀ [Hz].
+
+    Returns
+    -------
+    ndarray
+        Allan variance [x²].
+    """
     u = np.pi * frequency * np.asarray(tau, dtype=float)
     return amplitude**2 * np.sin(u) ** 4 / u**2
 
@@ -1297,7 +1328,22 @@ def _analysis(log, analysis):
 
 
 def to_display(axis: str, term: str, value):
-    """SI → thesis display units for ``axis`` ("gyro_*" or "acc_*") and a term name; returns (value, unit)."""
+    """SI → thesis display units for ``axis`` ("gyro_*" or "acc_*") and a term name.
+
+    Parameters
+    ----------
+    axis : str
+        Column name.
+    term : str
+        One of :data:`TERMS`.
+    value : array_like
+        Value(s) in SI units.
+
+    Returns
+    -------
+    (ndarray, str)
+        The value(s) in display units and the unit.
+    """
     kind = "gyro" if axis.startswith("gyro") else "acc"
     unit, k = DISPLAY_UNITS[kind][term]
     return np.asarray(value) * k, unit
@@ -1455,6 +1501,20 @@ def kalibr_yaml(log, *, analysis: NoiseAnalysis | None = None, rostopic: str = "
     """The Kalibr ``imu.yaml`` noise block (continuous time, worst axis): ``noise_model(..., format="kalibr")``.
 
     A key is marked "upper bound" only when the value written is one (the worst axis's term is not resolved).
+
+    Parameters
+    ----------
+    log : pandas.DataFrame or NoiseAnalysis
+        A static log, or its analysis.
+    analysis : NoiseAnalysis, optional
+        Reuse an analysis of ``log``.
+    rostopic : str
+        Kalibr's ``rostopic``.
+
+    Returns
+    -------
+    str
+        YAML text.
     """
     return noise_model(_analysis(log, analysis), format="kalibr", rostopic=rostopic)
 

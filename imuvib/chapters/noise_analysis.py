@@ -50,17 +50,55 @@ _PER_SAMPLE_SCALE = {"gyro": 180.0 / math.pi, "acc": 1000.0 / 9.80665}  # SI →
 
 
 def kind_of(axis: str) -> str:
-    """``"gyro"`` or ``"acc"`` for a column name."""
+    """``"gyro"`` or ``"acc"`` for a column name.
+
+    Parameters
+    ----------
+    axis : str
+        Column name.
+
+    Returns
+    -------
+    str
+    """
     return "gyro" if axis.startswith("gyro") else "acc"
 
 
 def display_factor(axis: str, term: str) -> tuple[str, float]:
-    """(unit, factor SI → display) of a term on an axis (thesis units)."""
+    """(unit, factor SI → display) of a term on an axis (thesis units).
+
+    Parameters
+    ----------
+    axis : str
+        Column name.
+    term : str
+        One of :data:`imuvib.allan.TERMS`.
+
+    Returns
+    -------
+    tuple of (str, float)
+    """
     return allan.DISPLAY_UNITS[kind_of(axis)][term]
 
 
 def fmt_term(t: allan.NoiseTerm, k: float, adequate: bool = True, digits: int = 4) -> str:
-    """A term as text: "v [low, high]" when resolved, "≤ bound" when not; "†" when the fit was not adequate."""
+    """A term as text: "v [low, high]" when resolved, "≤ bound" when not; "†" when the fit was not adequate.
+
+    Parameters
+    ----------
+    t : imuvib.allan.NoiseTerm
+        The term (SI).
+    k : float
+        Factor SI → display unit.
+    adequate : bool
+        Whether its fit passed.
+    digits : int
+        Significant digits.
+
+    Returns
+    -------
+    str
+    """
     if t.resolved:
         s = f"{t.value * k:.{digits}g} [{t.low * k:.{digits}g}, {t.high * k:.{digits}g}]"
     else:
@@ -90,6 +128,17 @@ def fit_extras(an: allan.NoiseAnalysis, *, extra_terms=SHORT_TAU_EXTRAS) -> dict
 
     Returns ``{axis: (five_terms_fit, extended_fit)}``: what the five IEEE terms cannot describe at short τ
     (the on-chip filter, lines) and what first-order Gauss–Markov processes and a sinusoid make of it.
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+    extra_terms : sequence of str
+        Extra processes (:data:`imuvib.allan.EXTRA_KINDS`).
+
+    Returns
+    -------
+    dict
     """
     out = {}
     for a, r in an.adev.items():
@@ -103,7 +152,23 @@ def fit_extras(an: allan.NoiseAnalysis, *, extra_terms=SHORT_TAU_EXTRAS) -> dict
 
 def adev_figure(an: allan.NoiseAnalysis, kind: str, *, title: str, datasheet: bool = True):
     """Allan deviations of one sensor kind with the fit over its window and the standardised residuals under
-    each plot; optionally the datasheet's typical ARW/VRW line and in-run bias stability (thesis Figs 4.4/4.5)."""
+    each plot; optionally the datasheet's typical ARW/VRW line and in-run bias stability (thesis Figs 4.4/4.5).
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+    kind : str
+        ``"gyro"`` or ``"acc"``.
+    title : str
+        Figure title.
+    datasheet : bool
+        Draw the datasheet's lines.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     axes = [a for a in an.terms if kind_of(a) == kind]
     fig, axs = ip.subplots(2, len(axes), title=title, width=11, height=5.6, sharex=True,
                            gridspec_kw={"height_ratios": [3, 1]}, squeeze=False)
@@ -141,7 +206,17 @@ def _datasheet_lines(ax, tau, kind, k):
 
 
 def temperature_figure(log: pd.DataFrame):
-    """Sensor temperature over the run (thesis Fig. 4.1), or ``None`` when the log has no ``temp`` column."""
+    """Sensor temperature over the run (thesis Fig. 4.1), or ``None`` when the log has no ``temp`` column.
+
+    Parameters
+    ----------
+    log : pandas.DataFrame
+        The chapter's log (SI units, ``attrs["fs"]`` [Hz]).
+
+    Returns
+    -------
+    matplotlib.figure.Figure or None
+    """
     if "temp" not in log:
         return None
     step = max(1, len(log) // 5000)
@@ -152,7 +227,19 @@ def temperature_figure(log: pd.DataFrame):
 
 
 def uncertainty_figure(r: allan.AllanDeviation, axis: str):
-    """Relative uncertainty of the Allan deviation against τ: thesis eq. 4.1 and the EDF interval."""
+    """Relative uncertainty of the Allan deviation against τ: thesis eq. 4.1 and the EDF interval.
+
+    Parameters
+    ----------
+    r : imuvib.allan.AllanDeviation
+        One axis's Allan deviation.
+    axis : str
+        Its name (for the title).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, ax = ip.subplots(title=f"Relative uncertainty of the Allan deviation vs averaging time ({axis})")
     ax.loglog(r.tau, r.error * 100, color="k", label="thesis eq. 4.1: 1/√(2(N/n − 1))")
     ax.loglog(r.tau, (r.ci_high / r.adev - 1) * 100, color=ip.COLORS["estimate"], label="EDF interval, upper")
@@ -165,7 +252,23 @@ def uncertainty_figure(r: allan.AllanDeviation, axis: str):
 def vibration_line_demo(log: pd.DataFrame, axis: str, *, f0: float = 16.0, minutes: float = 20.0):
     """A line of amplitude 5·std at ``f0`` [Hz] added to the first ``minutes`` of ``axis``: the figure and the
     facts (peak τ and height against the closed form, random walk of fits with and without the line, and after
-    a notch)."""
+    a notch).
+
+    Parameters
+    ----------
+    log : pandas.DataFrame
+        The chapter's log (SI units, ``attrs["fs"]`` [Hz]).
+    axis : str
+        Column.
+    f0 : float
+        Line frequency [Hz].
+    minutes : float
+        Length of the segment [min].
+
+    Returns
+    -------
+    (matplotlib.figure.Figure, dict)
+    """
     from scipy import signal
 
     fs = float(log.attrs["fs"])
@@ -199,7 +302,22 @@ def vibration_line_demo(log: pd.DataFrame, axis: str, *, f0: float = 16.0, minut
 
 def thesis_table(an: allan.NoiseAnalysis, kind: str, truth: dict | None = None) -> pd.DataFrame:
     """Table 4.1 (``"acc"``) or 4.2 (``"gyro"``) beside this log: the thesis's value ± its eq. 4.1 error, the
-    simulation's true value (bundled data), and this log's fit with its 68 % interval (or "≤ bound")."""
+    simulation's true value (bundled data), and this log's fit with its 68 % interval (or "≤ bound").
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+    kind : str
+        ``"acc"`` (Table 4.1) or ``"gyro"`` (Table 4.2).
+    truth : dict, optional
+        Simulation truth ``{axis: {term: SI value}}`` of a bundled log (``log.attrs["truth"]``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Strings, indexed by (axis, term).
+    """
     thesis = simulate.THESIS_TABLE_4_1 if kind == "acc" else simulate.THESIS_TABLE_4_2
     rows = []
     for a in (x for x in an.terms if kind_of(x) == kind):
@@ -218,7 +336,20 @@ def thesis_table(an: allan.NoiseAnalysis, kind: str, truth: dict | None = None) 
 
 def fit_quality_table(an: allan.NoiseAnalysis, extras: dict | None = None) -> pd.DataFrame:
     """Per axis: the automatic window, χ²/dof, p and adequacy; with ``extras`` (:func:`fit_extras`) also the
-    five-term fit from two samples on and the extended one."""
+    five-term fit from two samples on and the extended one.
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+    extras : dict, optional
+        :func:`fit_extras` result.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Strings, indexed by axis.
+    """
     rows = []
     for a, nt in an.terms.items():
         row = {"axis": a, "window [s]": f"{nt.window[0]:.3g}–{nt.window[1]:.4g}",
@@ -234,7 +365,18 @@ def fit_quality_table(an: allan.NoiseAnalysis, extras: dict | None = None) -> pd
 
 def bias_table(an: allan.NoiseAnalysis) -> pd.DataFrame:
     """Bias instability both ways: the floor (τ ≤ T/10) with its τ and interval, floor/0.664 with the plateau
-    flag, and the fitted B only when resolved (else its bound)."""
+    flag, and the fitted B only when resolved (else its bound).
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Strings, indexed by axis (display units in column ``unit``).
+    """
     rows = []
     for a, nt in an.terms.items():
         unit, k = display_factor(a, "bias_instability")
@@ -255,7 +397,20 @@ def _per_sample(x: np.ndarray) -> float:
 
 def per_sample_table(log: pd.DataFrame, an: allan.NoiseAnalysis) -> pd.DataFrame:
     """Per-sample noise of each axis against the datasheet (°/s, mg): this log, the datasheet's output noise
-    without filtering, and what the thesis's Table 4.1/4.2 coefficients taken literally imply at its 231.59 Hz."""
+    without filtering, and what the thesis's Table 4.1/4.2 coefficients taken literally imply at its 231.59 Hz.
+
+    Parameters
+    ----------
+    log : pandas.DataFrame
+        The chapter's log (SI units, ``attrs["fs"]`` [Hz]).
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Strings [°/s or mg], indexed by axis.
+    """
     thesis = simulate.thesis_noise_si()
     rows = []
     for a in an.terms:
@@ -271,7 +426,18 @@ def per_sample_table(log: pd.DataFrame, an: allan.NoiseAnalysis) -> pd.DataFrame
 
 
 def datasheet_table(an: allan.NoiseAnalysis) -> pd.DataFrame:
-    """Random walk and in-run bias stability (the floor, the datasheet's convention) against the datasheet."""
+    """Random walk and in-run bias stability (the floor, the datasheet's convention) against the datasheet.
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Strings with units, indexed by axis.
+    """
     rows = []
     for a, nt in an.terms.items():
         kind = kind_of(a)
@@ -299,7 +465,22 @@ def _datasheet_si(kind: str) -> dict:
 def planner_table(an: allan.NoiseAnalysis | None, fs: float, *, rel_errors=(0.25, 0.10)) -> pd.DataFrame:
     """Length of static log needed at ``fs`` to estimate each term to ±rel at 68 %: for the datasheet values (N and
     in-run stability read as B = floor/0.664; the datasheet gives no K) and for this log's axes whose random walk
-    and bias instability are both resolved (their resolved terms only; an unresolved one counts as absent)."""
+    and bias instability are both resolved (their resolved terms only; an unresolved one counts as absent).
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis or None
+        Analysis of the chapter's log (``None``: datasheet rows only).
+    fs : float
+        Sample rate of the planned log [Hz].
+    rel_errors : sequence of float
+        Wanted fractional half-widths.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Durations as text (s, min, h), indexed by (source, ±).
+    """
     sources = {f"datasheet {k}": _datasheet_si(k) for k in ("gyro", "acc")}
     if an is not None:
         for a, nt in an.terms.items():
@@ -317,7 +498,20 @@ def planner_table(an: allan.NoiseAnalysis | None, fs: float, *, rel_errors=(0.25
 
 
 def long_terms_table(an: allan.NoiseAnalysis, truth: dict | None = None) -> pd.DataFrame:
-    """Rate random walk and rate ramp per axis: fit or bound (display units), and the simulation's truth."""
+    """Rate random walk and rate ramp per axis: fit or bound (display units), and the simulation's truth.
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+    truth : dict, optional
+        Simulation truth ``{axis: {term: SI value}}`` of a bundled log (``log.attrs["truth"]``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Strings, indexed by (axis, term).
+    """
     rows = []
     for a, nt in an.terms.items():
         for term in ("rate_random_walk", "rate_ramp"):
@@ -332,7 +526,18 @@ def long_terms_table(an: allan.NoiseAnalysis, truth: dict | None = None) -> pd.D
 
 
 def export_block(an: allan.NoiseAnalysis) -> str:
-    """The noise model as Kalibr/OpenVINS, VINS and ORB-SLAM3 read it (continuous time, worst axis)."""
+    """The noise model as Kalibr/OpenVINS, VINS and ORB-SLAM3 read it (continuous time, worst axis).
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+
+    Returns
+    -------
+    str
+        YAML text of the three formats.
+    """
     return "\n".join(allan.noise_model(an, format=f) for f in ("kalibr", "vins", "orbslam3"))
 
 
@@ -358,7 +563,20 @@ def _list(items) -> str:
 
 
 def record_facts(log: pd.DataFrame, an: allan.NoiseAnalysis) -> dict:
-    """Samples, rate, duration; and the temperature sentence."""
+    """Samples, rate, duration; and the temperature sentence.
+
+    Parameters
+    ----------
+    log : pandas.DataFrame
+        The chapter's log (SI units, ``attrs["fs"]`` [Hz]).
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+
+    Returns
+    -------
+    dict
+        Glue values.
+    """
     facts = {"n_samples": len(log), "fs": float(log.attrs["fs"]), "duration_h": an.duration / 3600}
     if "temp" in log:
         span = float(log["temp"].max() - log["temp"].min())
@@ -370,7 +588,18 @@ def record_facts(log: pd.DataFrame, an: allan.NoiseAnalysis) -> dict:
 
 
 def fit_facts(an: allan.NoiseAnalysis) -> dict:
-    """How many axes the five terms describe, the windows chosen, and the sentence that says so."""
+    """How many axes the five terms describe, the windows chosen, and the sentence that says so.
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+
+    Returns
+    -------
+    dict
+        Glue values (``fit_text`` the sentence).
+    """
     ok = [a for a, nt in an.terms.items() if nt.adequate]
     bad = [a for a in an.terms if a not in ok]
     starts = [nt.window[0] for nt in an.terms.values()]
@@ -388,7 +617,20 @@ def fit_facts(an: allan.NoiseAnalysis) -> dict:
 
 
 def extras_facts(an: allan.NoiseAnalysis, extras: dict) -> dict:
-    """What the five terms miss from two samples on, and what the extra processes find."""
+    """What the five terms miss from two samples on, and what the extra processes find.
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+    extras : dict
+        :func:`fit_extras` result.
+
+    Returns
+    -------
+    dict
+        Glue values (``extras_text`` the sentence).
+    """
     fail = [a for a, (five, _) in extras.items() if not five.adequate]
     fixed = [a for a in fail if extras[a][1].adequate]
     if not fail:
@@ -412,7 +654,18 @@ def extras_facts(an: allan.NoiseAnalysis, extras: dict) -> dict:
 
 
 def bias_facts(an: allan.NoiseAnalysis) -> dict:
-    """Floors' τ range, plateau count and the sentence on the two bias-instability conventions."""
+    """Floors' τ range, plateau count and the sentence on the two bias-instability conventions.
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+
+    Returns
+    -------
+    dict
+        Glue values (``bias_text`` the sentence; τ [s]).
+    """
     taus = [nt.floor.tau_range[0] for nt in an.terms.values()]
     flat = [a for a, nt in an.terms.items() if nt.plateau]
     resolved = [a for a, nt in an.terms.items() if nt.bias_instability.resolved]
@@ -433,7 +686,20 @@ def bias_facts(an: allan.NoiseAnalysis) -> dict:
 
 def agreement_facts(an: allan.NoiseAnalysis, truth: dict | None) -> dict:
     """What agreement with the thesis shows: on the bundled data it is circular (they were made from the
-    thesis's values); it checks that the estimator recovers what was put in. On a real log: a comparison."""
+    thesis's values); it checks that the estimator recovers what was put in. On a real log: a comparison.
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+    truth : dict, optional
+        Simulation truth ``{axis: {term: SI value}}`` of a bundled log (``log.attrs["truth"]``).
+
+    Returns
+    -------
+    dict
+        Glue values (``agreement_text`` the sentence; deviation [%]).
+    """
     thesis = simulate.thesis_noise_si()
     dev = {a: abs(nt.random_walk.value / thesis[a]["random_walk"] - 1) * 100
            for a, nt in an.terms.items() if nt.random_walk.resolved and a in thesis}
@@ -455,7 +721,20 @@ def agreement_facts(an: allan.NoiseAnalysis, truth: dict | None) -> dict:
 
 
 def per_sample_facts(log: pd.DataFrame, an: allan.NoiseAnalysis) -> dict:
-    """Per-sample accelerometer noise of this log and of the thesis's Q taken literally, against the datasheet."""
+    """Per-sample accelerometer noise of this log and of the thesis's Q taken literally, against the datasheet.
+
+    Parameters
+    ----------
+    log : pandas.DataFrame
+        The chapter's log (SI units, ``attrs["fs"]`` [Hz]).
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+
+    Returns
+    -------
+    dict
+        Glue values (``per_sample_text``; accelerometer per-sample noise [mg]).
+    """
     acc = [a for a in an.terms if kind_of(a) == "acc"]
     if not acc:
         return {"per_sample_text": "This log has no accelerometer columns."}
@@ -463,15 +742,32 @@ def per_sample_facts(log: pd.DataFrame, an: allan.NoiseAnalysis) -> dict:
     mine = [_per_sample(log[a].to_numpy(float)) * s for a in acc]
     thesis = [simulate.per_sample_noise(simulate.thesis_noise_si()[a], simulate.FS_STATIC) * s for a in acc]
     ds = DATASHEET["acc"]["per_sample"]
-    text = (f"Taken literally, the thesis's accelerometer quantization coefficients imply {min(thesis):.0f}–"
-            f"{max(thesis):.0f} mg per sample at 231.59 Hz, {min(thesis) / ds:.1f}–{max(thesis) / ds:.1f}× the "
-            f"datasheet's {ds:g} mg rms without filtering. This log has {min(mine):.3g}–{max(mine):.3g} mg per "
-            f"sample ({min(mine) / ds:.2g}–{max(mine) / ds:.2g}× the datasheet).")
+    gs = _PER_SAMPLE_SCALE["gyro"]
+    g_thesis = [simulate.per_sample_noise(simulate.thesis_noise_si()[a], simulate.FS_STATIC) * gs
+                for a in ("gyro_x", "gyro_y", "gyro_z")]
+    g_ds = DATASHEET["gyro"]["per_sample"]
+    text = (f"Taken literally, the thesis's accelerometer quantization coefficients (Table 4.1) imply "
+            f"{min(thesis):.0f}–{max(thesis):.0f} mg per sample at 231.59 Hz, {min(thesis) / ds:.1f}–"
+            f"{max(thesis) / ds:.1f}× the datasheet's {ds:g} mg rms without filtering; the gyroscope values of "
+            f"Table 4.2 (no quantization, white noise only) imply {_span(g_thesis)} °/s against the datasheet's "
+            f"{g_ds:g} °/s. This log has {min(mine):.3g}–{max(mine):.3g} mg per accelerometer sample "
+            f"({min(mine) / ds:.2g}–{max(mine) / ds:.2g}× the datasheet).")
     return {"per_sample_text": text, "acc_per_sample_min": min(mine), "acc_per_sample_max": max(mine)}
 
 
 def datasheet_facts(an: allan.NoiseAnalysis) -> dict:
-    """Random walks and floors against the datasheet's typical values, as ratios and a sentence."""
+    """Random walks and floors against the datasheet's typical values, as ratios and a sentence.
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+
+    Returns
+    -------
+    dict
+        Glue values (``datasheet_text``).
+    """
     parts = {}
     for kind in ("gyro", "acc"):
         axes = [a for a in an.terms if kind_of(a) == kind]
@@ -497,7 +793,18 @@ def datasheet_facts(an: allan.NoiseAnalysis) -> dict:
 
 
 def planner_facts(fs: float) -> dict:
-    """The answer to "how long must I record?" for the datasheet values at ``fs`` (±25 % and ±10 %)."""
+    """The answer to "how long must I record?" for the datasheet values at ``fs`` (±25 % and ±10 %).
+
+    Parameters
+    ----------
+    fs : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    dict
+        Glue values (``planner_text``; durations [min]).
+    """
     g = {rel: allan.required_duration(_datasheet_si("gyro"), fs=fs, rel_error=rel) for rel in (0.25, 0.10)}
     bi25, bi10 = g[0.25]["bias_instability"] / 60, g[0.10]["bias_instability"] / 60
     ds = _datasheet_si("gyro")
@@ -512,7 +819,18 @@ def planner_facts(fs: float) -> dict:
 
 
 def long_term_facts(an: allan.NoiseAnalysis) -> dict:
-    """Counts of resolved long-τ terms and the list."""
+    """Counts of resolved long-τ terms and the list.
+
+    Parameters
+    ----------
+    an : imuvib.allan.NoiseAnalysis
+        Analysis of the chapter's log (:func:`imuvib.allan.analyse_log`).
+
+    Returns
+    -------
+    dict
+        Glue values (``long_text``).
+    """
     res = [(a, t) for a, nt in an.terms.items() for t in ("rate_random_walk", "rate_ramp") if getattr(nt, t).resolved]
     n = 2 * len(an.terms)
     if not res:
@@ -526,7 +844,18 @@ def long_term_facts(an: allan.NoiseAnalysis) -> dict:
 
 
 def uncertainty_facts(r: allan.AllanDeviation) -> dict:
-    """Eq. 4.1 against the EDF interval at τ ≈ 100 s and at the last τ."""
+    """Eq. 4.1 against the EDF interval at τ ≈ 100 s and at the last τ.
+
+    Parameters
+    ----------
+    r : imuvib.allan.AllanDeviation
+        One axis's Allan deviation.
+
+    Returns
+    -------
+    dict
+        Relative uncertainties [%] and the last τ [s].
+    """
     i = int(np.argmin(np.abs(r.tau - 100)))
     return {"err100": float(r.error[i] * 100), "ci100_hi": float((r.ci_high[i] / r.adev[i] - 1) * 100),
             "ci100_lo": float((1 - r.ci_low[i] / r.adev[i]) * 100), "err_last": float(r.error[-1] * 100),
