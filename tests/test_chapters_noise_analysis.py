@@ -94,7 +94,7 @@ def test_fit_and_long_term_sentences_count(case):
     n_res = sum(getattr(nt, t).resolved for nt in an.terms.values() for t in ("rate_random_walk", "rate_ramp"))
     assert lt["n_long_resolved"] == n_res
     if n_res == 0:
-        assert lt["long_text"].startswith("None of the 12")
+        assert lt["long_text"].startswith("Not one of the 12")
 
 
 def test_bias_sentence_counts_plateaus(case):

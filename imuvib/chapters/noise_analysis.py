@@ -183,7 +183,7 @@ def adev_figure(an: allan.NoiseAnalysis, kind: str, *, title: str, datasheet: bo
         ip.label(top, "", f"Allan deviation [{unit}]" if j == 0 else "",
                  f"{a}: χ²/dof {nt.chi2:.3g}/{nt.dof:.3g}, p = {nt.p_value:.2g} ({status})")
         top.title.set_fontsize(8.5)
-        top.axvspan(nt.window[0], nt.window[1], color="0.9", zorder=-5, lw=0)
+        top.axvspan(nt.window[0], nt.window[1], color="0.94", zorder=-5, lw=0)
         bot.semilogx(nt.residual_tau, nt.residuals, ".", color=c, ms=3)
         bot.axhline(0, color="k", lw=0.6)
         for s in (-3, 3):
@@ -834,7 +834,7 @@ def long_term_facts(an: allan.NoiseAnalysis) -> dict:
     res = [(a, t) for a, nt in an.terms.items() for t in ("rate_random_walk", "rate_ramp") if getattr(nt, t).resolved]
     n = 2 * len(an.terms)
     if not res:
-        text = f"None of the {n} long-τ terms is resolved here; each is an upper bound."
+        text = f"Not one of the {n} long-τ terms is resolved here; each is an upper bound."
     elif len(res) == 1:
         text = f"Only one of the {n} long-τ terms is resolved here ({res[0][0]} {res[0][1].replace('_', ' ')})."
     else:
