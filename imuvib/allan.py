@@ -1442,7 +1442,8 @@ def _export_value(an, kind, term, axis, inflight):
     return v, f"{_EXPORT_UNITS[(kind, term)]}, continuous-time; {a} ({pick}); {how}"
 
 
-def noise_model(log_or_terms, *, format: str, axis=None, inflight=None, rostopic: str = "/imu0") -> str:
+def noise_model(log_or_terms, *, format: str, axis=None, inflight=None, rostopic: str = "/imu0",
+                fs: float | None = None) -> str:
     """The noise parameters as the text a VIO/calibration tool reads (YAML).
 
     Every value is continuous-time (a white-noise density N [rad/s/√Hz, m/s²/√Hz] and a bias random walk
@@ -1457,8 +1458,8 @@ def noise_model(log_or_terms, *, format: str, axis=None, inflight=None, rostopic
 
     Parameters
     ----------
-    log_or_terms : pandas.DataFrame or NoiseAnalysis
-        A static log, or its :func:`analyse_log` result.
+    log_or_terms : pandas.DataFrame, NoiseAnalysis or dict
+        A static log, its :func:`analyse_log` result, or ``{axis: NoiseTerms}`` (column names as keys).
     format : str
         One of ``"kalibr"``, ``"vins"``, ``"orbslam3"``.
     axis : int or str, optional
@@ -1467,6 +1468,8 @@ def noise_model(log_or_terms, *, format: str, axis=None, inflight=None, rostopic
         :func:`inflight_noise` result: multiply the noise densities by its ``factor`` per axis.
     rostopic : str
         Kalibr's ``rostopic``.
+    fs : float, optional
+        IMU rate [Hz] for the rate key when ``log_or_terms`` is a dict of terms (else the log's).
 
     Returns
     -------
@@ -1477,21 +1480,32 @@ def noise_model(log_or_terms, *, format: str, axis=None, inflight=None, rostopic
     ------
     ValueError
         Unknown format or axis.
+    TypeError
+        A dict whose values are not :class:`NoiseTerms`.
     """
     if format not in _FORMATS:
         raise ValueError(f"format={format!r}: expected one of {', '.join(_FORMATS)}")
-    an = _analysis(log_or_terms, None)
+    if isinstance(log_or_terms, dict):
+        if not all(isinstance(v, NoiseTerms) for v in log_or_terms.values()):
+            raise TypeError("a dict given to noise_model must map axis names to NoiseTerms")
+        an = NoiseAnalysis(adev={}, terms=dict(log_or_terms), fs=float("nan") if fs is None else float(fs),
+                           duration=float("nan"))
+    else:
+        an = _analysis(log_or_terms, None)
     keys = _FORMATS[format]
-    lines = [f"# IMU noise model for {format}, from imuvib.allan (static log, {an.duration / 3600:.2f} h at "
-             f"{an.fs:g} Hz)"]
+    src = (f"static log, {an.duration / 3600:.2f} h at {an.fs:g} Hz" if math.isfinite(an.duration)
+           else "fitted terms")
+    lines = [f"# IMU noise model for {format}, from imuvib.allan ({src})"]
     for key, kind, term in ((keys[0], "gyro", "random_walk"), (keys[1], "acc", "random_walk"),
                             (keys[2], "gyro", "rate_random_walk"), (keys[3], "acc", "rate_random_walk")):
         if not any(a.startswith(kind) for a in an.terms):
             continue
         v, note = _export_value(an, kind, term, axis, inflight)
         lines.append(f"{key}: {v:.6e}  # {note}")
-    if keys[4]:
+    if keys[4] and math.isfinite(an.fs):
         lines.append(f"{keys[4]}: {an.fs:.6g}  # Hz, the IMU's sample rate")
+    elif keys[4]:
+        lines.append(f"# {keys[4]}: set the IMU's sample rate [Hz] (not known from the terms; pass fs=)")
     if format == "kalibr":
         lines.append(f"rostopic: {rostopic}")
     return "\n".join(lines) + "\n"

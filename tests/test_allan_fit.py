@@ -277,6 +277,8 @@ def test_noise_model_yaml_round_trip(fmt, keys):
     assert one[keys[0]] == pytest.approx(an.terms["gyro_y"].random_walk.value, rel=1e-6)
     with pytest.raises(ValueError, match="format"):
         allan.noise_model(an, format="rovio")
+    from_terms = yaml.safe_load(allan.noise_model(an.terms, format=fmt, fs=100.0))
+    assert from_terms == data or fmt == "kalibr" and from_terms["update_rate"] == data["update_rate"]
 
 
 def test_kalibr_upper_bound_only_when_written_value_is_one():
