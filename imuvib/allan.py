@@ -951,16 +951,28 @@ def _limits(t, y, kinds, fs, t_all):
     return np.array(lo), np.array(hi)
 
 
-def _add_extra(fit, kind, t, y, fs):
-    """Initial log parameters of one more process, placed at the largest positive residual."""
+def _extra_starts(fit, kind, t, y):
+    """Starting points (full log-parameter vectors) for one more process: centred at the largest positive residual
+    and at six τ across the window (there carrying the excess of the data over the model, or a fifth of the data);
+    for a Gauss–Markov process also one that takes over the white noise (τ_c at the window start), which is how a
+    short-τ averaging filter shows."""
     model = fit.parts.sum(axis=1)
-    k = int(np.argmax(fit.r))
-    excess = max(y[k] - model[k], 0.2 * y[k])
+    idx = sorted({int(np.argmax(fit.r))} | set(np.linspace(0, len(t) - 1, 6).round().astype(int).tolist()))
+    starts = []
+    for k in idx:
+        excess = max(y[k] - model[k], 0.2 * y[k])
+        if kind == "gauss_markov":
+            tau_c = t[k] / 1.89
+            extra = [math.log(excess / gauss_markov_avar(t[k], 1.0, tau_c)), math.log(tau_c)]
+        else:
+            extra = [math.log(excess / 0.525), math.log(0.371 / t[k])]
+        starts.append(np.concatenate([fit.p, extra]))
     if kind == "gauss_markov":
-        tau_c = t[k] / 1.89
-        unit = gauss_markov_avar(t[k], 1.0, tau_c)
-        return [math.log(excess / unit), math.log(tau_c)]
-    return [math.log(excess / 0.525), math.log(0.371 / t[k])]
+        tau_c = t[0] / 2
+        p = np.concatenate([fit.p, [math.log(0.9 * math.exp(fit.p[1]) / (2 * tau_c)), math.log(tau_c)]])
+        p[1] += math.log(0.1)
+        starts.append(p)
+    return starts
 
 
 def _fit_window(res, sel, extra_terms, fs):
@@ -978,8 +990,9 @@ def _fit_window(res, sel, extra_terms, fs):
     for n_kind in range(len(extra_terms)):
         kinds = tuple(extra_terms[:n_kind + 1])
         lo, hi = _limits(t, y, kinds, fs, res.tau)
-        p0 = np.concatenate([best.p, _add_extra(best, kinds[-1], t, y, fs)])
-        best = _solve(t, ly, sd, fs, kinds, np.clip(p0, lo, hi), lo, hi)
+        tries = [_solve(t, ly, sd, fs, kinds, np.clip(p0, lo, hi), lo, hi)
+                 for p0 in _extra_starts(best, kinds[-1], t, y)]
+        best = min(tries, key=lambda f: f.q)
     _goodness(best, t, _smoothed_alpha(res)[sel])
     return best, (t, ly, sd, lo, hi)
 
@@ -1143,8 +1156,8 @@ def fit_noise_terms(adev: AllanDeviation, *, axis: int = 0, tau_min: float | Non
 
     ``extra_terms`` adds, in order, first-order Gauss–Markov processes (exact AR(1) Allan variance,
     :func:`gauss_markov_avar`) and sinusoids (:func:`sinusoid_avar`), e.g. ``("gauss_markov", "sinusoid")`` or
-    ``("gauss_markov",) * 3``, for data the five terms cannot describe; each is initialised at the largest
-    positive residual of the fit before it.
+    ``("gauss_markov",) * 3``, for data the five terms cannot describe; each is added to the fit before it from
+    several starting points (the best kept, see :func:`_extra_starts`).
 
     Parameters
     ----------
