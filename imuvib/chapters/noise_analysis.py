@@ -647,7 +647,8 @@ def extras_facts(an: allan.NoiseAnalysis, extras: dict) -> dict:
         if sn:
             desc += f"; a sinusoid near {sn[0]['frequency']:.3g} Hz"
         parts.append(f"{a} ({desc}: p {'= ' if ext.p_value >= 1e-10 else ''}{_p(ext.p_value)})")
-    text = (f"From two samples on, the five IEEE terms do not describe {_list(fail)} (p < {allan.ADEQUATE_P}). "
+    text = (f"From two samples on, the five IEEE terms do not describe {_list(fail)} (the fit fails its test: "
+            f"p < {allan.ADEQUATE_P} or a residual beyond the Bonferroni limit). "
             f"Adding two first-order Gauss–Markov processes and a sinusoid makes {len(fixed)} of these "
             f"{len(fail)} adequate: {'; '.join(parts)}.")
     return {"extras_text": text, "n_short_fail": len(fail), "n_short_fixed": len(fixed)}
@@ -784,7 +785,8 @@ def datasheet_facts(an: allan.NoiseAnalysis) -> dict:
         if fit:
             rw.append(f"{_span(fit)}× the datasheet's typical value" + (f" on {len(fit)} axes" if bnd else ""))
         if bnd:
-            rw.append(f"at most {_span(bnd)}× it" + (f" on {len(bnd)} axes" if fit else "")
+            rw.append(f"at most {_span(bnd)}× " + ("it" if fit else "the datasheet's typical value")
+                      + (f" on {len(bnd)} axes" if fit else "")
                       + " (not resolved: bounds only)")
         parts[kind] = f"the {name} random walk is {' and '.join(rw)}, and its floor {_span(fl)}× the in-run bias stability"
     text = "On this log " + "; ".join(parts.values()) + (". The datasheet gives typical values without a spread, so "
