@@ -41,6 +41,14 @@ latex:
 
 sphinx:
   config:
+    # Jupyter Book's default extensions without sphinx_thebe: Thebe is off (launch_buttons), yet the extension put
+    # its `const THEBE_JS_URL` inline script on every page twice (Sphinx 7.4 adds inline scripts registered after
+    # the builder starts both from the builder and from the registry), so every page threw "Identifier
+    # 'THEBE_JS_URL' has already been declared", and it shipped sphinx-thebe.js/.css that no page used. This list
+    # replaces Jupyter Book's (and `extra_extensions`): add any new extension here. sphinxcontrib.bibtex is listed
+    # because Jupyter Book appends it to the list this replaces.
+    extensions: [sphinx_togglebutton, sphinx_copybutton, myst_nb, jupyter_book, sphinx_comments, sphinx_external_toc,
+                 sphinx.ext.intersphinx, sphinx_design, sphinx_book_theme, sphinxcontrib.bibtex]
     # MathJax and the ipywidgets renderer come from the book itself (make assets), not from a CDN
     html_static_path: [_assets]
     mathjax_path: vendor/mathjax/tex-mml-chtml.js

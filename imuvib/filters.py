@@ -30,6 +30,7 @@ starts in the steady state of the first sample (as flight-controller notches do)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Callable
@@ -149,6 +150,23 @@ class Filter:
         out = -np.angle(hp * np.conj(hm)) / (2 * np.pi * (fp - fm))
         out[(np.abs(hp) < 1e-6) | (np.abs(hm) < 1e-6)] = np.nan
         return out
+
+    @property
+    def dc_gain(self) -> float:
+        """Gain at 0 Hz [1] of the causal filter (signed: the response at 0 Hz is real).
+
+        Returns
+        -------
+        float
+            ``H(0)``: 1 for a filter that passes a constant unchanged. An even-order elliptic low-pass designed for
+            1 dB ripple has 0.891 (−1 dB); an equiripple FIR anything within its ripple. Integrated, a gyro filter's
+            DC gain scales the attitude (and its drift) by the same factor.
+        """
+        return float(np.real(self.response(0.0)[0]))
+
+    def with_unit_dc(self) -> "Filter":
+        """The same filter scaled to unit gain at 0 Hz (see :func:`unit_dc_gain`)."""
+        return unit_dc_gain(self)
 
 
 def _gd(b, a, f, fs):
@@ -639,14 +657,79 @@ def cascade(*filters: Filter, name: str | None = None) -> Filter:
 # ----------------------------------------------------------------------------------------------- the thesis set
 
 
-def thesis_filters(fs, *, iir_family: str = "ellip", max_order: int = 150, ripple_db: float = 1.0,
-                   atten_db: float = 80.0, wavelet_probe_amplitude: float = 1.0) -> dict[str, Filter]:
+def unit_dc_gain(flt: Filter) -> Filter:
+    """``flt`` scaled to unit gain at 0 Hz, as anyone feeding an integrator needs it.
+
+    FIR and moving-average taps are divided by their sum, an IIR's first second-order section by the DC gain of the
+    cascade; the shape of the response (ripple, edges, delay) is unchanged and the whole magnitude moves by
+    ``−20 log10 H(0)`` dB. The achieved stop-band attenuation in ``info`` is updated accordingly and ``meets_spec``
+    re-checked; ``info["dc_gain_designed"]`` keeps the design's own DC gain. Filters without coefficients (wavelet,
+    notch bank, cascade) already pass a constant unchanged and are returned as they are.
+
+    Parameters
+    ----------
+    flt : Filter
+        A designed filter.
+
+    Returns
+    -------
+    Filter
+        A new filter with ``dc_gain == 1`` (to rounding), or ``flt`` itself when there is nothing to scale.
+
+    Raises
+    ------
+    TypeError
+        If ``flt`` is not a :class:`Filter`.
+    ValueError
+        If the filter blocks 0 Hz (DC gain 0), so that no scaling can give it unit gain.
+    """
+    if not isinstance(flt, Filter):
+        raise TypeError(f"flt must be a Filter, got {type(flt).__name__}")
+    if flt.apply_fn is not None or (flt.b is None and flt.sos is None):
+        return flt
+    dc = flt.dc_gain
+    if not np.isfinite(dc) or abs(dc) < 1e-12:
+        raise ValueError(f"{flt.name} has DC gain {dc:g}: it cannot be scaled to unit gain at 0 Hz")
+    info = dict(flt.info, dc_gain_designed=dc, unit_dc=True)
+    if "atten_achieved_db" in info:
+        info["atten_achieved_db"] = float(info["atten_achieved_db"] + 20 * np.log10(abs(dc)))
+        info["meets_spec"] = bool(info.get("ripple_achieved_db", 0.0) <= info.get("ripple_db", np.inf) * (1 + 1e-6)
+                                  and info["atten_achieved_db"] >= info.get("atten_db", -np.inf) * (1 - 1e-6))
+    if flt.sos is not None:
+        sos = np.array(flt.sos, dtype=float)
+        sos[0, :3] /= dc
+        return dataclasses.replace(flt, sos=sos, info=info)
+    return dataclasses.replace(flt, b=np.asarray(flt.b, dtype=float) / dc, info=info)
+
+
+def thesis_filters(fs: float, *, unit_dc: bool = True, iir_family: str = "ellip", max_order: int = 150,
+                   ripple_db: float = 1.0, atten_db: float = 80.0,
+                   wavelet_probe_amplitude: float = 1.0) -> dict[str, Filter]:
     """The 16 filters of the thesis's Table 4.3 at sample rate ``fs``, by name, in a stable order.
 
     ``FIR#1…#5``: :func:`fir_lowpass` on the pass/stop edges 4/10, 6/14, 16/24, 26/34, 36/44 Hz (1 dB / 80 dB,
     order ≤ ``max_order``); ``IIR#1…#5``: :func:`iir_lowpass` (``iir_family``; the thesis does not say which) on the
     same edges; ``MA#1…#5``: :func:`moving_average` of lengths 10, 50, 100, 200, 300 given at 320 Hz, scaled to
     ``fs`` (rounded, at least 2); ``Wavelet``: :func:`wavelet_filter` with ``wden(minimaxi, hard, one, 6, db8)``.
+
+    Parameters
+    ----------
+    fs : float
+        Sample rate [Hz].
+    unit_dc : bool
+        True (default): every low-pass is scaled to unit gain at 0 Hz (:func:`unit_dc_gain`) — what anyone feeding
+        an integrator does, because a gyro filter's DC gain multiplies the integrated attitude. False: the filters
+        as designed (an equiripple FIR has a DC gain anywhere within its ripple, an even-order elliptic IIR −1 dB),
+        for the reproduction of the thesis.
+    iir_family, max_order, ripple_db, atten_db
+        Design options, see :func:`fir_lowpass` and :func:`iir_lowpass`.
+    wavelet_probe_amplitude : float
+        Probe amplitude of the wavelet's measured response (signal units).
+
+    Returns
+    -------
+    dict of str to Filter
+        ``FIR#1``…``FIR#5``, ``IIR#1``…``IIR#5``, ``MA#1``…``MA#5``, ``Wavelet``.
     """
     fs = float(fs)
     out: dict[str, Filter] = {}
@@ -658,6 +741,8 @@ def thesis_filters(fs, *, iir_family: str = "ellip", max_order: int = 150, rippl
     for i in range(1, len(THESIS_MA_ORDERS) + 1):
         out[f"MA#{i}"] = _thesis_ma_filter(fs, i)
     out["Wavelet"] = wavelet_filter(fs, probe_amplitude=wavelet_probe_amplitude, name="Wavelet", **THESIS_WAVELET)
+    if unit_dc:
+        out = {k: unit_dc_gain(v) for k, v in out.items()}
     return out
 
 
@@ -670,11 +755,26 @@ def _thesis_ma_filter(fs, i) -> Filter:
     return moving_average(max(2, int(round(THESIS_MA_ORDERS[i - 1] * fs / THESIS_FS))), fs=fs, name=f"MA#{i}")
 
 
-def thesis_recommended(fs) -> tuple[Filter, Filter]:
-    """The thesis's recommended pair at sample rate ``fs`` [Hz]: ``(IIR#3, MA#3)`` of :func:`thesis_filters`, the
-    elliptic 16/24 Hz low-pass for the gyroscopes and the 100-sample (at 320 Hz) moving average for the
-    accelerometers — designed alone, without the other fourteen."""
-    return _thesis_iir(float(fs), 3), _thesis_ma_filter(float(fs), 3)
+def thesis_recommended(fs: float, *, unit_dc: bool = True) -> tuple[Filter, Filter]:
+    """The thesis's recommended pair at sample rate ``fs`` [Hz]: ``(IIR#3, MA#3)`` of :func:`thesis_filters`.
+
+    The elliptic 16/24 Hz low-pass for the gyroscopes and the 100-sample (at 320 Hz) moving average for the
+    accelerometers, designed alone, without the other fourteen.
+
+    Parameters
+    ----------
+    fs : float
+        Sample rate [Hz].
+    unit_dc : bool
+        Scale IIR#3 to unit gain at 0 Hz (default, as :func:`thesis_filters`); False gives its −1 dB as designed.
+
+    Returns
+    -------
+    tuple of Filter
+        ``(gyro filter, accelerometer filter)``.
+    """
+    gyro, acc = _thesis_iir(float(fs), 3), _thesis_ma_filter(float(fs), 3)
+    return (unit_dc_gain(gyro), acc) if unit_dc else (gyro, acc)
 
 
 def flight_controller_filters(fs, f0=None) -> dict[str, Filter]:
@@ -718,23 +818,40 @@ def vibration_band(fs, band=VIBRATION_BAND) -> tuple[float, float]:
 
 
 def summary(filters, freqs=(2.0, 10.0), band=None) -> pd.DataFrame:
-    """One row per filter: kind, causality, order, group delay [ms] and gain [dB] at ``freqs`` [Hz], achieved
-    ripple/attenuation (when designed to a spec) and the worst-case attenuation in ``band`` [Hz] (default: the
-    :func:`vibration_band` of each filter's rate; the band is clipped to fs/2).
+    """Table 4.3 with what each filter achieves: one row per filter.
 
-    ``filters`` is a dict name → Filter or a sequence of Filters.
+    Parameters
+    ----------
+    filters : dict of str to Filter, or sequence of Filter
+        The filters, by name.
+    freqs : sequence of float
+        Frequencies [Hz] of the group-delay and gain columns (the aircraft's motion: 2 and 10 Hz).
+    band : tuple of float, optional
+        Band [Hz] of the worst-case attenuation column; default the :func:`vibration_band` of each filter's rate
+        (clipped to fs/2).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index ``filter``; columns ``kind``, ``causal``, ``order``, the design grid ``pass edge [Hz]`` and
+        ``stop edge [Hz]`` (NaN where the design has none), ``DC gain`` [1] and ``gain 0 Hz [dB]``, ``delay F Hz
+        [ms]`` and ``gain F Hz [dB]`` for every F in ``freqs``, the achieved ``ripple [dB]`` and ``atten [dB]``,
+        ``meets spec`` and ``min atten LO–HI Hz [dB]``.
     """
     items = filters.items() if isinstance(filters, dict) else ((f.name, f) for f in filters)
     rows = []
+    freqs_a = np.asarray(freqs, dtype=float)
     for key, flt in items:
-        freqs_a = np.asarray(freqs, dtype=float)
         gd = flt.group_delay(freqs_a) * 1e3
         g = 20 * np.log10(np.abs(flt.response(freqs_a)))
         lo, hi = vibration_band(flt.fs) if band is None else (band[0], min(band[1], 0.5 * flt.fs))
         fb = np.linspace(lo, hi, 400)
         worst = -20 * np.log10(np.max(np.abs(flt.response(fb)))) if lo < hi else np.nan
-        row = dict(filter=key, kind=flt.kind, causal=flt.causal, order=flt.order)
-        for fi, d, gi in zip(freqs_a, gd, g):
+        dc = flt.dc_gain
+        row = dict(filter=key, kind=flt.kind, causal=flt.causal, order=flt.order,
+                   **{"pass edge [Hz]": flt.info.get("f_pass", np.nan), "stop edge [Hz]": flt.info.get("f_stop", np.nan),
+                      "DC gain": dc, "gain 0 Hz [dB]": 20 * np.log10(abs(dc))})
+        for fi, d in zip(freqs_a, gd):
             row[f"delay {fi:g} Hz [ms]"] = d
         for fi, gi in zip(freqs_a, g):
             row[f"gain {fi:g} Hz [dB]"] = gi

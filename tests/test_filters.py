@@ -394,3 +394,79 @@ def test_notch_coefficients_are_scipys_iirnotch():
         np.testing.assert_allclose(a[i], as_, rtol=0, atol=1e-14)
     np.testing.assert_array_equal(b[3], [1, 0, 0])
     np.testing.assert_array_equal(a[3], [1, 0, 0])
+
+
+# ------------------------------------------------------------------------------------------------ DC gain (issue 14)
+
+
+def _steady_output_of_constant(flt, fs=FS, seconds=8.0):
+    """What the filter makes of a constant 1 after its transient: the independent measure of the gain at 0 Hz."""
+    y = flt.apply(np.ones(int(seconds * fs)))
+    return float(np.mean(y[-int(fs):]))
+
+
+def test_dc_gain_is_what_a_constant_comes_out_as():
+    designed = F.thesis_filters(FS, unit_dc=False)
+    for name, flt in designed.items():
+        if name == "Wavelet":
+            continue
+        assert flt.dc_gain == pytest.approx(_steady_output_of_constant(flt), abs=1e-6), name
+    # an even-order elliptic low-pass sits at the bottom of its 1 dB ripple at 0 Hz (closed form: 10^(-1/20))
+    for name in ("IIR#2", "IIR#4"):
+        assert designed[name].order % 2 == 0
+        assert designed[name].dc_gain == pytest.approx(10 ** (-1 / 20), rel=1e-6)
+    # an odd-order one at the top (unit gain)
+    assert designed["IIR#3"].order % 2 == 1 and designed["IIR#3"].dc_gain == pytest.approx(1.0, abs=1e-9)
+    # the equiripple FIRs: anywhere within their ripple; the taps' sum is the DC gain
+    for i in range(1, 6):
+        b = designed[f"FIR#{i}"].b
+        assert designed[f"FIR#{i}"].dc_gain == pytest.approx(float(np.sum(b)), rel=1e-12)
+    assert max(abs(designed[f"FIR#{i}"].dc_gain - 1) for i in range(1, 6)) > 0.03  # the artefact the default removes
+
+
+def test_thesis_filters_default_to_unit_dc_gain_with_the_design_shape():
+    designed, unit = F.thesis_filters(FS, unit_dc=False), F.thesis_filters(FS)
+    f = np.linspace(0.0, FS / 2, 301)
+    for name in designed:
+        if name == "Wavelet":
+            continue
+        assert _steady_output_of_constant(unit[name]) == pytest.approx(1.0, abs=1e-6), name
+        g0 = designed[name].dc_gain
+        np.testing.assert_allclose(unit[name].response(f), designed[name].response(f) / g0, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(unit[name].group_delay(np.array([2.0, 10.0])),
+                                   designed[name].group_delay(np.array([2.0, 10.0])), rtol=1e-9)
+    assert unit["IIR#2"].info["dc_gain_designed"] == pytest.approx(10 ** (-1 / 20))
+    # scaling up by 1 dB costs 1 dB of stop-band attenuation: the elliptic 80 dB designs reach 79 dB
+    assert unit["IIR#2"].info["atten_achieved_db"] == pytest.approx(79.0, abs=1e-3)
+    gyro, _ = F.thesis_recommended(FS)
+    assert gyro.dc_gain == pytest.approx(1.0, abs=1e-9)
+
+
+def test_unit_dc_integrated_rate_gives_the_true_angle():
+    """What chapter 04 missed: integrated, a DC gain g turns a constant rate's angle into g times the angle."""
+    rate, seconds = np.deg2rad(1.0), 60.0
+    x = np.full(int(seconds * FS), rate)
+    for unit_dc in (False, True):
+        fl = F.thesis_filters(FS, unit_dc=unit_dc)
+        for name in ("FIR#1", "FIR#3", "IIR#2"):
+            angle = np.sum(fl[name].apply(x)) / FS
+            expect = rate * seconds - rate * fl[name].group_delay(np.array([0.0]))[0]  # the delay's lag
+            g = 1.0 if unit_dc else fl[name].dc_gain
+            assert angle == pytest.approx(g * expect, rel=2e-3), (name, unit_dc)
+
+
+def test_unit_dc_gain_rejects_misuse():
+    with pytest.raises(TypeError, match="Filter"):
+        F.unit_dc_gain("FIR#1")
+    notch = F.harmonic_notch(FS, 80.0)
+    assert F.unit_dc_gain(notch) is notch
+
+
+def test_summary_has_the_design_grid_and_the_0_hz_gain():
+    tab = F.summary(F.thesis_filters(FS, unit_dc=False))
+    for i, (fp, fst) in enumerate(F.THESIS_EDGES, 1):
+        for kind in ("FIR", "IIR"):
+            assert tab.loc[f"{kind}#{i}", "pass edge [Hz]"] == fp and tab.loc[f"{kind}#{i}", "stop edge [Hz]"] == fst
+    assert tab.loc["IIR#2", "gain 0 Hz [dB]"] == pytest.approx(-1.0, abs=1e-6)
+    assert np.isnan(tab.loc["MA#3", "pass edge [Hz]"])
+    assert tab.loc["MA#3", "DC gain"] == pytest.approx(1.0)
