@@ -41,7 +41,7 @@ from .io import make_log, save_log
 from .rotations import euler_rates_to_body, euler_to_dcm, wrap_angle
 
 #: Bumped whenever a data set changes, so cached files are regenerated.
-VERSION = 7
+VERSION = 8
 
 G0 = 9.80665
 #: The thesis's site (CTU Prague) [deg, deg, m].
@@ -236,11 +236,27 @@ def _level_rest(n, fs):
     return kinematics(n, fs, lambda tt: (np.zeros_like(tt), np.zeros_like(tt), np.zeros_like(tt)))
 
 
+#: The eccentric motor's speed range [Hz] (thesis section 4.2: 40-110 Hz) and its harmonic amplitudes on a soft pad
+#: at full speed, per harmonic and axis (accelerometers [m/s²], gyroscopes [rad/s]).
+PAD_F0 = (40.0, 110.0)
+PAD_ACC = ((1.5, 2.5, 1.0), (0.5, 0.8, 0.4))
+PAD_GYRO = ((0.10, 0.06, 0.12), (0.03, 0.02, 0.04))
+#: The RoTiP mount: a resonance [Hz] and quality factor, and an overall damping against the soft pad.
+MOUNT_RESONANCE_HZ, MOUNT_Q, MOUNT_DAMPING = 110.0, 2.0, 0.25
+
+
+def mount_gain(f):
+    """Gain [1] of the stiff RoTiP mount at vibration frequency ``f`` [Hz]: a second-order band-pass around
+    :data:`MOUNT_RESONANCE_HZ` with quality factor :data:`MOUNT_Q` (1 at the resonance, 0.2 at 40 Hz)."""
+    r = np.asarray(f, dtype=float) / MOUNT_RESONANCE_HZ
+    return 1.0 / np.sqrt(1.0 + MOUNT_Q**2 * (r - 1.0 / r) ** 2)
+
+
 def motor_pad(seed: int | None = None):
     """Eccentric-motor rig on a soft pad at 320 Hz (thesis Figs 4.6–4.9): 1 s PWM steps, then a ramp up and down."""
     rng = _rng("motor_pad", seed)
     fs = FS_ADIS
-    steps = np.linspace(40, 110, 8)
+    steps = np.linspace(*PAD_F0, 8)
     rest, step_len, ramp = 2.0, 1.0, 25.0
     duration = rest + len(steps) * step_len + 2 * ramp + rest
     n = int(round(duration * fs))
@@ -257,8 +273,8 @@ def motor_pad(seed: int | None = None):
     f0_safe = np.where(f0 > 0, f0, 40.0)
     # the eccentric mass: force grows with speed squared; a soft pad passes it all
     grow = (f0_safe / 110.0) ** 2 * on
-    vib_acc = harmonic_vibration(t, f0_safe, [[1.5, 2.5, 1.0], [0.5, 0.8, 0.4]], rng) * grow[:, None]
-    vib_gyro = harmonic_vibration(t, f0_safe, [[0.10, 0.06, 0.12], [0.03, 0.02, 0.04]], rng) * grow[:, None]
+    vib_acc = harmonic_vibration(t, f0_safe, PAD_ACC, rng) * grow[:, None]
+    vib_gyro = harmonic_vibration(t, f0_safe, PAD_GYRO, rng) * grow[:, None]
     noise, _, bias = _adis_noise(n, fs, rng)
     g, a = adis_output(gyro + vib_gyro + noise[:, :3], acc + vib_acc + noise[:, 3:])
     log = make_log(t, gyro=g, acc=a, rpm=f0 * 60.0, fs=fs, sensor="ADIS16405 (simulated)", source="imuvib.simulate.motor_pad",
@@ -304,18 +320,26 @@ def _rotip(name: str, vibration: bool, seed):
     noise, _, bias = _adis_noise(n, fs, rng)
     extra = {}
     if vibration:
-        # stiff mount: a decade weaker than on the pad, harmonics 75-150 Hz, plus broadband gyro vibration
-        f0 = 75 + 75 * 0.5 * (1 - np.cos(2 * np.pi * t / duration))
-        vib_acc = harmonic_vibration(t, f0, [[0.15, 0.25, 0.10], [0.05, 0.08, 0.04]], rng)
-        vib_gyro = harmonic_vibration(t, f0, [[0.010, 0.006, 0.012], [0.003, 0.002, 0.004]], rng)
+        # the same motor as on the pad, its speed swept 40-110 Hz and back over the run; the stiff mount on the table
+        # passes its vibration through the mount's resonance (thesis section 4.2: "dampened the vibrations by one
+        # decade and shifted the harmonics to the range of approximately 75 Hz to 150 Hz")
+        f0 = PAD_F0[0] + (PAD_F0[1] - PAD_F0[0]) * 0.5 * (1 - np.cos(2 * np.pi * t / duration))
+        grow = (f0 / PAD_F0[1]) ** 2
+        vib_acc = np.zeros((n, 3))
+        vib_gyro = np.zeros((n, 3))
+        for k, (amp_acc, amp_gyro) in enumerate(zip(PAD_ACC, PAD_GYRO), start=1):
+            gain = (MOUNT_DAMPING * mount_gain(k * f0) * grow)[:, None]
+            vib_acc += harmonic_vibration(t, k * f0, [amp_acc], rng) * gain
+            vib_gyro += harmonic_vibration(t, k * f0, [amp_gyro], rng) * gain
         vib_gyro += 0.004 * rng.standard_normal((n, 3))
         gyro, acc = gyro + vib_gyro, acc + vib_acc
         extra["rpm"] = f0 * 60.0
     g, a = adis_output(gyro + noise[:, :3], acc + noise[:, 3:])
     desc = ("RoTiP calibration table (thesis section 4.2, Fig. 4.13): roll to 40 deg, pitch to 20 deg, yaw to 60 deg and "
             "back at 10 deg/s with 5 s rests; ref_* = the table's angles. ")
-    desc += ("Motor attached, stiff mount: harmonics 75-150 Hz a decade weaker than on the pad, broadband gyro "
-             "vibration; rpm = motor speed." if vibration else "No vibration source.")
+    desc += ("The pad's motor attached, swept 40-110 Hz and back; the stiff mount passes its harmonics through a "
+             "resonance near 110 Hz (most energy 75-150 Hz, aliased above 160 Hz) about a decade weaker than the pad, "
+             "plus broadband gyro vibration; rpm = motor speed." if vibration else "No vibration source.")
     log = make_log(t, gyro=g, acc=a, ref=ang, fs=fs, sensor="ADIS16405 (simulated)", source=f"imuvib.simulate.{name}",
                    description=desc, **extra)
     log.attrs["truth"] = _bias_truth(bias)
@@ -334,8 +358,25 @@ def rotip_vibration(seed: int | None = None):
 
 #: MVVS 58S: 6700 RPM maximum (thesis §4.2); two-stroke, one firing per revolution.
 MAX_RPM = 6700.0
-PITCH_BELLANCA = 8.0 * DEG  # tail-dragger on its wheels, nose up
+PITCH_BELLANCA = 8.0 * DEG  # tail-dragger on its wheels, nose up (aircraft pitch)
+ROLL_BELLANCA = 0.4 * DEG  # the engine torque's slight roll (aircraft roll)
+HEADING_BELLANCA = 90.0 * DEG  # nose east, so that the sensor's x axis points north
 ROCK_HZ = 16.0
+#: Sensor axes in the aircraft frame (columns x_s, y_s, z_s): y along the fuselage (forward), x to the left, z down
+#: (thesis section 4.2: the fuselage's roll "captured ... in the gyroscope y signal").
+BELLANCA_MOUNT = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def sensor_euler(roll, pitch, yaw, mount=None):
+    """Euler angles [rad] of the Bellanca's sensor for the aircraft's ``roll``, ``pitch``, ``yaw`` [rad].
+
+    ``mount`` (default :data:`BELLANCA_MOUNT`) holds the sensor axes in the aircraft frame; the sensor's
+    body-to-NED matrix is ``C_bn(aircraft) @ mount``. Returns ``(roll, pitch, yaw)`` of the sensor (arrays or floats).
+    """
+    mount = BELLANCA_MOUNT if mount is None else np.asarray(mount, dtype=float)
+    c = euler_to_dcm(roll, pitch, yaw) @ mount
+    return (np.arctan2(c[..., 2, 1], c[..., 2, 2]), -np.arcsin(np.clip(c[..., 2, 0], -1.0, 1.0)),
+            np.arctan2(c[..., 1, 0], c[..., 0, 0]))
 
 
 def _bellanca(name: str, duration: float, rpm_times, rpm_values, seed):
@@ -345,10 +386,11 @@ def _bellanca(name: str, duration: float, rpm_times, rpm_values, seed):
     rock_amp = 0.05 * DEG
 
     def euler(tt):
-        # wingless fuselage rocking near 16 Hz, seen in gyro y (thesis Fig. 4.19); engine torque rolls it slightly
+        # the wingless fuselage rocks in roll near 16 Hz (thesis Fig. 4.19), the engine torque rolls it slightly;
+        # the sensor, mounted with its y axis along the fuselage, sees that roll on gyro y
         env = 0.6 + 0.4 * np.sin(2 * np.pi * tt / 7.0)
-        pitch = PITCH_BELLANCA + rock_amp * env * np.sin(2 * np.pi * ROCK_HZ * tt)
-        return (np.full_like(tt, 0.4 * DEG), pitch, np.full_like(tt, 0.0))
+        roll = ROLL_BELLANCA + rock_amp * env * np.sin(2 * np.pi * ROCK_HZ * tt)
+        return sensor_euler(roll, np.full_like(tt, PITCH_BELLANCA), np.full_like(tt, HEADING_BELLANCA))
 
     t, gyro, acc, ang = kinematics(n, fs, euler)
     rpm = _smooth_steps(t, rpm_times, rpm_values, 1.0)
@@ -362,8 +404,13 @@ def _bellanca(name: str, duration: float, rpm_times, rpm_values, seed):
     log = make_log(t, gyro=g, acc=a, rpm=rpm, fs=fs, sensor="ADIS16405 (simulated)", source=f"imuvib.simulate.{name}",
                    description=f"RC model Bellanca Super Decathlon XXL on the ground, no wings (thesis section 4.2, Figs "
                                f"4.14-4.19): MVVS 58S engine harmonics (fundamental = rpm/60, aliased above 160 Hz), "
-                               f"16 Hz fuselage rocking in gyro y, no reference attitude.")
-    log.attrs["truth"] = dict(roll=float(0.4 * DEG), pitch=float(PITCH_BELLANCA), **_bias_truth(bias))
+                               f"16 Hz fuselage rocking in roll, seen in gyro y (the sensor's y axis is along the "
+                               f"fuselage), no reference attitude.")
+    s_roll, s_pitch, s_yaw = sensor_euler(ROLL_BELLANCA, PITCH_BELLANCA, HEADING_BELLANCA)
+    log.attrs["truth"] = dict(roll=float(s_roll), pitch=float(s_pitch), yaw=float(s_yaw),
+                              aircraft=dict(roll=float(ROLL_BELLANCA), pitch=float(PITCH_BELLANCA),
+                                            yaw=float(HEADING_BELLANCA)),
+                              mounting=BELLANCA_MOUNT.tolist(), **_bias_truth(bias))
     return log
 
 

@@ -146,3 +146,48 @@ def test_cli_writes_byte_identical_files(tmp_path):
 def test_unknown_data_set_is_a_clear_error():
     with pytest.raises(KeyError, match="unknown data set 'nope'"):
         data.path("nope")
+
+
+# ------------------------------------------------------------------------ the vibration rigs as the thesis describes them
+
+
+def test_rotip_motor_is_the_pads_motor_and_the_mount_shifts_the_spectrum():
+    """Thesis 4.2: the same motor (40-110 Hz) on the table; the mount moved the harmonics to about 75-150 Hz."""
+    from imuvib import simulate
+
+    pad, rot = data.load("motor_pad"), data.load("rotip_vibration")
+    f_pad = pad["rpm"].to_numpy()[pad["rpm"].to_numpy() > 0] / 60.0
+    f_rot = rot["rpm"].to_numpy() / 60.0
+    assert f_rot.min() == pytest.approx(f_pad.min(), abs=0.5) and f_rot.max() == pytest.approx(f_pad.max(), abs=0.5)
+    # the mount's gain: a band-pass that favours 75-150 Hz over the bottom of the motor's range
+    assert simulate.mount_gain(110.0) == pytest.approx(1.0)
+    assert simulate.mount_gain(40.0) < 0.3 < 0.5 < simulate.mount_gain(75.0) and simulate.mount_gain(150.0) > 0.5
+    # in the accelerometer (vibration far above the noise) most of the vibration power lies at 75-150 Hz as seen
+    fs = rot.attrs["fs"]
+    f, p_vib = signal.welch(rot["acc_x"].to_numpy(), fs=fs, nperseg=1024)
+    _, p_still = signal.welch(data.load("rotip_still")["acc_x"].to_numpy(), fs=fs, nperseg=1024)
+    extra = np.clip(p_vib - p_still, 0, None)
+    share = extra[(f >= 75) & (f <= 150)].sum() / extra[f >= 30].sum()
+    assert share > 0.75
+
+
+def test_bellanca_rocking_is_roll_seen_on_gyro_y_through_the_mounting():
+    from imuvib import simulate
+
+    # an aircraft roll of d is a rotation about the sensor's y axis (the fuselage axis): sensor pitch d
+    r, p, y = simulate.sensor_euler(np.deg2rad(1.0), 0.0, np.deg2rad(90.0))
+    assert np.rad2deg(p) == pytest.approx(1.0, abs=1e-9) and abs(r) < 1e-12 and abs(y) < 1e-12
+    # the nose-up attitude of the tail-dragger is a rotation about the sensor's x axis
+    r, p, _ = simulate.sensor_euler(0.0, np.deg2rad(8.0), np.deg2rad(90.0))
+    assert np.rad2deg(r) == pytest.approx(-8.0, abs=1e-9) and abs(p) < 1e-12
+    log = data.load("bellanca_high_rpm")
+    truth = log.attrs["truth"]
+    assert truth["aircraft"]["pitch"] == pytest.approx(np.deg2rad(8.0)) and truth["roll"] == pytest.approx(-np.deg2rad(8.0), abs=1e-4)
+    # the 16 Hz line is on gyro y only: amplitude density at 15.5-16.5 Hz over the median of 12-20 Hz
+    fs = log.attrs["fs"]
+    peaks = {}
+    for col in ("gyro_x", "gyro_y"):
+        f, pw = signal.welch(log[col].to_numpy(), fs=fs, nperseg=2048)
+        band, line = (f > 12) & (f < 20), (f > 15.5) & (f < 16.5)
+        peaks[col] = np.sqrt(pw[line].max() / np.median(pw[band]))
+    assert peaks["gyro_y"] > 5 and peaks["gyro_x"] < 2
