@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["glue", "glue_figure", "glue_all", "MISSING", "number", "display_table"]
+
 
 def glue(name: str, value, *, display: bool = False):
     """``myst_nb.glue`` for numbers and objects, with numpy scalars turned into Python ones.
@@ -24,3 +26,92 @@ def glue_figure(name: str, fig):
 
     glue(name, fig)
     plt.close(fig)
+
+
+#: What a rendered table shows for a missing value (with a footnote in the prose where it matters).
+MISSING = "–"
+
+
+def number(x: float, decimals: int = 2) -> str:
+    """``x`` with ``decimals`` decimals, never ``-0.00``: a value that rounds to zero prints unsigned.
+
+    Parameters
+    ----------
+    x : float
+        The value.
+    decimals : int
+        Digits after the decimal point.
+
+    Returns
+    -------
+    str
+        The formatted number, or :data:`MISSING` for NaN or None.
+    """
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return MISSING
+    v = round(float(x), decimals)
+    return f"{(0.0 if v == 0 else v):.{decimals}f}"
+
+
+def display_table(table, decimals: int | dict = 2):
+    """A table ready to render: numbers rounded (``decimals``: one for all, or column → digits), missing values
+    (NaN, None) as :data:`MISSING`, booleans as "yes"/"no", no ``-0.00``.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        The table of numbers.
+    decimals : int or dict of str to int
+        Digits after the decimal point, for all float columns or per column (others: 2).
+
+    Returns
+    -------
+    pandas.DataFrame
+        A table of strings with the same index and columns.
+
+    Raises
+    ------
+    TypeError
+        If ``table`` is not a DataFrame.
+    """
+    import pandas as pd
+
+    if not isinstance(table, pd.DataFrame):
+        raise TypeError(f"table must be a pandas DataFrame, got {type(table).__name__}")
+
+    def cell(v, d):
+        if v is None or (isinstance(v, (float, np.floating)) and not np.isfinite(v)):
+            return MISSING
+        if isinstance(v, (bool, np.bool_)):
+            return "yes" if v else "no"
+        if isinstance(v, (int, np.integer)):
+            return str(int(v))
+        if isinstance(v, (float, np.floating)):
+            return number(float(v), d)
+        return str(v)
+
+    out = table.copy().astype(object)
+    for col in table.columns:
+        d = decimals.get(col, 2) if isinstance(decimals, dict) else decimals
+        out[col] = [cell(v, d) for v in table[col].tolist()]
+    return out
+
+
+def glue_all(facts: dict, *, prefix: str = "", skip=()) -> None:
+    """Glue every number and string of ``facts`` under ``prefix + key`` (other values, and keys in ``skip``, are
+    left out: tables and figures are shown, not glued).
+
+    Parameters
+    ----------
+    facts : dict
+        Name → value, as the chapter modules' ``*_facts`` functions return them.
+    prefix : str
+        Prepended to every name.
+    skip : iterable of str
+        Keys not to glue.
+    """
+    for key, value in facts.items():
+        if key in skip:
+            continue
+        if isinstance(value, (str, int, float, np.integer, np.floating)) and not isinstance(value, bool):
+            glue(prefix + key, value)

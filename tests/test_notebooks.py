@@ -56,6 +56,9 @@ def test_every_notebook_is_in_the_toc():
 
 _GLUE_REF = re.compile(r"\{glue:text\}`([A-Za-z_][A-Za-z0-9_]*)")
 _GLUE_DEF = re.compile(r"""glue\(\s*(f?)(["'])(.+?)\2""")
+#: ``glue_all(facts, prefix="p_")`` (imuvib.book.glue_all) glues the names ``p_*`` of a chapter module's facts; without
+#: a prefix any name (the book build, with -W, then catches a name no cell glues).
+_GLUE_ALL = re.compile(r"""glue_all\(\s*[^,()]+(?:\([^()]*\))?\s*(?:,\s*prefix\s*=\s*(["'])(.*?)\1)?""")
 
 
 def _glue_names(cells):
@@ -65,6 +68,8 @@ def _glue_names(cells):
         if c.cell_type == "code":
             for is_f, _, name in _GLUE_DEF.findall(c.source):
                 pats.append(re.compile(re.sub(r"\\\{[^}]*\\\}", "[A-Za-z0-9_]+", re.escape(name)) if is_f else re.escape(name)))
+            for _, prefix in _GLUE_ALL.findall(c.source):
+                pats.append(re.compile(re.escape(prefix) + "[A-Za-z0-9_]+"))
     return pats
 
 
@@ -90,6 +95,10 @@ def test_glue_check_catches_a_dangling_reference():
         nbformat.v4.new_markdown_cell("{glue:text}`a:.1f` and {glue:text}`b_x`")])
     assert _unglued(nb.cells) == []
     assert _unglued(report.report_notebook(nb).cells) == ["a", "b_x"]
+    nb = nbformat.v4.new_notebook(cells=[
+        nbformat.v4.new_code_cell('glue_all(fd.facts(x), prefix="one_")'),
+        nbformat.v4.new_markdown_cell("{glue:text}`one_a:.1f` and {glue:text}`two_b`")])
+    assert _unglued(nb.cells) == ["two_b"]
 
 
 def test_report_notebook_drops_bundled_cells_and_says_so():

@@ -1,0 +1,1 @@
+"""Chapter modules: the figures, tables and glued facts of each notebook of the book, one module per notebook."""
