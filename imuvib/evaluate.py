@@ -243,25 +243,6 @@ def plot_attitude(axes, out, ref=None, *, angles=("roll", "pitch", "yaw"), acc=T
     np.atleast_1d(axes)[0].legend(loc="best")
 
 
-def plot_performance(ax, table, dataset, *, title=None):
-    """Bar chart of one data set's performance table rows (gyro, accelerometer, mean) in degrees.
-
-    ``title``: the axes title, by default the data set's name; ``""`` for none (when the figure has its own).
-    """
-    from . import plots as ip
-
-    tab = table.xs(dataset, level="dataset")
-    x = np.arange(len(tab))
-    w = 0.28
-    for i, (col, color, lab) in enumerate((("gyro", ip.COLORS["gyro"], "gyroscopes"),
-                                           ("acc", ip.COLORS["accel"], "accelerometers"),
-                                           ("mean", "0.3", "mean"))):
-        ax.bar(x + (i - 1) * w, ip.DEG * tab[col].to_numpy(float), w, color=color, label=lab)
-    ax.set_xticks(x, tab.index, rotation=60, ha="right")
-    ip.label(ax, "filter", "RMS error [°]", dataset if title is None else title)
-    ax.legend(loc="upper left")
-
-
 def plot_runs(axes, runs, ref=None, *, angles=("roll", "pitch"), colors=None, max_points=20000):
     """Several attitude estimates (and a reference) on one axes per angle, in degrees.
 

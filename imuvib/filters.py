@@ -42,6 +42,13 @@ from scipy import signal
 from . import wavelet as _wv
 from .spectra import Harmonics, alias_frequency
 
+__all__ = ["FAMILIES", "THESIS_EDGES", "THESIS_MA_ORDERS", "THESIS_FS", "THESIS_WAVELET", "Filter", "measure_lowpass",
+           "firpmord", "fir_lowpass", "iir_lowpass", "moving_average", "wavelet_denoise", "measured_response",
+           "wavelet_filter", "harmonic_notch", "cascade", "unit_dc_gain", "thesis_filters",
+           "thesis_recommended", "flight_controller_filters", "VIBRATION_BAND", "vibration_band", "summary",
+           "vibration_table"]
+
+
 FAMILIES = ("ellip", "butter", "cheby1", "cheby2")
 _ORD = {"ellip": signal.ellipord, "butter": signal.buttord, "cheby1": signal.cheb1ord, "cheby2": signal.cheb2ord}
 
@@ -902,21 +909,3 @@ def vibration_table(filters, x, fs, *, band=None, alias_band=(10.0, 30.0), motio
             row[f"delay {fi:g} Hz [ms]"] = di
         rows.append(row)
     return pd.DataFrame(rows).set_index("filter")
-
-
-def plot_vibration_table(ax, table, column: str | None = None, *, delay: str = "delay 2 Hz [ms]"):
-    """Scatter a :func:`vibration_table`: each filter's residual vibration (``column``, default the table's first
-    ``residual … Hz [dB]`` column, the vibration band) against its group delay (``delay``), log delay axis, labelled
-    and coloured by family. A zero delay (a non-causal filter run offline) is plotted at 0.1 ms."""
-    from . import plots as ip
-
-    column = column or next(c for c in table.columns if c.startswith("residual ") and c.endswith(" Hz [dB]"))
-    colours = {"FIR": "C0", "IIR": "C1", "MA": "C2", "Wavelet": "C4"}
-    for key, row in table.iterrows():
-        x = max(row[delay], 0.1)
-        ax.scatter(x, row[column], color=colours.get(key.split("#")[0] if "#" in key else key, "C3"))
-        ax.annotate(key, (x, row[column]), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    ax.set_xscale("log")
-    ip.label(ax, f"group {delay.replace(' [ms]', '')} [ms] (non-causal: plotted at 0.1)", column)
-    return ax
-

@@ -15,6 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage, signal
 
+__all__ = ["NPERSEG", "SPEC_NPERSEG", "SPEC_OVERLAP", "alias_frequency", "psd", "spectrogram", "Harmonics", "harmonics",
+           "line_power", "alias_table", "band_power", "power_ratio_db", "frame_layout", "line_contrast",
+           "EngineLines", "engine_lines", "line_table", "pass_band_exposure", "plot_psd", "plot_spectrogram"]
+
+
 #: Default Welch segment length [samples]: 1024 gives 0.3125 Hz bins at 320 Hz.
 NPERSEG = 1024
 #: Default spectrogram frame length [samples] (0.8 s, 1.25 Hz bins at 320 Hz) and overlap fraction.
@@ -269,72 +274,99 @@ def harmonics(x, fs, *, orders=(1, 2, 3), f_range=(30.0, None), rpm=None, rpm_ra
     orders = np.asarray(orders, dtype=int)
     if orders.size == 0 or np.any(orders < 1):
         raise ValueError(f"orders must be positive integers, got {orders.tolist()}")
-    specs = [spectrogram(cols[:, c], fs, nperseg=nperseg, overlap=overlap) for c in range(cols.shape[1])]
-    f, t = specs[0][0], specs[0][1]
-    S = np.stack([sp[2] for sp in specs], axis=-1)  # (nf, nt, m)
-    df = f[1] - f[0]
-    tiny = np.finfo(float).tiny
+    f, t, S = _channel_spectrograms(cols, fs, nperseg, overlap)
     if rpm is not None:
-        rpm = np.asarray(rpm, dtype=float)
-        if rpm.shape != (cols.shape[0],):
-            raise ValueError(f"rpm must have one value per sample ({cols.shape[0]}), got shape {rpm.shape}")
-        kernel = np.ones(nperseg) / nperseg
-        f_smooth = np.convolve(rpm_ratio * rpm / 60.0, kernel, mode="same")
-        f0 = np.interp(t, np.arange(cols.shape[0]) / fs, f_smooth)
-        source = "rpm"
+        f0, source = _f0_from_rpm(rpm, rpm_ratio, cols.shape[0], fs, t, nperseg), "rpm"
     else:
-        lo, hi = f_range
-        hi = 0.49 * fs if hi is None else float(hi)
-        lo = float(lo)
-        if not 0 < lo < hi <= fs / 2:
-            raise ValueError(f"f_range must satisfy 0 < low < high <= fs/2 = {fs / 2}, got {(lo, hi)}")
-        cand = np.arange(lo, hi, df / 5.0)
-        weights = 1.0 / orders
-        fa = alias_frequency(np.outer(cand, orders), fs)
-        use = fa >= alias_floor_hz
-        size = max(15, int(round(30.0 / df))) | 1
-        B = ndimage.median_filter(S + tiny, size=(size, 1, 1), mode="nearest")
-        ratio = (S + tiny) / B  # (nf, nt, m): line-to-background ratio
-        contrast = np.maximum(np.log10(ratio), 0.0).sum(axis=-1)  # evidence summed over the channels
-        scores = np.empty((t.size, cand.size))
-        for j in range(t.size):
-            scores[j] = np.sum(np.where(use, weights * np.interp(fa, f, contrast[:, j]), 0.0), axis=1)
-        w = max(1, int(np.ceil(max_slew_hz_s * (t[1] - t[0] if t.size > 1 else 1.0) / (df / 5.0))))
-        path = _best_path(scores, w, jump_penalty)
-        R = ratio.sum(axis=-1)  # for the peak refinement
-        f0 = np.empty(t.size)
-        for j in range(t.size):
-            fc = cand[path[j]]
-            P = R[:, j]
-            # refine on the strongest usable harmonic
-            fa_c = alias_frequency(fc * orders, fs)
-            ok = fa_c >= alias_floor_hz
-            if not np.any(ok):
-                f0[j] = fc
-                continue
-            kk = int(np.argmax(np.where(ok, np.interp(fa_c, f, P), -np.inf)))
-            k = orders[kk]
-            i = int(np.rint(fa_c[kk] / df))
-            i = max(1, min(i, f.size - 2))
-            i = i - 1 + int(np.argmax(P[i - 1:i + 2]))
-            fa_ref = _refine_peak(np.log(P), i) * df
-            m = np.rint(k * fc / fs)
-            sign = 1.0 if k * fc - m * fs >= 0 else -1.0
-            f_ref = (m * fs + sign * fa_ref) / k
-            f0[j] = f_ref if abs(f_ref - fc) <= df else fc
-        if smooth > 1 and t.size >= smooth:
-            f0 = ndimage.median_filter(f0, size=int(smooth), mode="nearest")
+        f0 = _track_f0(f, t, S, fs, orders, f_range, alias_floor_hz, max_slew_hz_s, jump_penalty, smooth)
         source = "tracked"
     freq = np.outer(f0, orders)
     alias = alias_frequency(freq, fs)
-    amplitude = np.empty(alias.shape + (cols.shape[1],))
-    for c in range(cols.shape[1]):
-        for j in range(t.size):
-            amplitude[j, :, c] = _frame_amplitude(S[:, j, c], df, f, alias[j])
+    amplitude = _line_amplitudes(f, S, alias)
     if x.ndim == 1:
         amplitude = amplitude[..., 0]
     return Harmonics(t=t, f0=f0, orders=orders, freq=freq, alias=alias, folded=freq > fs / 2,
                      amplitude=amplitude, fs=fs, source=source)
+
+
+def _channel_spectrograms(cols, fs, nperseg, overlap):
+    """Frequencies, frame times and the stacked spectrograms ``(nf, nt, m)`` of the ``m`` channels."""
+    specs = [spectrogram(cols[:, c], fs, nperseg=nperseg, overlap=overlap) for c in range(cols.shape[1])]
+    return specs[0][0], specs[0][1], np.stack([sp[2] for sp in specs], axis=-1)
+
+
+def _f0_from_rpm(rpm, rpm_ratio, n, fs, t, nperseg):
+    """The fundamental per frame from a per-sample speed [rev/min], averaged over the frame length."""
+    rpm = np.asarray(rpm, dtype=float)
+    if rpm.shape != (n,):
+        raise ValueError(f"rpm must have one value per sample ({n}), got shape {rpm.shape}")
+    f_smooth = np.convolve(rpm_ratio * rpm / 60.0, np.ones(nperseg) / nperseg, mode="same")
+    return np.interp(t, np.arange(n) / fs, f_smooth)
+
+
+def _comb_scores(f, S, fs, cand, orders, alias_floor_hz):
+    """Harmonic-comb score of every candidate fundamental in every frame ``(nt, n_cand)`` and the pooled
+    line-to-background ratio ``(nf, nt)`` (for the peak refinement)."""
+    df = f[1] - f[0]
+    tiny = np.finfo(float).tiny
+    fa = alias_frequency(np.outer(cand, orders), fs)
+    use = fa >= alias_floor_hz
+    size = max(15, int(round(30.0 / df))) | 1
+    B = ndimage.median_filter(S + tiny, size=(size, 1, 1), mode="nearest")
+    ratio = (S + tiny) / B  # (nf, nt, m): line-to-background ratio
+    contrast = np.maximum(np.log10(ratio), 0.0).sum(axis=-1)  # evidence summed over the channels
+    weights = 1.0 / orders
+    scores = np.empty((S.shape[1], cand.size))
+    for j in range(S.shape[1]):
+        scores[j] = np.sum(np.where(use, weights * np.interp(fa, f, contrast[:, j]), 0.0), axis=1)
+    return scores, ratio.sum(axis=-1)
+
+
+def _refine_f0(fc, P, f, fs, orders, alias_floor_hz):
+    """Refine a frame's fundamental ``fc`` on the peak of its strongest usable harmonic (parabolic interpolation of
+    the pooled ratio ``P``), kept only when it moves less than one bin."""
+    df = f[1] - f[0]
+    fa_c = alias_frequency(fc * orders, fs)
+    ok = fa_c >= alias_floor_hz
+    if not np.any(ok):
+        return fc
+    kk = int(np.argmax(np.where(ok, np.interp(fa_c, f, P), -np.inf)))
+    k = orders[kk]
+    i = max(1, min(int(np.rint(fa_c[kk] / df)), f.size - 2))
+    i = i - 1 + int(np.argmax(P[i - 1:i + 2]))
+    fa_ref = _refine_peak(np.log(P), i) * df
+    m = np.rint(k * fc / fs)
+    sign = 1.0 if k * fc - m * fs >= 0 else -1.0
+    f_ref = (m * fs + sign * fa_ref) / k
+    return f_ref if abs(f_ref - fc) <= df else fc
+
+
+def _track_f0(f, t, S, fs, orders, f_range, alias_floor_hz, max_slew_hz_s, jump_penalty, smooth):
+    """The tracked fundamental per frame: comb scores, the best path through them, peak refinement, smoothing."""
+    lo, hi = f_range
+    hi = 0.49 * fs if hi is None else float(hi)
+    lo = float(lo)
+    if not 0 < lo < hi <= fs / 2:
+        raise ValueError(f"f_range must satisfy 0 < low < high <= fs/2 = {fs / 2}, got {(lo, hi)}")
+    step = (f[1] - f[0]) / 5.0
+    cand = np.arange(lo, hi, step)
+    scores, R = _comb_scores(f, S, fs, cand, orders, alias_floor_hz)
+    w = max(1, int(np.ceil(max_slew_hz_s * (t[1] - t[0] if t.size > 1 else 1.0) / step)))
+    path = _best_path(scores, w, jump_penalty)
+    f0 = np.array([_refine_f0(cand[path[j]], R[:, j], f, fs, orders, alias_floor_hz) for j in range(t.size)])
+    if smooth > 1 and t.size >= smooth:
+        f0 = ndimage.median_filter(f0, size=int(smooth), mode="nearest")
+    return f0
+
+
+def _line_amplitudes(f, S, alias):
+    """Amplitude of each harmonic line in each frame and channel ``(nt, n_orders, m)``."""
+    df = f[1] - f[0]
+    amplitude = np.empty(alias.shape + (S.shape[2],))
+    for c in range(S.shape[2]):
+        for j in range(S.shape[1]):
+            amplitude[j, :, c] = _frame_amplitude(S[:, j, c], df, f, alias[j])
+    return amplitude
 
 
 def line_power(x, fs, h, *, halfwidth_hz: float = 2.0, nperseg: int = SPEC_NPERSEG,
@@ -753,27 +785,57 @@ def plot_psd(ax, f, P, *, scale: float = 1.0, unit: str = "unit", label=None, co
     ax.semilogy(f, y, label=label, color=color)
     ax.set_xlim(f[0], f[-1])
     ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel(f"ASD [{unit}/√Hz]" if amplitude else f"PSD [{unit}²/Hz]")
+    ax.set_ylabel(f"ASD [{unit}/√Hz]" if amplitude else f"PSD [{_squared(unit)}/Hz]")
+
+
+def _squared(unit: str) -> str:
+    """``unit`` squared for a label: "(m/s²)²", "(°/s)²", "V²" — never "m/s²²"."""
+    return f"{unit}²" if unit.isalnum() else f"({unit})²"
 
 
 def plot_spectrogram(ax, f, t, S, *, scale: float = 1.0, unit: str = "unit", harmonics: Harmonics | None = None,
-                     dynamic_range_db: float = 60.0):
-    """Spectrogram image in dB re 1 unit²/Hz, with tracked harmonic aliases overlaid (dashed where folded)."""
+                     dynamic_range_db: float = 60.0, running=None):
+    """Spectrogram image in dB re 1 unit²/Hz, with tracked harmonic aliases overlaid (dashed where folded).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    f, t, S
+        Frequencies [Hz], frame times [s] and PSD ``(nf, nt)`` [unit²/Hz] from :func:`spectrogram`.
+    scale : float
+        Display factor of the signal's unit (e.g. rad → ° as 180/π); ``unit`` names the scaled unit.
+    unit : str
+        The signal's display unit; the colour bar reads "PSD [dB re 1 (unit)²/Hz]".
+    harmonics : Harmonics, optional
+        Tracked harmonics to overlay (thin, translucent, so they do not hide the lines they mark).
+    dynamic_range_db : float
+        Colour range below the maximum [dB].
+    running : array_like of bool, optional
+        Per frame of ``harmonics``: draw the tracks only where this is True (where the engine runs).
+
+    Returns
+    -------
+    matplotlib.collections.QuadMesh
+    """
     db = 10.0 * np.log10(S * scale**2 + np.finfo(float).tiny)
     vmax = np.max(db)
     im = ax.pcolormesh(t, f, db, shading="nearest", vmin=vmax - dynamic_range_db, vmax=vmax, rasterized=True)
     if harmonics is not None:
+        on = np.ones(harmonics.t.size, bool) if running is None else np.asarray(running, bool)
+        if on.shape != harmonics.t.shape:
+            raise ValueError(f"running must have one value per frame ({harmonics.t.size}), got shape {on.shape}")
         for i, k in enumerate(harmonics.orders):
-            a = np.where(harmonics.folded[:, i], np.nan, harmonics.alias[:, i])
-            b = np.where(harmonics.folded[:, i], harmonics.alias[:, i], np.nan)
-            ax.plot(harmonics.t, a, color="w", lw=0.8, label=f"{k}·f0" if i == 0 else None)
-            ax.plot(harmonics.t, b, color="w", lw=0.8, ls="--", label="alias" if i == 0 else None)
-            last = np.flatnonzero(np.isfinite(harmonics.alias[:, i]))
+            a = np.where(harmonics.folded[:, i] | ~on, np.nan, harmonics.alias[:, i])
+            b = np.where(harmonics.folded[:, i] & on, harmonics.alias[:, i], np.nan)
+            ax.plot(harmonics.t, a, color="w", lw=0.6, alpha=0.55, label=f"{k}·f0" if i == 0 else None)
+            ax.plot(harmonics.t, b, color="w", lw=0.6, alpha=0.55, ls="--", label="alias" if i == 0 else None)
+            last = np.flatnonzero(np.isfinite(harmonics.alias[:, i]) & on)
             if last.size:  # label the line where it was last seen
                 j = last[-1]
                 ax.text(harmonics.t[j], harmonics.alias[j, i], f" {k}×", color="k", fontsize=8, va="center")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("frequency [Hz]")
     cb = ax.figure.colorbar(im, ax=ax)
-    cb.set_label(f"PSD [dB re 1 {unit}²/Hz]")
+    cb.set_label(f"PSD [dB re 1 {_squared(unit)}/Hz]")
     return im

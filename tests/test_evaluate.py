@@ -205,20 +205,6 @@ def test_rpm_notch_auto_update_rate(f_hi, slow):
         ev.rpm_notch(log, update_hz="fast")
 
 
-def test_plot_performance_title():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    tab = ev.performance_table({"roll": _rolling_log()}, {"mean": _Mean()})
-    fig, (a, b) = plt.subplots(1, 2)
-    ev.plot_performance(a, tab, "roll")
-    ev.plot_performance(b, tab, "roll", title="")
-    assert a.get_title() == "roll" and b.get_title() == ""
-    assert len(a.patches) == 3 * 2  # gyro, acc, mean bars for no filter and the one filter
-    plt.close(fig)
-
-
 def test_plot_runs_thins_long_runs_and_checks_lengths():
     import matplotlib
     matplotlib.use("Agg")

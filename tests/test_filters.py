@@ -368,22 +368,6 @@ def test_time_varying_notch_equals_a_per_sample_df1_loop():
     np.testing.assert_allclose(flt.apply(x), y, atol=1e-10)
 
 
-def test_plot_vibration_table_labels_every_filter():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fs = 320.0
-    x = np.random.default_rng(2).standard_normal((6400, 3))
-    tab = F.vibration_table({"IIR#3": F.thesis_recommended(fs)[0], "MA#3": F.thesis_recommended(fs)[1]}, x, fs)
-    fig, ax = plt.subplots()
-    F.plot_vibration_table(ax, tab)
-    assert [t.get_text() for t in ax.texts] == ["IIR#3", "MA#3"]
-    assert ax.get_ylabel() == "residual 40–150 Hz [dB]" and ax.get_xscale() == "log" and "[ms]" in ax.get_xlabel()
-    plt.close(fig)
-
-
 def test_notch_coefficients_are_scipys_iirnotch():
     fs, bw = 320.0, 8.0
     fc = np.array([12.0, 55.5, 140.0, np.nan])
