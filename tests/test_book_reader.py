@@ -1,0 +1,142 @@
+"""The rendered book as a reader sees it (issue 14): no missing value printed as nan/NaN/None in a table, no broken
+units or "−0.00" in the text, and no JavaScript error in any page's console (headless Chromium).
+
+Runs with the browser tests after the book build (``pytest -m browser``); the table and text checks need only
+``_build/html``, the console check also Chromium (skipped without it unless ``IMUVIB_REQUIRE_BROWSER=1``).
+"""
+
+import os
+import re
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.browser
+
+ROOT = Path(__file__).resolve().parents[1]
+HTML = ROOT / "_build" / "html"
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+
+
+def _pages():
+    if not HTML.exists():
+        return []
+    return [HTML / "index.html"] + sorted((HTML / "book").glob("*.html")) + sorted((HTML / "notebooks").glob("*.html"))
+
+
+class _Cells(HTMLParser):
+    """The text of every table cell of a page, and the page's visible text (scripts and styles left out)."""
+
+    def __init__(self):
+        super().__init__()
+        self.cells, self.text = [], []
+        self._cell, self._skip = None, 0
+
+    def handle_starttag(self, tag, attrs):
+        if tag in ("script", "style"):
+            self._skip += 1
+        elif tag in ("td", "th"):
+            self._cell = []
+
+    def handle_endtag(self, tag):
+        if tag in ("script", "style"):
+            self._skip -= 1
+        elif tag in ("td", "th") and self._cell is not None:
+            self.cells.append("".join(self._cell).strip())
+            self._cell = None
+
+    def handle_data(self, data):
+        if self._skip:
+            return
+        self.text.append(data)
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def _parse(html: str) -> _Cells:
+    p = _Cells()
+    p.feed(html)
+    return p
+
+
+MISSING = re.compile(r"^(nan|NaN|None|<NA>|NaT)$")
+BAD_TEXT = {"m/s²²": re.compile(r"m/s²²"), "°/s²/Hz": re.compile(r"°/s²/Hz"),
+            "log10 of a unit": re.compile(r"log10 [^\s]+ \[[^\]]+\]"), "−0.00": re.compile(r"[−-]0\.0+(?![0-9])")}
+
+
+def _problems(html: str) -> list[str]:
+    p = _parse(html)
+    out = [f"table cell {c!r}" for c in p.cells if MISSING.match(c)]
+    text = " ".join(p.text)
+    out += [f"text shows {name}: …{text[max(0, m.start() - 40):m.end() + 20]}…"
+            for name, rx in BAD_TEXT.items() for m in rx.finditer(text)]
+    return out
+
+
+def test_reader_checks_catch_the_known_problems():
+    page = ("<html><body><table><tr><td>1.0</td><td>nan</td><td>None</td></tr></table>"
+            "<p>colour bar PSD [dB re 1 m/s²²/Hz], an error of -0.00° and log10 RMS [°]</p>"
+            "<script>var x = NaN;</script></body></html>")
+    found = _problems(page)
+    assert found[:2] == ["table cell 'nan'", "table cell 'None'"]
+    assert any("m/s²²" in f for f in found) and any("−0.00" in f for f in found)
+    assert any("log10" in f for f in found)
+    assert _problems("<table><tr><td>–</td><td>0.00</td><td>−0.01</td></tr></table><p>a NaN-free page</p>") == []
+
+
+@pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(HTML)))
+def test_no_missing_values_or_broken_units(page):
+    problems = _problems(page.read_text(errors="replace"))
+    assert not problems, f"{page.relative_to(HTML)}: {problems[:8]}"
+
+
+def test_no_thebe_is_shipped():
+    """Thebe is off; its extension's inline script threw on every page and its assets were used by none."""
+    if not HTML.exists():
+        pytest.fail("the book is not built: run `make book` first")
+    assert not list((HTML / "_static").glob("sphinx-thebe*")), "sphinx-thebe assets are shipped"
+    for page in _pages():
+        assert "THEBE_JS_URL" not in page.read_text(errors="replace"), f"{page.name} still loads Thebe's config"
+
+
+# ---------------------------------------------------------------------------------------------- the console
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    if CHROMIUM is None:
+        if os.environ.get("IMUVIB_REQUIRE_BROWSER") == "1":
+            pytest.fail("Chromium is required (IMUVIB_REQUIRE_BROWSER=1) but not installed")
+        pytest.skip("no Chromium on this machine")
+    return CHROMIUM
+
+
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync", "--disable-default-apps", "--allow-file-access-from-files",
+         "--virtual-time-budget=15000", "--enable-logging=stderr", "--v=0", "--dump-dom"]
+#: Chromium writes a page's console messages to stderr as ``INFO:CONSOLE(line)] "message"`` or ``INFO:CONSOLE:line] "message"``, then ``source: url``;
+#: uncaught exceptions arrive as console errors "Uncaught …".
+CONSOLE = re.compile(r':CONSOLE(?:\(\d+\)|:\d+)?\]\s*"(.*?)", source: (\S*)')
+
+
+def _console_errors(chromium, page: Path, tmp_path: Path) -> list[str]:
+    cmd = [chromium, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}", page.as_uri()]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+    msgs = [f"{m.group(1)} ({m.group(2)})" for m in CONSOLE.finditer(proc.stderr)]
+    return [m for m in msgs if re.search(r"Uncaught|Error|error|already been declared|Failed", m)]
+
+
+def test_console_check_catches_a_redeclared_const(chromium, tmp_path):
+    page = tmp_path / "twice.html"
+    page.write_text("<html><body><script>const A = 1;</script><script>const A = 2;</script></body></html>")
+    errors = _console_errors(chromium, page, tmp_path)
+    assert any("already been declared" in e for e in errors), errors
+
+
+@pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(HTML)))
+def test_no_javascript_error(chromium, page, tmp_path):
+    errors = _console_errors(chromium, page, tmp_path)
+    assert not errors, f"{page.relative_to(HTML)}: console errors {errors[:5]}"
