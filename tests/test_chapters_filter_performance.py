@@ -1,0 +1,145 @@
+"""imuvib.chapters.filter_performance: the DC-gain finding against a closed form (an integrated constant bias scales
+with the filter's DC gain), the sentences the chapter glues, and the figures."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from imuvib import filters
+from imuvib.attitude import normal_gravity
+from imuvib.chapters import filter_performance as fp
+from imuvib.io import ACC, GYRO
+
+FS = 320.0
+
+
+def _biased_rest_log(seconds=40.0, bias_dps=(0.3, -0.2, 0.25), seed=0):
+    """A level sensor at rest with constant gyro biases and white noise: the gyro attitude error grows linearly with
+    the integrated bias, so a filter of DC gain g must scale it by g (closed form)."""
+    n = int(seconds * FS)
+    t = np.arange(n) / FS
+    rng = np.random.default_rng(seed)
+    gyro = np.deg2rad(bias_dps) * np.ones((n, 3))
+    gyro[: int(3 * FS)] = 0.0  # a bias-free rest for the alignment
+    gyro += 1e-4 * rng.standard_normal((n, 3))
+    acc = np.tile([0.0, 0.0, -normal_gravity(50.08)], (n, 1)) + 0.01 * rng.standard_normal((n, 3))
+    log = pd.DataFrame(np.column_stack([gyro, acc]), index=pd.Index(t, name="t"), columns=GYRO + ACC)
+    log.attrs["fs"] = FS
+    return log
+
+
+@pytest.fixture(scope="module")
+def tables():
+    logs = {"rest": _biased_rest_log()}
+    return fp.performance_tables(logs), fp.performance_tables(logs, unit_dc=False)
+
+
+def test_as_designed_gyro_error_scales_with_dc_gain_and_unit_dc_removes_it(tables):
+    unit, designed = tables
+    dc = fp.designed_dc_gains(FS)
+    d, u = designed.xs("rest", level="dataset")["gyro"], unit.xs("rest", level="dataset")["gyro"]
+    for name in [f"FIR#{i}" for i in range(1, 6)] + [f"IIR#{i}" for i in range(1, 6)]:
+        assert d[name] / d["no filter"] == pytest.approx(dc[name], abs=0.01), name
+        assert u[name] / u["no filter"] == pytest.approx(1.0, abs=0.01), name
+    finding = fp.gyro_dc_finding(unit, designed, dc, runs=("rest",))
+    assert finding["max_ratio_dc_diff"] < 0.01
+    r = finding["runs"]["rest"]
+    lowest = min(dc[k] for k in dc.index if k.startswith(("FIR", "IIR")))
+    assert dc[r["designed_best"]] == pytest.approx(lowest)  # as designed, the smallest DC gain "wins"
+    assert r["unit_spread"] < 0.1 * r["designed_spread"]
+    text = fp.dc_finding_text(finding)
+    assert "ranking of DC gain" in text and f"{finding['dc_min']:.3f}" in text
+
+
+def test_dc_finding_text_says_when_the_dc_gain_does_not_explain_it():
+    idx = pd.MultiIndex.from_product([["run"], ["no filter", "FIR#1", "FIR#3", "IIR#1"]], names=["dataset", "filter"])
+    unit = pd.DataFrame({"gyro": [1.0, 0.9, 1.0, 1.0]}, index=idx)
+    designed = pd.DataFrame({"gyro": [1.0, 0.7, 1.0, 1.0]}, index=idx)
+    dc = pd.Series({"no filter": 1.0, "FIR#1": 0.95, "FIR#3": 1.05, "IIR#1": 1.0})
+    finding = fp.gyro_dc_finding(unit, designed, dc, runs=("run",))
+    assert finding["max_ratio_dc_diff"] == pytest.approx(0.25)
+    assert "only in part" in fp.dc_finding_text(finding)
+
+
+def test_pair_text_reads_as_english():
+    assert fp.pair_text(0.15, 0.14) == "raises the error by 0.15° without vibration and by 0.14° with"
+    assert fp.pair_text(-0.2, 0.3) == "lowers the error by 0.20° without vibration but raises it by 0.30° with"
+    assert fp.pair_text(-0.001, 0.002) == "leaves the error unchanged with and without vibration"
+    assert "0.00" not in fp.pair_text(0.004, 0.2)
+
+
+def test_conclusions_on_a_constructed_table():
+    labels = fp.TABLE_RUNS + fp.RC_RUNS
+    names = ["no filter", "IIR#3", "MA#3", "MA#5", "notch bank"]
+    rows = []
+    for lab in labels:
+        for n in names:
+            acc = {"no filter": 1.0, "IIR#3": 0.9, "MA#3": 0.5, "MA#5": 0.3, "notch bank": 0.8}[n]
+            rows.append(dict(dataset=lab, filter=n, gyro=np.deg2rad(2.0), acc=np.deg2rad(acc)))
+    perf = pd.DataFrame(rows).set_index(["dataset", "filter"])
+    perf["mean"] = 0.5 * (perf["gyro"] + perf["acc"])
+    c = fp.conclusions(perf)
+    assert c["rec_acc_gain"] == pytest.approx(0.5) and c["rec_gyro_gain"] == pytest.approx(0.0, abs=1e-12)
+    assert c["rec_gyro_text"].startswith("no change on the gyros")
+    assert c["high_acc_best"] == "MA#5" and c["high_acc_gain"] == pytest.approx(0.7)
+    assert "by 0.50° without vibration and by 0.50° with" in c["rec_table_text"]
+    assert "−0.00" not in " ".join(v for v in c.values() if isinstance(v, str))
+    assert c["notch_text"].startswith("the notch bank removes those lines but does less")
+
+
+def test_misalignment_matrix():
+    m = fp.misalignment(np.random.default_rng(1), cross_deg=0.05, scale=0.003)
+    off = m[~np.eye(3, dtype=bool)]
+    np.testing.assert_allclose(np.abs(off), np.deg2rad(0.05))
+    np.testing.assert_allclose(np.abs(np.diag(m) - 1), 0.003)
+    with pytest.raises(TypeError, match="Generator"):
+        fp.misalignment(1)
+
+
+def test_plot_performance_leaves_room_for_the_legend(tables):
+    import matplotlib.pyplot as plt
+
+    unit, _ = tables
+    fig, (a, b) = plt.subplots(1, 2)
+    fp.plot_performance(a, unit, "rest")
+    fp.plot_performance(b, unit, "rest", title="")
+    assert a.get_title() == "rest" and b.get_title() == ""
+    n = len(unit.xs("rest", level="dataset"))
+    assert len(a.patches) == 3 * n
+    top = max(p.get_height() for p in a.patches)
+    assert a.get_ylim()[1] >= 1.25 * top  # the legend's row above the tallest bar
+    plt.close(fig)
+
+
+def test_mechanization_figure_starts_after_the_alignment():
+    from imuvib import attitude as att
+
+    log = _biased_rest_log(seconds=20.0)
+    out = att.mechanize(log)
+    ref = att.reference_angles(log, out)
+    fig = fp.mechanization_figure(out, ref, "t", angles=("roll",))
+    t_first = min(line.get_xdata()[0] for line in fig.axes[0].get_lines())
+    assert t_first >= out.attrs["alignment"]["samples"] / FS - 1e-9
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def test_performance_display_has_no_missing_value_strings(tables):
+    unit, designed = tables
+    tab = fp.performance_display(unit, "rest", designed)
+    assert list(tab.columns)[-1] == "gyro RMS as designed [°]"
+    assert not tab.isin(["nan", "NaN", "None"]).any().any()
+
+
+def test_unit_dc_is_the_default_of_run_filters():
+    log = _biased_rest_log(seconds=5.0)
+    fl = fp.run_filters(log)
+    assert all(abs(f.dc_gain - 1) < 1e-9 for k, f in fl.items() if k != "Wavelet")
+    assert abs(fp.run_filters(log, unit_dc=False)["IIR#2"].dc_gain - 10 ** (-1 / 20)) < 1e-6
+    assert "notch bank" not in fl  # no rpm column
+    assert filters.thesis_filters(FS)["FIR#3"].dc_gain == pytest.approx(1.0)
