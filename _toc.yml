@@ -1,6 +1,9 @@
 # Table of contents (Jupyter Book 1.x)
 format: jb-book
 root: book/intro
+# chapter numbers shown in the navigation and page titles; the prose refers to chapters by link, not number
+options:
+  numbered: true
 chapters:
   - file: book/sensor
   - file: notebooks/00_data
