@@ -195,12 +195,18 @@ def plot_tune(result: TuneResult, *, scale: float = 1.0, unit: str = "unit", win
     sel = (r.t >= mid - window_s / 2) & (r.t <= mid + window_s / 2)
     ax.plot(r.t[sel], r.x[sel] * scale, color=ip.COLORS["raw"], lw=0.6, label="raw")
     ax.plot(r.t[sel], r.y[sel] * scale, color=ip.COLORS["filtered"], label="filtered")
-    ip.label(ax, "time [s]", f"signal [{unit}]", "signal", legend=True)
+    ip.label(ax, "time [s]", f"signal [{unit}]", "signal")
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi + 0.35 * (hi - lo))  # a band above the traces for the legend, so it covers no data
+    ax.legend(loc="upper center", ncols=2, frameon=False)
     ax = axes[2]
     ax.semilogy(r.f_psd, np.sqrt(r.P_raw) * scale, color=ip.COLORS["raw"], label="raw")
     ax.semilogy(r.f_psd, np.sqrt(r.P_filtered) * scale, color=ip.COLORS["filtered"], label="filtered")
     ax.axvspan(*r.settings.band, color="0.9", zorder=0)
-    ip.label(ax, "frequency [Hz]", f"ASD [{unit}/√Hz]", "residual spectrum", legend=True)
+    ip.label(ax, "frequency [Hz]", f"ASD [{unit}/√Hz]", "residual spectrum")
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi * (hi / lo) ** 0.3)  # same on the log axis
+    ax.legend(loc="upper center", ncols=2, frameon=False)
     return fig
 
 

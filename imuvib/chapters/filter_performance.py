@@ -19,7 +19,7 @@ from ..book import display_table, number
 
 __all__ = ["RC_RUNS", "TABLE_RUNS", "FIGURES", "NAMES", "truth_bias_dps", "bias_text", "run_filters",
            "performance_tables", "designed_dc_gains", "plot_performance", "dataset_figure", "performance_display",
-           "gyro_dc_finding", "dc_finding_text", "pair_text", "conclusions", "misalignment", "calibration_table",
+           "gyro_dc_finding", "dc_finding_text", "one_dc_text", "change_text", "pair_text", "conclusions", "misalignment", "calibration_table",
            "mechanization_figure", "flight_facts", "integration_figure", "one_log_mechanization",
            "one_log_performance"]
 
@@ -186,7 +186,9 @@ def gyro_dc_finding(unit: pd.DataFrame, designed: pd.DataFrame, dc: pd.Series, r
         ``max_ratio_dc_diff`` (largest |ratio − DC gain| over the FIR/IIR filters and runs), ``dc_min``/``dc_max``
         (their DC gains), per run ``{run: {...}}`` with ``designed_best``, ``designed_worst``, ``unit_best``,
         ``unit_worst`` (filter names), ``designed_spread`` and ``unit_spread`` (max − min gyro RMS over the FIR/IIR
-        filters [°]), ``fir3_designed``, ``fir3_unit``, ``none`` [°].
+        filters [°]), ``fir3_designed``, ``fir3_unit``, ``none`` [°], ``rank_corr`` (Spearman rank correlation of the
+        as-designed FIR/IIR gyro errors with their DC gains: ±1 when the errors are ordered by DC gain), and the best
+        and worst filter's DC gain and error [°].
     """
     lowpass = [k for k in dc.index if k.startswith(("FIR#", "IIR#"))]
     out = {"runs": {}}
@@ -204,7 +206,10 @@ def gyro_dc_finding(unit: pd.DataFrame, designed: pd.DataFrame, dc: pd.Series, r
             designed_spread=float((d[lowpass].max() - d[lowpass].min()) * DEG),
             unit_spread=float((u[lowpass].max() - u[lowpass].min()) * DEG),
             fir3_designed=float(d["FIR#3"] * DEG), fir3_unit=float(u["FIR#3"] * DEG), none=none * DEG,
-            corr=float(np.corrcoef(ratio, dc[lowpass])[0, 1]))
+            rank_corr=float(pd.Series(d[lowpass].to_numpy()).corr(pd.Series(dc[lowpass].to_numpy()), method="spearman")),
+            designed_best_dc=float(dc[cand_d.idxmin()]) if cand_d.idxmin() in dc.index else 1.0,
+            designed_worst_dc=float(dc[cand_d.idxmax()]) if cand_d.idxmax() in dc.index else 1.0,
+            designed_best_rms=float(cand_d.min() * DEG), designed_worst_rms=float(cand_d.max() * DEG))
     out["max_ratio_dc_diff"] = max(diffs)
     out["dc_min"], out["dc_max"] = float(dc[lowpass].min()), float(dc[lowpass].max())
     return out
@@ -235,6 +240,31 @@ def dc_finding_text(finding: dict) -> str:
                      f"goes from {r['fir3_designed']:.2f}° to {r['fir3_unit']:.2f}° (no filter: {r['none']:.2f}°).")
     del r0
     return " ".join(parts)
+
+
+def one_dc_text(r: dict) -> str:
+    """What the DC gains did on one log (a run of :func:`gyro_dc_finding`): the as-designed gyro errors' best and worst
+    with their DC gains, whether they are ordered by DC gain, and the spread with unit DC gain."""
+    ordered = abs(r["rank_corr"]) >= 0.9
+    return (f"As designed, the same filters give gyro errors from {r['designed_best_rms']:.2f}° ({r['designed_best']}, "
+            f"DC gain {r['designed_best_dc']:.3f}) to {r['designed_worst_rms']:.2f}° ({r['designed_worst']}, "
+            f"{r['designed_worst_dc']:.3f}); "
+            + (f"their order is that of the DC gains (rank correlation {r['rank_corr']:+.2f}), "
+               if ordered else f"their order follows the DC gains only loosely (rank correlation {r['rank_corr']:+.2f}), ")
+            + f"and with unit DC gain they lie within {r['unit_spread']:.2g}° of each other.")
+
+
+def change_text(d: float, what: str, prec: int = 2) -> str:
+    """"lowers the gyro error by 0.12°", "raises …", or "leaves the gyro error unchanged" when ``d`` [°] rounds to
+    zero (never "0.00°" or "−0.00°")."""
+    if round(abs(d), prec) == 0:
+        return f"leaves the {what} error unchanged"
+    return f"{'raises' if d > 0 else 'lowers'} the {what} error by {abs(d):.{prec}f}°"
+
+
+def _small(x: float, prec: int = 2) -> str:
+    """``x`` [°] with ``prec`` decimals, or "less than 0.01°" when it rounds to zero."""
+    return f"less than {10 ** -prec:.{prec}f}°" if round(abs(x), prec) == 0 else f"{x:.{prec}f}°"
 
 
 def _best(perf_deg, label, col):
@@ -316,14 +346,14 @@ def conclusions(perf: pd.DataFrame) -> dict:
                        "average, because the broadband part remains" if f["notch_acc"] > f["bestma_acc"] else
                        "the notch bank, which removes those lines, does better on the accelerometers than the best "
                        "moving average")
-    f["rec_acc_text"] = (f"an improvement of {rec_acc:.2f}° on the accelerometers, "
-                         + ("smaller than the thesis's 2°" if rec_acc < 2 else "as large as the thesis's 2°"))
+    f["rec_acc_text"] = (f"an improvement of {rec_acc:.2f}° on the accelerometers ("
+                         + ("smaller than the thesis's 2°)" if rec_acc < 2 else "as large as the thesis's 2°)"))
     f["rec_gyro_text"] = (("no change" if round(abs(rec_gyro), 2) == 0 else f"a change of {number(-rec_gyro)}° in the error")
-                          + " on the gyros, against the thesis's 1.5°: with unit DC gain no low-pass changes the "
-                            "integrated drift, and the vibration the gyros carry averages out in the integral")
+                          + " on the gyros (the thesis: 1.5°): with unit DC gain no low-pass changes the integrated "
+                            "drift, and the vibration the gyros carry averages out in the integral")
     gyro_gains = [f["var_gyro_gain"], f["high_gyro_gain"]]
     f["gyro_text"] = (f"with every filter at unit DC gain, the best gyro filters lower the gyro error by only "
-                      f"{number(gyro_gains[0])}° (varying thrust, {f['var_gyro_best']}) and {number(gyro_gains[1])}° "
+                      f"{_small(gyro_gains[0])} (varying thrust, {f['var_gyro_best']}) and {_small(gyro_gains[1])} "
                       f"(high RPM, {f['high_gyro_best']}), to {f['var_gyro_ratio']:.3f} and {f['high_gyro_ratio']:.3f} "
                       "of the unfiltered error")
     return f
@@ -370,7 +400,11 @@ def mechanization_figure(out: pd.DataFrame, ref: pd.DataFrame, title: str, *, an
         t0 = float(out.index[0]) + (align if skip_s is None else skip_s)
         t_range = (t0, float(out.index[-1]))
     fig, axes = ip.subplots(len(angles), 1, title=title, height=2.3 * len(angles) + 1, sharex=True)
-    ev.plot_attitude(np.atleast_1d(axes), out, ref, angles=angles, t_range=t_range)
+    axes = np.atleast_1d(axes)
+    ev.plot_attitude(axes, out, ref, angles=angles, t_range=t_range)
+    if axes[0].get_legend() is not None:  # above the first axes, where it covers no data
+        axes[0].get_legend().remove()
+        axes[0].legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=3, frameon=False)
     return fig
 
 
@@ -490,14 +524,10 @@ def one_log_performance(log: pd.DataFrame, name: str):
         f[f"one_{col}_text"] = _gain_text(what, row, int((tab[col] > tab.loc["no filter", col]).sum()), len(tab) - 1)
     finding = gyro_dc_finding(unit, designed, designed_dc_gains(fs), runs=(name,))
     r = finding["runs"][name]
-    f["one_dc_text"] = (f"As designed, the same filters give gyro errors from {r['designed_spread']:.2f}° apart "
-                        f"(best {r['designed_best']}, worst {r['designed_worst']}), each in the ratio of its DC gain "
-                        f"to within {finding['max_ratio_dc_diff']:.3f}; with unit DC gain they lie within "
-                        f"{r['unit_spread']:.2g}° of each other.")
+    f["one_dc_text"] = one_dc_text(finding["runs"][name])
     rec_g = float(tab.loc["no filter", "gyro"] - tab.loc["IIR#3", "gyro"]) * DEG
     rec_a = float(tab.loc["no filter", "acc"] - tab.loc["MA#3", "acc"]) * DEG
-    f["one_rec_text"] = (f"changes the gyro error by {number(-rec_g)}° and the accelerometer error by "
-                         f"{number(-rec_a)}° against no filter")
+    f["one_rec_text"] = f"{change_text(-rec_g, 'gyro')} and {change_text(-rec_a, 'accelerometer')} against no filter"
     notch = "notch bank" in tab.index
     f["one_notch_text"] = ("The tracking notch bank on the log's `rpm` column scores {}° (gyro) and {}° "
                            "(accelerometers).".format(number(tab.loc["notch bank", "gyro"] * DEG),
