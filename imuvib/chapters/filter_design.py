@@ -79,7 +79,7 @@ def design_facts(thesis: dict, fs: float) -> dict:
     f["fir1_len_s"] = thesis["FIR#1"].order / fs
     fir = [thesis[f"FIR#{i}"] for i in range(1, 6)]
     iir = [thesis[f"IIR#{i}"] for i in range(1, 6)]
-    f["capped_list"] = ", ".join(x.name for x in fir if x.info.get("capped")) or "none"
+    f["capped_list"] = f["fir_capped"] = ", ".join(x.name for x in fir if x.info.get("capped")) or "none"
     f["fir_order_min"], f["fir_order_max"] = min(x.order for x in fir), max(x.order for x in fir)
     f["iir_order_min"], f["iir_order_max"] = min(x.order for x in iir), max(x.order for x in iir)
     for kind, group in (("fir", fir), ("iir", iir)):
@@ -113,7 +113,8 @@ def response_figure(thesis: dict, fs: float):
             gd = flt.group_delay(fz)
             axes[1, col].plot(fz, _phase_lag(fz, gd), color=c)
             axes[2, col].plot(fz, gd * 1e3, color=c)
-        axes[0, col].legend(fontsize=7, loc="lower left")
+        # the legend in the empty lower left of the phase plot, not over the stop band
+        axes[1, col].legend(*axes[0, col].get_legend_handles_labels(), fontsize=7, loc="lower left")
         ip.label(axes[0, col], "frequency [Hz]", "gain [dB]", group)
         ip.label(axes[1, col], "frequency [Hz]", "phase lag [°]")
         ip.label(axes[2, col], "frequency [Hz]", "group delay [ms]")
@@ -130,7 +131,7 @@ def response_figure(thesis: dict, fs: float):
         axes[1, 3].plot(fwz, np.where(passed, np.degrees(np.angle(h)), np.nan), color=f"C{i}")
         wav_gd.append(np.where(passed, flt.group_delay(fwz) * 1e3, np.nan))
         axes[2, 3].plot(fwz, wav_gd[-1], color=f"C{i}")
-    axes[0, 3].legend(fontsize=7, loc="lower left")
+    axes[2, 3].legend(*axes[0, 3].get_legend_handles_labels(), fontsize=7, loc="lower right")
     ip.label(axes[0, 3], "frequency [Hz]", "gain [dB]", "wavelet (measured)")
     ip.label(axes[1, 3], "frequency [Hz]", "phase [°]")
     ip.label(axes[2, 3], "frequency [Hz]", "group delay [ms]")
@@ -205,7 +206,7 @@ def notch_facts(comparison: dict, tracked: dict, main: str, high: str) -> dict:
     a3 = h.alias[:, list(h.orders).index(3)]  # where the third harmonic is seen
     f["hi_a3_lo"], f["hi_a3_hi"] = float(np.percentile(a3, 10)), float(np.percentile(a3, 90))
     f["hi_a3_below"] = 100 * float(np.mean(a3 < 10.0))
-    f["light_order"] = filters.flight_controller_filters(float(h.t[1] - h.t[0]) and 320.0)["light low-pass"].order
+    f["light_order"] = filters.flight_controller_filters(float(tracked[main].fs))["light low-pass"].order
     return f
 
 
@@ -234,10 +235,15 @@ def plot_vibration_table(ax, table: pd.DataFrame, column: str | None = None, *, 
     """
     column = column or next(c for c in table.columns if c.startswith("residual ") and c.endswith(" Hz [dB]"))
     colours = {"FIR": "C0", "IIR": "C1", "MA": "C2", "Wavelet": "C4"}
+    placed: list[tuple[float, float]] = []
+    y_span = float(np.ptp(table[column].to_numpy(float))) or 1.0
     for key, row in table.iterrows():
         x = max(row[delay], 0.1)
         ax.scatter(x, row[column], color=colours.get(key.split("#")[0] if "#" in key else key, "C3"))
-        ax.annotate(key, (x, row[column]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        # labels of nearby points (within 0.2 decades and 4 % of the y range) are stacked so none hides another
+        near = sum(1 for px, py in placed if abs(np.log10(x) - px) < 0.2 and abs(row[column] - py) < 0.04 * y_span)
+        placed.append((float(np.log10(x)), float(row[column])))
+        ax.annotate(key, (x, row[column]), fontsize=7, xytext=(4, 3 - 9 * near), textcoords="offset points")
     ax.set_xscale("log")
     ip.label(ax, f"group {delay.replace(' [ms]', '')} [ms] (non-causal: plotted at 0.1)", column)
     return ax
