@@ -241,8 +241,9 @@ def _level_rest(n, fs):
 PAD_F0 = (40.0, 110.0)
 PAD_ACC = ((1.5, 2.5, 1.0), (0.5, 0.8, 0.4))
 PAD_GYRO = ((0.10, 0.06, 0.12), (0.03, 0.02, 0.04))
-#: The RoTiP mount: a resonance [Hz] and quality factor, and an overall damping against the soft pad.
-MOUNT_RESONANCE_HZ, MOUNT_Q, MOUNT_DAMPING = 110.0, 2.0, 0.25
+#: The RoTiP mount: a resonance [Hz] and quality factor, and an overall damping against the soft pad, chosen so that
+#: the vibration on the table is one decade weaker than on the pad over the sweep (thesis section 4.2).
+MOUNT_RESONANCE_HZ, MOUNT_Q, MOUNT_DAMPING = 110.0, 2.0, 0.125
 
 
 def mount_gain(f):

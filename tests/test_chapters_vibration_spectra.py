@@ -27,7 +27,7 @@ def _mount(g, a, share=None):
 def test_mount_text_quotes_the_measured_factors_not_a_decade():
     s = vs.mount_text(_mount(3.7, 1.9, 82.0))
     assert "factor of 3.7 in the gyroscopes and 1.9 in the accelerometers" in s
-    assert "more than these factors" in s and "82 %" in s and "40–110 Hz as on the pad" in s
+    assert "more than these factors" in s and "82 %" in s and "gyroscopes' vibration power" in s and "40–110 Hz as on the pad" in s
     assert "which these factors match" in vs.mount_text(_mount(10.5, 9.0))
 
 
@@ -80,3 +80,8 @@ def test_rocking_text():
     facts = pd.DataFrame({"gyro_y peak 12-20 Hz": [15.94], "gyro_y peak / median": [92.8]}, index=["r"])
     assert vs.rocking_text(facts, "r") == ("between 12 and 20 Hz the gyro y spectrum peaks at 15.9 Hz, 93 times the "
                                            "median amplitude density of that band")
+
+
+def test_mount_text_says_when_the_background_caps_the_accelerometer_factor():
+    s = vs.mount_text(dict(_mount(9.1, 2.2, 80.0), acc_snr1=1.5))
+    assert "comes close to" in s and "only 1.5 times above the background" in s

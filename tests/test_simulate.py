@@ -162,13 +162,18 @@ def test_rotip_motor_is_the_pads_motor_and_the_mount_shifts_the_spectrum():
     # the mount's gain: a band-pass that favours 75-150 Hz over the bottom of the motor's range
     assert simulate.mount_gain(110.0) == pytest.approx(1.0)
     assert simulate.mount_gain(40.0) < 0.3 < 0.5 < simulate.mount_gain(75.0) and simulate.mount_gain(150.0) > 0.5
-    # in the accelerometer (vibration far above the noise) most of the vibration power lies at 75-150 Hz as seen
+    # on the gyroscopes (where the table's weak vibration stands above the noise) most of the vibration power lies at
+    # 75-150 Hz as seen, and its density there is several times that at 30-75 Hz, where the motor's fundamental
+    # spends half the sweep
     fs = rot.attrs["fs"]
-    f, p_vib = signal.welch(rot["acc_x"].to_numpy(), fs=fs, nperseg=1024)
-    _, p_still = signal.welch(data.load("rotip_still")["acc_x"].to_numpy(), fs=fs, nperseg=1024)
-    extra = np.clip(p_vib - p_still, 0, None)
-    share = extra[(f >= 75) & (f <= 150)].sum() / extra[f >= 30].sum()
-    assert share > 0.75
+    still = data.load("rotip_still")
+    for col in GYRO:
+        f, p_vib = signal.welch(rot[col].to_numpy(), fs=fs, nperseg=1024)
+        _, p_still = signal.welch(still[col].to_numpy(), fs=fs, nperseg=1024)
+        extra = np.clip(p_vib - p_still, 0, None)
+        hi, lo = (f >= 75) & (f <= 150), (f >= 30) & (f < 75)
+        assert extra[hi].sum() / extra[f >= 30].sum() > 0.7, col
+        assert extra[hi].mean() > 2 * extra[lo].mean(), col
 
 
 def test_bellanca_rocking_is_roll_seen_on_gyro_y_through_the_mounting():

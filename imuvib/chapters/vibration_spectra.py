@@ -13,7 +13,7 @@ from ..book import display_table
 from ..io import ACC, GYRO
 
 __all__ = ["SHOWN", "KEYS", "RUNNING_HZ", "spectrum_pair", "spectrogram_pair", "track_check", "tracker_misses",
-           "line_facts", "mount_facts", "mount_text", "rocking_text", "alias_summary", "line_glue", "one_log_lines",
+           "line_facts", "mount_facts", "mount_text", "rocking_text", "alias_summary", "alias_tables", "line_glue", "one_log_lines",
            "one_log_spectra", "one_log_spectrogram", "one_log_line_table", "one_log_exposure"]
 
 #: The axes the thesis plotted for each experiment (accelerometer, gyroscope).
@@ -141,16 +141,19 @@ def line_facts(logs: dict, tracks: dict, by_rpm: dict) -> pd.DataFrame:
 def mount_facts(facts: pd.DataFrame, rotip: pd.DataFrame, rotip_still: pd.DataFrame | None = None,
                 band=(75.0, 150.0)) -> dict:
     """What the RoTiP mount does, measured: the pad-to-RoTiP ratio of the line RMS per sensor (``rig_ratio_*``),
-    the motor's speed range on both rigs [Hz], and — given the run without the motor — the share [%] of the
-    accelerometer vibration power (with motor minus without) that lies in ``band`` [Hz] as seen after sampling."""
+    the accelerometer fundamental's height above the background on the table (``acc_snr1``), the motor's speed
+    range on both rigs [Hz], and — given the run without the motor — the share [%] of the
+    gyroscope vibration power (with motor minus without, mean over the axes; on the accelerometers the table's
+    vibration hardly rises above the noise) that lies in ``band`` [Hz] as seen after sampling."""
     pad, rot = facts.loc["motor on the pad"], facts.loc["motor on the RoTiP"]
     out = {f"rig_ratio_{k}": float(pad[f"line rms {k}"] / rot[f"line rms {k}"]) for k in ("gyro", "acc")}
+    out["acc_snr1"] = float(rot["acc snr1"])
     out.update(pad_f0_lo=float(pad["f0 min"]), pad_f0_hi=float(pad["f0 max"]), rotip_f0_lo=float(rot["f0 min"]),
                rotip_f0_hi=float(rot["f0 max"]), mount_lo=band[0], mount_hi=band[1])
     if rotip_still is not None:
         fs = float(rotip.attrs["fs"])
         share = []
-        for col in ACC:
+        for col in GYRO:
             f, p_vib = spectra.psd(rotip[col].to_numpy(), fs)
             _, p_still = spectra.psd(rotip_still[col].to_numpy(), fs)
             extra = np.clip(p_vib - p_still, 0.0, None)
@@ -167,11 +170,15 @@ def mount_text(m: dict) -> str:
     s = (f"Fixed firmly to the calibration table, the harmonic lines are weaker by a factor of {g:.2g} in the "
          f"gyroscopes and {a:.2g} in the accelerometers (RMS of the lines, median over the frames); the thesis "
          "reports the mount damping the vibration \"by one decade\"")
-    s += (", which these factors match" if decade else ", more than these factors")
+    s += (", which these factors match" if decade else
+          (", which the gyroscopes' factor comes close to" if g >= 8.0 else ", more than these factors"))
+    if "acc_snr1" in m and m["acc_snr1"] < 3 and a < g:
+        s += (f"; on the table the accelerometer lines stand only {m['acc_snr1']:.2g} times above the background, "
+              "which caps the factor measurable there")
     s += (f". The motor is the same, running at {m['rotip_f0_lo']:.0f}–{m['rotip_f0_hi']:.0f} Hz as on the pad "
           f"({m['pad_f0_lo']:.0f}–{m['pad_f0_hi']:.0f} Hz); it is the mount that shifts the spectrum")
     if "mount_share" in m:
-        s += (f": {m['mount_share']:.0f} % of the accelerometer vibration power lies at {m['mount_lo']:.0f}–"
+        s += (f": {m['mount_share']:.0f} % of the gyroscopes' vibration power lies at {m['mount_lo']:.0f}–"
               f"{m['mount_hi']:.0f} Hz, the range the thesis found")
     return s + "."
 
@@ -281,7 +288,7 @@ def one_log_spectrogram(log: pd.DataFrame, name: str, lines: spectra.EngineLines
 
 def one_log_line_table(log: pd.DataFrame, name: str, lines: spectra.EngineLines) -> tuple[pd.DataFrame, str]:
     """The harmonics of one log, strongest first (:func:`imuvib.spectra.line_table`), split to fit the page, and the
-    sentence on the strongest. Returns ``(table, text)``."""
+    sentence on the strongest; the table has a column per harmonic. Returns ``(table, text)``."""
     if not lines.detected:
         return pd.DataFrame({"engine lines": ["none detected"]}, index=[name]), \
             "This log has no engine lines, so there is nothing to list."
@@ -292,12 +299,13 @@ def one_log_line_table(log: pd.DataFrame, name: str, lines: spectra.EngineLines)
             "background.")
     cols = ["true [Hz]", "seen at [Hz]", "seen min [Hz]", "seen max [Hz]", "seen as", "distinct [%]",
             "contrast [dB]", "present", "band power gyro [(°/s)²]", "band power acc [(m/s²)²]"]
-    return display_table(lt[cols], {"band power gyro [(°/s)²]": 4, "band power acc [(m/s²)²]": 4}), text
+    # one column per harmonic (a few), one row per property: fits the page
+    return display_table(lt[cols], {"band power gyro [(°/s)²]": 4, "band power acc [(m/s²)²]": 4}).T, text
 
 
 def one_log_exposure(lines: spectra.EngineLines, name: str) -> tuple[pd.DataFrame, str]:
     """How often a present harmonic lands in the pass bands of Table 4.3 (:func:`imuvib.spectra.pass_band_exposure`)
-    and the sentence on the 16 Hz band. Returns ``(table, text)``."""
+    and the sentence on the 16 Hz band; the table has a column per harmonic. Returns ``(table, text)``."""
     edges = [fp for fp, _ in filters.THESIS_EDGES]
     if not lines.detected:
         return (pd.DataFrame({"engine lines": ["none detected"]}, index=[name]),
@@ -316,7 +324,7 @@ def one_log_exposure(lines: spectra.EngineLines, name: str) -> tuple[pd.DataFram
                 "pass band of FIR/IIR #3); a low-pass with that edge removes all its engine lines.")
     else:
         text = "In this log no harmonic is present long enough to land in a pass band."
-    return display_table(exposure, 1), text
+    return display_table(exposure, 1).T, text
 
 
 def line_glue(facts: pd.DataFrame) -> dict:
@@ -336,3 +344,11 @@ def line_glue(facts: pd.DataFrame) -> dict:
         out[f"var_vs_pad_{kind}"] = float(facts.loc["RC model, varying thrust", f"line rms {kind}"]
                                           / facts.loc["motor on the pad", f"line rms {kind}"])
     return out
+
+
+def alias_tables(alias: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """:func:`alias_summary`'s table in two halves that fit the page: where each harmonic is (true and seen
+    frequency ranges, how often folded), and what reaches the pass bands (share of the frames below each pass edge,
+    the line's amplitude and its height above the background)."""
+    where = [c for c in alias.columns if c.startswith(("true", "alias")) or c == "folded [%]"]
+    return display_table(alias[where], 1), display_table(alias.drop(columns=where), 1)
