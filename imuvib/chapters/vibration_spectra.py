@@ -47,13 +47,15 @@ def spectrum_pair(log: pd.DataFrame, label: str, name: str, cols=None):
 
 def spectrogram_pair(log: pd.DataFrame, label: str, h: spectra.Harmonics, cols=None, *, running=None, nperseg=None,
                      overlap=None, title: str | None = None):
-    """Spectrograms of two axes (default those of :data:`SHOWN`) with the tracked harmonics ``h`` drawn where
-    ``running`` (per frame; default: where ``h.f0`` exceeds :data:`RUNNING_HZ`). Returns the figure."""
+    """Spectrograms of two axes (default those of :data:`SHOWN`) with the harmonics ``h`` (placed from ``rpm`` or
+    tracked; the title says which) drawn where ``running`` (per frame; default: where ``h.f0`` exceeds
+    :data:`RUNNING_HZ`). Returns the figure."""
     cols = cols or SHOWN[label]
     fs = float(log.attrs["fs"])
     running = (h.f0 > RUNNING_HZ) if (running is None and h is not None) else running
     kw = {k: v for k, v in (("nperseg", nperseg), ("overlap", overlap)) if v is not None}
-    fig, axes = ip.subplots(1, 2, title=title or f"{label}: spectrogram with tracked harmonics (white; dashed = alias)",
+    how = "placed from rpm" if getattr(h, "source", "") == "rpm" else "tracked"
+    fig, axes = ip.subplots(1, 2, title=title or f"{label}: spectrogram, harmonics {how} (white; dashed = alias)",
                             height=3.8, width=10)
     for ax, col in zip(axes, cols):
         scale, unit = _unit(col)
