@@ -1,1 +1,1 @@
-"""Chapter modules: the figures, tables and glued facts of each notebook of the book, one module per notebook."""
+"""Chapter modules: one per notebook of the book, holding its figures, tables and the facts its prose cites."""
