@@ -430,7 +430,7 @@ def wavelet_filter(fs, *, wavelet: str = "db8", level: int = 6, rule: str = "min
     if fs <= 0:
         raise ValueError(f"fs must be positive, got {fs}")
     kw = dict(wavelet=wavelet, level=level, rule=rule, mode=mode, rescale=rescale)
-    _wv._check(**kw)
+    _wv.check_settings(**kw)
 
     def apply_fn(x, axis, zero_phase):
         return wavelet_denoise(x, axis=axis, **kw)

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage, signal
 
+from .checks import check_fs
+
 __all__ = ["NPERSEG", "SPEC_NPERSEG", "SPEC_OVERLAP", "alias_frequency", "psd", "spectrogram", "Harmonics", "harmonics",
            "line_power", "alias_table", "band_power", "power_ratio_db", "frame_layout", "line_contrast",
            "EngineLines", "engine_lines", "line_table", "pass_band_exposure", "plot_psd", "plot_spectrogram"]
@@ -37,10 +39,7 @@ def _as_signal(x, name: str = "x") -> np.ndarray:
 
 
 def _check_fs(fs) -> float:
-    fs = float(fs)
-    if not np.isfinite(fs) or fs <= 0:
-        raise ValueError(f"fs must be a positive sample rate in Hz, got {fs}")
-    return fs
+    return check_fs(fs)
 
 
 def alias_frequency(f, fs):

@@ -107,7 +107,14 @@ class WdenResult:
     kept: np.ndarray
 
 
-def _check(wavelet: str, level: int, rule: str, mode: str, rescale: str) -> None:
+def check_settings(wavelet: str, level: int, rule: str, mode: str, rescale: str) -> None:
+    """Check ``wden`` settings (wavelet name, level, threshold rule, mode, rescaling).
+
+    Raises
+    ------
+    ValueError
+        Naming the setting that is not one of the accepted values.
+    """
     if rule not in RULES:
         raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
     if mode not in MODES:
@@ -140,7 +147,7 @@ def wden(x, *, wavelet: str = "db8", level: int = 6, rule: str = "minimaxi", mod
     -------
     WdenResult
     """
-    _check(wavelet, level, rule, mode, rescale)
+    check_settings(wavelet, level, rule, mode, rescale)
     x = np.array(x, dtype=float)  # a writeable copy (pywt refuses read-only buffers, e.g. from pandas)
     if x.ndim != 1:
         raise ValueError(f"wden works on 1-D signals, got shape {x.shape}")

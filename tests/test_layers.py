@@ -28,8 +28,7 @@ ALLOWED = {
 LAYER_OF = {m: layer for layer, mods in LAYERS.items() for m in mods}
 MODULES = sorted(p for p in PKG.rglob("*.py"))
 #: Known violations being removed by the work in progress (issue 12); strict, so a fixed one must leave the list.
-PENDING_LAYER = {"evaluate.py": "chapter-only plots, moving to the chapter module",
-                 "filters.py": "filters.plot_vibration_table, moving to the chapter module"}
+PENDING_LAYER = {"evaluate.py": "chapter-only plots, moving to the chapter module"}
 PENDING_PRIVATE = {"evaluate.py": "attitude's private helpers, made public by the attitude split"}
 
 

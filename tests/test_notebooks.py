@@ -131,9 +131,6 @@ MAX_CELL_LINES = 15
 #: Notebooks still being thinned (issue 12), one per line; strict, so a thinned one must leave the list.
 SHAPE_PENDING = {
     "01_noise_analysis.ipynb",
-    "02_vibration_spectra.ipynb",
-    "03_filter_design.ipynb",
-    "04_filter_performance.ipynb",
     "05_feedback_tuning.ipynb",
     "06_acquisition.ipynb",
 }

@@ -14,7 +14,7 @@ from .. import filters
 from .. import plots as ip
 from .. import spectra, wavelet
 from ..book import display_table, number
-from ..io import ACC, GYRO
+from ..conventions import ACC, GYRO
 
 __all__ = ["GRID_COLUMNS", "COST_COLUMNS", "table_grid", "table_cost", "design_facts", "response_figure",
            "wavelet_thresholds", "notch_comparison", "notch_facts", "notch_text", "plot_vibration_table",

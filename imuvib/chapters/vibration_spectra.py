@@ -10,7 +10,7 @@ from .. import filters
 from .. import plots as ip
 from .. import spectra
 from ..book import display_table
-from ..io import ACC, GYRO
+from ..conventions import ACC, GYRO
 
 __all__ = ["SHOWN", "KEYS", "RUNNING_HZ", "spectrum_pair", "spectrogram_pair", "track_check", "tracker_misses",
            "line_facts", "mount_facts", "mount_text", "rocking_text", "alias_summary", "alias_tables", "line_glue", "one_log_lines",
