@@ -27,7 +27,8 @@ def _mount(g, a, share=None):
 def test_mount_text_quotes_the_measured_factors_not_a_decade():
     s = vs.mount_text(_mount(3.7, 1.9, 82.0))
     assert "factor of 3.7 in the gyroscopes and 1.9 in the accelerometers" in s
-    assert "more than these factors" in s and "82 %" in s and "gyroscopes' vibration power" in s and "40–110 Hz as on the pad" in s
+    assert "more than these factors" in s and "82 %" in s and "gyroscopes' vibration power" in s
+    assert "the one of the pad, swept over the same 40–110 Hz" in s
     assert "which these factors match" in vs.mount_text(_mount(10.5, 9.0))
 
 
@@ -83,5 +84,6 @@ def test_rocking_text():
 
 
 def test_mount_text_says_when_the_background_caps_the_accelerometer_factor():
-    s = vs.mount_text(dict(_mount(9.1, 2.2, 80.0), acc_snr1=1.5))
-    assert "comes close to" in s and "only 1.5 times above the background" in s
+    s = vs.mount_text(dict(_mount(5.3, 2.0, 80.0), acc_snr1=1.2, gyro_snr1=1.8))
+    assert "only 1.8 (gyroscope) and 1.2 (accelerometer) times above the background" in s
+    assert "times above" not in vs.mount_text(dict(_mount(5.3, 2.0), acc_snr1=4.0, gyro_snr1=5.0))

@@ -149,7 +149,7 @@ def mount_facts(facts: pd.DataFrame, rotip: pd.DataFrame, rotip_still: pd.DataFr
     vibration hardly rises above the noise) that lies in ``band`` [Hz] as seen after sampling."""
     pad, rot = facts.loc["motor on the pad"], facts.loc["motor on the RoTiP"]
     out = {f"rig_ratio_{k}": float(pad[f"line rms {k}"] / rot[f"line rms {k}"]) for k in ("gyro", "acc")}
-    out["acc_snr1"] = float(rot["acc snr1"])
+    out["acc_snr1"], out["gyro_snr1"] = float(rot["acc snr1"]), float(rot["gyro snr1"])
     out.update(pad_f0_lo=float(pad["f0 min"]), pad_f0_hi=float(pad["f0 max"]), rotip_f0_lo=float(rot["f0 min"]),
                rotip_f0_hi=float(rot["f0 max"]), mount_lo=band[0], mount_hi=band[1])
     if rotip_still is not None:
@@ -166,19 +166,23 @@ def mount_facts(facts: pd.DataFrame, rotip: pd.DataFrame, rotip_still: pd.DataFr
 
 def mount_text(m: dict) -> str:
     """The RoTiP paragraph's claim, from :func:`mount_facts`: the measured damping factors beside the thesis's
-    "one decade", and the shift of the spectrum with the motor's speed range unchanged."""
+    "one decade" (and, when the table's lines barely stand above the background, that this caps the factors
+    measurable from them), and the shift of the spectrum with the motor's speed range unchanged."""
     g, a = m["rig_ratio_gyro"], m["rig_ratio_acc"]
-    decade = min(g, a) >= 8.0
-    s = (f"Fixed firmly to the calibration table, the harmonic lines are weaker by a factor of {g:.2g} in the "
-         f"gyroscopes and {a:.2g} in the accelerometers (RMS of the lines, median over the frames); the thesis "
+    s = (f"Fixed firmly to the calibration table, the harmonic lines are weaker by a factor of {g:.1f} in the "
+         f"gyroscopes and {a:.1f} in the accelerometers (RMS of the lines, median over the frames); the thesis "
          "reports the mount damping the vibration \"by one decade\"")
-    s += (", which these factors match" if decade else
-          (", which the gyroscopes' factor comes close to" if g >= 8.0 else ", more than these factors"))
-    if "acc_snr1" in m and m["acc_snr1"] < 3 and a < g:
-        s += (f"; on the table the accelerometer lines stand only {m['acc_snr1']:.2g} times above the background, "
-              "which caps the factor measurable there")
-    s += (f". The motor is the same, running at {m['rotip_f0_lo']:.0f}–{m['rotip_f0_hi']:.0f} Hz as on the pad "
-          f"({m['pad_f0_lo']:.0f}–{m['pad_f0_hi']:.0f} Hz); it is the mount that shifts the spectrum")
+    s += ", which these factors match" if min(g, a) >= 8.0 else ", more than these factors"
+    low = [(k, m[f"{k}_snr1"]) for k in ("gyro", "acc") if f"{k}_snr1" in m and m[f"{k}_snr1"] < 3]
+    if low and min(g, a) < 8.0:
+        what = " and ".join(f"{v:.1f} ({'gyroscope' if k == 'gyro' else 'accelerometer'})" for k, v in low)
+        s += (f"; but on the table the fundamental's line stands only {what} times above the background, so a "
+              "factor measured on the lines cannot show more of the damping")
+    same = (round(m["rotip_f0_lo"]) == round(m["pad_f0_lo"])) and (round(m["rotip_f0_hi"]) == round(m["pad_f0_hi"]))
+    s += (f". The motor is the one of the pad, swept over the same {m['rotip_f0_lo']:.0f}–{m['rotip_f0_hi']:.0f} Hz"
+          if same else f". The motor runs at {m['rotip_f0_lo']:.0f}–{m['rotip_f0_hi']:.0f} Hz (on the pad "
+                       f"{m['pad_f0_lo']:.0f}–{m['pad_f0_hi']:.0f} Hz)")
+    s += "; it is the mount that shifts the spectrum"
     if "mount_share" in m:
         s += (f": {m['mount_share']:.0f} % of the gyroscopes' vibration power lies at {m['mount_lo']:.0f}–"
               f"{m['mount_hi']:.0f} Hz, the range the thesis found")
