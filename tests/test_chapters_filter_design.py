@@ -45,13 +45,14 @@ def test_design_facts_dc_gains_are_the_sums_of_the_taps(designed):
 
 def _notch(lines=-25.0, hi_lines=-8.0, low_lines=-30.0):
     return dict(notch_lines=lines, notch_delay2=0.6, notch_delay10=0.7, iir3_lines=-3.0, hi_a3_lo=8.0, hi_a3_hi=12.0,
-                hi_notch_lines=hi_lines, hi_low_lines=low_lines, hi_low_delay2=14.0, hi_low_delay10=40.0)
+                hi_notch_lines=hi_lines, hi_notch_delay2=14.0, hi_notch_delay10=40.0, hi_low_lines=low_lines, hi_low_delay2=7.0, hi_low_delay10=80.0)
 
 
 def test_notch_text_says_lowers_not_removes_and_gives_the_delays():
     s = fd.notch_text(_notch())
     assert "lowers the tracked harmonic lines by 25 dB" in s and "removes" not in s
-    assert "0.6 ms at 2 Hz" in s and "14 ms at 2 Hz and 40 ms at 10 Hz" in s and "only 8 dB" in s
+    assert "0.6 ms at 2 Hz" in s and "costs 14 ms at 2 Hz and 40 ms at 10 Hz" in s and "only 8 dB" in s
+    assert "7 ms at 2 Hz and 80 ms at 10 Hz" in s
     assert "removes the tracked" in fd.notch_text(_notch(lines=-45.0))
 
 

@@ -218,9 +218,10 @@ def notch_text(f: dict) -> str:
          f"lines by {-f['notch_lines']:.0f} dB on the varying-thrust record at a delay of {f['notch_delay2']:.1f} ms at "
          f"2 Hz ({f['notch_delay10']:.1f} ms at 10 Hz), against {-f['iir3_lines']:.0f} dB for IIR#3; ")
     s += (f"at high RPM, where the third harmonic's alias comes down to {f['hi_a3_lo']:.0f}–{f['hi_a3_hi']:.0f} Hz, "
-          f"the default bank lowers the lines by only {-f['hi_notch_lines']:.0f} dB, and the narrower bank allowed "
-          f"down to 5 Hz reaches {-f['hi_low_lines']:.0f} dB at the price of {f['hi_low_delay2']:.0f} ms at 2 Hz and "
-          f"{f['hi_low_delay10']:.0f} ms at 10 Hz.")
+          f"the default bank lowers the lines by only {-f['hi_notch_lines']:.0f} dB and, with its notches that low, "
+          f"costs {f['hi_notch_delay2']:.0f} ms at 2 Hz and {f['hi_notch_delay10']:.0f} ms at 10 Hz; the narrower "
+          f"bank allowed down to 5 Hz reaches {-f['hi_low_lines']:.0f} dB at the price of {f['hi_low_delay2']:.0f} ms "
+          f"at 2 Hz and {f['hi_low_delay10']:.0f} ms at 10 Hz.")
     return s
 
 
