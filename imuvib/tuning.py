@@ -18,6 +18,8 @@ import numpy as np
 from . import filters as flt
 from . import spectra
 
+__all__ = ["FAMILIES", "Settings", "TuneResult", "design", "tune", "plot_tune", "build_panel"]
+
 #: Filter families offered by the panel.
 FAMILIES = ("FIR", "IIR ellip", "IIR butter", "IIR cheby1", "IIR cheby2", "Moving average", "Wavelet",
             "Notch bank", "Notch bank + IIR")

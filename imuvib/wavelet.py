@@ -31,6 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 import pywt
 
+__all__ = ["RULES", "RESCALES", "MODES", "MAD_FACTOR", "thselect", "wnoisest", "WdenResult", "check_settings", "wden",
+           "level_bands"]
+
 RULES = ("minimaxi", "sqtwolog", "rigrsure", "heursure")
 RESCALES = ("one", "sln", "mln")
 MODES = ("hard", "soft")
