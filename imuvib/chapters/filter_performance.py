@@ -183,7 +183,7 @@ def gyro_dc_finding(unit: pd.DataFrame, designed: pd.DataFrame, dc: pd.Series, r
     Returns
     -------
     dict
-        ``max_ratio_dc_diff`` (largest |ratio − DC gain| over the FIR/IIR filters and runs), ``dc_min``/``dc_max``
+        ``max_ratio_dc_diff`` (largest ``|ratio − DC gain|`` over the FIR/IIR filters and runs), ``dc_min``/``dc_max``
         (their DC gains), per run ``{run: {...}}`` with ``designed_best``, ``designed_worst``, ``unit_best``,
         ``unit_worst`` (filter names), ``designed_spread`` and ``unit_spread`` (max − min gyro RMS over the FIR/IIR
         filters [°]), ``fir3_designed``, ``fir3_unit``, ``none`` [°], ``rank_corr`` (Spearman rank correlation of the
