@@ -153,3 +153,13 @@ def test_one_dc_text_and_change_text():
     assert "loosely" in fp.one_dc_text(dict(r, rank_corr=0.3))
     assert fp.change_text(-0.004, "gyro") == "leaves the gyro error unchanged"
     assert fp.change_text(-0.2, "gyro") == "lowers the gyro error by 0.20°"
+
+
+def test_gyro_text_never_says_only_less_than():
+    labels = fp.TABLE_RUNS + fp.RC_RUNS
+    rows = [dict(dataset=lab, filter=n, gyro=np.deg2rad(2.0 - (0.001 if n == "MA#3" else 0.0)), acc=np.deg2rad(1.0))
+            for lab in labels for n in ("no filter", "IIR#3", "MA#3", "MA#5", "notch bank")]
+    perf = pd.DataFrame(rows).set_index(["dataset", "filter"])
+    perf["mean"] = 0.5 * (perf["gyro"] + perf["acc"])
+    text = fp.conclusions(perf)["gyro_text"]
+    assert "by less than 0.01° (varying thrust, MA#3)" in text and "only less" not in text

@@ -263,8 +263,8 @@ def change_text(d: float, what: str, prec: int = 2) -> str:
 
 
 def _small(x: float, prec: int = 2) -> str:
-    """``x`` [°] with ``prec`` decimals, or "less than 0.01°" when it rounds to zero."""
-    return f"less than {10 ** -prec:.{prec}f}°" if round(abs(x), prec) == 0 else f"{x:.{prec}f}°"
+    """"only 0.03°" for ``x`` [°], or "less than 0.01°" when it rounds to zero."""
+    return f"less than {10 ** -prec:.{prec}f}°" if round(abs(x), prec) == 0 else f"only {x:.{prec}f}°"
 
 
 def _best(perf_deg, label, col):
@@ -352,7 +352,7 @@ def conclusions(perf: pd.DataFrame) -> dict:
                           + " on the gyros (the thesis: 1.5°): with unit DC gain no low-pass changes the integrated "
                             "drift, and the vibration the gyros carry averages out in the integral")
     gyro_gains = [f["var_gyro_gain"], f["high_gyro_gain"]]
-    f["gyro_text"] = (f"with every filter at unit DC gain, the best gyro filters lower the gyro error by only "
+    f["gyro_text"] = (f"with every filter at unit DC gain, the best gyro filters lower the gyro error by "
                       f"{_small(gyro_gains[0])} (varying thrust, {f['var_gyro_best']}) and {_small(gyro_gains[1])} "
                       f"(high RPM, {f['high_gyro_best']}), to {f['var_gyro_ratio']:.3f} and {f['high_gyro_ratio']:.3f} "
                       "of the unfiltered error")
