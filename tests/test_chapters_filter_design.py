@@ -66,3 +66,13 @@ def test_plot_vibration_table_labels_every_filter():
     assert [t.get_text() for t in ax.texts] == ["IIR#3", "MA#3"]
     assert ax.get_ylabel() == "residual 40–150 Hz [dB]" and ax.get_xscale() == "log" and "[ms]" in ax.get_xlabel()
     plt.close(fig)
+
+
+def test_comparison_tables_split_residuals_from_delays():
+    x = np.random.default_rng(3).standard_normal((6400, 3))
+    gyro, acc = F.thesis_recommended(FS)
+    cmp = {"a": F.vibration_table({"IIR#3": gyro, "MA#3": acc}, x, FS)}
+    res, delay = fd.comparison_tables(cmp)
+    assert all(c.startswith("residual") for c in res.columns) and len(res.columns) == 3
+    assert list(delay.columns) == ["causal", "delay 2 Hz [ms]", "delay 10 Hz [ms]"]
+    assert delay.loc[("a", "MA#3"), "delay 2 Hz [ms]"] == f"{99 / 2 / FS * 1e3:.1f}"

@@ -17,7 +17,7 @@ from ..book import display_table, number
 from ..conventions import ACC, GYRO
 
 __all__ = ["GRID_COLUMNS", "COST_COLUMNS", "table_grid", "table_cost", "design_facts", "response_figure",
-           "wavelet_thresholds", "notch_comparison", "notch_facts", "notch_text", "plot_vibration_table",
+           "wavelet_thresholds", "notch_comparison", "comparison_tables", "notch_facts", "notch_text", "plot_vibration_table",
            "vibration_figure", "one_log_comparison"]
 
 #: Columns of the two halves of Table 4.3 (split to fit the page): the design grid, and what it costs at 2/10 Hz.
@@ -298,3 +298,11 @@ def one_log_comparison(log: pd.DataFrame, name: str) -> tuple[pd.DataFrame, dict
     else:
         f["one_notch_text"] = ""
     return cmp, {k.removeprefix("one_"): v for k, v in f.items()}
+
+
+def comparison_tables(comparison: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """:func:`notch_comparison`'s tables of all logs in two halves that fit the page: the residual powers [dB], and
+    the group delays [ms] with causality. Missing values read "–"."""
+    full = pd.concat(comparison, names=["data set"])
+    residual = [c for c in full.columns if c.startswith("residual")]
+    return display_table(full[residual], 1), display_table(full.drop(columns=residual), 1)
