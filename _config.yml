@@ -43,6 +43,15 @@ sphinx:
   # The API reference (book/api.md) is generated from the docstrings (numpydoc style, read by napoleon)
   extra_extensions: [sphinx.ext.autodoc, sphinx.ext.napoleon]
   config:
+    # Jupyter Book's default extensions without sphinx_thebe: Thebe is off (launch_buttons), yet the extension put
+    # its `const THEBE_JS_URL` inline script on every page twice (Sphinx 7.4 adds inline scripts registered after
+    # the builder starts both from the builder and from the registry), so every page threw "Identifier
+    # 'THEBE_JS_URL' has already been declared", and it shipped sphinx-thebe.js/.css that no page used. This list
+    # replaces Jupyter Book's and `extra_extensions` above: add any new extension here too. sphinxcontrib.bibtex is
+    # listed because Jupyter Book appends it to the list this replaces; autodoc and napoleon for the API reference.
+    extensions: [sphinx_togglebutton, sphinx_copybutton, myst_nb, jupyter_book, sphinx_comments, sphinx_external_toc,
+                 sphinx.ext.intersphinx, sphinx_design, sphinx_book_theme, sphinxcontrib.bibtex,
+                 sphinx.ext.autodoc, sphinx.ext.napoleon]
     autodoc_member_order: bysource
     autodoc_typehints: none          # the numpydoc sections state types and units
     add_module_names: false
