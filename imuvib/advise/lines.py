@@ -1,0 +1,181 @@
+"""The motor (engine, propeller) lines of a log: where they are, which harmonics stand out, what moves them.
+
+A *line* is a harmonic ``k`` of a rotation rate ``f(t)``: the motor's ``rpm_i/60`` where the log has RPM telemetry,
+else the strongest spectrum peak tracked frame by frame. Each harmonic is measured along its track in short frames
+(Hann-windowed FFT of the three gyro axes): the amplitude of the largest bin within ±3 % (at least ±2 bins) of
+``k·f`` against the median level of the surrounding band gives its SNR; a harmonic is a line when the median SNR over
+the frames reaches :data:`MIN_SNR_DB`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..firmware.chain import GYRO, rpm_columns
+from ..firmware.tracker import track_peaks
+
+__all__ = ["MIN_SNR_DB", "MAX_HARMONIC", "frame_spectra", "track_amplitude", "find_lines", "pole_ratio"]
+
+#: Median SNR [dB] a harmonic needs to count as a line.
+MIN_SNR_DB = 10.0
+#: Highest harmonic looked for.
+MAX_HARMONIC = 4
+
+
+def frame_spectra(x, fs: float, *, resolution_hz: float = 1.5, max_frames: int = 400):
+    """Amplitude spectra of frames of ``x`` (N, m) [unit, sinusoid amplitude], the m axes combined in quadrature.
+
+    Returns
+    -------
+    f : ndarray (nf,)
+        Frequencies [Hz].
+    centres : ndarray of int (nt,)
+        Centre sample of each frame.
+    amp : ndarray (nt, nf)
+        Per-frame amplitude spectrum: a sinusoid of amplitude a on one axis reads a at its bin.
+    """
+    x = np.asarray(x, float)
+    if x.ndim == 1:
+        x = x[:, None]
+    n = x.shape[0]
+    L = int(min(n, 2 ** int(np.ceil(np.log2(fs / resolution_hz)))))
+    L = max(L, 16)
+    hop = max(L // 2, (n - L) // max_frames + 1)
+    starts = np.arange(0, n - L + 1, hop)
+    w = np.hanning(L)
+    idx = starts[:, None] + np.arange(L)[None, :]
+    fr = x[idx]
+    fr = fr - fr.mean(axis=1, keepdims=True)
+    X = np.fft.rfft(fr * w[None, :, None], axis=1) * 2 / w.sum()
+    amp = np.sqrt(np.sum(np.abs(X) ** 2, axis=2))
+    return np.fft.rfftfreq(L, 1 / fs), starts + L // 2, amp
+
+
+def track_amplitude(f, amp, track):
+    """Amplitude and SNR [dB] of a line along ``track`` (nt,) [Hz] in frame spectra ``(f, amp)``: per frame, the
+    largest bin within ±max(2 bins, 3 %) of the track, and its ratio to the median of the band 0.6–1.4× the track
+    (bins near the line excluded). NaN where the track is not finite or above the spectrum."""
+    df = f[1] - f[0]
+    nt = amp.shape[0]
+    a = np.full(nt, np.nan)
+    snr = np.full(nt, np.nan)
+    for j in range(nt):
+        c = track[j]
+        if not np.isfinite(c) or c <= 2 * df or c >= f[-1] - 2 * df:
+            continue
+        half = max(2 * df, 0.03 * c)
+        near = (f >= c - half) & (f <= c + half)
+        band = (f >= 0.6 * c) & (f <= 1.4 * c) & ~((f >= c - 2 * half) & (f <= c + 2 * half))
+        if not band.any():
+            band = ~near
+        a[j] = amp[j, near].max()
+        snr[j] = 20 * np.log10(a[j] / max(np.median(amp[j, band]), 1e-300))
+    return a, snr
+
+
+def pole_ratio(f, amp, track, *, set_poles: int = 14) -> tuple[float, int | None]:
+    """Check the motor pole count behind an RPM track: the factor ``set/true`` among even pole counts 4–42 that puts
+    the track on the strongest line. Returns ``(ratio, poles)``, ``(1.0, None)`` when the logged track fits best
+    or no alternative is clearly (6 dB) better."""
+    _, base = track_amplitude(f, amp, track)
+    best, best_p, best_snr = 1.0, None, np.nanmedian(base) if np.any(np.isfinite(base)) else -np.inf
+    for p in range(4, 44, 2):
+        if p == set_poles:
+            continue
+        r = set_poles / p
+        _, s = track_amplitude(f, amp, track * r)
+        m = np.nanmedian(s) if np.any(np.isfinite(s)) else -np.inf
+        if m > best_snr + 6.0:
+            best, best_p, best_snr = r, p, m
+    return best, best_p
+
+
+def _rows(f, amp, centres, f0_frames, f0_samples, source, motor, fs):
+    rows = []
+    for k in range(1, MAX_HARMONIC + 1):
+        tr = k * f0_frames
+        if not np.any(np.isfinite(tr) & (tr < 0.48 * fs)):
+            continue
+        a, snr = track_amplitude(f, amp, tr)
+        if not np.any(np.isfinite(snr)) or np.nanmedian(snr) < MIN_SNR_DB:
+            continue
+        fk = k * f0_samples[np.isfinite(f0_samples)]
+        rows.append(dict(frequency_hz=float(np.median(fk)), harmonic=k, source=source, amplitude=float(np.nanmedian(a)),
+                         motor=motor, f_low_hz=float(np.percentile(fk, 5)), f_high_hz=float(np.percentile(fk, 95)),
+                         snr_db=float(np.nanmedian(snr)), track=tr))
+    return rows
+
+
+def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int = 14) -> tuple[pd.DataFrame, dict]:
+    """The lines of a log.
+
+    Parameters
+    ----------
+    log : DataFrame
+        A log with ``gyro_*`` [rad/s] and optionally ``rpm_*``/``rpm`` [rev/min] and ``throttle``.
+    fs : float
+        Its rate [Hz].
+    f_min : float
+        Lowest rotation rate looked for in the spectrum [Hz] (below it is the vehicle's motion).
+    poles : int
+        The motor pole count the firmware is set to (for the pole-count check).
+
+    Returns
+    -------
+    lines : DataFrame
+        One row per line: ``frequency_hz`` (median over the log), ``harmonic``, ``source`` (``"rpm"``,
+        ``"throttle"``, ``"spectrum"``), ``amplitude`` [rad/s, median], ``motor`` (1…n, 0 for a spectrum track),
+        ``f_low_hz``/``f_high_hz`` (5th/95th percentiles), ``snr_db``, ``steady`` (the line moves by < 5 %).
+    info : dict
+        ``pole_ratio``/``poles`` (from :func:`pole_ratio`), ``rpm_jitter`` (relative scatter of the telemetry about
+        its 0.2 s running mean), ``throttle_fit`` (R² of f = c·√throttle, when there is a throttle),
+        ``hover_throttle`` (median throttle), ``engine`` (the speed is one ``rpm`` column), ``tracks`` (each line's
+        frequency [Hz] per frame of :func:`frame_spectra`) and ``frame_centres``.
+    """
+    g = log[list(GYRO)].to_numpy(float)
+    f, centres, amp = frame_spectra(g, fs)
+    cols = rpm_columns(log)
+    info = {"pole_ratio": 1.0, "poles": None, "rpm_jitter": 0.0, "throttle_fit": None, "engine": cols == ["rpm"],
+            "hover_throttle": float(np.median(log["throttle"])) if "throttle" in log.columns else None}
+    rows = []
+    if cols:
+        motor = pd.DataFrame(np.abs(log[cols].to_numpy(float)) / 60.0).ffill().bfill().to_numpy()
+        ratio, p = pole_ratio(f, amp, motor[centres, 0], set_poles=poles)
+        info.update(pole_ratio=ratio, poles=p)
+        motor = motor * ratio
+        win = max(1, int(0.2 * fs))
+        smooth = pd.DataFrame(motor).rolling(win, center=True, min_periods=1).mean().to_numpy()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            info["rpm_jitter"] = float(np.nanmedian(np.abs(motor - smooth) / smooth))
+        for i, c in enumerate(cols):
+            rows += _rows(f, amp, centres, smooth[centres, i], motor[:, i], "rpm", i + 1, fs)
+    else:
+        L = len(f) * 2 - 2
+        pk = track_peaks(g, fs, f_min=f_min, f_max=0.48 * fs, count=3, nperseg=L, hop=L // 8, snr_db=MIN_SNR_DB)
+        f1 = np.append(pk[L // 2:, 0], np.full(L // 2, np.nan))  # offline: each estimate at its frame's centre
+        # the strongest peak may be a harmonic: take half of it where a line stands at half
+        half = f1 / 2
+        _, s_half = track_amplitude(f, amp, half[centres])
+        if np.any(np.isfinite(s_half)) and np.nanmedian(s_half) >= MIN_SNR_DB and np.nanmedian(half) >= f_min:
+            f1 = half
+        ok = np.isfinite(f1)
+        if ok.sum() > 0.2 * len(f1):
+            f1 = pd.Series(f1).ffill().bfill().to_numpy()
+            source = "spectrum"
+            if "throttle" in log.columns:
+                thr = np.clip(log["throttle"].to_numpy(float), 0, None)
+                sq = np.sqrt(thr)
+                if np.std(sq) > 0:
+                    c = float(np.dot(sq, f1) / np.dot(sq, sq))
+                    r2 = 1 - np.var(f1 - c * sq) / max(np.var(f1), 1e-12)
+                    info["throttle_fit"] = float(r2)
+                    if r2 > 0.8:
+                        source = "throttle"
+            rows += _rows(f, amp, centres, f1[centres], f1, source, 0, fs)
+    info["tracks"] = [r.pop("track") for r in rows]
+    info["frame_centres"] = centres
+    lines = pd.DataFrame(rows, columns=["frequency_hz", "harmonic", "source", "amplitude", "motor", "f_low_hz",
+                                        "f_high_hz", "snr_db"])
+    lines["steady"] = (lines["f_high_hz"] / lines["f_low_hz"]) < 1.05 if len(lines) else pd.Series(dtype=bool)
+    return lines, info

@@ -1,0 +1,201 @@
+"""Which filter serves each line, and its settings, per firmware — with the firmware's guard rails.
+
+Each ``notches_<firmware>(lines, info, fs, goal, current)`` returns the parameters (name → value) of the notches
+and the notes to show the user; :func:`lowpass_param` names each firmware's gyro low-pass setting(s).
+
+Rules (from the firmwares' documentation and the notes' guidance):
+
+* RPM telemetry → the RPM/ESC notch (PX4 ``IMU_GYRO_DNF_EN`` bit 0; ArduPilot ``INS_HNTCH_MODE`` 3 (ESC) or 2 (an
+  RPM sensor) with ``REF`` 1; Betaflight ``rpm_filter_*``), harmonics up to the highest one seen, and a floor below
+  the lowest fundamental of the flight (PX4 parks its notches at ``max(DNF_MIN, DNF_BW)``; ArduPilot fades below
+  ``FREQ·FM_RAT``; Betaflight bypasses below ``rpm_filter_min_hz`` and fades over ``fade_range_hz``).
+* No telemetry, a line that follows the throttle → ArduPilot's throttle notch (``MODE`` 1, ``FREQ`` the hover line,
+  ``REF`` the hover throttle); PX4 and Betaflight have none, so their FFT notch.
+* A moving line without either → the FFT notch (PX4 ``IMU_GYRO_FFT_EN``; ArduPilot ``MODE`` 4 with ``FFT_ENABLE``;
+  Betaflight's dynamic notch, which needs a PID rate of 2 kHz or more).
+* A steady line → a static notch (PX4 ``IMU_GYRO_NF0``/``NF1``; ArduPilot a second harmonic notch in ``MODE`` 0;
+  Betaflight ``gyro_notch1``/``2``).
+* Guard rails: no centre at or above the firmware's limit (PX4 fs/2; ArduPilot and Betaflight 0.48·fs), each value in
+  its parameter range, ArduPilot ``REF`` > 0 whenever ``MODE`` ≠ 0, the motor pole count corrected when the RPM
+  telemetry sits off the lines by a pole ratio.
+
+``goal`` sets the notch widths: ``"low_delay"`` narrow, ``"balanced"`` the firmwares' defaults, ``"max_attenuation"``
+wide (ArduPilot: a double notch).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["GOALS", "LOWPASS", "notches_px4", "notches_ardupilot", "notches_betaflight", "lowpass_param",
+           "lowpass_bounds"]
+
+GOALS = ("low_delay", "balanced", "max_attenuation")
+#: The gyro low-pass setting of each firmware.
+LOWPASS = {"px4": "IMU_GYRO_CUTOFF", "ardupilot": "INS_GYRO_FILTER", "betaflight": "gyro_lpf1_dyn_min_hz"}
+
+
+def _clip(v, lo, hi):
+    return float(min(max(v, lo), hi))
+
+
+def _split(lines: pd.DataFrame):
+    """(tracked motor lines, steady spectrum lines, moving spectrum lines)."""
+    if not len(lines):
+        return lines, lines, lines
+    rpm = lines[lines["source"] == "rpm"]
+    spec = lines[lines["source"] != "rpm"]
+    return rpm, spec[spec["steady"]], spec[~spec["steady"]]
+
+
+def _fundamental_low(lines):
+    """Lowest the fundamental goes over the flight [Hz] (5th percentile of the lowest harmonic, divided down)."""
+    return float(min(r.f_low_hz / r.harmonic for r in lines.itertuples()))
+
+
+def _max_harmonic(lines):
+    return int(lines["harmonic"].max())
+
+
+def lowpass_param(firmware: str) -> str:
+    """Name of the gyro low-pass cutoff parameter the recommender sets on ``firmware``."""
+    return LOWPASS[firmware]
+
+
+def lowpass_bounds(firmware: str, fs: float) -> tuple[float, float]:
+    """Range [Hz] in which the recommender chooses the gyro low-pass cutoff: at least 20 Hz (PX4, ArduPilot) or
+    50 Hz (Betaflight, whose dynamic max is twice it), at most the firmware's limit — below fs/2 for PX4 (its low-pass
+    switches off at fs/2), 0.4·fs and 256 Hz for ArduPilot (it clamps there), 1000 Hz and fs/2 for Betaflight."""
+    if firmware == "px4":
+        return 20.0, min(1000.0, math.floor(fs / 2 * 0.95))
+    if firmware == "ardupilot":
+        return 20.0, min(256.0, math.floor(0.4 * fs))
+    return 50.0, min(500.0, math.floor(fs / 4))
+
+
+def _width(goal, low, mid, high):
+    return {"low_delay": low, "balanced": mid, "max_attenuation": high}[goal]
+
+
+def notches_px4(lines, info, fs, goal, current):
+    """PX4 notch parameters for the lines (see the module docstring)."""
+    p, notes = {}, []
+    rpm, steady, moving = _split(lines)
+    limit = fs / 2
+    if len(rpm):
+        f1 = _fundamental_low(rpm)
+        bw = _width(goal, 10.0, 15.0, 25.0)
+        if info.get("rpm_jitter", 0) > 0.005:
+            bw = min(30.0, max(bw, 20.0 * info["rpm_jitter"] * float(rpm["frequency_hz"].max())))
+        bw = _clip(min(bw, 0.8 * f1), 5.0, 30.0)
+        H = int(np.clip(max(k for k in rpm["harmonic"] if k * f1 < limit) if (rpm["harmonic"] * f1 < limit).any()
+                        else 1, 1, 7))
+        p.update(IMU_GYRO_DNF_EN=1, IMU_GYRO_DNF_HMC=H, IMU_GYRO_DNF_BW=round(bw, 1),
+                 IMU_GYRO_DNF_MIN=round(_clip(min(25.0, 0.8 * f1), 1.0, 1000.0), 1))
+        if info.get("poles"):
+            p["MOT_POLE_COUNT"] = int(info["poles"])
+    if len(moving):
+        lo = max(1.0, math.floor(0.8 * float(moving["f_low_hz"].min())))
+        hi = min(1000.0, math.ceil(min(1.2 * float(moving["f_high_hz"].max()), 0.99 * limit)))
+        p.update(IMU_GYRO_FFT_EN=1, IMU_GYRO_FFT_MIN=lo, IMU_GYRO_FFT_MAX=hi,
+                 IMU_GYRO_DNF_EN=int(p.get("IMU_GYRO_DNF_EN", 0)) | 2)
+        notes.append("IMU_GYRO_FFT_EN needs a reboot; the FFT tracks 3 peaks per axis")
+        if len(moving) > 3:
+            notes.append(f"{len(moving)} moving lines but PX4's FFT notches only 3 peaks")
+    for i, r in enumerate(steady.sort_values("amplitude", ascending=False).head(2).itertuples()):
+        if r.frequency_hz >= limit:
+            continue
+        bw = _clip(max(_width(goal, 5.0, 10.0, 20.0), 2 * (r.f_high_hz - r.f_low_hz)), 1.0, 100.0)
+        p[f"IMU_GYRO_NF{i}_FRQ"] = round(r.frequency_hz, 1)
+        p[f"IMU_GYRO_NF{i}_BW"] = round(bw, 1)
+    return p, notes
+
+
+def notches_ardupilot(lines, info, fs, goal, current):
+    """ArduPilot harmonic-notch parameters for the lines (see the module docstring)."""
+    p, notes = {}, []
+    rpm, steady, moving = _split(lines)
+    limit = 0.48 * fs
+    att = _width(goal, 30.0, 40.0, 50.0)
+    bw_ratio = _width(goal, 1 / 3, 0.5, 0.75)
+
+    def bank(prefix, freq, harmonics, mode, ref, **extra):
+        freq = _clip(freq, 10.0, min(495.0, limit * 0.99))
+        mask = sum(1 << (k - 1) for k in sorted(set(harmonics)) if k * freq < limit) or 1
+        out = {prefix + "ENABLE": 1, prefix + "FREQ": round(freq, 1),
+               prefix + "BW": round(_clip(bw_ratio * freq, 5.0, 250.0), 1), prefix + "ATT": att,
+               prefix + "HMNCS": int(mask), prefix + "MODE": int(mode), prefix + "REF": ref}
+        out.update({prefix + k: v for k, v in extra.items()})
+        return out
+
+    opts = 1 if goal == "max_attenuation" else 0
+    if len(rpm):
+        f1 = _fundamental_low(rpm)
+        mode = 2 if set(rpm["motor"]) == {1} and info.get("engine") else 3
+        med = rpm[rpm["harmonic"] == rpm["harmonic"].min()].groupby("motor")["frequency_hz"].median()
+        if mode == 3 and len(med) > 1 and (med.max() / med.min() - 1) > 0.03:
+            opts |= 2  # one notch per ESC
+        p.update(bank("INS_HNTCH_", 0.9 * f1, rpm["harmonic"], mode, 1.0, OPTS=opts, FM_RAT=1.0))
+        if info.get("poles"):
+            p["SERVO_BLH_POLES"] = int(info["poles"])
+    elif len(moving):
+        f1 = _fundamental_low(moving)
+        if (moving["source"] == "throttle").all() and info.get("hover_throttle"):
+            hover = float(moving[moving["harmonic"] == moving["harmonic"].min()]["frequency_hz"].iloc[0]) / \
+                int(moving["harmonic"].min())
+            fm = _clip(math.floor(20 * 0.9 * f1 / hover) / 20, 0.1, 1.0)
+            p.update(bank("INS_HNTCH_", hover, moving["harmonic"], 1, round(info["hover_throttle"], 3), OPTS=opts,
+                          FM_RAT=fm))
+        else:
+            p.update(bank("INS_HNTCH_", 0.9 * f1, moving["harmonic"], 4, 1.0, OPTS=opts, FM_RAT=1.0))
+            p.update(FFT_ENABLE=1, FFT_MINHZ=round(_clip(0.8 * f1, 20.0, 400.0)),
+                     FFT_MAXHZ=round(_clip(1.2 * float(moving["f_high_hz"].max()), 20.0, min(495.0, limit))))
+            notes.append("FFT_ENABLE needs a reboot")
+    for r in steady.sort_values("amplitude", ascending=False).head(1).itertuples():
+        if r.frequency_hz < limit:
+            prefix = "INS_HNTC2_" if any(k.startswith("INS_HNTCH_") for k in p) else "INS_HNTCH_"
+            p.update(bank(prefix, r.frequency_hz, [1], 0, 0.0, OPTS=0, FM_RAT=1.0))
+            p[prefix + "BW"] = round(_clip(max(_width(goal, 5.0, 10.0, 20.0), 2 * (r.f_high_hz - r.f_low_hz)),
+                                           5.0, min(250.0, 1.9 * r.frequency_hz)), 1)
+    return p, notes
+
+
+def notches_betaflight(lines, info, fs, goal, current):
+    """Betaflight RPM-filter, static- and dynamic-notch settings for the lines (see the module docstring)."""
+    p, notes = {}, []
+    rpm, steady, moving = _split(lines)
+    limit = 0.48 * fs
+    if len(rpm):
+        f1 = _fundamental_low(rpm)
+        mn = _clip(math.floor(0.5 * f1), 30.0, 200.0)
+        fade = _clip(math.floor(0.85 * f1 - mn), 0.0, 50.0)
+        q = _width(goal, 800, 500, 300)
+        if info.get("rpm_jitter", 0) > 0.005:
+            q = min(q, 300)
+        H = int(np.clip(max(int(k) for k in rpm["harmonic"]), 1, 3))
+        p.update(rpm_filter_harmonics=H, rpm_filter_min_hz=int(mn), rpm_filter_fade_range_hz=int(fade),
+                 rpm_filter_q=int(q), dshot_bidir=1, dyn_notch_count=0 if not len(moving) else min(7, len(moving)))
+        if mn > 0.85 * f1:
+            notes.append(f"the fundamental goes down to {f1:.0f} Hz, below the lowest rpm_filter_min_hz (30 Hz)")
+        if info.get("poles"):
+            p["motor_poles"] = int(info["poles"])
+        if int(rpm["harmonic"].max()) > 3:
+            notes.append("Betaflight's RPM filter stops at the 3rd harmonic")
+    if len(moving) and fs >= 2000:
+        p.update(dyn_notch_count=int(min(7, len(moving))),
+                 dyn_notch_min_hz=int(_clip(math.floor(0.8 * float(moving["f_low_hz"].min())), 20, 250)),
+                 dyn_notch_max_hz=int(_clip(math.ceil(1.2 * float(moving["f_high_hz"].max())), 200, 1000)),
+                 dyn_notch_q=int(_width(goal, 500, 300, 200)))
+    elif len(moving):
+        notes.append(f"the dynamic notch is off below a 2 kHz PID rate ({fs:g} Hz): static notches at the median lines")
+        steady = pd.concat([steady, moving])
+    for i, r in enumerate(steady.sort_values("amplitude", ascending=False).head(2).itertuples(), 1):
+        if r.frequency_hz >= limit:
+            continue
+        half = _clip(max(_width(goal, 3.0, 5.0, 10.0), r.f_high_hz - r.f_low_hz), 1.0, 0.45 * r.frequency_hz)
+        p[f"gyro_notch{i}_hz"] = int(round(r.frequency_hz))
+        p[f"gyro_notch{i}_cutoff"] = int(round(r.frequency_hz - 2 * half))
+    return p, notes
