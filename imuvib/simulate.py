@@ -43,7 +43,7 @@ from .schema import make_log
 from .rotations import euler_rates_to_body, euler_to_dcm, wrap_angle
 
 #: Bumped whenever a data set changes, so cached files are regenerated.
-VERSION = 7
+VERSION = 8
 
 #: The thesis's site (CTU Prague) [deg, deg, m].
 SITE = (50.08, 14.42, 250.0)
@@ -486,6 +486,8 @@ def generate(name: str, seed: int | None = None):
     if name not in DATASETS:
         raise KeyError(f"unknown data set {name!r}; known: {', '.join(DATASETS)}")
     log = DATASETS[name](seed)
+    if "rpm" in log.columns:  # the engine is motor 1 of the per-motor convention (chapter 07 reads rpm_1)
+        log.insert(log.columns.get_loc("rpm") + 1, "rpm_1", log["rpm"].to_numpy())
     log.attrs.update(dataset=name, simulator_version=VERSION)
     return log
 

@@ -17,7 +17,7 @@ from .. import spectra
 from ..firmware import (FIRMWARES, MODULES, Chain, complete_params, filter_rate, firmware_chain, firmware_of,
                         log_rate)
 from ..firmware import biquad
-from ..firmware.chain import GYRO
+from ..conventions import GYRO
 from . import rules
 from .lines import find_lines, frame_spectra, track_amplitude
 from .paramfile import write_params
@@ -77,7 +77,7 @@ class Recommendation:
 
 
 def _db(h):
-    return -20 * np.log10(np.maximum(np.abs(h), 1e-12))
+    return -20 * np.log10(np.maximum(np.abs(h), 1e-6))  # at most 120 dB: an infinite notch exactly on the line
 
 
 def guard_violations(params: dict, firmware: str, fs: float) -> list[str]:

@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..firmware.chain import GYRO, rpm_columns
+from ..conventions import GYRO
+from ..firmware.chain import rpm_columns
 from ..firmware.tracker import track_peaks
 
 __all__ = ["MIN_SNR_DB", "MAX_HARMONIC", "frame_spectra", "track_amplitude", "find_lines", "pole_ratio"]
@@ -136,7 +137,7 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
     g = log[list(GYRO)].to_numpy(float)
     f, centres, amp = frame_spectra(g, fs)
     cols = rpm_columns(log)
-    info = {"pole_ratio": 1.0, "poles": None, "rpm_jitter": 0.0, "throttle_fit": None, "engine": cols == ["rpm"],
+    info = {"pole_ratio": 1.0, "poles": None, "rpm_jitter": 0.0, "throttle_fit": None, "engine": "rpm" in log.columns and len(cols) <= 1,
             "hover_throttle": float(np.median(log["throttle"])) if "throttle" in log.columns else None}
     rows = []
     if cols:

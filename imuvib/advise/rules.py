@@ -68,9 +68,10 @@ def lowpass_param(firmware: str) -> str:
 def lowpass_bounds(firmware: str, fs: float) -> tuple[float, float]:
     """Range [Hz] in which the recommender chooses the gyro low-pass cutoff: at least 20 Hz (PX4, ArduPilot) or
     50 Hz (Betaflight, whose dynamic max is twice it), at most the firmware's limit — below fs/2 for PX4 (its low-pass
-    switches off at fs/2), 0.4·fs and 256 Hz for ArduPilot (it clamps there), 1000 Hz and fs/2 for Betaflight."""
+    switches off at fs/2; and 300 Hz, 2.5× the docs' racer ballpark of 120 Hz), 0.4·fs and 256 Hz for ArduPilot (it
+    clamps there), 500 Hz and fs/4 for Betaflight (whose dynamic maximum, twice the minimum, stays below fs/2)."""
     if firmware == "px4":
-        return 20.0, min(1000.0, math.floor(fs / 2 * 0.95))
+        return 20.0, min(300.0, math.floor(fs / 2 * 0.95))
     if firmware == "ardupilot":
         return 20.0, min(256.0, math.floor(0.4 * fs))
     return 50.0, min(500.0, math.floor(fs / 4))

@@ -158,9 +158,16 @@ def _rpm_stage(p, fs, has_rpm):
         kb, ka = biquad.pt1(fs, lpf)
         f_m = signal.lfilter(kb[:2], ka[:2], drive.motor_hz, axis=0)  # the rpm PT1, from zero
         starts = update_starts(drive.n, max(1, int(round(fs / 1000.0))))
-        B, A = sections(f_m[starts])  # (nb, motors, H, 3)
+        f, w = rpm_notch_centres(f_m[starts], H, mn, fade, weights, fs)  # (nb, motors, H)
+        B, A = biquad.rbj_notch(fs, f, q)
         nb = len(starts)
-        return run_bank(x, starts, B.reshape(nb, -1, 3), A.reshape(nb, -1, 3), init="zero")
+        B, A, w = B.reshape(nb, -1, 3), A.reshape(nb, -1, 3), w.reshape(nb, -1)
+        lengths = np.diff(np.append(starts, drive.n))
+        for s in range(B.shape[1]):  # the state holds the notch's own output; the weight mixes after it
+            y = biquad.run_blocks(x, starts, B[:, s], A[:, s], init="zero")
+            ws = np.repeat(w[:, s], lengths)[:, None]
+            x = ws * y + (1 - ws) * x
+        return x
 
     return Stage("rpm_filter", "rpm_notch", dict(settings, enabled=enabled), frozen, run)
 

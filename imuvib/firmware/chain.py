@@ -15,19 +15,17 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
+from ..conventions import GYRO, RPM
 from . import biquad
 from .tracker import track_peaks
 
-__all__ = ["Drive", "Stage", "Chain", "GYRO", "rpm_columns", "drive_from_log", "operating_point", "static_stage", "run_bank", "update_starts", "log_rate"]
-
-GYRO = ("gyro_x", "gyro_y", "gyro_z")
+__all__ = ["Drive", "Stage", "Chain", "rpm_columns", "drive_from_log", "operating_point", "static_stage", "run_bank", "update_starts", "log_rate"]
 
 
 def rpm_columns(log: pd.DataFrame) -> list[str]:
     """The per-motor speed columns ``rpm_1 … rpm_n`` of ``log`` in motor order (or ``["rpm"]``, an engine, if the
     log has no per-motor columns but an ``rpm`` one; ``[]`` if neither)."""
-    cols = sorted((c for c in log.columns if isinstance(c, str) and c.startswith("rpm_") and c[4:].isdigit()),
-                  key=lambda c: int(c[4:]))
+    cols = [c for c in RPM if c in log.columns]
     if not cols and "rpm" in log.columns:
         cols = ["rpm"]
     return cols
