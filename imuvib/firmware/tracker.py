@@ -75,15 +75,16 @@ def track_peaks(x, fs: float, *, f_min: float, f_max: float, count: int = 3, npe
         ismax = (P[:, inner] > P[:, inner - 1]) & (P[:, inner] >= P[:, inner + 1])
         strong = P[:, inner] > med[:, None] * 10 ** (snr_db / 10)
         cand = ismax & strong
-        for j in range(len(ends)):
-            ks = inner[cand[j]]
-            if not ks.size:
-                continue
-            ks = ks[np.argsort(P[j, ks])[::-1][:count]]
-            y0, y1, y2 = logP[j, ks - 1], logP[j, ks], logP[j, ks + 1]
-            den = y0 - 2 * y1 + y2
-            d = np.where(den != 0, 0.5 * (y0 - y2) / np.where(den != 0, den, 1), 0.0)
-            out_frames[j, :ks.size] = (ks + np.clip(d, -0.5, 0.5)) * fs / nperseg
+        vals = np.where(cand, P[:, inner], -np.inf)
+        order = np.argsort(-vals, axis=1)[:, :count]  # strongest first
+        valid = np.isfinite(np.take_along_axis(vals, order, axis=1))
+        ks = inner[order]
+        rows = np.arange(len(ends))[:, None]
+        y0, y1, y2 = logP[rows, ks - 1], logP[rows, ks], logP[rows, ks + 1]
+        den = y0 - 2 * y1 + y2
+        d = np.where(den != 0, 0.5 * (y0 - y2) / np.where(den != 0, den, 1), 0.0)
+        got = (ks + np.clip(d, -0.5, 0.5)) * fs / nperseg
+        out_frames[:, :ks.shape[1]] = np.where(valid, got, np.nan)
     out = np.full((n, count), np.nan)
     which = np.searchsorted(ends, np.arange(n), side="right") - 1  # last frame ending at or before each sample
     ok = which >= 0
