@@ -9,6 +9,7 @@ chapters:
   - file: notebooks/03_filter_design
   - file: notebooks/04_filter_performance
   - file: notebooks/05_feedback_tuning
+  - file: notebooks/07_flight_controller_filters
   - file: book/acquisition
     sections:
       - file: notebooks/06_acquisition

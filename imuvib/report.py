@@ -70,6 +70,8 @@ CHAPTERS = (
     Chapter("04_filter_performance", "motion", min_fs=2 * max(f for _, f in THESIS_EDGES)),
     # the thesis's filter pair (IIR#3 stops at 24 Hz)
     Chapter("05_feedback_tuning", "motion", min_fs=2 * THESIS_EDGES[2][1]),
+    # the firmware chains and the recommendation for the log (imuvib.advise)
+    Chapter("07_flight_controller_filters", "motion"),
 )
 
 

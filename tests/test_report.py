@@ -114,7 +114,8 @@ def test_report_on_the_acquisition_scripts_output(tmp_path):
     proc = _cli("--log", str(out), "--out", str(rep))
     assert proc.returncode == 0, proc.stderr[-3000:]
     ran = sorted(p.stem for p in (rep / "notebooks").glob("*.ipynb"))
-    assert ran == ["00_data", "02_vibration_spectra", "03_filter_design", "04_filter_performance", "05_feedback_tuning"]
+    assert ran == ["00_data", "02_vibration_spectra", "03_filter_design", "04_filter_performance", "05_feedback_tuning",
+                   "07_flight_controller_filters"]
     page = (rep / "_build" / "html" / "notebooks" / "04_filter_performance.html").read_text()
     assert "adis_run.csv" in page and "initial alignment held constant" in page  # no reference in a recording
 
@@ -128,6 +129,6 @@ def test_chapters_that_need_a_higher_rate_are_left_out_and_said(tmp_path):
     f = save_log(log, tmp_path / "slow.csv")
     skipped = []
     ran = [ch.notebook for ch, _ in report.applicable({"motion": f}, skipped=skipped)]
-    assert ran == ["00_data", "02_vibration_spectra", "05_feedback_tuning"]
+    assert ran == ["00_data", "02_vibration_spectra", "05_feedback_tuning", "07_flight_controller_filters"]
     assert len(skipped) == 2 and "03_filter_design left out: it needs a sample rate above 88 Hz" in skipped[0]
 

@@ -52,9 +52,9 @@ class Recommendation:
         ``"throttle"``, ``"spectrum"``), ``amplitude`` [rad/s], and ``motor``, ``f_low_hz``, ``f_high_hz``,
         ``snr_db``, ``steady``, ``filter`` (the stage that serves it).
     attenuation : DataFrame
-        Indexed like ``lines``: ``current_db``, ``recommended_db`` (dB removed at the line, chains frozen at the
-        median operating point) and ``current_replay_db``, ``recommended_replay_db`` (measured on the replayed log
-        along the line's track).
+        Indexed like ``lines``: ``current_db``, ``recommended_db`` (dB removed at the line, the chains frozen where
+        the line is at its median: a motor's notches on it) and ``current_replay_db``, ``recommended_replay_db``
+        (measured on the replayed log along the line's track).
     delay_ms : DataFrame
         Group delay [ms] at :data:`DELAY_FREQS` (index ``frequency_hz``), columns ``current``, ``recommended``.
     warnings : list of str
@@ -159,6 +159,18 @@ def _choose_cutoff(log, fw, fs, base, goal, band):
     ok = sweep[sweep["residual"] <= RESIDUAL_TARGET[goal]]
     chosen = float(ok["cutoff_hz"].max()) if len(ok) else float(sweep["cutoff_hz"].min())
     return chosen, sweep, not len(ok)
+
+
+def _line_db(chain, line) -> float:
+    """dB a chain removes on a line, frozen where the line is at its ``frequency_hz``: a line tracked from a motor's
+    RPM with that motor at ``frequency_hz/harmonic`` (the others at their medians), any other line at the chain's
+    median operating point."""
+    rpm = None
+    mh = chain.point.get("motor_hz") if chain.point else None
+    if line.source == "rpm" and mh is not None:
+        rpm = np.array(mh, float) * 60.0
+        rpm[int(line.motor) - 1] = line.frequency_hz / line.harmonic * 60.0
+    return float(_db(chain.response([line.frequency_hz], rpm=rpm))[0])
 
 
 def _serving(chain, lines):
@@ -286,9 +298,9 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
         warnings.append(f"no low-pass cutoff meets the {goal} residual target {RESIDUAL_TARGET[goal]:g}: the lowest "
                         f"({cutoff:g} Hz) is set")
     warnings += guard_violations(new, fw, fs)
+    att = pd.DataFrame({"current_db": [_line_db(current, r) for r in lines.itertuples()],
+                        "recommended_db": [_line_db(chain, r) for r in lines.itertuples()]}, index=lines.index)
     f = lines["frequency_hz"].to_numpy(float)
-    att = pd.DataFrame({"current_db": _db(current.response(f)) if len(f) else [],
-                        "recommended_db": _db(chain.response(f)) if len(f) else []}, index=lines.index)
     if len(f):
         att["current_replay_db"] = _replay_db(log, fs, current, lines, info)
         att["recommended_replay_db"] = _replay_db(log, fs, chain, lines, info)

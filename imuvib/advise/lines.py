@@ -92,7 +92,7 @@ def pole_ratio(f, amp, track, *, set_poles: int = 14) -> tuple[float, int | None
     return best, best_p
 
 
-def _rows(f, amp, centres, f0_frames, f0_samples, source, motor, fs):
+def _rows(f, amp, f0_frames, source, motor, fs):
     rows = []
     for k in range(1, MAX_HARMONIC + 1):
         tr = k * f0_frames
@@ -101,10 +101,13 @@ def _rows(f, amp, centres, f0_frames, f0_samples, source, motor, fs):
         a, snr = track_amplitude(f, amp, tr)
         if not np.any(np.isfinite(snr)) or np.nanmedian(snr) < MIN_SNR_DB:
             continue
-        fk = k * f0_samples[np.isfinite(f0_samples)]
-        rows.append(dict(frequency_hz=float(np.median(fk)), harmonic=k, source=source, amplitude=float(np.nanmedian(a)),
-                         motor=motor, f_low_hz=float(np.percentile(fk, 5)), f_high_hz=float(np.percentile(fk, 95)),
-                         snr_db=float(np.nanmedian(snr)), track=tr))
+        seen = np.isfinite(snr) & (snr >= MIN_SNR_DB)  # the frames where the line stands out (the motor runs)
+        fk = tr[seen]
+        if np.median(fk) >= 0.48 * fs:
+            continue  # mostly above the log's Nyquist frequency: aliased here, not a line of this log
+        rows.append(dict(frequency_hz=float(np.median(fk)), harmonic=k, source=source,
+                         amplitude=float(np.median(a[seen])), motor=motor, f_low_hz=float(np.percentile(fk, 5)),
+                         f_high_hz=float(np.percentile(fk, 95)), snr_db=float(np.nanmedian(snr)), track=tr))
     return rows
 
 
@@ -125,9 +128,10 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
     Returns
     -------
     lines : DataFrame
-        One row per line: ``frequency_hz`` (median over the log), ``harmonic``, ``source`` (``"rpm"``,
-        ``"throttle"``, ``"spectrum"``), ``amplitude`` [rad/s, median], ``motor`` (1…n, 0 for a spectrum track),
-        ``f_low_hz``/``f_high_hz`` (5th/95th percentiles), ``snr_db``, ``steady`` (the line moves by < 5 %).
+        One row per line: ``frequency_hz`` (median over the frames where the line stands out), ``harmonic``,
+        ``source`` (``"rpm"``, ``"throttle"``, ``"spectrum"``), ``amplitude`` [rad/s, median], ``motor`` (1…n, 0
+        for a spectrum track), ``f_low_hz``/``f_high_hz`` (5th/95th percentiles over those frames), ``snr_db``,
+        ``steady`` (the line moves by < 5 %). A harmonic whose median lies above 0.48·fs is left out (aliased).
     info : dict
         ``pole_ratio``/``poles`` (from :func:`pole_ratio`), ``rpm_jitter`` (relative scatter of the telemetry about
         its 0.2 s running mean), ``throttle_fit`` (R² of f = c·√throttle, when there is a throttle),
@@ -150,7 +154,7 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
         with np.errstate(invalid="ignore", divide="ignore"):
             info["rpm_jitter"] = float(np.nanmedian(np.abs(motor - smooth) / smooth))
         for i, c in enumerate(cols):
-            rows += _rows(f, amp, centres, smooth[centres, i], motor[:, i], "rpm", i + 1, fs)
+            rows += _rows(f, amp, smooth[centres, i], "rpm", i + 1, fs)
     else:
         L = len(f) * 2 - 2
         pk = track_peaks(g, fs, f_min=f_min, f_max=0.48 * fs, count=3, nperseg=L, hop=L // 8, snr_db=MIN_SNR_DB)
@@ -173,7 +177,7 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
                     info["throttle_fit"] = float(r2)
                     if r2 > 0.8:
                         source = "throttle"
-            rows += _rows(f, amp, centres, f1[centres], f1, source, 0, fs)
+            rows += _rows(f, amp, f1[centres], source, 0, fs)
     info["tracks"] = [r.pop("track") for r in rows]
     info["frame_centres"] = centres
     lines = pd.DataFrame(rows, columns=["frequency_hz", "harmonic", "source", "amplitude", "motor", "f_low_hz",

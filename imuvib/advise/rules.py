@@ -30,6 +30,8 @@ import math
 import numpy as np
 import pandas as pd
 
+from ..firmware import firmware_chain
+
 __all__ = ["GOALS", "LOWPASS", "notches_px4", "notches_ardupilot", "notches_betaflight", "lowpass_param",
            "lowpass_bounds"]
 
@@ -69,12 +71,15 @@ def lowpass_bounds(firmware: str, fs: float) -> tuple[float, float]:
     """Range [Hz] in which the recommender chooses the gyro low-pass cutoff: at least 20 Hz (PX4, ArduPilot) or
     50 Hz (Betaflight, whose dynamic max is twice it), at most the firmware's limit — below fs/2 for PX4 (its low-pass
     switches off at fs/2; and 300 Hz, 2.5× the docs' racer ballpark of 120 Hz), 0.4·fs and 256 Hz for ArduPilot (it
-    clamps there), 500 Hz and fs/4 for Betaflight (whose dynamic maximum, twice the minimum, stays below fs/2)."""
+    clamps there), 500 Hz and fs/4 for Betaflight (whose dynamic maximum, twice the minimum, stays below fs/2). When
+    the log's rate puts the upper end below the lower one, both are the upper end."""
     if firmware == "px4":
-        return 20.0, min(300.0, math.floor(fs / 2 * 0.95))
-    if firmware == "ardupilot":
-        return 20.0, min(256.0, math.floor(0.4 * fs))
-    return 50.0, min(500.0, math.floor(fs / 4))
+        lo, hi = 20.0, min(300.0, math.floor(fs / 2 * 0.95))
+    elif firmware == "ardupilot":
+        lo, hi = 20.0, min(256.0, math.floor(0.4 * fs))
+    else:
+        lo, hi = 50.0, min(500.0, math.floor(fs / 4))
+    return min(lo, float(hi)), float(hi)  # at a low log rate the range shrinks to its upper end
 
 
 def _width(goal, low, mid, high):
@@ -137,16 +142,16 @@ def notches_ardupilot(lines, info, fs, goal, current):
         f1 = _fundamental_low(rpm)
         mode = 2 if set(rpm["motor"]) == {1} and info.get("engine") else 3
         med = rpm[rpm["harmonic"] == rpm["harmonic"].min()].groupby("motor")["frequency_hz"].median()
-        if mode == 3 and len(med) > 1 and (med.max() / med.min() - 1) > 0.03:
-            opts |= 2  # one notch per ESC
+        if mode == 3 and len(med) > 1 and (med.max() / med.min() - 1) > 0.01:
+            opts |= 2  # one notch per ESC: a common centre would miss the motors that run faster or slower
         p.update(bank("INS_HNTCH_", 0.9 * f1, rpm["harmonic"], mode, 1.0, OPTS=opts, FM_RAT=1.0))
         if info.get("poles"):
             p["SERVO_BLH_POLES"] = int(info["poles"])
     elif len(moving):
         f1 = _fundamental_low(moving)
+        hover = float(moving[moving["harmonic"] == moving["harmonic"].min()]["frequency_hz"].iloc[0]) / \
+            int(moving["harmonic"].min())
         if (moving["source"] == "throttle").all() and info.get("hover_throttle"):
-            hover = float(moving[moving["harmonic"] == moving["harmonic"].min()]["frequency_hz"].iloc[0]) / \
-                int(moving["harmonic"].min())
             fm = _clip(math.floor(20 * 0.9 * f1 / hover) / 20, 0.1, 1.0)
             p.update(bank("INS_HNTCH_", hover, moving["harmonic"], 1, round(info["hover_throttle"], 3), OPTS=opts,
                           FM_RAT=fm))
@@ -155,6 +160,14 @@ def notches_ardupilot(lines, info, fs, goal, current):
             p.update(FFT_ENABLE=1, FFT_MINHZ=round(_clip(0.8 * f1, 20.0, 400.0)),
                      FFT_MAXHZ=round(_clip(1.2 * float(moving["f_high_hz"].max()), 20.0, min(495.0, limit))))
             notes.append("FFT_ENABLE needs a reboot")
+        # one centre for all motors: widen (double/triple notch, more BW) until it covers their spread
+        cover = _ap_cover(p, "INS_HNTCH_", hover, goal, fs)
+        if cover:
+            freq = float(p["INS_HNTCH_FREQ"])
+            p.update({"INS_HNTCH_BW": round(_clip(cover["ratio"] * freq, 5.0, min(250.0, 1.9 * freq)), 1),
+                      "INS_HNTCH_ATT": cover["att"], "INS_HNTCH_OPTS": cover["opts"]})
+        notes.append(f"without RPM telemetry one notch centre serves all motors: it is set to cover ±{100 * SPREAD:g} % "
+                     f"around the tracked line")
     for r in steady.sort_values("amplitude", ascending=False).head(1).itertuples():
         if r.frequency_hz < limit:
             prefix = "INS_HNTC2_" if any(k.startswith("INS_HNTCH_") for k in p) else "INS_HNTCH_"
@@ -162,6 +175,39 @@ def notches_ardupilot(lines, info, fs, goal, current):
             p[prefix + "BW"] = round(_clip(max(_width(goal, 5.0, 10.0, 20.0), 2 * (r.f_high_hz - r.f_low_hz)),
                                            5.0, min(250.0, 1.9 * r.frequency_hz)), 1)
     return p, notes
+
+
+#: Relative half-spread of the motors' lines about the tracked one assumed when no telemetry resolves them.
+SPREAD = 0.04
+
+
+def _ap_cover(p, prefix, f, goal, fs):
+    """The ``OPTS`` composite (single, double, triple), ``BW/FREQ`` ratio and ``ATT`` of an ArduPilot harmonic notch with
+    the least delay at 10 Hz that removes at least 20 dB (30 dB for ``max_attenuation``) over ±:data:`SPREAD` around
+    each of its harmonics of ``f`` [Hz], evaluated on the firmware's own chain with the centre fixed at ``f`` (the Q,
+    hence the coverage, depends on the ratio only): ``{"ratio", "att", "opts"}``, or ``{}``."""
+    need = 30.0 if goal == "max_attenuation" else 20.0
+    harm = [k + 1 for k in range(16) if int(p[prefix + "HMNCS"]) >> k & 1]
+    base = int(p.get(prefix + "OPTS", 0)) & ~0b10001
+    best, best_key = None, None
+    for comp_bits in (0, 1, 16):
+        for ratio in (0.5, 0.75, 1.0):
+            for att in (40.0, 50.0):
+                q = {prefix + "ENABLE": 1, prefix + "MODE": 0, prefix + "REF": 0.0, prefix + "FREQ": round(f, 1),
+                     prefix + "BW": round(_clip(ratio * f, 5.0, min(250.0, 1.9 * f)), 1), prefix + "ATT": att,
+                     prefix + "HMNCS": p[prefix + "HMNCS"], prefix + "OPTS": base | comp_bits, "INS_GYRO_FILTER": 0}
+                ch = firmware_chain(q, "ardupilot", fs)
+                grid = np.concatenate([k * f * np.linspace(1 - SPREAD, 1 + SPREAD, 33) for k in harm
+                                       if k * f * (1 + SPREAD) < 0.48 * fs])
+                if not grid.size:
+                    continue
+                worst = float(-20 * np.log10(np.max(np.abs(ch.response(grid)))))
+                delay = float(ch.group_delay([10.0])[0])
+                key = (worst < need, delay if worst >= need else -worst)
+                if best_key is None or key < best_key:
+                    best_key = key
+                    best = {"ratio": ratio, "att": att, "opts": base | comp_bits}
+    return best or {}
 
 
 def notches_betaflight(lines, info, fs, goal, current):

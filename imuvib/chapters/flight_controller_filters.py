@@ -1,0 +1,235 @@
+"""Chapter 07, "Flight-controller filters": the thesis's low-passes beside the PX4, ArduPilot and Betaflight gyro
+chains on the same vibration, and the recommendation for the log at hand (:func:`imuvib.advise.recommend`).
+
+The notebook calls these functions: tables, figures and the sentences its prose glues, each built from the numbers it
+states.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .. import filters, plots, spectra
+from ..advise import DELAY_FREQS, RESIDUAL_TARGET, recommend
+from ..advise.rules import GOALS, LOWPASS
+from ..advise.cli import render
+from ..advise.paramfile import format_params
+from ..conventions import GYRO
+from ..firmware import FIRMWARES, firmware_chain, firmware_of
+
+__all__ = ["THESIS_MAX_DELAY_S", "THESIS_SET", "resolve_firmware", "recommendations", "thesis_vs_firmware",
+           "plot_thesis_vs_firmware", "thesis_facts", "line_table", "plot_prepost", "goal_table", "plot_tradeoff",
+           "facts", "param_text", "report_text"]
+
+#: The thesis's largest delay of its filter set at ~320 Hz (section 4.2: "maximum delay of 0.5 second") [s].
+THESIS_MAX_DELAY_S = 0.5
+#: The thesis filters set beside the firmwares (Table 4.3; the wavelet is block-based and has no delay to compare).
+THESIS_SET = ("FIR#1", "FIR#3", "FIR#5", "IIR#1", "IIR#3", "IIR#5", "MA#1", "MA#3", "MA#5")
+_NAMES = {"px4": "PX4", "ardupilot": "ArduPilot", "betaflight": "Betaflight"}
+
+
+def resolve_firmware(log: pd.DataFrame, firmware: str = "auto") -> str:
+    """``firmware``, or with ``"auto"`` the firmware of the log's format, or ArduPilot (whose harmonic notch takes an
+    engine RPM sensor, as on the bundled RC model) when the format does not say.
+
+    Raises
+    ------
+    ValueError
+        For an unknown firmware name.
+    """
+    if firmware == "auto":
+        return firmware_of(log) or "ardupilot"
+    if firmware not in FIRMWARES:
+        raise ValueError(f"firmware must be 'auto' or one of {', '.join(FIRMWARES)}, got {firmware!r}")
+    return firmware
+
+
+def recommendations(log: pd.DataFrame, goal: str = "balanced") -> dict:
+    """:func:`imuvib.advise.recommend` for each firmware on ``log``: ``{firmware: Recommendation}``."""
+    return {fw: recommend(log, firmware=fw, goal=goal) for fw in FIRMWARES}
+
+
+def _residual(x, y, fs, band):
+    f, P = spectra.psd(x, fs, nperseg=min(len(x), 1024))
+    _, Q = spectra.psd(y, fs, nperseg=min(len(y), 1024))
+    m = (f >= band[0]) & (f <= band[1])
+    return float(np.sqrt(np.trapezoid(Q[m].sum(axis=1), f[m]) / np.trapezoid(P[m].sum(axis=1), f[m])))
+
+
+def thesis_vs_firmware(log: pd.DataFrame, recs: dict, *, skip_s: float = 2.0) -> pd.DataFrame:
+    """The thesis's filters (:data:`THESIS_SET`, designed at the log's rate) and each firmware's default and
+    recommended chain on the log's gyro: one row each with ``family``, ``delay_10hz_ms`` (group delay at 10 Hz) and
+    ``residual_pct`` (rms vibration left in :func:`imuvib.filters.vibration_band`, after/before, the first and last
+    ``skip_s`` seconds dropped).
+
+    Parameters
+    ----------
+    log : DataFrame
+    recs : dict
+        ``{firmware: Recommendation}`` on this log (:func:`recommendations`).
+    """
+    fs = float(log.attrs["fs"])
+    band = filters.vibration_band(fs)
+    x = log[GYRO].to_numpy(float)
+    k = int(skip_s * fs)
+    rows = []
+    thesis = filters.thesis_filters(fs)
+    for name in THESIS_SET:
+        flt = thesis[name]
+        y = flt.apply(x)
+        rows.append(dict(filter=name, family="thesis (2011)", delay_10hz_ms=float(flt.group_delay([10.0])[0] * 1e3),
+                         residual_pct=100 * _residual(x[k:-k], y[k:-k], fs, band)))
+    for fw, rec in recs.items():
+        for label, chain in (("default", firmware_chain({}, fw, fs, log=log)), ("recommended", rec.chain)):
+            y = chain.apply(log).to_numpy()
+            rows.append(dict(filter=f"{_NAMES[fw]} {label}", family=f"{_NAMES[fw]}",
+                             delay_10hz_ms=float(chain.group_delay([10.0])[0] * 1e3),
+                             residual_pct=100 * _residual(x[k:-k], y[k:-k], fs, band)))
+    out = pd.DataFrame(rows).set_index("filter")
+    out.attrs["band_hz"] = band
+    return out
+
+
+def plot_thesis_vs_firmware(table: pd.DataFrame):
+    """Scatter of delay at 10 Hz [ms] against residual vibration [%], one point per filter of :func:`thesis_vs_firmware`."""
+    fig, ax = plots.subplots(title="What each design costs in delay, and what it leaves", height=4.6)
+    markers = {"thesis (2011)": "s", "PX4": "o", "ArduPilot": "^", "Betaflight": "D"}
+    for fam, part in table.groupby("family", sort=False):
+        ax.scatter(part["delay_10hz_ms"], part["residual_pct"], marker=markers.get(fam, "o"), s=40, label=fam)
+        for j, (name, r) in enumerate(part.iterrows()):
+            ax.annotate(name, (r["delay_10hz_ms"], r["residual_pct"]), fontsize=7, textcoords="offset points",
+                        xytext=(4, 4 if fam == "thesis (2011)" else -10 * j - 2))
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    lo, hi = table.attrs.get("band_hz", (np.nan, np.nan))
+    plots.label(ax, "group delay at 10 Hz [ms]", f"vibration left, {lo:g}–{hi:g} Hz [% rms]", legend=True)
+    return fig
+
+
+def thesis_facts(table: pd.DataFrame) -> dict:
+    """Facts of :func:`thesis_vs_firmware`: the thesis's recommended IIR#3 and its slowest filter against the
+    recommended firmware chain that leaves the least vibration; ``sentence`` compares the two and ``conclusion`` all
+    recommended chains with IIR#3 (their words follow the numbers)."""
+    th = table[table["family"] == "thesis (2011)"]
+    rec = table[table.index.str.endswith("recommended")]
+    best = rec["residual_pct"].idxmin()
+    iir3 = table.loc["IIR#3"]
+    ratio = iir3["delay_10hz_ms"] / table.loc[best, "delay_10hz_ms"]
+    more = "more" if table.loc[best, "residual_pct"] > iir3["residual_pct"] else "less"
+    sentence = (f"The thesis's gyro choice, IIR#3, delays a 10 Hz motion by {iir3['delay_10hz_ms']:.1f} ms and leaves "
+                f"{iir3['residual_pct']:.2g} % of the vibration; the {best} chain delays it by "
+                f"{table.loc[best, 'delay_10hz_ms']:.1f} ms — {ratio:.2g} times {'less' if ratio > 1 else 'more'} — and "
+                f"leaves {table.loc[best, 'residual_pct']:.2g} % ({more}).")
+    d_max, r_min = float(rec["delay_10hz_ms"].max()), float(rec["residual_pct"].min())
+    if d_max < iir3["delay_10hz_ms"] and r_min > iir3["residual_pct"]:
+        conclusion = (f"Every recommended firmware chain delays less than IIR#3 (at most {d_max:.1f} ms) and leaves more "
+                      f"vibration (at least {r_min:.2g} %): the firmwares buy their short delays with narrow notches "
+                      f"that follow the lines and a light low-pass, and pay with the vibration left between the lines.")
+    else:
+        conclusion = (f"The recommended firmware chains delay a 10 Hz motion by up to {d_max:.1f} ms (IIR#3: "
+                      f"{iir3['delay_10hz_ms']:.1f} ms) and leave at least {r_min:.2g} % of the vibration (IIR#3: "
+                      f"{iir3['residual_pct']:.2g} %): on this log they do not trade delay for vibration uniformly.")
+    return {"iir3_delay_ms": float(iir3["delay_10hz_ms"]), "conclusion": conclusion, "iir3_residual_pct": float(iir3["residual_pct"]),
+            "max_thesis_delay_ms": float(th["delay_10hz_ms"].max()), "slowest_thesis": str(th["delay_10hz_ms"].idxmax()),
+            "best_chain": best, "best_delay_ms": float(table.loc[best, "delay_10hz_ms"]),
+            "best_residual_pct": float(table.loc[best, "residual_pct"]), "delay_ratio": float(ratio),
+            "thesis_max_delay_ms": THESIS_MAX_DELAY_S * 1e3, "sentence": sentence}
+
+
+def line_table(rec) -> pd.DataFrame:
+    """The lines of a recommendation with the filter serving each and the dB removed (current vs recommended)."""
+    t = rec.lines[["frequency_hz", "harmonic", "source", "motor", "amplitude", "filter"]].join(rec.attenuation)
+    return t.rename(columns={"frequency_hz": "line [Hz]", "amplitude": "amplitude [rad/s]",
+                             "current_db": "current [dB]", "recommended_db": "recommended [dB]",
+                             "current_replay_db": "current, replayed [dB]",
+                             "recommended_replay_db": "recommended, replayed [dB]"})
+
+
+def plot_prepost(log: pd.DataFrame, rec, *, axis: str = "gyro_x"):
+    """The "pre/post" view: the spectrum of ``axis`` raw, after the current chain and after the recommended one,
+    with the lines marked."""
+    fs = rec.fs
+    x = log[[axis]].to_numpy(float)
+    nper = int(min(len(x), 2 ** int(np.ceil(np.log2(fs)))))
+    fig, ax = plots.subplots(title=f"{axis}: before and after the {_NAMES[rec.firmware]} chains", height=4.4)
+    for y, lab, col in ((x, "raw", "0.5"), (rec.current.apply(log)[[axis]].to_numpy(), "current chain", "C1"),
+                        (rec.chain.apply(log)[[axis]].to_numpy(), "recommended chain", "C0")):
+        f, P = spectra.psd(y, fs, nperseg=nper)
+        ax.semilogy(f, np.sqrt(P[:, 0]) * plots.DEG, color=col, label=lab, lw=0.9)
+    for fl in rec.lines["frequency_hz"]:
+        ax.axvline(fl, color="C3", lw=0.5, ls=":")
+    plots.label(ax, "frequency [Hz]", "amplitude spectral density [°/s/√Hz]", legend=True)
+    return fig
+
+
+def _chosen(rec) -> pd.Series:
+    """The row of a recommendation's low-pass sweep at the cutoff it chose."""
+    cut = float(rec.chain.params[LOWPASS[rec.firmware]])
+    sw = rec.residual.set_index("cutoff_hz")
+    return sw.loc[cut] if cut in sw.index else pd.Series({"residual": np.nan, "delay_10hz_ms": np.nan}, name=cut)
+
+
+def goal_table(log: pd.DataFrame, firmware: str) -> tuple[pd.DataFrame, dict]:
+    """The three goals on one log and firmware: a row per goal with the delay at 10 and 20 Hz [ms], the least dB
+    removed on a line, the low-pass cutoff [Hz] and the vibration it leaves in the band [%]; and the
+    recommendations by goal."""
+    recs = {g: recommend(log, firmware=firmware, goal=g) for g in GOALS}
+    rows = []
+    for g, r in recs.items():
+        c = _chosen(r)
+        rows.append({"goal": g, "delay 10 Hz [ms]": float(r.delay_ms.loc[DELAY_FREQS[0], "recommended"]),
+                     "delay 20 Hz [ms]": float(r.delay_ms.loc[DELAY_FREQS[1], "recommended"]),
+                     "least dB on a line": float(r.attenuation["recommended_db"].min()) if len(r.lines) else np.nan,
+                     "low-pass [Hz]": float(c.name), "vibration left [%]": 100 * float(c["residual"])})
+    return pd.DataFrame(rows).set_index("goal"), recs
+
+
+def plot_tradeoff(recs: dict):
+    """The delay/attenuation trade-off: for each goal, its low-pass sweep (delay at 10 Hz against the vibration
+    left in the band, with that goal's notches) and the cutoff it picks; dotted, each goal's residual target."""
+    fig, ax = plots.subplots(title="Delay against attenuation: the low-pass sweep per goal", height=4.4)
+    for i, (g, r) in enumerate(recs.items()):
+        sw = r.residual
+        ax.plot(sw["delay_10hz_ms"], 100 * sw["residual"], color=f"C{i}", lw=0.9, alpha=0.7)
+        c = _chosen(r)
+        ax.scatter([c["delay_10hz_ms"]], [100 * c["residual"]], color=f"C{i}", s=50, zorder=3,
+                   label=f"{g.replace('_', ' ')}: {c.name:g} Hz")
+        ax.axhline(100 * RESIDUAL_TARGET[g], color=f"C{i}", lw=0.6, ls=":")
+    ax.set_yscale("log")
+    plots.label(ax, "group delay at 10 Hz [ms] (cutoff swept)", "vibration left in the band [% rms]", legend=True)
+    return fig
+
+
+def facts(rec) -> dict:
+    """Numbers and sentences of the one-log section: the lines, the least dB removed on a line (current and
+    recommended), the delays at 10 Hz, and a sentence saying which way each moved."""
+    n = len(rec.lines)
+    d = rec.delay_ms.loc[DELAY_FREQS[0]]
+    out = {"n_lines": n, "firmware": _NAMES[rec.firmware], "delay_current_ms": float(d["current"]),
+           "delay_recommended_ms": float(d["recommended"]), "n_params": len(rec.params),
+           "n_warnings": len(rec.warnings)}
+    if n:
+        cur, new = float(rec.attenuation["current_db"].min()), float(rec.attenuation["recommended_db"].min())
+        out.update(least_current_db=cur, least_recommended_db=new,
+                   lowest_line_hz=float(rec.lines["frequency_hz"].min()),
+                   highest_line_hz=float(rec.lines["frequency_hz"].max()))
+        att = "more" if new > cur else "less" if new < cur else "as much"
+        dl = "shorter" if d["recommended"] < d["current"] else "longer" if d["recommended"] > d["current"] else "the same"
+        out["sentence"] = (f"On this log the recommended {_NAMES[rec.firmware]} chain removes at least {new:.0f} dB on "
+                           f"each of the {n} lines ({att} than the current chain's {cur:.0f} dB) with a delay at 10 Hz of "
+                           f"{d['recommended']:.1f} ms, {dl} than the current {d['current']:.1f} ms.")
+    else:
+        out["sentence"] = (f"No motor line stands out in this log, so nothing is notched; the delay at 10 Hz is "
+                           f"{d['recommended']:.1f} ms (current {d['current']:.1f} ms).")
+    return out
+
+
+def param_text(rec) -> str:
+    """The parameter file :func:`imuvib.advise.write_params` writes for ``rec``."""
+    return format_params(rec.params, rec.firmware)
+
+
+def report_text(rec) -> str:
+    """What ``python -m imuvib advise`` prints for ``rec``."""
+    return render(rec)
