@@ -1,0 +1,119 @@
+"""Chapter 07's module: its tables hold what they say, its sentences follow their numbers."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import signal
+
+from imuvib import data, filters
+from imuvib.chapters import flight_controller_filters as ch
+
+
+@pytest.fixture(scope="module")
+def rc():
+    log = data.load("bellanca_high_rpm")
+    return log, ch.recommendations(log)
+
+
+@pytest.fixture(scope="module")
+def table(rc):
+    return ch.thesis_vs_firmware(*rc)
+
+
+def test_bundled_rc_log_carries_the_engine_as_motor_1():
+    log = data.load("bellanca_high_rpm")
+    np.testing.assert_array_equal(log["rpm_1"].to_numpy(), log["rpm"].to_numpy())
+
+
+def test_firmware_resolution():
+    log = data.load("bellanca_high_rpm")
+    assert ch.resolve_firmware(log) == "ardupilot"  # a CSV says nothing: ArduPilot
+    log2 = log.copy()
+    log2.attrs = dict(log.attrs, format="px4-ulog")
+    assert ch.resolve_firmware(log2) == "px4" and ch.resolve_firmware(log2, "betaflight") == "betaflight"
+    with pytest.raises(ValueError):
+        ch.resolve_firmware(log, "inav")
+
+
+def test_thesis_vs_firmware_delays_are_the_filters_own(rc, table):
+    log, recs = rc
+    fs = log.attrs["fs"]
+    assert set(table["family"]) == {"thesis (2011)", "PX4", "ArduPilot", "Betaflight"}
+    assert len(table) == len(ch.THESIS_SET) + 6
+    # the moving average of length N has the exact delay (N - 1)/2 samples at every frequency
+    n = filters.thesis_filters(fs)["MA#3"].order
+    assert table.loc["MA#3", "delay_10hz_ms"] == pytest.approx((n - 1) / 2 / fs * 1e3, rel=1e-9)
+    # ArduPilot's default 20 Hz LowPassFilter2p: scipy's Butterworth group delay at 10 Hz
+    b, a = signal.butter(2, 20.0, fs=fs)
+    gd = signal.group_delay((b, a), w=[10.0], fs=fs)[1][0] / fs * 1e3
+    assert table.loc["ArduPilot default", "delay_10hz_ms"] == pytest.approx(gd, rel=1e-9)
+    assert (table["residual_pct"] > 0).all() and (table["residual_pct"] < 150).all()
+
+
+def test_residual_is_the_band_power_ratio(rc, table):
+    """Recompute one residual independently: Welch band power in the vibration band, after / before."""
+    log, recs = rc
+    fs = log.attrs["fs"]
+    x = log[["gyro_x", "gyro_y", "gyro_z"]].to_numpy()
+    y = filters.thesis_filters(fs)["IIR#3"].apply(x)
+    k = int(2 * fs)
+    lo, hi = filters.vibration_band(fs)
+    f, P = signal.welch(x[k:-k], fs=fs, nperseg=1024, axis=0)
+    _, Q = signal.welch(y[k:-k], fs=fs, nperseg=1024, axis=0)
+    m = (f >= lo) & (f <= hi)
+    want = 100 * np.sqrt(np.trapezoid(Q[m].sum(1), f[m]) / np.trapezoid(P[m].sum(1), f[m]))
+    assert table.loc["IIR#3", "residual_pct"] == pytest.approx(want, rel=1e-6)
+
+
+def test_thesis_facts_sentence_follows_the_numbers(table):
+    tf = ch.thesis_facts(table)
+    assert f"{tf['iir3_delay_ms']:.1f} ms" in tf["sentence"] and tf["best_chain"] in tf["sentence"]
+    assert ("times less" in tf["sentence"]) == (tf["delay_ratio"] > 1)
+    assert tf["max_thesis_delay_ms"] == pytest.approx(table[table["family"] == "thesis (2011)"]["delay_10hz_ms"].max())
+    # a made-up table in which a firmware chain is slower than IIR#3 flips the words
+    t2 = table.copy()
+    t2.loc[t2.index.str.endswith("recommended"), "delay_10hz_ms"] = 1e4
+    t2.loc[t2.index.str.endswith("recommended"), "residual_pct"] = 1e-6
+    tf2 = ch.thesis_facts(t2)
+    assert "times more" in tf2["sentence"] and "(less)" in tf2["sentence"]
+    assert "do not trade" in tf2["conclusion"]
+    rec = table[table.index.str.endswith("recommended")]
+    uniform = rec["delay_10hz_ms"].max() < tf["iir3_delay_ms"] and rec["residual_pct"].min() > tf["iir3_residual_pct"]
+    assert tf["conclusion"].startswith("Every recommended") == uniform
+
+
+def test_facts_sentence_follows_the_numbers(rc):
+    log, recs = rc
+    rec = recs["ardupilot"]
+    f = ch.facts(rec)
+    assert f["n_lines"] == len(rec.lines)
+    assert f["least_recommended_db"] == pytest.approx(rec.attenuation["recommended_db"].min())
+    more = "more than" if f["least_recommended_db"] > f["least_current_db"] else "less than"
+    assert more in f["sentence"]
+    shorter = "shorter" if f["delay_recommended_ms"] < f["delay_current_ms"] else "longer"
+    assert shorter in f["sentence"] and f"{f['delay_recommended_ms']:.1f} ms" in f["sentence"]
+
+
+def test_goal_table_and_figures(rc):
+    log, _ = rc
+    goals, recs = ch.goal_table(log, "px4")
+    assert list(goals.index) == ["low_delay", "balanced", "max_attenuation"]
+    assert goals["low-pass [Hz]"].is_monotonic_decreasing
+    for g, r in recs.items():
+        assert goals.loc[g, "low-pass [Hz]"] == r.chain.params["IMU_GYRO_CUTOFF"]
+    for fig in (ch.plot_tradeoff(recs), ch.plot_prepost(log, recs["balanced"])):
+        ax = fig.axes[0]
+        assert "[" in ax.get_xlabel() and "[" in ax.get_ylabel()
+
+
+def test_line_table_and_param_text(rc):
+    log, recs = rc
+    t = ch.line_table(recs["betaflight"])
+    assert {"line [Hz]", "current [dB]", "recommended [dB]", "filter"} <= set(t.columns)
+    txt = ch.param_text(recs["betaflight"])
+    assert "set simplified_gyro_filter = OFF" in txt and txt.rstrip().endswith("save")
+    assert "lines:" in ch.report_text(recs["betaflight"])
