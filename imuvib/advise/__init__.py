@@ -161,16 +161,20 @@ def _choose_cutoff(log, fw, fs, base, goal, band):
     return chosen, sweep, not len(ok)
 
 
-def _line_db(chain, line) -> float:
-    """dB a chain removes on a line, frozen where the line is at its ``frequency_hz``: a line tracked from a motor's
-    RPM with that motor at ``frequency_hz/harmonic`` (the others at their medians), any other line at the chain's
-    median operating point."""
-    rpm = None
+def _line_rpm(chain, line):
+    """Motor speeds [rev/min] that put a line tracked from a motor's RPM at its ``frequency_hz``: that motor at
+    ``frequency_hz/harmonic``, the others at their medians (None for other lines: the chain's median point)."""
     mh = chain.point.get("motor_hz") if chain.point else None
-    if line.source == "rpm" and mh is not None:
-        rpm = np.array(mh, float) * 60.0
-        rpm[int(line.motor) - 1] = line.frequency_hz / line.harmonic * 60.0
-    return float(_db(chain.response([line.frequency_hz], rpm=rpm))[0])
+    if line.source != "rpm" or mh is None:
+        return None
+    rpm = np.array(mh, float) * 60.0
+    rpm[int(line.motor) - 1] = line.frequency_hz / line.harmonic * 60.0
+    return rpm
+
+
+def _line_db(chain, line) -> float:
+    """dB a chain removes on a line, frozen where the line is at its ``frequency_hz`` (:func:`_line_rpm`)."""
+    return float(_db(chain.response([line.frequency_hz], rpm=_line_rpm(chain, line)))[0])
 
 
 def _serving(chain, lines):
@@ -178,8 +182,9 @@ def _serving(chain, lines):
     out = []
     for r in lines.itertuples():
         best, name = 0.0, "—"
+        point = chain.point_at(_line_rpm(chain, r), None)
         for st in chain.stages:
-            secs = st.frozen(chain.point)
+            secs = st.frozen(point)
             if not secs:
                 continue
             d = float(_db(biquad.frequency_response(secs, [r.frequency_hz], chain.fs))[0])
@@ -220,7 +225,8 @@ def _warnings(log, fs, fw, lines, info, params_log):
         f1 = np.nanmedian(np.abs(log[cols].to_numpy(float))) / 60
         above = [k for k in range(1, 4) if k * f1 >= 0.48 * fs]
         if above:
-            w.append(f"harmonic(s) {', '.join(map(str, above))} of the {f1:.0f} Hz rotation lie at or above 0.48·fs = "
+            w.append(f"at the median speed, harmonic(s) {', '.join(map(str, above))} of the {f1:.0f} Hz rotation lie at "
+                     f"or above 0.48·fs = "
                      f"{0.48 * fs:g} Hz of the log: they alias in it and cannot be notched at this rate — "
                      + {"px4": "log at a higher rate (SDLOG_PROFILE high-rate bit 4 or raw FIFO bit 8)",
                         "ardupilot": "log the batch sampler (INS_LOG_BAT_MASK, INS_LOG_BAT_OPT)",

@@ -95,11 +95,12 @@ def plot_thesis_vs_firmware(table: pd.DataFrame):
     """Scatter of delay at 10 Hz [ms] against residual vibration [%], one point per filter of :func:`thesis_vs_firmware`."""
     fig, ax = plots.subplots(title="What each design costs in delay, and what it leaves", height=4.6)
     markers = {"thesis (2011)": "s", "PX4": "o", "ArduPilot": "^", "Betaflight": "D"}
-    for fam, part in table.groupby("family", sort=False):
+    for i, (fam, part) in enumerate(table.groupby("family", sort=False)):
         ax.scatter(part["delay_10hz_ms"], part["residual_pct"], marker=markers.get(fam, "o"), s=40, label=fam)
-        for j, (name, r) in enumerate(part.iterrows()):
+        for name, r in part.iterrows():
+            dy = -13 * i if name.endswith("recommended") else 4  # the recommended chains sit close together
             ax.annotate(name, (r["delay_10hz_ms"], r["residual_pct"]), fontsize=7, textcoords="offset points",
-                        xytext=(4, 4 if fam == "thesis (2011)" else -10 * j - 2))
+                        xytext=(4, dy))
     ax.set_xscale("log")
     ax.set_yscale("log")
     lo, hi = table.attrs.get("band_hz", (np.nan, np.nan))

@@ -19,7 +19,8 @@ from ..conventions import GYRO, RPM
 from . import biquad
 from .tracker import track_peaks
 
-__all__ = ["Drive", "Stage", "Chain", "rpm_columns", "drive_from_log", "operating_point", "static_stage", "run_bank", "update_starts", "log_rate"]
+__all__ = ["Drive", "Stage", "Chain", "rpm_columns", "drive_from_log", "operating_point", "static_stage", "run_bank",
+           "update_starts", "log_rate"]
 
 
 def rpm_columns(log: pd.DataFrame) -> list[str]:
@@ -175,7 +176,8 @@ class Chain:
     params: dict
     point: dict = field(default_factory=dict, repr=False)
 
-    def _point(self, rpm=None, throttle=None) -> dict:
+    def point_at(self, rpm=None, throttle=None) -> dict:
+        """The operating point (see :func:`operating_point`) with motor speeds ``rpm`` [rev/min] and ``throttle`` set."""
         p = dict(self.point) if self.point else operating_point(None)
         if rpm is not None:
             p["motor_hz"] = np.atleast_1d(np.asarray(rpm, float)) / 60.0
@@ -185,7 +187,7 @@ class Chain:
 
     def sections(self, *, rpm=None, throttle=None) -> list:
         """All biquad sections ``[(b, a)]`` of the chain frozen at an operating point (see :meth:`response`)."""
-        p = self._point(rpm, throttle)
+        p = self.point_at(rpm, throttle)
         return [sec for st in self.stages for sec in st.frozen(p)]
 
     def apply(self, log: pd.DataFrame) -> pd.DataFrame:
