@@ -117,7 +117,7 @@ class Stage:
     settings : dict
         Its current settings (frequencies [Hz], widths [Hz], Q, depth [dB], harmonics, …), and ``"enabled"``.
     frozen : callable
-        ``frozen(point) -> list[(b, a)]``: the sections at an operating point (see :func:`operating_point`).
+        ``frozen(point) -> list[(b, a)]``: the sections at an operating point (see :func:`~imuvib.firmware.chain.operating_point`).
     run : callable
         ``run(x, drive) -> y``: the time-domain filter on ``x`` (N, 3) at the firmware's update instants.
     """
@@ -130,7 +130,7 @@ class Stage:
 
 
 def static_stage(name: str, kind: str, settings: dict, sections: list, init: str) -> Stage:
-    """A stage of fixed sections ``[(b, a)]`` (empty: disabled), started per ``init`` (see :func:`biquad.run_blocks`)."""
+    """A stage of fixed sections ``[(b, a)]`` (empty: disabled), started per ``init`` (see :func:`~imuvib.firmware.biquad.run_blocks`)."""
     def run(x, drive):
         for b, a in sections:
             x = biquad.run_blocks(x, [0], b[None], a[None], init=init)
@@ -146,7 +146,7 @@ def update_starts(n: int, every: int) -> np.ndarray:
 
 def run_bank(x, starts, B, A, *, init: str, reset=None) -> np.ndarray:
     """Run the slots of a notch bank one after another: slot ``s`` has per-block coefficients ``B[:, s]``,
-    ``A[:, s]`` (shape (nb, S, 3)) and optional ``reset[:, s]`` (see :func:`biquad.run_blocks`)."""
+    ``A[:, s]`` (shape (nb, S, 3)) and optional ``reset[:, s]`` (see :func:`~imuvib.firmware.biquad.run_blocks`)."""
     for s in range(B.shape[1]):
         x = biquad.run_blocks(x, starts, B[:, s], A[:, s], init=init, reset=None if reset is None else reset[:, s])
     return x
@@ -177,7 +177,7 @@ class Chain:
     point: dict = field(default_factory=dict, repr=False)
 
     def point_at(self, rpm=None, throttle=None) -> dict:
-        """The operating point (see :func:`operating_point`) with motor speeds ``rpm`` [rev/min] and ``throttle`` set."""
+        """The operating point (see :func:`~imuvib.firmware.chain.operating_point`) with motor speeds ``rpm`` [rev/min] and ``throttle`` set."""
         p = dict(self.point) if self.point else operating_point(None)
         if rpm is not None:
             p["motor_hz"] = np.atleast_1d(np.asarray(rpm, float)) / 60.0
