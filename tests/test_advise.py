@@ -23,9 +23,10 @@ AMPS = (0.05, 0.03, 0.012)
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def flight(*, rpm="clean", fs=FS, T=12.0, seed=1, pole_factor=1.0, params=None, fmt=""):
+def flight(*, rpm="clean", fs=FS, T=12.0, seed=1, pole_factor=1.0, params=None, fmt="", resonance_hz=None):
     """A hover-ish flight: throttle 0.45 ± 0.15, motor i at HOVER_HZ·(1 + 0.02(i − 1.5))·√(throttle/0.45),
-    harmonics 1–3 in all gyro axes, 1 Hz body motion, white noise. Returns (log, truth)."""
+    harmonics 1–3 in all gyro axes, 1 Hz body motion, white noise; optionally a fixed frame resonance of 0.03 rad/s at
+    ``resonance_hz``. Returns (log, truth)."""
     rng = np.random.default_rng(seed)
     n = int(T * fs)
     t = np.arange(n) / fs
@@ -47,6 +48,8 @@ def flight(*, rpm="clean", fs=FS, T=12.0, seed=1, pole_factor=1.0, params=None, 
         f_true.append(f)
         phases.append(ph)
     g += 0.2 * np.sin(2 * np.pi * 1.0 * t)[:, None] + 0.003 * rng.standard_normal((n, 3))
+    if resonance_hz:
+        g += 0.03 * np.sin(2 * np.pi * resonance_hz * t[:, None] + np.arange(3))
     df = pd.DataFrame({"gyro_x": g[:, 0], "gyro_y": g[:, 1], "gyro_z": g[:, 2], "acc_x": 0.0, "acc_y": 0.0,
                        "acc_z": -9.81, **cols, "throttle": thr}, index=pd.Index(t, name="t"))
     df.attrs.update(fs=fs, params=dict(params or {}), format=fmt)
@@ -237,6 +240,24 @@ def test_guard_violations_name_the_mistakes_users_make():
     assert any("0.48·fs" in m for m in msgs) and any("REF = 0" in m for m in msgs)
     assert any("IMU_GYRO_NF0_FRQ" in m for m in guard_violations({"IMU_GYRO_NF0_FRQ": 600.0}, "px4", 1000.0))
     assert any("outside its range" in m for m in guard_violations({"rpm_filter_q": 100}, "betaflight", 8000.0))
+
+
+STATIC = {"px4": "IMU_GYRO_NF0_FRQ", "ardupilot": "INS_HNTC2_FREQ", "betaflight": "gyro_notch1_hz"}
+
+
+@pytest.mark.parametrize("rpm", ["clean", "none"])
+@pytest.mark.parametrize("fw", ["px4", "ardupilot", "betaflight"])
+def test_a_fixed_frame_resonance_gets_a_static_notch(fw, rpm):
+    log, truth = flight(rpm=rpm, resonance_hz=85.0)
+    rec = recommend(log, firmware=fw)
+    steady = rec.lines[rec.lines["harmonic"] == 0]
+    assert len(steady) == 1 and steady["frequency_hz"].iloc[0] == pytest.approx(85.0, rel=0.05)
+    assert float(rec.params[STATIC[fw]]) == pytest.approx(85.0, rel=0.05)
+    if fw == "ardupilot":
+        assert int(rec.params["INS_HNTC2_MODE"]) == 0 and int(rec.params["INS_HNTC2_ENABLE"]) == 1
+    assert -20 * math.log10(abs(rec.chain.response([85.0])[0])) >= 20
+    assert (rec.attenuation["recommended_db"] >= 20).all(), rec.attenuation
+    assert set(rec.lines[rec.lines["harmonic"] > 0]["harmonic"]) == {1, 2, 3}  # the motors are still found
 
 
 def test_wrong_pole_count_is_found_and_corrected():

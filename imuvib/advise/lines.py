@@ -16,7 +16,7 @@ from ..conventions import GYRO
 from ..firmware.chain import rpm_columns
 from ..firmware.tracker import track_peaks
 
-__all__ = ["MIN_SNR_DB", "MAX_HARMONIC", "frame_spectra", "track_amplitude", "find_lines", "pole_ratio"]
+__all__ = ["MIN_SNR_DB", "MAX_HARMONIC", "frame_spectra", "track_amplitude", "steady_peaks", "find_lines", "pole_ratio"]
 
 #: Median SNR [dB] a harmonic needs to count as a line.
 MIN_SNR_DB = 10.0
@@ -111,6 +111,37 @@ def _rows(f, amp, f0_frames, source, motor, fs):
     return rows
 
 
+def steady_peaks(f, amp, fs: float, *, f_min: float, exclude=(), snr_db: float = 15.0) -> list[dict]:
+    """Lines that stay put (a frame resonance, or motors at a constant speed): local maxima of the median over the
+    frames of the amplitude spectrum (a moving line smears out of it) at least ``snr_db`` above the median of the
+    band 0.6–1.4× around them, and so in 90 % of the single frames, between ``f_min`` and 0.48·fs, outside the
+    ``exclude`` ranges [Hz]. Rows as in
+    :func:`find_lines` (``harmonic`` 0: not a harmonic of a tracked rotation)."""
+    med = np.median(amp, axis=0)
+    df = f[1] - f[0]
+    out = []
+    for i in range(2, len(f) - 2):
+        c = f[i]
+        if not (f_min <= c < 0.48 * fs) or not (med[i] > med[i - 1] and med[i] >= med[i + 1]):
+            continue
+        if any(lo <= c <= hi for lo, hi in exclude):
+            continue
+        band = (f >= 0.6 * c) & (f <= 1.4 * c) & (np.abs(f - c) > 3 * df)
+        snr = 20 * np.log10(med[i] / max(np.median(med[band]), 1e-300)) if band.any() else 0.0
+        if snr < snr_db:
+            continue
+        # steady: it stands out at this very bin in 90 % of the frames (a sweeping line only passes through)
+        per_frame = amp[:, i - 1:i + 2].max(axis=1) / np.maximum(np.median(amp[:, band], axis=1), 1e-300)
+        if np.mean(20 * np.log10(per_frame) >= snr_db) < 0.9:
+            continue
+        y0, y1, y2 = np.log(med[i - 1:i + 2])
+        d = 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) if (y0 - 2 * y1 + y2) != 0 else 0.0
+        fc = float(c + np.clip(d, -0.5, 0.5) * df)
+        out.append(dict(frequency_hz=fc, harmonic=0, source="spectrum", amplitude=float(med[i]), motor=0,
+                        f_low_hz=fc - df, f_high_hz=fc + df, snr_db=float(snr), track=np.full(amp.shape[0], fc)))
+    return out
+
+
 def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int = 14) -> tuple[pd.DataFrame, dict]:
     """The lines of a log.
 
@@ -128,7 +159,8 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
     Returns
     -------
     lines : DataFrame
-        One row per line: ``frequency_hz`` (median over the frames where the line stands out), ``harmonic``,
+        One row per line (the harmonics of each tracked rotation, then the steady lines of :func:`steady_peaks`):
+        ``frequency_hz`` (median over the frames where the line stands out), ``harmonic`` (0 for a steady line),
         ``source`` (``"rpm"``, ``"throttle"``, ``"spectrum"``), ``amplitude`` [rad/s, median], ``motor`` (1…n, 0
         for a spectrum track), ``f_low_hz``/``f_high_hz`` (5th/95th percentiles over those frames), ``snr_db``,
         ``steady`` (the line moves by < 5 %). A harmonic whose median lies above 0.48·fs is left out (aliased).
@@ -141,8 +173,8 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
     g = log[list(GYRO)].to_numpy(float)
     f, centres, amp = frame_spectra(g, fs)
     cols = rpm_columns(log)
-    info = {"pole_ratio": 1.0, "poles": None, "rpm_jitter": 0.0, "throttle_fit": None, "engine": "rpm" in log.columns and len(cols) <= 1,
-            "hover_throttle": float(np.median(log["throttle"])) if "throttle" in log.columns else None}
+    info = {"pole_ratio": 1.0, "poles": None, "rpm_jitter": 0.0, "throttle_fit": None,
+            "engine": "rpm" in log.columns and len(cols) <= 1, "hover_throttle": float(np.median(log["throttle"])) if "throttle" in log.columns else None}
     rows = []
     if cols:
         motor = pd.DataFrame(np.abs(log[cols].to_numpy(float)) / 60.0).ffill().bfill().to_numpy()
@@ -155,10 +187,18 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
             info["rpm_jitter"] = float(np.nanmedian(np.abs(motor - smooth) / smooth))
         for i, c in enumerate(cols):
             rows += _rows(f, amp, smooth[centres, i], "rpm", i + 1, fs)
+        rows += steady_peaks(f, amp, fs, f_min=f_min,
+                             exclude=[(0.97 * r["f_low_hz"], 1.03 * r["f_high_hz"]) for r in rows])
     else:
+        steady = steady_peaks(f, amp, fs, f_min=f_min)
+        rows += steady
         L = len(f) * 2 - 2
         pk = track_peaks(g, fs, f_min=f_min, f_max=0.48 * fs, count=3, nperseg=L, hop=L // 8, snr_db=MIN_SNR_DB)
-        f1 = np.append(pk[L // 2:, 0], np.full(L // 2, np.nan))  # offline: each estimate at its frame's centre
+        for r in steady:  # the steady lines are served by static notches: track the strongest moving peak
+            pk[np.abs(pk / r["frequency_hz"] - 1) < 0.03] = np.nan
+        first = np.argmax(np.isfinite(pk), axis=1)
+        pk1 = np.where(np.isfinite(pk).any(axis=1), pk[np.arange(len(pk)), first], np.nan)
+        f1 = np.append(pk1[L // 2:], np.full(L // 2, np.nan))  # offline: each estimate at its frame's centre
         # the strongest peak may be a harmonic: take half of it where a line stands at half
         half = f1 / 2
         _, s_half = track_amplitude(f, amp, half[centres])
@@ -182,5 +222,6 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
     info["frame_centres"] = centres
     lines = pd.DataFrame(rows, columns=["frequency_hz", "harmonic", "source", "amplitude", "motor", "f_low_hz",
                                         "f_high_hz", "snr_db"])
-    lines["steady"] = (lines["f_high_hz"] / lines["f_low_hz"]) < 1.05 if len(lines) else pd.Series(dtype=bool)
+    lines["steady"] = ((lines["f_high_hz"] / lines["f_low_hz"]) < 1.05) | (lines["harmonic"] == 0) if len(lines) \
+        else pd.Series(dtype=bool)
     return lines, info
