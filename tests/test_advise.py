@@ -75,18 +75,16 @@ def _true_lines(truth):
 
 
 def _notch_centres(sections, fs):
-    """Centres [Hz] of the notch sections among ``sections``: a notch numerator is ∝ [1, −2cos ω, 1]-like with its
-    zeros (or its minimum) at ω; read ω from the denominator's pole angle, cos ω = −a1/(2√a2)... for the cookbook
-    and PX4 forms alike the zero pair sits at e^{±iω}, so take the angle of the numerator's roots."""
+    """Centres [Hz] of the notch sections among ``sections`` (b, a): a notch (PX4's, the cookbook's) has its zero pair
+    on or near the unit circle at the angle ±ω₀ of its centre, and b ≈ a away from it; low-passes (zeros at z = −1)
+    and first-order sections are skipped."""
     out = []
     for b, a in sections:
         if abs(b[2]) < 1e-12 or abs(a[2]) < 1e-12:
             continue  # first-order or pass-through
         z = np.roots(b)
-        p = np.roots(a)
-        w = float(np.abs(np.angle(p[0])))
-        if abs(abs(z[0]) - 1) < 0.2 and np.all(np.abs(b - a) < 0.5):  # a notch (b ≈ a away from the centre)
-            out.append(w * fs / (2 * np.pi))
+        if abs(abs(z[0]) - 1) < 0.2 and np.all(np.abs(b - a) < 0.5):
+            out.append(float(np.abs(np.angle(z[0]))) * fs / (2 * np.pi))
     return np.array(out)
 
 
@@ -185,10 +183,14 @@ def test_fft_notches_without_rpm_cover_the_lines(fw):
     f_all = np.concatenate([k * f for f in truth["f"] for k in (1, 2, 3)])
     assert float(p[lo]) <= 0.95 * np.percentile(f_all, 1) and float(p[hi]) >= 1.05 * np.percentile(f_all, 99) \
         or float(p[hi]) >= 0.48 * FS
+    # the tracked notches (3 of them for 12 lines) sit on true lines, one of them on the fundamentals
     centres = _notch_centres(rec.chain.sections(), FS)
-    for (m, k), f in _true_lines(truth).items():
-        if m == 1 and k <= 2:  # PX4 tracks 3 peaks: the two strongest harmonics get them, the low-pass the 3rd
-            assert np.min(np.abs(centres / f - 1)) < 0.05, (k, f, centres)
+    true = np.array(list(_true_lines(truth).values()))
+    assert len(centres) >= 1
+    for c in centres:
+        assert np.min(np.abs(c / true - 1)) < 0.05, (c, true)
+    fundamentals = np.array([f for (m, k), f in _true_lines(truth).items() if k == 1])
+    assert min(np.min(np.abs(c / fundamentals - 1)) for c in centres) < 0.05
 
 
 def test_betaflight_rpm_filter_is_at_full_weight_over_the_flight():
