@@ -83,7 +83,21 @@ def _db(h):
 def guard_violations(params: dict, firmware: str, fs: float) -> list[str]:
     """The guard rails a parameter set breaks at filter rate ``fs`` [Hz]: values outside the firmware's ranges,
     notch centres at or above its limit, an ArduPilot notch whose ``REF`` is 0 in a tracking mode or whose ``FREQ``
-    is at most half its ``BW``. Returns one message per violation ([] when none)."""
+    is at most half its ``BW``.
+
+    Parameters
+    ----------
+    params : dict
+        Parameter name → value (the others take the firmware's defaults).
+    firmware : {"px4", "ardupilot", "betaflight"}
+    fs : float
+        Rate the filters run at [Hz].
+
+    Returns
+    -------
+    list of str
+        One message per violation ([] when none).
+    """
     mod = MODULES[firmware]
     out = []
     for k, v in params.items():

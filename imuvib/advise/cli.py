@@ -14,7 +14,17 @@ __all__ = ["main", "render"]
 
 
 def render(rec) -> str:
-    """The text the command prints for a :class:`~imuvib.advise.Recommendation`."""
+    """The text the command prints for a :class:`~imuvib.advise.Recommendation`.
+
+    Parameters
+    ----------
+    rec : Recommendation
+
+    Returns
+    -------
+    str
+        The lines with the dB each chain removes, the delays [ms], the parameters to set and the warnings.
+    """
     import pandas as pd
 
     out = [f"firmware {rec.firmware}, goal {rec.goal}, filters replayed at {rec.fs:g} Hz", "", "lines:"]
@@ -32,7 +42,18 @@ def render(rec) -> str:
 
 
 def main(argv=None) -> int:
-    """Run the command; returns the exit status."""
+    """Run the command.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after ``advise`` (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0, or 2 for a log that cannot be read or analysed (the message names the file).
+    """
     from ..firmware import FIRMWARES
     from ..io import LogFormatError, load_log
     from . import recommend, write_params

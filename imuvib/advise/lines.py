@@ -25,7 +25,17 @@ MAX_HARMONIC = 4
 
 
 def frame_spectra(x, fs: float, *, resolution_hz: float = 1.5, max_frames: int = 400):
-    """Amplitude spectra of frames of ``x`` (N, m) [unit, sinusoid amplitude], the m axes combined in quadrature.
+    """Amplitude spectra of frames of ``x`` [unit, sinusoid amplitude], the m axes combined in quadrature.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,) or (N, m)
+    fs : float
+        Sample rate [Hz].
+    resolution_hz : float
+        Bin width wanted [Hz] (the frame is the next power of two of fs/resolution_hz, at most N samples).
+    max_frames : int
+        At most about this many frames (half-overlapping, or spaced further apart on long logs).
 
     Returns
     -------
@@ -54,9 +64,22 @@ def frame_spectra(x, fs: float, *, resolution_hz: float = 1.5, max_frames: int =
 
 
 def track_amplitude(f, amp, track):
-    """Amplitude and SNR [dB] of a line along ``track`` (nt,) [Hz] in frame spectra ``(f, amp)``: per frame, the
-    largest bin within ±max(2 bins, 3 %) of the track, and its ratio to the median of the band 0.6–1.4× the track
-    (bins near the line excluded). NaN where the track is not finite or above the spectrum."""
+    """Amplitude and SNR [dB] of a line along ``track`` in frame spectra ``(f, amp)``: per frame, the largest bin
+    within ±max(2 bins, 3 %) of the track, and its ratio to the median of the band 0.6–1.4× the track (bins near the
+    line excluded).
+
+    Parameters
+    ----------
+    f, amp : ndarray
+        From :func:`frame_spectra`: frequencies [Hz] (nf,) and amplitude spectra (nt, nf).
+    track : ndarray, shape (nt,)
+        The line's frequency in each frame [Hz].
+
+    Returns
+    -------
+    amplitude, snr_db : ndarray, shape (nt,)
+        NaN where the track is not finite or outside the spectrum.
+    """
     df = f[1] - f[0]
     nt = amp.shape[0]
     a = np.full(nt, np.nan)

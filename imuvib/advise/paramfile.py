@@ -64,6 +64,16 @@ def _betaflight(params: dict) -> str:
 def format_params(params: dict, firmware: str) -> str:
     """The text of the parameter file of ``firmware`` setting ``params`` (name → value).
 
+    Parameters
+    ----------
+    params : dict
+        Parameter name → value.
+    firmware : {"px4", "ardupilot", "betaflight"}
+
+    Returns
+    -------
+    str
+
     Raises
     ------
     ValueError

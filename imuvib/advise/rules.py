@@ -87,7 +87,27 @@ def _width(goal, low, mid, high):
 
 
 def notches_px4(lines, info, fs, goal, current):
-    """PX4 notch parameters for the lines (see the module docstring)."""
+    """PX4 notch parameters for the lines (see the module docstring).
+
+    Parameters
+    ----------
+    lines : DataFrame
+        From :func:`imuvib.advise.lines.find_lines`.
+    info : dict
+        Its second result (pole count, RPM jitter, hover throttle, ...).
+    fs : float
+        Rate the filters run at [Hz].
+    goal : {"low_delay", "balanced", "max_attenuation"}
+    current : dict
+        The parameters in effect now (defaults filled in).
+
+    Returns
+    -------
+    params : dict
+        Parameter name → value for the notches.
+    notes : list of str
+        What the user should know (reboots, limits of the firmware).
+    """
     p, notes = {}, []
     rpm, steady, moving = _split(lines)
     limit = fs / 2
@@ -121,7 +141,27 @@ def notches_px4(lines, info, fs, goal, current):
 
 
 def notches_ardupilot(lines, info, fs, goal, current):
-    """ArduPilot harmonic-notch parameters for the lines (see the module docstring)."""
+    """ArduPilot harmonic-notch parameters for the lines (see the module docstring).
+
+    Parameters
+    ----------
+    lines : DataFrame
+        From :func:`imuvib.advise.lines.find_lines`.
+    info : dict
+        Its second result (pole count, RPM jitter, hover throttle, ...).
+    fs : float
+        Rate the filters run at [Hz].
+    goal : {"low_delay", "balanced", "max_attenuation"}
+    current : dict
+        The parameters in effect now (defaults filled in).
+
+    Returns
+    -------
+    params : dict
+        Parameter name → value for the notches.
+    notes : list of str
+        What the user should know (reboots, limits of the firmware).
+    """
     p, notes = {}, []
     rpm, steady, moving = _split(lines)
     limit = 0.48 * fs
@@ -211,7 +251,27 @@ def _ap_cover(p, prefix, f, goal, fs):
 
 
 def notches_betaflight(lines, info, fs, goal, current):
-    """Betaflight RPM-filter, static- and dynamic-notch settings for the lines (see the module docstring)."""
+    """Betaflight RPM-filter, static- and dynamic-notch settings for the lines (see the module docstring).
+
+    Parameters
+    ----------
+    lines : DataFrame
+        From :func:`imuvib.advise.lines.find_lines`.
+    info : dict
+        Its second result (pole count, RPM jitter, hover throttle, ...).
+    fs : float
+        Rate the filters run at [Hz].
+    goal : {"low_delay", "balanced", "max_attenuation"}
+    current : dict
+        The parameters in effect now (defaults filled in).
+
+    Returns
+    -------
+    params : dict
+        Parameter name → value for the notches.
+    notes : list of str
+        What the user should know (reboots, limits of the firmware).
+    """
     p, notes = {}, []
     rpm, steady, moving = _split(lines)
     limit = 0.48 * fs
