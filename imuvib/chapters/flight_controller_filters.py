@@ -46,7 +46,19 @@ def resolve_firmware(log: pd.DataFrame, firmware: str = "auto") -> str:
 
 
 def recommendations(log: pd.DataFrame, goal: str = "balanced") -> dict:
-    """:func:`imuvib.advise.recommend` for each firmware on ``log``: ``{firmware: Recommendation}``."""
+    """:func:`imuvib.advise.recommend` for each firmware on ``log``.
+
+    Parameters
+    ----------
+    log : DataFrame
+    goal : str
+        See :func:`imuvib.advise.recommend`.
+
+    Returns
+    -------
+    dict
+        ``{firmware: Recommendation}``.
+    """
     return {fw: recommend(log, firmware=fw, goal=goal) for fw in FIRMWARES}
 
 
@@ -92,7 +104,17 @@ def thesis_vs_firmware(log: pd.DataFrame, recs: dict, *, skip_s: float = 2.0) ->
 
 
 def plot_thesis_vs_firmware(table: pd.DataFrame):
-    """Scatter of delay at 10 Hz [ms] against residual vibration [%], one point per filter of :func:`thesis_vs_firmware`."""
+    """Scatter of delay at 10 Hz [ms] against residual vibration [%], one point per filter.
+
+    Parameters
+    ----------
+    table : DataFrame
+        From :func:`thesis_vs_firmware`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, ax = plots.subplots(title="What each design costs in delay, and what it leaves", height=4.6)
     markers = {"thesis (2011)": "s", "PX4": "o", "ArduPilot": "^", "Betaflight": "D"}
     for i, (fam, part) in enumerate(table.groupby("family", sort=False)):
@@ -111,7 +133,17 @@ def plot_thesis_vs_firmware(table: pd.DataFrame):
 def thesis_facts(table: pd.DataFrame) -> dict:
     """Facts of :func:`thesis_vs_firmware`: the thesis's recommended IIR#3 and its slowest filter against the
     recommended firmware chain that leaves the least vibration; ``sentence`` compares the two and ``conclusion`` all
-    recommended chains with IIR#3 (their words follow the numbers)."""
+    recommended chains with IIR#3 (their words follow the numbers).
+
+    Parameters
+    ----------
+    table : DataFrame
+        From :func:`thesis_vs_firmware`.
+
+    Returns
+    -------
+    dict
+    """
     th = table[table["family"] == "thesis (2011)"]
     rec = table[table.index.str.endswith("recommended")]
     best = rec["residual_pct"].idxmin()
@@ -139,7 +171,16 @@ def thesis_facts(table: pd.DataFrame) -> dict:
 
 
 def line_table(rec) -> pd.DataFrame:
-    """The lines of a recommendation with the filter serving each and the dB removed (current vs recommended)."""
+    """The lines of a recommendation with the filter serving each and the dB removed (current vs recommended).
+
+    Parameters
+    ----------
+    rec : Recommendation
+
+    Returns
+    -------
+    DataFrame
+    """
     t = rec.lines[["frequency_hz", "harmonic", "source", "motor", "amplitude", "filter"]].join(rec.attenuation)
     return t.rename(columns={"frequency_hz": "line [Hz]", "amplitude": "amplitude [rad/s]",
                              "current_db": "current [dB]", "recommended_db": "recommended [dB]",
@@ -149,7 +190,20 @@ def line_table(rec) -> pd.DataFrame:
 
 def plot_prepost(log: pd.DataFrame, rec, *, axis: str = "gyro_x"):
     """The "pre/post" view: the spectrum of ``axis`` raw, after the current chain and after the recommended one,
-    with the lines marked."""
+    with the lines marked.
+
+    Parameters
+    ----------
+    log : DataFrame
+        The log the recommendation was made for.
+    rec : Recommendation
+    axis : str
+        Gyro column.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fs = rec.fs
     x = log[[axis]].to_numpy(float)
     nper = int(min(len(x), 2 ** int(np.ceil(np.log2(fs)))))
@@ -174,7 +228,19 @@ def _chosen(rec) -> pd.Series:
 def goal_table(log: pd.DataFrame, firmware: str) -> tuple[pd.DataFrame, dict]:
     """The three goals on one log and firmware: a row per goal with the delay at 10 and 20 Hz [ms], the least dB
     removed on a line, the low-pass cutoff [Hz] and the vibration it leaves in the band [%]; and the
-    recommendations by goal."""
+    recommendations by goal.
+
+    Parameters
+    ----------
+    log : DataFrame
+    firmware : {"px4", "ardupilot", "betaflight"}
+
+    Returns
+    -------
+    table : DataFrame
+    recs : dict
+        ``{goal: Recommendation}``.
+    """
     recs = {g: recommend(log, firmware=firmware, goal=g) for g in GOALS}
     rows = []
     for g, r in recs.items():
@@ -188,7 +254,17 @@ def goal_table(log: pd.DataFrame, firmware: str) -> tuple[pd.DataFrame, dict]:
 
 def plot_tradeoff(recs: dict):
     """The delay/attenuation trade-off: for each goal, its low-pass sweep (delay at 10 Hz against the vibration
-    left in the band, with that goal's notches) and the cutoff it picks; dotted, each goal's residual target."""
+    left in the band, with that goal's notches) and the cutoff it picks; dotted, each goal's residual target.
+
+    Parameters
+    ----------
+    recs : dict
+        ``{goal: Recommendation}`` (:func:`goal_table`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, ax = plots.subplots(title="Delay against attenuation: the low-pass sweep per goal", height=4.4)
     for i, (g, r) in enumerate(recs.items()):
         sw = r.residual
@@ -204,7 +280,16 @@ def plot_tradeoff(recs: dict):
 
 def facts(rec) -> dict:
     """Numbers and sentences of the one-log section: the lines, the least dB removed on a line (current and
-    recommended), the delays at 10 Hz, and a sentence saying which way each moved."""
+    recommended), the delays at 10 Hz, and a sentence saying which way each moved.
+
+    Parameters
+    ----------
+    rec : Recommendation
+
+    Returns
+    -------
+    dict
+    """
     n = len(rec.lines)
     d = rec.delay_ms.loc[DELAY_FREQS[0]]
     out = {"n_lines": n, "firmware": _NAMES[rec.firmware], "delay_current_ms": float(d["current"]),

@@ -48,7 +48,18 @@ RANGES = {"INS_GYRO_FILTER": (0.0, 256.0), "SERVO_BLH_POLES": (1, 127), "FFT_MIN
 
 def rate(params: dict) -> float | None:
     """The backend rate [Hz]: 1000·2^``INS_GYRO_RATE`` with ``INS_FAST_SAMPLE`` set, else 1000 (None if neither
-    parameter is given)."""
+    parameter is given).
+
+    Parameters
+    ----------
+    params : dict
+        Parameter name → value.
+
+    Returns
+    -------
+    float or None
+        [Hz].
+    """
     if "INS_GYRO_RATE" not in params and "INS_FAST_SAMPLE" not in params:
         return None
     fast = int(params.get("INS_FAST_SAMPLE", 0)) != 0
@@ -56,13 +67,38 @@ def rate(params: dict) -> float | None:
 
 
 def hmncs_harmonics(mask: int) -> tuple[int, ...]:
-    """Harmonic numbers set in an ``HMNCS`` bitmask (bit 0 → harmonic 1)."""
+    """Harmonic numbers set in an ``HMNCS`` bitmask (bit 0 → harmonic 1).
+
+    Parameters
+    ----------
+    mask : int
+
+    Returns
+    -------
+    tuple of int
+    """
     return tuple(k + 1 for k in range(16) if int(mask) >> k & 1)
 
 
 def bank_q(freq: float, bw: float, composite: int, fs: float) -> tuple[float, float]:
     """``(f_ref, Q)`` of a harmonic notch at init: ``f_ref = constrain(FREQ, 0.52 BW, 0.48 fs)`` and the Q of
-    ``calculate_A_and_Q(f_ref, BW/composite)`` (0: the notch is off)."""
+    ``calculate_A_and_Q(f_ref, BW/composite)`` (0: the notch is off).
+
+    Parameters
+    ----------
+    freq, bw : float
+        ``FREQ`` and ``BW`` [Hz].
+    composite : int
+        1, 2 or 3 notches per harmonic (single, double, triple).
+    fs : float
+        Backend rate [Hz].
+
+    Returns
+    -------
+    f_ref : float
+        [Hz].
+    q : float
+    """
     f_ref = float(np.clip(freq, 0.52 * bw, 0.48 * fs))
     w = bw / composite
     q = float(biquad.notch_q(f_ref, f_ref - w / 2)) if f_ref > w / 2 else 0.0

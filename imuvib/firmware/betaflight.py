@@ -71,7 +71,17 @@ def _values(v):
 
 def normalise(params: dict) -> dict:
     """Map old setting names and blackbox header pairs (``gyro_notch_hz: "0,0"``) onto the current names; filter
-    types given as names (``"PT1"``) become their numbers."""
+    types given as names (``"PT1"``) become their numbers.
+
+    Parameters
+    ----------
+    params : dict
+        Setting name → value, as in a blackbox header or a CLI dump.
+
+    Returns
+    -------
+    dict
+    """
     out = {}
     for k, v in params.items():
         target = ALIASES.get(k, k)
@@ -87,14 +97,40 @@ def normalise(params: dict) -> dict:
 
 
 def rate(params: dict) -> float | None:
-    """The PID-loop rate [Hz]: 1e6/``looptime`` [µs]/``pid_process_denom`` (None if ``looptime`` is not given)."""
+    """The PID-loop rate [Hz]: 1e6/``looptime`` [µs]/``pid_process_denom`` (None if ``looptime`` is not given).
+
+    Parameters
+    ----------
+    params : dict
+        Parameter name → value.
+
+    Returns
+    -------
+    float or None
+        [Hz].
+    """
     if "looptime" not in params:
         return None
     return 1e6 / float(params["looptime"]) / max(1.0, float(params.get("pid_process_denom", 1)))
 
 
 def dyn_lpf_cutoff(t, f_min: float, f_max: float, expo: float):
-    """Cutoff [Hz] of the dynamic low-pass at throttle ``t`` [0–1] (``dynLpfCutoffFreq``; t quantised to 0.01)."""
+    """Cutoff [Hz] of the dynamic low-pass at throttle ``t`` [0–1] (``dynLpfCutoffFreq``; t quantised to 0.01).
+
+    Parameters
+    ----------
+    t : float or array
+        Throttle [0–1].
+    f_min, f_max : float
+        ``gyro_lpf1_dyn_min_hz``, ``gyro_lpf1_dyn_max_hz`` [Hz].
+    expo : float
+        ``gyro_lpf1_dyn_expo`` (0–10).
+
+    Returns
+    -------
+    float or ndarray
+        [Hz].
+    """
     t = np.round(np.clip(np.asarray(t, float), 0, 1) * 100) / 100
     if expo > 0:
         return (f_max - f_min) * (t * (1 - t) * expo / 10 + t) + f_min
@@ -102,7 +138,25 @@ def dyn_lpf_cutoff(t, f_min: float, f_max: float, expo: float):
 
 
 def rpm_notch_centres(f_m, harmonics: int, min_hz: float, fade_hz: float, weights, fs: float):
-    """Centres [Hz] and weights of the RPM notches for motor rates ``f_m`` [Hz] (shape (...,)): each (..., H)."""
+    """Centres [Hz] and weights of the RPM notches for motor rates ``f_m``.
+
+    Parameters
+    ----------
+    f_m : array, shape (...,)
+        Motor rotation rates [Hz].
+    harmonics : int
+        ``rpm_filter_harmonics``.
+    min_hz, fade_hz : float
+        ``rpm_filter_min_hz``, ``rpm_filter_fade_range_hz`` [Hz].
+    weights : sequence of float
+        ``rpm_filter_weights`` [%].
+    fs : float
+        PID rate [Hz].
+
+    Returns
+    -------
+    centres, weights : ndarray, shape (..., harmonics)
+    """
     k = np.arange(1, int(harmonics) + 1)
     f = np.clip(np.asarray(f_m, float)[..., None] * k, min_hz, 0.48 * fs)
     wk = np.asarray(list(weights)[:len(k)] + [100] * (len(k) - len(list(weights)[:len(k)])), float) / 100

@@ -51,7 +51,18 @@ FFT_LENGTHS = (256, 512, 1024, 4096)
 
 
 def rate(params: dict) -> float | None:
-    """The filter rate [Hz] the parameters imply: PX4 runs at the raw FIFO rate, which no parameter states (None)."""
+    """The filter rate [Hz] the parameters imply: PX4 runs at the raw FIFO rate, which no parameter states (None).
+
+    Parameters
+    ----------
+    params : dict
+        Parameter name → value.
+
+    Returns
+    -------
+    float or None
+        [Hz].
+    """
     return None
 
 
