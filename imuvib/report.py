@@ -7,7 +7,8 @@
   (the filters designed at the log's rate, its residual vibration in ``filters.vibration_band`` of that rate, and
   the tuning panel's default view on it) and the filter-performance and
   feedback chapters (error tables against the log's ``ref_*`` attitude, or
-  against the initial accelerometer alignment held constant when it has none).
+  against the initial accelerometer alignment held constant when it has none), and the flight-controller chapter
+  (the PX4, ArduPilot and Betaflight gyro chains replayed on the log, and the parameters recommended for it).
 * ``--static`` — a static log: runs the noise-analysis chapter on it. At least one of the two is needed.
 * ``--out`` — output folder (default ``report/``): the executed notebooks in ``DIR/notebooks/`` and the book in
   ``DIR/_build/html/``.
