@@ -258,6 +258,7 @@ def _ap_reference(log, p, fs):
     lb, la = signal.butter(2, min(p["INS_GYRO_FILTER"], 0.4 * fs), fs=fs) if lpf else ([1, 0, 0], [1, 0, 0])
     for ax in range(3):
         centre = [None] * len(harm)
+        depth = [A] * len(harm)
         st = [None] * len(harm)
         w1 = w2 = g[0, ax] / (1 + la[1] + la[2])
         tick = 0
@@ -265,9 +266,15 @@ def _ap_reference(log, p, fs):
             x = g[i, ax]
             if i % per == 0:
                 if tick % ticks == 0:
-                    c = rpm[i].mean() / 60 * ref
+                    if p["INS_HNTCH_MODE"] == 1:  # throttle: FREQ·√(throttle/REF)
+                        c = freq * math.sqrt(max(0.0, log["throttle"].iloc[i]) / ref)
+                    else:  # ESC: mean rpm/60·REF
+                        c = rpm[i].mean() / 60 * ref
                     for j, k in enumerate(harm):
-                        new = max(k * min(max(c, 0), 0.48 * fs), freq * p["INS_HNTCH_FM_RAT"])
+                        n_k = k * min(max(c, 0), 0.48 * fs)
+                        m_min = freq * p["INS_HNTCH_FM_RAT"]
+                        depth[j] = A if n_k >= m_min else 1 + (A - 1) * (n_k - 0.25 * m_min) / (0.75 * m_min)
+                        new = max(n_k, m_min)
                         if centre[j] is not None:
                             new = min(max(new, 0.95 * centre[j]), centre[j] / 0.95)
                         centre[j] = new
@@ -275,7 +282,8 @@ def _ap_reference(log, p, fs):
             for j in range(len(harm)):
                 w = 2 * math.pi * centre[j] / fs
                 al = math.sin(w) / (2 * Q)
-                b = np.array([1 + al * A * A, -2 * math.cos(w), 1 - al * A * A]) / (1 + al)
+                Aj = depth[j]
+                b = np.array([1 + al * Aj * Aj, -2 * math.cos(w), 1 - al * Aj * Aj]) / (1 + al)
                 a = np.array([1 + al, -2 * math.cos(w), 1 - al]) / (1 + al)
                 if st[j] is None:
                     st[j] = (x, x, x, x)
@@ -293,6 +301,27 @@ def test_ardupilot_replay_matches_the_firmware_loop_sample_by_sample():
              INS_HNTCH_BW=25.0, INS_HNTCH_HMNCS=3, INS_GYRO_FILTER=60.0)
     want = _ap_reference(log, p, FS)
     got = firmware_chain(p, "ardupilot", FS, log=log).apply(log).to_numpy()
+    assert np.max(np.abs(got - want)) < 1e-9 * np.max(np.abs(want))
+
+
+def test_ardupilot_throttle_notch_with_fade_replays_like_the_firmware_loop():
+    """MODE 1 with FM_RAT 0.8: the centre follows FREQ·√(throttle/REF), held at the minimum and faded below it."""
+    log = _log(n=2000)
+    p = dict(ardupilot.DEFAULTS, INS_HNTCH_ENABLE=1, INS_HNTCH_MODE=1, INS_HNTCH_REF=0.4, INS_HNTCH_FREQ=90.0,
+             INS_HNTCH_BW=45.0, INS_HNTCH_HMNCS=3, INS_HNTCH_FM_RAT=0.8, INS_GYRO_FILTER=40.0)
+    want = _ap_reference(log, p, FS)
+    got = firmware_chain(p, "ardupilot", FS, log=log).apply(log).to_numpy()
+    assert np.max(np.abs(got - want)) < 1e-9 * np.max(np.abs(want))
+
+
+def test_px4_parked_notches_and_resets_replay_like_the_firmware_loop():
+    """Motors near idle (parked notches) and a jump of the RPM by more than the notch width (a reset)."""
+    log = _log(n=2000, motors=1)
+    r = np.where(np.arange(2000) < 1000, 900.0, 6000.0)  # 15 Hz (parked at 25/32.5 Hz), then a 100 Hz step
+    log["rpm_1"] = r
+    p = dict(px4.DEFAULTS, IMU_GYRO_DNF_EN=1, IMU_GYRO_DNF_HMC=2, IMU_GYRO_NF0_FRQ=310.0, IMU_GYRO_CUTOFF=90.0)
+    want = _px4_reference(log, p, FS)
+    got = firmware_chain(p, "px4", FS, log=log).apply(log).to_numpy()
     assert np.max(np.abs(got - want)) < 1e-9 * np.max(np.abs(want))
 
 
