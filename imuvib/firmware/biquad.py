@@ -209,26 +209,32 @@ def run_tv(x, b, a, *, init: str = "steady", reset=None) -> np.ndarray:
     x2[r] = x[r]
     r2 = r[r + 1 < n] + 1
     x2[r2] = np.where(rs[r2][:, None], x2[r2], x[r2 - 1])
-    v0 = b[:, 0:1] * x + b[:, 1:2] * x1 + b[:, 2:3] * x2
-    v1 = np.zeros_like(v0)
-    m00, m01 = -a[:, 1].copy(), -a[:, 2].copy()
-    m10, m11 = np.ones(n), np.zeros(n)
-    if r.size:  # a reset: the previous outputs are the steady state g·x[k], a constant folded into v
+    # the maps as M = [[m0, m1], [m2, m3]] (arrays over samples) and offsets (u0, u1) per axis
+    M = np.stack([-a[:, 1], -a[:, 2], np.ones(n), np.zeros(n)])
+    u = np.stack([b[:, 0:1] * x + b[:, 1:2] * x1 + b[:, 2:3] * x2, np.zeros_like(x)])
+    if r.size:  # a reset: the previous outputs are the steady state g·x[k], a constant folded into the offset
         g = dc_gain(b[r], a[r])[:, None] * x[r]
-        v0[r] += (m00[r] + m01[r])[:, None] * g
-        v1[r] += g
-        m00[r] = m01[r] = m10[r] = 0.0
-    d = 1
-    while d < n:
-        q00, q01, q10, q11 = m00[d:, None], m01[d:, None], m10[d:, None], m11[d:, None]
-        p0, p1 = v0[:-d], v1[:-d]
-        v0[d:], v1[d:] = v0[d:] + q00 * p0 + q01 * p1, v1[d:] + q10 * p0 + q11 * p1
-        e00, e01, e10, e11 = m00[:-d], m01[:-d], m10[:-d], m11[:-d]
-        q00, q01, q10, q11 = q00[:, 0], q01[:, 0], q10[:, 0], q11[:, 0]
-        m00[d:], m01[d:], m10[d:], m11[d:] = (q00 * e00 + q01 * e10, q00 * e01 + q01 * e11,
-                                              q10 * e00 + q11 * e10, q10 * e01 + q11 * e11)
-        d *= 2
-    return v0
+        u[0, r] += (M[0, r] + M[1, r])[:, None] * g
+        u[1, r] += g
+        M[:, r] = 0.0
+    step = 1
+    while step < n:  # after this pass, sample k holds the composition of the maps k − 2·step + 1 … k
+        later, earlier = M[:, step:], M[:, :-step]
+        u[:, step:] += _mat_vec(later, u[:, :-step])
+        M[:, step:] = _mat_mat(later, earlier)
+        step *= 2
+    return u[0]
+
+
+def _mat_vec(m, v):
+    """Batched 2×2 matrix (4, n) times vector (2, n, k)."""
+    return np.stack([m[0][:, None] * v[0] + m[1][:, None] * v[1], m[2][:, None] * v[0] + m[3][:, None] * v[1]])
+
+
+def _mat_mat(m, e):
+    """Batched 2×2 product ``m·e`` of (4, n) arrays."""
+    return np.stack([m[0] * e[0] + m[1] * e[2], m[0] * e[1] + m[1] * e[3], m[2] * e[0] + m[3] * e[2],
+                     m[2] * e[1] + m[3] * e[3]])
 
 
 def run_blocks(x, starts, b, a, *, init: str = "steady", reset=None) -> np.ndarray:
