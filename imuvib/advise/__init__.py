@@ -60,6 +60,9 @@ class Recommendation:
     warnings : list of str
     residual : DataFrame
         The low-pass sweep: ``cutoff_hz``, ``residual`` (amplitude ratio in the vibration band), ``delay_10hz_ms``.
+    band_hz : tuple of float
+        The vibration band of the sweep [Hz]: from 0.7× the lowest line (or fs/8, at least 30 Hz, without lines) to
+        fs/2.
     """
 
     firmware: str
