@@ -117,3 +117,11 @@ def test_line_table_and_param_text(rc):
     txt = ch.param_text(recs["betaflight"])
     assert "set simplified_gyro_filter = OFF" in txt and txt.rstrip().endswith("save")
     assert "lines:" in ch.report_text(recs["betaflight"])
+
+
+def test_params_table_lists_what_each_recommendation_sets(rc):
+    log, recs = rc
+    t = ch.params_table(recs)
+    for fw, r in recs.items():
+        name = {"px4": "PX4", "ardupilot": "ArduPilot", "betaflight": "Betaflight"}[fw]
+        assert dict(t.loc[name]["recommended"]) == r.params

@@ -20,7 +20,7 @@ from ..firmware import FIRMWARES, firmware_chain, firmware_of
 
 __all__ = ["THESIS_MAX_DELAY_S", "THESIS_SET", "resolve_firmware", "recommendations", "thesis_vs_firmware",
            "plot_thesis_vs_firmware", "thesis_facts", "line_table", "plot_prepost", "goal_table", "plot_tradeoff",
-           "facts", "param_text", "report_text"]
+           "facts", "params_table", "param_text", "report_text"]
 
 #: The thesis's largest delay of its filter set at ~320 Hz (section 4.2: "maximum delay of 0.5 second") [s].
 THESIS_MAX_DELAY_S = 0.5
@@ -309,6 +309,25 @@ def facts(rec) -> dict:
         out["sentence"] = (f"No motor line stands out in this log, so nothing is notched; the delay at 10 Hz is "
                            f"{d['recommended']:.1f} ms (current {d['current']:.1f} ms).")
     return out
+
+
+def params_table(recs: dict) -> pd.DataFrame:
+    """The parameters each firmware's recommendation sets, one row per firmware and parameter.
+
+    Parameters
+    ----------
+    recs : dict
+        ``{firmware: Recommendation}`` (:func:`recommendations`).
+
+    Returns
+    -------
+    DataFrame
+        Columns ``firmware``, ``parameter``, ``current`` (the value in effect) and ``recommended``.
+    """
+    rows = [{"firmware": _NAMES[fw], "parameter": k, "current": r.current.params.get(k), "recommended": v}
+            for fw, r in recs.items() for k, v in sorted(r.params.items())]
+    return pd.DataFrame(rows, columns=["firmware", "parameter", "current", "recommended"]).set_index(
+        ["firmware", "parameter"])
 
 
 def param_text(rec) -> str:
