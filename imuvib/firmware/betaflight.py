@@ -40,7 +40,7 @@ DEFAULTS = {
     "rpm_filter_lpf_hz": 150, "rpm_filter_weights": (100, 100, 100), "motor_poles": 14,
     "dyn_notch_count": 3, "dyn_notch_q": 300, "dyn_notch_min_hz": 100, "dyn_notch_max_hz": 600,
     "simplified_gyro_filter": 1, "simplified_gyro_filter_multiplier": 100,
-    "looptime": 125, "pid_process_denom": 1,
+    "looptime": 125, "pid_process_denom": 1, "dshot_bidir": 0,
 }
 #: Setting ranges (``cli/settings.c``).
 RANGES = {
