@@ -47,6 +47,7 @@ def test_thesis_vs_firmware_delays_are_the_filters_own(rc, table):
     # the moving average of length N has the exact delay (N - 1)/2 samples at every frequency
     n = filters.thesis_filters(fs)["MA#3"].order
     assert table.loc["MA#3", "delay_10hz_ms"] == pytest.approx((n - 1) / 2 / fs * 1e3, rel=1e-9)
+    assert table.loc["MA#3", "delay_2hz_ms"] == pytest.approx((n - 1) / 2 / fs * 1e3, rel=1e-9)
     # ArduPilot's default 20 Hz LowPassFilter2p: scipy's Butterworth group delay at 10 Hz
     b, a = signal.butter(2, 20.0, fs=fs)
     gd = signal.group_delay((b, a), w=[10.0], fs=fs)[1][0] / fs * 1e3
@@ -73,7 +74,7 @@ def test_thesis_facts_sentence_follows_the_numbers(table):
     tf = ch.thesis_facts(table)
     assert f"{tf['iir3_delay_ms']:.1f} ms" in tf["sentence"] and tf["best_chain"] in tf["sentence"]
     assert ("times less" in tf["sentence"]) == (tf["delay_ratio"] > 1)
-    assert tf["max_thesis_delay_ms"] == pytest.approx(table[table["family"] == "thesis (2011)"]["delay_10hz_ms"].max())
+    assert tf["max_thesis_delay_ms"] == pytest.approx(table[table["family"] == "thesis (2011)"]["delay_2hz_ms"].max())
     # a made-up table in which a firmware chain is slower than IIR#3 flips the words
     t2 = table.copy()
     t2.loc[t2.index.str.endswith("recommended"), "delay_10hz_ms"] = 1e4

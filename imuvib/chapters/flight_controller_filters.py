@@ -69,10 +69,18 @@ def _residual(x, y, fs, band):
     return float(np.sqrt(np.trapezoid(Q[m].sum(axis=1), f[m]) / np.trapezoid(P[m].sum(axis=1), f[m])))
 
 
+def _cost(flt, fs):
+    """Group delay at 2 and 10 Hz [ms] and gain at 10 Hz [dB] of a Filter or a Chain."""
+    d2, d10 = flt.group_delay([2.0, 10.0]) * 1e3
+    return {"delay_2hz_ms": float(d2), "delay_10hz_ms": float(d10),
+            "gain_10hz_db": float(20 * np.log10(max(abs(flt.response([10.0])[0]), 1e-12)))}
+
+
 def thesis_vs_firmware(log: pd.DataFrame, recs: dict, *, skip_s: float = 2.0) -> pd.DataFrame:
     """The thesis's filters (:data:`THESIS_SET`, designed at the log's rate) and each firmware's default and
-    recommended chain on the log's gyro: one row each with ``family``, ``delay_10hz_ms`` (group delay at 10 Hz) and
-    ``residual_pct`` (rms vibration left in :func:`imuvib.filters.vibration_band`, after/before, the first and last
+    recommended chain on the log's gyro: one row each with ``family``, ``delay_2hz_ms`` and ``delay_10hz_ms`` (group
+    delay at 2 Hz, in every filter's pass band, and at 10 Hz, which the thesis's #1/#2 filters already stop),
+    ``gain_10hz_db`` and ``residual_pct`` (rms vibration left in :func:`imuvib.filters.vibration_band`, after/before, the first and last
     ``skip_s`` seconds dropped).
 
     Parameters
@@ -90,13 +98,12 @@ def thesis_vs_firmware(log: pd.DataFrame, recs: dict, *, skip_s: float = 2.0) ->
     for name in THESIS_SET:
         flt = thesis[name]
         y = flt.apply(x)
-        rows.append(dict(filter=name, family="thesis (2011)", delay_10hz_ms=float(flt.group_delay([10.0])[0] * 1e3),
+        rows.append(dict(filter=name, family="thesis (2011)", **_cost(flt, fs),
                          residual_pct=100 * _residual(x[k:-k], y[k:-k], fs, band)))
     for fw, rec in recs.items():
         for label, chain in (("default", firmware_chain({}, fw, fs, log=log)), ("recommended", rec.chain)):
             y = chain.apply(log).to_numpy()
-            rows.append(dict(filter=f"{_NAMES[fw]} {label}", family=f"{_NAMES[fw]}",
-                             delay_10hz_ms=float(chain.group_delay([10.0])[0] * 1e3),
+            rows.append(dict(filter=f"{_NAMES[fw]} {label}", family=f"{_NAMES[fw]}", **_cost(chain, fs),
                              residual_pct=100 * _residual(x[k:-k], y[k:-k], fs, band)))
     out = pd.DataFrame(rows).set_index("filter")
     out.attrs["band_hz"] = band
@@ -104,7 +111,7 @@ def thesis_vs_firmware(log: pd.DataFrame, recs: dict, *, skip_s: float = 2.0) ->
 
 
 def plot_thesis_vs_firmware(table: pd.DataFrame):
-    """Scatter of delay at 10 Hz [ms] against residual vibration [%], one point per filter.
+    """Scatter of delay at 2 Hz [ms] against residual vibration [%], one point per filter.
 
     Parameters
     ----------
@@ -118,15 +125,15 @@ def plot_thesis_vs_firmware(table: pd.DataFrame):
     fig, ax = plots.subplots(title="What each design costs in delay, and what it leaves", height=4.6)
     markers = {"thesis (2011)": "s", "PX4": "o", "ArduPilot": "^", "Betaflight": "D"}
     for i, (fam, part) in enumerate(table.groupby("family", sort=False)):
-        ax.scatter(part["delay_10hz_ms"], part["residual_pct"], marker=markers.get(fam, "o"), s=40, label=fam)
+        ax.scatter(part["delay_2hz_ms"], part["residual_pct"], marker=markers.get(fam, "o"), s=40, label=fam)
         for name, r in part.iterrows():
             dy = -13 * i if name.endswith("recommended") else 4  # the recommended chains sit close together
-            ax.annotate(name, (r["delay_10hz_ms"], r["residual_pct"]), fontsize=7, textcoords="offset points",
+            ax.annotate(name, (r["delay_2hz_ms"], r["residual_pct"]), fontsize=7, textcoords="offset points",
                         xytext=(4, dy))
     ax.set_xscale("log")
     ax.set_yscale("log")
     lo, hi = table.attrs.get("band_hz", (np.nan, np.nan))
-    plots.label(ax, "group delay at 10 Hz [ms]", f"vibration left, {lo:g}–{hi:g} Hz [% rms]", legend=True)
+    plots.label(ax, "group delay at 2 Hz [ms]", f"vibration left, {lo:g}–{hi:g} Hz [% rms]", legend=True)
     return fig
 
 
@@ -164,7 +171,7 @@ def thesis_facts(table: pd.DataFrame) -> dict:
                       f"{iir3['delay_10hz_ms']:.1f} ms) and leave at least {r_min:.2g} % of the vibration (IIR#3: "
                       f"{iir3['residual_pct']:.2g} %): on this log they do not trade delay for vibration uniformly.")
     return {"iir3_delay_ms": float(iir3["delay_10hz_ms"]), "conclusion": conclusion, "iir3_residual_pct": float(iir3["residual_pct"]),
-            "max_thesis_delay_ms": float(th["delay_10hz_ms"].max()), "slowest_thesis": str(th["delay_10hz_ms"].idxmax()),
+            "max_thesis_delay_ms": float(th["delay_2hz_ms"].max()), "slowest_thesis": str(th["delay_2hz_ms"].idxmax()),
             "best_chain": best, "best_delay_ms": float(table.loc[best, "delay_10hz_ms"]),
             "best_residual_pct": float(table.loc[best, "residual_pct"]), "delay_ratio": float(ratio),
             "thesis_max_delay_ms": THESIS_MAX_DELAY_S * 1e3, "sentence": sentence}
