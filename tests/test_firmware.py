@@ -445,3 +445,16 @@ def test_betaflight_old_names_and_header_pairs_are_understood():
                          "gyro_notch_hz": "0,0"}, "betaflight", 8000.0)
     assert ch.params["gyro_lpf1_static_hz"] == 200 and ch.params["gyro_lpf2_static_hz"] == 300
     assert ch.stages[4].name == "gyro_lpf1"  # dynamic off → static
+
+
+def test_betaflight_42_header_names_map_onto_the_current_ones():
+    """The names of a 4.2 blackbox header (shared/data/flightlogs/blackbox/fcbb_LOG00037.BFL)."""
+    p = {"gyro_lowpass_type": 0, "gyro_lowpass_hz": 200, "gyro_lowpass_dyn_hz": [240, 600], "gyro_lowpass2_hz": 300,
+         "gyro_notch_hz": [0, 0], "dyn_notch_width_percent": 0, "dyn_notch_q": 250, "gyro_rpm_notch_q": 800,
+         "gyro_rpm_notch_min": 100, "rpm_notch_lpf": 150, "looptime": 125, "pid_process_denom": 1}
+    ch = firmware_chain(p, "betaflight", 8000.0)
+    assert ch.params["gyro_lpf1_dyn_min_hz"] == 240 and ch.params["gyro_lpf1_dyn_max_hz"] == 600
+    assert ch.params["dyn_notch_count"] == 1 and ch.params["rpm_filter_q"] == 800
+    assert ch.params["rpm_filter_min_hz"] == 100 and ch.params["gyro_lpf2_static_hz"] == 300
+    from imuvib.firmware import filter_rate
+    assert filter_rate(p, "betaflight") == 8000.0

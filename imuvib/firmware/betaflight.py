@@ -58,7 +58,10 @@ ALIASES = {"gyro_lowpass_hz": "gyro_lpf1_static_hz", "gyro_lowpass2_hz": "gyro_l
            "gyro_notch_hz": ("gyro_notch1_hz", "gyro_notch2_hz"),
            "gyro_notch_cutoff": ("gyro_notch1_cutoff", "gyro_notch2_cutoff"),
            "gyro_lpf1_dyn_hz": ("gyro_lpf1_dyn_min_hz", "gyro_lpf1_dyn_max_hz"),
-           "gyro_lowpass_dyn_hz": ("gyro_lpf1_dyn_min_hz", "gyro_lpf1_dyn_max_hz")}
+           "gyro_lowpass_dyn_hz": ("gyro_lpf1_dyn_min_hz", "gyro_lpf1_dyn_max_hz"),
+           "gyro_lpf2_hz": "gyro_lpf2_static_hz", "gyro_rpm_notch_harmonics": "rpm_filter_harmonics",
+           "gyro_rpm_notch_q": "rpm_filter_q", "gyro_rpm_notch_min": "rpm_filter_min_hz",
+           "rpm_notch_lpf": "rpm_filter_lpf_hz"}
 
 
 def _values(v):
@@ -70,8 +73,9 @@ def _values(v):
 
 
 def normalise(params: dict) -> dict:
-    """Map old setting names and blackbox header pairs (``gyro_notch_hz: "0,0"``) onto the current names; filter
-    types given as names (``"PT1"``) become their numbers.
+    """Map old setting names (4.2's ``gyro_lowpass_hz``, ``gyro_rpm_notch_q``, ...) and blackbox header pairs
+    (``gyro_notch_hz: "0,0"``) onto the current names; filter types given as names (``"PT1"``) become their numbers;
+    before 4.3 the dynamic-notch count followed from ``dyn_notch_width_percent`` (0: one notch, else two).
 
     Parameters
     ----------
@@ -93,6 +97,9 @@ def normalise(params: dict) -> dict:
     for k in ("gyro_lpf1_type", "gyro_lpf2_type"):
         if isinstance(out.get(k), str):
             out[k] = LPF_TYPES.index(out[k].upper())
+    if "dyn_notch_width_percent" in out and "dyn_notch_count" not in out:
+        # before 4.3: one dynamic notch per axis, or a pair when the width is set
+        out["dyn_notch_count"] = 1 if float(out["dyn_notch_width_percent"]) == 0 else 2
     return out
 
 
