@@ -24,12 +24,14 @@ from .paramfile import write_params
 from .cli import main
 
 __all__ = ["Recommendation", "recommend", "write_params", "firmware_chain", "guard_violations", "main",
-           "DELAY_FREQS", "RESIDUAL_TARGET"]
+           "DELAY_FREQS", "RESIDUAL_TARGET", "DELAY_CAP_MS"]
 
 #: Frequencies [Hz] at which the delay is reported.
 DELAY_FREQS = (10.0, 20.0)
 #: Residual vibration (amplitude ratio in the vibration band, after / before) each goal accepts.
 RESIDUAL_TARGET = {"low_delay": 0.3, "balanced": 0.1, "max_attenuation": 0.03}
+#: Group delay at 10 Hz [ms] each goal allows the low-pass to bring the chain to (when the notches leave room).
+DELAY_CAP_MS = {"low_delay": 2.0, "balanced": 5.0, "max_attenuation": 10.0}
 #: At most this much of a log [s] is replayed to choose the low-pass.
 MAX_REPLAY_S = 60.0
 
@@ -173,8 +175,10 @@ def _choose_cutoff(log, fw, fs, base, goal, band):
         rows.append(dict(cutoff_hz=float(c), residual=float(np.sqrt(_band_power(f, P_n * h2, band) / ref)),
                          delay_10hz_ms=float(ch.group_delay([10.0])[0] * 1e3)))
     sweep = pd.DataFrame(rows)
-    ok = sweep[sweep["residual"] <= RESIDUAL_TARGET[goal]]
-    chosen = float(ok["cutoff_hz"].max()) if len(ok) else float(sweep["cutoff_hz"].min())
+    capped = sweep[sweep["delay_10hz_ms"] <= DELAY_CAP_MS[goal]]
+    pool = capped if len(capped) else sweep  # the notches alone may already exceed the cap
+    ok = pool[pool["residual"] <= RESIDUAL_TARGET[goal]]
+    chosen = float(ok["cutoff_hz"].max()) if len(ok) else float(pool["cutoff_hz"].min())
     return chosen, sweep, not len(ok)
 
 
@@ -272,7 +276,9 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
     firmware : {"px4", "ardupilot", "betaflight"}, optional
         Default: from ``log.attrs["format"]``.
     goal : {"low_delay", "balanced", "max_attenuation"}
-        How much residual vibration the low-pass may leave (:data:`RESIDUAL_TARGET`) and how wide the notches are.
+        How much residual vibration the low-pass may leave (:data:`RESIDUAL_TARGET`), how much delay it may add
+        (:data:`DELAY_CAP_MS`) and how wide the notches are. The cutoff is the highest within the delay cap that
+        meets the residual target, else the lowest within the cap.
 
     Returns
     -------
@@ -304,6 +310,7 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
     current = firmware_chain(params_log, fw, fs, log=log)
     poles_key = {"px4": "MOT_POLE_COUNT", "ardupilot": "SERVO_BLH_POLES", "betaflight": "motor_poles"}[fw]
     lines, info = find_lines(log, fs, poles=int(current.params.get(poles_key, 14)))
+    info["firmware_rate"] = filter_rate(params_log, fw)
     notch_p, notes = {"px4": rules.notches_px4, "ardupilot": rules.notches_ardupilot,
                       "betaflight": rules.notches_betaflight}[fw](lines, info, fs, goal, current.params)
     base = {**params_log, **notch_p}
@@ -318,8 +325,10 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
     chain = firmware_chain({**params_log, **new}, fw, fs, log=log)
     warnings = _warnings(log, fs, fw, lines, info, params_log) + notes
     if short:
-        warnings.append(f"no low-pass cutoff meets the {goal} residual target {RESIDUAL_TARGET[goal]:g}: the lowest "
-                        f"({cutoff:g} Hz) is set")
+        left = float(sweep.set_index("cutoff_hz").loc[cutoff, "residual"])
+        warnings.append(f"no low-pass cutoff within the {goal} delay cap ({DELAY_CAP_MS[goal]:g} ms at 10 Hz) brings the "
+                        f"vibration under {100 * RESIDUAL_TARGET[goal]:g} %: {cutoff:g} Hz leaves {100 * left:.0f} % — "
+                        f"the rest is for the notches or the frame (soft mounting, balanced props) to remove")
     warnings += guard_violations(new, fw, fs)
     att = pd.DataFrame({"current_db": [_line_db(current, r) for r in lines.itertuples()],
                         "recommended_db": [_line_db(chain, r) for r in lines.itertuples()]}, index=lines.index)

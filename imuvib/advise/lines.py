@@ -101,7 +101,9 @@ def track_amplitude(f, amp, track):
 def pole_ratio(f, amp, track, *, set_poles: int = 14) -> tuple[float, int | None]:
     """Check the motor pole count behind an RPM track: the factor ``set/true`` among even pole counts 4–42 that puts
     the track on the strongest line. Returns ``(ratio, poles)``, ``(1.0, None)`` when the logged track fits best
-    or no alternative is clearly (6 dB) better."""
+    or no alternative is clearly (6 dB) better, or the track's median lies above 0.45·fs (its line is aliased)."""
+    if not np.nanmedian(track) < 0.9 * f[-1]:  # above 0.45·fs the lines alias: no evidence either way
+        return 1.0, None
     _, base = track_amplitude(f, amp, track)
     best, best_p, best_snr = 1.0, None, np.nanmedian(base) if np.any(np.isfinite(base)) else -np.inf
     for p in range(4, 44, 2):
@@ -227,6 +229,9 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
         _, s_half = track_amplitude(f, amp, half[centres])
         if np.any(np.isfinite(s_half)) and np.nanmedian(s_half) >= MIN_SNR_DB and np.nanmedian(half) >= f_min:
             f1 = half
+        # a frame whose strongest peak jumps far from the running median (another line, a burst of motion) is dropped
+        run = pd.Series(f1).rolling(max(3, int(2.0 * fs)), center=True, min_periods=1).median().to_numpy()
+        f1 = np.where(np.abs(f1 / run - 1) <= 0.25, f1, np.nan)
         ok = np.isfinite(f1)
         if ok.sum() > 0.2 * len(f1):
             f1 = pd.Series(f1).ffill().bfill().to_numpy()

@@ -295,14 +295,15 @@ def notches_betaflight(lines, info, fs, goal, current):
             p["motor_poles"] = int(info["poles"])
         if int(rpm["harmonic"].max()) > 3:
             notes.append("Betaflight's RPM filter stops at the 3rd harmonic")
-    if len(moving) and fs >= 2000:
+    f_pid = info.get("firmware_rate") or fs
+    if len(moving) and f_pid >= 2000:
         lo = int(_clip(math.floor(0.8 * float(moving["f_low_hz"].min())), 20, 250))
         hi = int(_clip(math.ceil(1.2 * float(moving["f_high_hz"].max())), 200, 1000))
         inside = int(((steady["frequency_hz"] >= lo) & (steady["frequency_hz"] <= hi)).sum())  # they take peaks too
         p.update(dyn_notch_count=int(min(7, len(moving) + inside)), dyn_notch_min_hz=lo, dyn_notch_max_hz=hi,
                  dyn_notch_q=int(_width(goal, 500, 300, 200)))
     elif len(moving):
-        notes.append(f"the dynamic notch is off below a 2 kHz PID rate ({fs:g} Hz): static notches at the median lines")
+        notes.append(f"the dynamic notch is off below a 2 kHz PID rate ({f_pid:g} Hz): static notches at the median lines")
         steady = pd.concat([steady, moving])
     for i, r in enumerate(steady.sort_values("amplitude", ascending=False).head(2).itertuples(), 1):
         if r.frequency_hz >= limit:

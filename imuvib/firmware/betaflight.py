@@ -13,7 +13,8 @@ one rate ``fs`` (``pid_process_denom = 1``, the only case in which a blackbox lo
   ``rpm_filter_lpf_hz``; refreshed every 1 ms.
 * Dynamic low-pass (``gyro_lpf1_dyn_min_hz`` > 0): cutoff ``(max−min)·(t(1−t)·expo/10 + t) + min`` from the
   throttle ``t`` quantised to 0.01, every 5 ms; the coefficients move, the state stays.
-* Dynamic notch (``dyn_notch_count`` > 0, only at fs ≥ 2 kHz): notches at the tracked spectrum peaks
+* Dynamic notch (``dyn_notch_count`` > 0, only at a PID rate ≥ 2 kHz — ``looptime``'s when given, else fs):
+  notches at the tracked spectrum peaks
   (:mod:`~imuvib.firmware.tracker`, not Betaflight's 72-point SDFT), Q = ``dyn_notch_q``/100, the last centre held.
 * All states start at zero. 4.5's biquads (DF1/DF2) are modelled; 2026.6's state-variable filters have the same
   transfer functions (they differ only while the coefficients move).
@@ -258,7 +259,8 @@ def _dyn_lpf_stage(p, fs):
 def _dyn_notch_stage(p, fs):
     count, q = int(p["dyn_notch_count"]), float(p["dyn_notch_q"]) / 100
     mn, mx = float(p["dyn_notch_min_hz"]), min(float(p["dyn_notch_max_hz"]), 0.48 * fs)
-    enabled = count > 0 and fs >= 2000 and mn < mx
+    f_pid = rate(p) or fs  # the firmware's own PID rate decides (a log may be decimated below it)
+    enabled = count > 0 and f_pid >= 2000 and mn < mx
     S = max(1, int((fs / 2) // max(mx, 1.0)))
     args = dict(f_min=mn, f_max=mx, count=max(count, 1), nperseg=72 * S, snr_db=3.0)
     settings = dict(count=count, q=q, min_hz=mn, max_hz=mx)
