@@ -9,9 +9,10 @@ header configures, at the 8 kHz the header states, frozen at the median throttle
 
 Measured (with the readers of the ``readers`` branch): the magnitudes agree to within 0.04–0.27 dB (median over the
 coherent bins of 5–100 Hz, per axis; 90 % of the bins within 0.5–0.9 dB). The phase does not: the logged pair shows
-2.3–3.9 ms of delay between 5 and 30 Hz where the chain has 0.9 ms — the dynamic notch (125–350 Hz, Q 2.5) accounts
-for about 0.4–0.8 ms of it; the rest is not explained by the filters of the notes (a logging offset between the
-``debug`` and ``gyroADC`` fields is the likeliest cause) and is not asserted here.
+a phase delay of 2.3–2.8 ms at 4–16 Hz, nearly constant up to 60 Hz (cross-correlation lag 2–4 samples at 1 kHz),
+where the chain has 0.9 ms. A remainder that stays constant over frequency behaves like a time offset between the
+``debug`` and ``gyroADC`` fields, not like a filter (the dynamic notch, left out here, adds about 0.4 ms per notch
+at low frequency); it is reported, not asserted.
 
 Skips when the data or the flight-log readers are absent.
 """
