@@ -199,7 +199,8 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
     f, centres, amp = frame_spectra(g, fs)
     cols = rpm_columns(log)
     info = {"pole_ratio": 1.0, "poles": None, "rpm_jitter": 0.0, "throttle_fit": None,
-            "engine": "rpm" in log.columns and len(cols) <= 1, "hover_throttle": float(np.median(log["throttle"])) if "throttle" in log.columns else None}
+            "engine": "rpm" in log.columns and len(cols) <= 1,
+            "hover_throttle": float(np.median(log["throttle"])) if "throttle" in log.columns else None}
     rows = []
     if cols:
         motor = pd.DataFrame(np.abs(log[cols].to_numpy(float)) / 60.0).ffill().bfill().to_numpy()

@@ -80,7 +80,8 @@ def thesis_vs_firmware(log: pd.DataFrame, recs: dict, *, skip_s: float = 2.0) ->
     """The thesis's filters (:data:`THESIS_SET`, designed at the log's rate) and each firmware's default and
     recommended chain on the log's gyro: one row each with ``family``, ``delay_2hz_ms`` and ``delay_10hz_ms`` (group
     delay at 2 Hz, in every filter's pass band, and at 10 Hz, which the thesis's #1/#2 filters already stop),
-    ``gain_10hz_db`` and ``residual_pct`` (rms vibration left in :func:`imuvib.filters.vibration_band`, after/before, the first and last
+    ``gain_10hz_db`` and ``residual_pct`` (rms vibration left in :func:`imuvib.filters.vibration_band`,
+    after/before, the first and last
     ``skip_s`` seconds dropped).
 
     Parameters
@@ -170,7 +171,8 @@ def thesis_facts(table: pd.DataFrame) -> dict:
         conclusion = (f"The recommended firmware chains delay a 10 Hz motion by up to {d_max:.1f} ms (IIR#3: "
                       f"{iir3['delay_10hz_ms']:.1f} ms) and leave at least {r_min:.2g} % of the vibration (IIR#3: "
                       f"{iir3['residual_pct']:.2g} %): on this log they do not trade delay for vibration uniformly.")
-    return {"iir3_delay_ms": float(iir3["delay_10hz_ms"]), "conclusion": conclusion, "iir3_residual_pct": float(iir3["residual_pct"]),
+    return {"iir3_delay_ms": float(iir3["delay_10hz_ms"]), "conclusion": conclusion,
+            "iir3_residual_pct": float(iir3["residual_pct"]),
             "max_thesis_delay_ms": float(th["delay_2hz_ms"].max()), "slowest_thesis": str(th["delay_2hz_ms"].idxmax()),
             "best_chain": best, "best_delay_ms": float(table.loc[best, "delay_10hz_ms"]),
             "best_residual_pct": float(table.loc[best, "residual_pct"]), "delay_ratio": float(ratio),

@@ -138,7 +138,9 @@ def pt1(fs: float, fc) -> tuple[np.ndarray, np.ndarray]:
 
 
 def weighted(b, a, w):
-    """The section ``y_out = w·y + (1 − w)·x`` (Betaflight's RPM-notch fade) as one biquad: numerator ``w·b + (1−w)·a``."""
+    """The section ``y_out = w·y + (1 − w)·x`` (Betaflight's RPM-notch fade) as one biquad: numerator
+    ``w·b + (1−w)·a`` (the same transfer function; the firmware's state, which holds the notch's own output, is
+    modelled in :mod:`imuvib.firmware.betaflight`)."""
     w = np.asarray(w, float)[..., None]
     return w * np.asarray(b) + (1 - w) * np.asarray(a), np.asarray(a)
 

@@ -117,7 +117,8 @@ class Stage:
     settings : dict
         Its current settings (frequencies [Hz], widths [Hz], Q, depth [dB], harmonics, …), and ``"enabled"``.
     frozen : callable
-        ``frozen(point) -> list[(b, a)]``: the sections at an operating point (see :func:`~imuvib.firmware.chain.operating_point`).
+        ``frozen(point) -> list[(b, a)]``: the sections at an operating point (see
+        :func:`~imuvib.firmware.chain.operating_point`).
     run : callable
         ``run(x, drive) -> y``: the time-domain filter on ``x`` (N, 3) at the firmware's update instants.
     """
@@ -130,7 +131,8 @@ class Stage:
 
 
 def static_stage(name: str, kind: str, settings: dict, sections: list, init: str) -> Stage:
-    """A stage of fixed sections ``[(b, a)]`` (empty: disabled), started per ``init`` (see :func:`~imuvib.firmware.biquad.run_blocks`)."""
+    """A stage of fixed sections ``[(b, a)]`` (empty: disabled), started per ``init`` (see
+    :func:`~imuvib.firmware.biquad.run_blocks`)."""
     def run(x, drive):
         for b, a in sections:
             x = biquad.run_blocks(x, [0], b[None], a[None], init=init)
@@ -177,7 +179,8 @@ class Chain:
     point: dict = field(default_factory=dict, repr=False)
 
     def point_at(self, rpm=None, throttle=None) -> dict:
-        """The operating point (see :func:`~imuvib.firmware.chain.operating_point`) with motor speeds ``rpm`` [rev/min] and ``throttle`` set."""
+        """The operating point (see :func:`~imuvib.firmware.chain.operating_point`) with motor speeds ``rpm``
+        [rev/min] and ``throttle`` set."""
         p = dict(self.point) if self.point else operating_point(None)
         if rpm is not None:
             p["motor_hz"] = np.atleast_1d(np.asarray(rpm, float)) / 60.0
