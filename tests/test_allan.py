@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -114,7 +115,7 @@ def test_white_noise_follows_n_over_sqrt_tau():
     assert fit.random_walk.resolved
     assert fit.random_walk.low <= n_dens <= fit.random_walk.high
     assert abs(fit.random_walk.value / n_dens - 1) < 0.01
-    assert fit.random_walk.high / fit.random_walk.low < 1.02
+    assert fit.random_walk.high / fit.random_walk.low < 1.04  # 99.7 %, with the scatter between passing windows
 
 
 def test_sinusoid_closed_form():
@@ -229,7 +230,9 @@ def test_fit_intervals_are_honest(five_term_fits):
     hits = [getattr(f68, k).low <= v <= getattr(f68, k).high for f68, _ in five_term_fits for k, v in TRUTH.items()]
     assert 0.45 <= np.mean(hits) <= 1.0
     widths = [getattr(f68, "random_walk").high / getattr(f68, "random_walk").low - 1 for f68, _ in five_term_fits]
-    assert max(widths) < 0.05  # N is pinned down to a few per cent, not a vacuous interval
+    # N is pinned down to a few per cent, not a vacuous interval (wider than the old fit by the scatter between
+    # the windows that pass, on purpose: issue 13)
+    assert max(widths) < 0.10
 
 
 def test_fit_unresolved_term_is_nan_or_bound():
@@ -332,7 +335,10 @@ def test_kalibr_yaml_continuous_units():
 
 # --------------------------------------------------------------------------------------------- real data (optional)
 
-REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "adis16405-static" / "adis16405_static_run1_counts.npz"
+_SHARED = Path(os.environ["IMUVIB_SHARED"]) if "IMUVIB_SHARED" in os.environ else next(
+    (p / "shared" for p in Path(__file__).resolve().parents[1:4] if (p / "shared" / "data").exists()),
+    Path(__file__).resolve().parents[2] / "shared")  # a worktree sits one level deeper than the main checkout
+REAL = _SHARED / "data" / "adis16405-static" / "adis16405_static_run1_counts.npz"
 
 
 @pytest.mark.skipif(not REAL.exists(), reason="real ADIS16405 static log not available")
