@@ -11,7 +11,9 @@ import numpy as np
 import pandas as pd
 
 from . import quaternion as quat
-from .attitude import ACC, GYRO, _check_log, initial_heading, mechanize, reference_angles, rms_error
+from .attitude import ACC, FILTER_PAD, GYRO, initial_heading, mechanize, reference_angles, rms_error
+from .attitude import adaptive_weight  # noqa: F401  (re-exported: the weight of Feedback(adaptive=True))
+from .attitude.prepare import log_arrays
 from .rotations import wrap_angle as wrap
 
 NO_FILTER = "no filter"
@@ -114,7 +116,7 @@ def standard_filter(log, method: str) -> pd.DataFrame:
     The body-frame signals are turned into the libraries' z-up sensor frame and the result back into body/NED:
     returns ``roll pitch yaw`` [rad] on the log's index (yaw relative to an arbitrary initial heading).
     """
-    t, gyro, acc = _check_log(log)
+    t, gyro, acc = log_arrays(log)
     fs = float(log.attrs.get("fs") or 1.0 / np.median(np.diff(t)))
     gs = np.ascontiguousarray(gyro @ _C_SB.T)
     as_ = np.ascontiguousarray(acc @ _C_SB.T)
@@ -157,7 +159,6 @@ def rpm_notch(log, **kwargs):
     :data:`AUTO_UPDATE_HZ`. A slowly varying engine speed then costs far fewer filter blocks on a long log than the
     default 64 Hz updates (the filter's cost grows with the number of blocks).
     """
-    from .attitude import FILTER_PAD
     from .filters import harmonic_notch
 
     if "rpm" not in log.columns:
@@ -320,7 +321,7 @@ def step_response(feedback, *, fs=100.0, duration=120.0, angle=0.0174533, integr
     """Closed-loop response to a step error: a level, motionless, noise-free sensor whose gyro attitude is kicked
     by ``angle`` [rad] in roll at t = 1 s (a one-sample rate impulse). Returns the roll error [rad] as a Series on
     the time since the kick [s]."""
-    from .attitude import ACC as _A, GYRO as _G, earth_rate_ned, normal_gravity
+    from .earth import earth_rate_ned, normal_gravity
 
     n = int(round((duration + 1.0) * fs))
     t = np.arange(n) / fs
@@ -328,21 +329,7 @@ def step_response(feedback, *, fs=100.0, duration=120.0, angle=0.0174533, integr
     i = int(round(1.0 * fs))
     gyro[i, 0] += angle * fs
     acc = np.tile([0.0, 0.0, -normal_gravity(50.08)], (n, 1))
-    log = pd.DataFrame(np.column_stack([gyro, acc]), index=pd.Index(t, name="t"), columns=_G + _A)
+    log = pd.DataFrame(np.column_stack([gyro, acc]), index=pd.Index(t, name="t"), columns=GYRO + ACC)
     log.attrs["fs"] = fs
     out = mechanize(log, feedback=feedback, integration=integration)
     return pd.Series(out["roll"].to_numpy()[i:], index=pd.Index(t[i:] - t[i], name="t"), name="roll error")
-
-
-def adaptive_weight(log, *, gyro_filter=None, acc_filter=None, calibration=None, latitude_deg=50.08, height_m=0.0):
-    """The weight [0, 1] that ``Feedback(adaptive=True)`` puts on the loop gain at each sample of ``log``.
-
-    The same computation as inside :func:`imuvib.attitude.mechanize` (after the same filters and calibration):
-    the product of two ramps, in the low-passed specific-force-norm deviation ``|‖f‖ − g|/g`` over
-    :data:`imuvib.attitude.ADAPT_ACC` and in the low-passed rate ``‖ω‖`` over :data:`imuvib.attitude.ADAPT_RATE`
-    [rad/s]. Returns a Series named ``weight`` on the log's index.
-    """
-    from .attitude import _adaptive_weight, _prepare
-
-    pre = _prepare(log, "trapezoidal", latitude_deg, height_m, 0.0, gyro_filter, acc_filter, calibration)
-    return pd.Series(_adaptive_weight(pre), index=log.index.copy(), name="weight")

@@ -1,6 +1,7 @@
 """Tests of imuvib.evaluate (performance tables, standard filters) and the BROAD loader."""
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from imuvib.rotations import euler_to_dcm
 
 DEG = math.pi / 180
 G = att.normal_gravity(50.08)
-BROAD = Path(__file__).resolve().parents[2] / "shared" / "data" / "broad"
+BROAD = Path(os.environ.get("IMUVIB_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "data" / "broad"
 
 
 def _log(t, c, w, ref=True, noise=0.0, seed=0):

@@ -1,6 +1,7 @@
 """Tests of the drift-correction feedback: Feedback, loop_poles, tune_feedback (and BROAD when present)."""
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,7 @@ from imuvib import attitude as att
 DEG = math.pi / 180
 G = att.normal_gravity(50.08)
 W_IE = att.earth_rate_ned(50.08)
-BROAD = Path(__file__).resolve().parents[2] / "shared" / "data" / "broad"
+BROAD = Path(os.environ.get("IMUVIB_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "data" / "broad"
 
 
 def static_log(duration, fs, bias=(0.0, 0.0, 0.0), kick=None, noise=0.0, seed=0):

@@ -1,0 +1,208 @@
+"""The closed loop, per sample, in plain Python floats: the reference engine the compiled one is tested against.
+
+The attitude is written ``q_k = p_k ⊗ G_k`` with ``G`` the open-loop attitude (:func:`imuvib.attitude.openloop.
+open_loop`) and ``p`` the accumulated N-frame correction. Per sample k:
+
+1. **turn** ``p`` with the N-frame (Earth-rate conjugation over ``Δt``; ``G`` already holds the Earth rate);
+2. **correct**: ``p ← q(h) ⊗ p`` with the half rotation vector ``h = ½ Δt (w k x − C b)`` from the state after
+   sample k−1 (``x`` the filtered error as an N-frame rate direction, ``b`` the integral bias, ``w`` the adaptive
+   weight), then normalise;
+3. **attitude**: ``C(q_k) = C(p_k) C(G_k)``;
+4. **error and filter**: the N-frame error ``e_n = (C(p) C(G) f / g) × (0, 0, −1)`` (or the Euler-angle error of
+   the thesis, turned into an N-frame rate direction) through ``x ← x + w (1 − α)(e − x)``;
+5. **bias**: ``b ← b − k_b Δt C(q_k)ᵀ x`` (only with an integral gain).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import quaternion as quat
+from .feedback import LN9
+from .prepare import Prepared
+
+__all__ = ["LoopInputs", "loop_inputs", "earth_turn", "run_reference"]
+
+
+@dataclass
+class LoopInputs:
+    """What the loop engines need of a prepared log and its open-loop attitude ``G``.
+
+    ``dt`` sample intervals [s] ``(N−1,)``; ``uniform`` whether they are all equal; ``cg`` ``C(G_k)`` ``(N, 3, 3)``;
+    ``fg`` the specific force in the open-loop N-frame over g, ``C(G_k) f_k / g`` ``(N, 3)``; ``acc_angles``
+    accelerometer roll and pitch ``(N, 2)`` [rad]; ``w_ie`` the Earth rate in the N-frame [rad/s].
+    """
+
+    dt: np.ndarray
+    uniform: bool
+    cg: np.ndarray
+    fg: np.ndarray
+    acc_angles: np.ndarray
+    w_ie: np.ndarray
+
+
+def loop_inputs(pre: Prepared, G: np.ndarray) -> LoopInputs:
+    """The :class:`LoopInputs` of a prepared log and its open-loop quaternions ``G`` ``(N, 4)``.
+
+    Parameters
+    ----------
+    pre : Prepared
+        The prepared log.
+    G : ndarray, shape (N, 4)
+        Open-loop attitude.
+
+    Returns
+    -------
+    LoopInputs
+    """
+    cg = quat.to_dcm(G)
+    fg = np.einsum("nij,nj->ni", cg, pre.acc) / pre.g
+    uniform = bool(np.allclose(pre.dt, pre.dt[0], rtol=1e-9, atol=0))
+    return LoopInputs(dt=np.ascontiguousarray(pre.dt, float), uniform=uniform, cg=np.ascontiguousarray(cg),
+                      fg=np.ascontiguousarray(fg), acc_angles=np.ascontiguousarray(pre.acc_angles, float),
+                      w_ie=np.asarray(pre.w_ie, float))
+
+
+def earth_turn(w_ie: np.ndarray, T: float) -> np.ndarray:
+    """Rotation matrix ``C(q(−ω_ie T))`` that turns the correction's vector part over ``T`` [s].
+
+    Parameters
+    ----------
+    w_ie : ndarray, shape (3,)
+        Earth rate in the N-frame [rad/s].
+    T : float
+        Interval [s].
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+    """
+    return quat.to_dcm(quat.from_rotvec(-np.asarray(w_ie) * T))
+
+
+# ------------------------------------------------------------------------------------------------ the steps
+
+
+def _turn(R, p):
+    pw, px, py, pz = p
+    return (pw, R[0][0] * px + R[0][1] * py + R[0][2] * pz, R[1][0] * px + R[1][1] * py + R[1][2] * pz,
+            R[2][0] * px + R[2][1] * py + R[2][2] * pz)
+
+
+def _half_rotation(c, x, T, Cq, b):
+    h = [c * x[0], c * x[1], c * x[2]]
+    if b is not None:
+        for i in range(3):
+            h[i] -= 0.5 * T * (Cq[i][0] * b[0] + Cq[i][1] * b[1] + Cq[i][2] * b[2])
+    return h
+
+
+def _correct(p, h):
+    pw, px, py, pz = p
+    hx, hy, hz = h
+    pw, px, py, pz = (pw - hx * px - hy * py - hz * pz, px + hx * pw + hy * pz - hz * py,
+                      py - hx * pz + hy * pw + hz * px, pz + hx * py - hy * px + hz * pw)
+    s = 1.0 / math.sqrt(pw * pw + px * px + py * py + pz * pz)
+    return pw * s, px * s, py * s, pz * s
+
+
+def _dcm(p):
+    pw, px, py, pz = p
+    xx, yy, zz = px * px, py * py, pz * pz
+    xy, xz, yz, wx, wy, wz = px * py, px * pz, py * pz, pw * px, pw * py, pw * pz
+    return ((1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)),
+            (2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)),
+            (2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)))
+
+
+def _compose(C, D):
+    return tuple(tuple(C[i][0] * D[0][j] + C[i][1] * D[1][j] + C[i][2] * D[2][j] for j in range(3)) for i in range(3))
+
+
+def _filter_navigation(x, C, f, c):
+    """N-frame error ``(f_n/g) × (0, 0, −1) = (−f_n,y, f_n,x, 0)`` through the (weighted) low-pass."""
+    fn0 = C[0][0] * f[0] + C[0][1] * f[1] + C[0][2] * f[2]
+    fn1 = C[1][0] * f[0] + C[1][1] * f[1] + C[1][2] * f[2]
+    return [x[0] + c * (-fn1 - x[0]), x[1] + c * (fn0 - x[1]), 0.0]
+
+
+def _filter_euler(xe, Cq, acc_angles, c):
+    """Euler-angle error (accelerometer minus gyro roll/pitch) through the (weighted) low-pass, and the N-frame rate
+    direction it implies (roll about the body x axis, pitch about the horizontal pitch axis)."""
+    ar, ap = acc_angles
+    er = (ar - math.atan2(Cq[2][1], Cq[2][2]) + math.pi) % (2 * math.pi) - math.pi
+    ep = ap + math.asin(min(1.0, max(-1.0, Cq[2][0])))
+    xe = (xe[0] + c * (er - xe[0]), xe[1] + c * (ep - xe[1]))
+    hn = math.sqrt(Cq[0][0] ** 2 + Cq[1][0] ** 2)
+    if hn < 1e-12:
+        hn = 1.0
+    x = [xe[0] * Cq[0][0] - xe[1] * Cq[1][0] / hn, xe[0] * Cq[1][0] + xe[1] * Cq[0][0] / hn, xe[0] * Cq[2][0]]
+    return xe, x
+
+
+def _integrate_bias(b, Cq, x, kt):
+    return [b[j] - kt * (Cq[0][j] * x[0] + Cq[1][j] * x[1] + Cq[2][j] * x[2]) for j in range(3)]
+
+
+# ------------------------------------------------------------------------------------------------ the engine
+
+
+def run_reference(inp: LoopInputs, gain: float, rise_time: float, bias_gain: float, navigation: bool,
+                  weight: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """The closed loop for one parameter set, one sample at a time (steps in the module docstring).
+
+    Parameters
+    ----------
+    inp : LoopInputs
+        See :func:`loop_inputs`.
+    gain, rise_time, bias_gain : float
+        ``k`` [1/s], ``T_r`` [s], ``k_b`` [1/s²] (see :class:`~imuvib.attitude.Feedback`).
+    navigation : bool
+        Error formed in the N-frame (else the thesis's Euler-angle error).
+    weight : ndarray, shape (N,)
+        Adaptive weight per sample (ones for a fixed gain).
+
+    Returns
+    -------
+    p : ndarray, shape (N, 4)
+        The N-frame correction quaternions.
+    b : ndarray, shape (N, 3) or None
+        The integral bias estimate [rad/s] (None without an integral gain).
+    """
+    n = len(inp.cg)
+    a = LN9 / rise_time
+    kb = float(bias_gain)
+    dt = inp.dt.tolist()
+    cg = inp.cg.tolist()
+    fg = inp.fg.tolist()
+    acc_angles = inp.acc_angles.tolist()
+    wt = np.asarray(weight, float).tolist()
+    R, alpha = earth_turn(inp.w_ie, dt[0]).tolist(), math.exp(-a * dt[0])
+    p = (1.0, 0.0, 0.0, 0.0)
+    x, xe = [0.0, 0.0, 0.0], (0.0, 0.0)
+    b = [0.0, 0.0, 0.0] if kb > 0 else None
+    Cq = None
+    p_out = [None] * n
+    b_out = [None] * n
+    for k in range(n):
+        if k > 0:
+            T = dt[k - 1]
+            if not inp.uniform:
+                R, alpha = earth_turn(inp.w_ie, T).tolist(), math.exp(-a * T)
+            p = _correct(_turn(R, p), _half_rotation(0.5 * gain * wt[k - 1] * T, x, T, Cq, b))
+        C = _dcm(p)
+        Cq = _compose(C, cg[k])
+        c = (1.0 - alpha) * wt[k]
+        if navigation:
+            x = _filter_navigation(x, C, fg[k], c)
+        else:
+            xe, x = _filter_euler(xe, Cq, acc_angles[k], c)
+        if b is not None:
+            if k > 0:
+                b = _integrate_bias(b, Cq, x, kb * dt[k - 1])
+            b_out[k] = b
+        p_out[k] = p
+    return np.array(p_out), (np.array(b_out) if b is not None else None)
