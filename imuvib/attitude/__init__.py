@@ -39,10 +39,10 @@ from .mechanization import mechanize
 from .prepare import ACC, ACC_AVERAGE, ANGLES, FILTER_PAD, GYRO, OFFSET_MAX, REF
 from .rest import REST_ACC, REST_BIAS_TAU, REST_GYRO, REST_MIN, REST_TAU, rest_mask
 from .scoring import initial_heading, reference_angles, rms_error
-from .tuning import tune_feedback
+from .tuning import leave_one_out, score_grid, tune_feedback
 
 __all__ = ["EARTH_RATE", "normal_gravity", "earth_rate_ned", "coarse_alignment", "Feedback", "loop_poles", "mechanize",
-           "rms_error", "reference_angles", "initial_heading", "tune_feedback", "rest_mask", "adaptive_weight",
+           "rms_error", "reference_angles", "initial_heading", "tune_feedback", "score_grid", "leave_one_out", "rest_mask", "adaptive_weight",
            "GYRO", "ACC", "REF", "ANGLES", "LN9", "ALIGN_TAU", "ALIGN_RATE", "ALIGN_MAX", "OFFSET_MAX", "ACC_AVERAGE",
            "FILTER_PAD", "REST_TAU", "REST_GYRO", "REST_ACC", "REST_MIN", "REST_BIAS_TAU", "ADAPT_ACC", "ADAPT_RATE",
            "ADAPT_TAU"]

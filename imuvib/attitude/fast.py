@@ -40,8 +40,26 @@ def _dcm(pw, px, py, pz, C):
     C[2, 0], C[2, 1], C[2, 2] = 2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)
 
 
+@njit(cache=True, inline="always")
+def _level(pw, px, py, pz, C, f0, f1, f2):
+    # p turned by the smallest N-frame rotation that takes C f onto the up direction (0, 0, -1)
+    fn0 = C[0, 0] * f0 + C[0, 1] * f1 + C[0, 2] * f2
+    fn1 = C[1, 0] * f0 + C[1, 1] * f1 + C[1, 2] * f2
+    fn2 = C[2, 0] * f0 + C[2, 1] * f1 + C[2, 2] * f2
+    norm = math.sqrt(fn0 * fn0 + fn1 * fn1 + fn2 * fn2)
+    ax, ay = -fn1 / norm, fn0 / norm
+    s = math.sqrt(ax * ax + ay * ay)
+    if s < 1e-12:
+        return pw, px, py, pz
+    angle = math.atan2(s, -fn2 / norm)
+    h = math.sin(0.5 * angle) / s
+    rw, rx, ry = math.cos(0.5 * angle), ax * h, ay * h
+    return (rw * pw - rx * px - ry * py, rw * px + rx * pw + ry * pz, rw * py - rx * pz + ry * pw,
+            rw * pz + rx * py - ry * px)
+
+
 @njit(cache=True)
-def _kernel(dt, uniform, w_ie, cg, fg, acc_ang, wt, gain, a, kb, navigation, p_out, b_out):
+def _kernel(dt, uniform, reset, w_ie, cg, fg, acc_ang, wt, gain, a, kb, navigation, p_out, b_out):
     n = cg.shape[0]
     R = np.empty((3, 3))
     C = np.empty((3, 3))
@@ -73,8 +91,13 @@ def _kernel(dt, uniform, w_ie, cg, fg, acc_ang, wt, gain, a, kb, navigation, p_o
                               py - h[0] * pz + h[1] * pw + h[2] * px, pz + h[0] * py - h[1] * px + h[2] * pw)
             s = 1.0 / math.sqrt(pw * pw + px * px + py * py + pz * pz)
             pw, px, py, pz = pw * s, px * s, py * s, pz * s
-        # 3. attitude C(q_k) = C(p_k) C(G_k)
+        # 3. attitude C(q_k) = C(p_k) C(G_k), re-levelled after a gap or a saturation
         _dcm(pw, px, py, pz, C)
+        if reset[k]:
+            pw, px, py, pz = _level(pw, px, py, pz, C, fg[k, 0], fg[k, 1], fg[k, 2])
+            _dcm(pw, px, py, pz, C)
+            x[0] = x[1] = x[2] = 0.0
+            xe0 = xe1 = 0.0
         for i in range(3):
             for j in range(3):
                 Cq[i, j] = C[i, 0] * cg[k, 0, j] + C[i, 1] * cg[k, 1, j] + C[i, 2] * cg[k, 2, j]
@@ -133,7 +156,7 @@ def run_fast(inp: LoopInputs, gain: float, rise_time: float, bias_gain: float, n
     n = len(inp.cg)
     p = np.empty((n, 4))
     b = np.empty((n, 3))
-    _kernel(inp.dt, inp.uniform, inp.w_ie, inp.cg, inp.fg, inp.acc_angles,
+    _kernel(inp.dt, inp.uniform, inp.reset, inp.w_ie, inp.cg, inp.fg, inp.acc_angles,
             np.ascontiguousarray(weight, dtype=float), float(gain), LN9 / float(rise_time), float(bias_gain),
             bool(navigation), p, b)
     return p, (b if bias_gain > 0 else None)

@@ -11,6 +11,10 @@ open_loop`) and ``p`` the accumulated N-frame correction. Per sample k:
 4. **error and filter**: the N-frame error ``e_n = (C(p) C(G) f / g) × (0, 0, −1)`` (or the Euler-angle error of
    the thesis, turned into an N-frame rate direction) through ``x ← x + w (1 − α)(e − x)``;
 5. **bias**: ``b ← b − k_b Δt C(q_k)ᵀ x`` (only with an integral gain).
+
+At the samples flagged by :func:`imuvib.attitude.events.reset_mask` (after a gap or a saturated gyro), step 3 is
+followed by a **re-levelling**: ``p`` is turned by the smallest rotation that brings the specific force onto the
+vertical, and the error filter restarts from zero.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import quaternion as quat
+from .events import reset_mask
 from .feedback import LN9
 from .prepare import Prepared
 
@@ -31,13 +36,15 @@ __all__ = ["LoopInputs", "loop_inputs", "earth_turn", "run_reference"]
 class LoopInputs:
     """What the loop engines need of a prepared log and its open-loop attitude ``G``.
 
-    ``dt`` sample intervals [s] ``(N−1,)``; ``uniform`` whether they are all equal; ``cg`` ``C(G_k)`` ``(N, 3, 3)``;
+    ``dt`` sample intervals [s] ``(N−1,)``; ``uniform`` whether they are all equal; ``reset`` the samples where the
+    attitude is re-levelled ``(N,)`` (:func:`~imuvib.attitude.events.reset_mask`); ``cg`` ``C(G_k)`` ``(N, 3, 3)``;
     ``fg`` the specific force in the open-loop N-frame over g, ``C(G_k) f_k / g`` ``(N, 3)``; ``acc_angles``
     accelerometer roll and pitch ``(N, 2)`` [rad]; ``w_ie`` the Earth rate in the N-frame [rad/s].
     """
 
     dt: np.ndarray
     uniform: bool
+    reset: np.ndarray
     cg: np.ndarray
     fg: np.ndarray
     acc_angles: np.ndarray
@@ -61,7 +68,8 @@ def loop_inputs(pre: Prepared, G: np.ndarray) -> LoopInputs:
     cg = quat.to_dcm(G)
     fg = np.einsum("nij,nj->ni", cg, pre.acc) / pre.g
     uniform = bool(np.allclose(pre.dt, pre.dt[0], rtol=1e-9, atol=0))
-    return LoopInputs(dt=np.ascontiguousarray(pre.dt, float), uniform=uniform, cg=np.ascontiguousarray(cg),
+    return LoopInputs(dt=np.ascontiguousarray(pre.dt, float), uniform=uniform, reset=reset_mask(pre.dt, pre.gyro),
+                      cg=np.ascontiguousarray(cg),
                       fg=np.ascontiguousarray(fg), acc_angles=np.ascontiguousarray(pre.acc_angles, float),
                       w_ie=np.asarray(pre.w_ie, float))
 
@@ -120,6 +128,22 @@ def _dcm(p):
 
 def _compose(C, D):
     return tuple(tuple(C[i][0] * D[0][j] + C[i][1] * D[1][j] + C[i][2] * D[2][j] for j in range(3)) for i in range(3))
+
+
+def _level(p, C, f):
+    """``p`` turned (N-frame) by the smallest rotation taking ``C f`` onto the up direction ``(0, 0, −1)``."""
+    fn = [C[i][0] * f[0] + C[i][1] * f[1] + C[i][2] * f[2] for i in range(3)]
+    norm = math.sqrt(fn[0] ** 2 + fn[1] ** 2 + fn[2] ** 2)
+    ax, ay = -fn[1] / norm, fn[0] / norm  # (C f/|C f|) × (0, 0, −1)
+    s = math.sqrt(ax * ax + ay * ay)
+    if s < 1e-12:
+        return p
+    angle = math.atan2(s, -fn[2] / norm)
+    h = math.sin(0.5 * angle) / s
+    rw, rx, ry = math.cos(0.5 * angle), ax * h, ay * h
+    pw, px, py, pz = p
+    return (rw * pw - rx * px - ry * py, rw * px + rx * pw + ry * pz, rw * py - rx * pz + ry * pw,
+            rw * pz + rx * py - ry * px)
 
 
 def _filter_navigation(x, C, f, c):
@@ -194,6 +218,10 @@ def run_reference(inp: LoopInputs, gain: float, rise_time: float, bias_gain: flo
                 R, alpha = earth_turn(inp.w_ie, T).tolist(), math.exp(-a * T)
             p = _correct(_turn(R, p), _half_rotation(0.5 * gain * wt[k - 1] * T, x, T, Cq, b))
         C = _dcm(p)
+        if inp.reset[k]:
+            p = _level(p, C, fg[k])
+            C = _dcm(p)
+            x, xe = [0.0, 0.0, 0.0], (0.0, 0.0)
         Cq = _compose(C, cg[k])
         c = (1.0 - alpha) * wt[k]
         if navigation:

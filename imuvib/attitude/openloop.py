@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import quaternion as quat
+from .events import gap_mask
 from .prepare import Prepared
 
 __all__ = ["increments", "open_loop"]
@@ -25,10 +26,16 @@ def increments(gyro: np.ndarray, dt: np.ndarray, integration: str) -> np.ndarray
     Returns
     -------
     ndarray, shape (N−1, 3)
+        Zero over the gaps (:func:`imuvib.attitude.events.gap_mask`), where the rotation is unknown.
     """
     if integration == "rectangular":
-        return gyro[1:] * dt[:, None]
-    return 0.5 * (gyro[1:] + gyro[:-1]) * dt[:, None]
+        inc = gyro[1:] * dt[:, None]
+    else:
+        inc = 0.5 * (gyro[1:] + gyro[:-1]) * dt[:, None]
+    gaps = gap_mask(dt)
+    if gaps.any():
+        inc[gaps] = 0.0
+    return inc
 
 
 def open_loop(pre: Prepared, gyro: np.ndarray) -> np.ndarray:

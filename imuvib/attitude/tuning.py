@@ -15,7 +15,7 @@ from .openloop import open_loop
 from .prepare import prepare
 from .scoring import reference_angles
 
-__all__ = ["tune_feedback"]
+__all__ = ["tune_feedback", "score_grid", "leave_one_out"]
 
 
 def tune_feedback(log, *, gains, rise_times, angles=("roll", "pitch"), reference="auto", bias_gain=0.0,
@@ -105,3 +105,72 @@ def _squared_errors(q: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndar
     d = wrap_angle(est - ref)
     ok = np.isfinite(d)
     return np.where(ok, d, 0.0).__pow__(2).sum(0), ok.sum(0).astype(float)
+
+
+def score_grid(logs: dict, candidates: dict, score) -> pd.DataFrame:
+    """Score every candidate loop on every log.
+
+    Parameters
+    ----------
+    logs : dict
+        Name → log.
+    candidates : dict
+        Name → :class:`~imuvib.attitude.Feedback`.
+    score : callable
+        ``score(mechanize_result, log) -> float`` (e.g. :func:`imuvib.broad.inclination_rmse`) [rad].
+
+    Returns
+    -------
+    DataFrame
+        Candidates × logs of scores [rad].
+
+    Raises
+    ------
+    ValueError
+        If ``logs`` or ``candidates`` is empty or a candidate is not a Feedback.
+    """
+    if not logs or not candidates:
+        raise ValueError("logs and candidates must be non-empty dicts")
+    for name, fb in candidates.items():
+        if not isinstance(fb, Feedback):
+            raise ValueError(f"candidate {name!r} is not a Feedback")
+    from .mechanization import mechanize
+
+    return pd.DataFrame({lname: {cname: float(score(mechanize(log, feedback=fb), log)) for cname, fb in
+                                 candidates.items()} for lname, log in logs.items()})
+
+
+def leave_one_out(scores: pd.DataFrame) -> pd.DataFrame:
+    """Leave-one-out choice over a :func:`score_grid` table: for each log, the candidate with the lowest mean score
+    on the *other* logs, and its score on the log left out.
+
+    Parameters
+    ----------
+    scores : DataFrame
+        Candidates (index) × logs (columns), lower is better; at least two logs.
+
+    Returns
+    -------
+    DataFrame
+        Indexed by the left-out log, with ``choice`` (candidate name), ``score`` (its score on the left-out log),
+        ``training`` (its mean on the others) and ``in_sample`` (the best score any candidate reaches on the
+        left-out log: what an in-sample choice would claim).
+
+    Raises
+    ------
+    ValueError
+        With fewer than two logs or a non-finite score.
+    """
+    if not isinstance(scores, pd.DataFrame) or scores.shape[1] < 2 or scores.shape[0] < 1:
+        raise ValueError("scores must be a DataFrame of candidates × at least two logs")
+    if not np.all(np.isfinite(scores.to_numpy(float))):
+        raise ValueError("scores must be finite")
+    rows = {}
+    for out in scores.columns:
+        train = scores.drop(columns=out).mean(axis=1)
+        choice = train.idxmin()
+        rows[out] = dict(choice=choice, score=float(scores.loc[choice, out]), training=float(train[choice]),
+                         in_sample=float(scores[out].min()))
+    res = pd.DataFrame(rows).T
+    res.index.name = "left out"
+    return res.astype({"score": float, "training": float, "in_sample": float})
