@@ -31,12 +31,13 @@ ways of forming the error, the discretisation and the options, and :func:`loop_p
 
 from __future__ import annotations
 
+from ..conventions import ACC, ANGLES, GYRO, REF
 from ..earth import EARTH_RATE, earth_rate_ned, normal_gravity
 from .adaptive import ADAPT_ACC, ADAPT_RATE, ADAPT_TAU, adaptive_weight
 from .alignment import ALIGN_MAX, ALIGN_RATE, ALIGN_TAU, coarse_alignment
 from .feedback import LN9, Feedback, loop_poles
 from .mechanization import mechanize
-from .prepare import ACC, ACC_AVERAGE, ANGLES, FILTER_PAD, GYRO, OFFSET_MAX, REF
+from .prepare import ACC_AVERAGE, FILTER_PAD, OFFSET_MAX
 from .rest import REST_ACC, REST_BIAS_TAU, REST_GYRO, REST_MIN, REST_TAU, rest_mask
 from .scoring import initial_heading, reference_angles, rms_error
 from .tuning import leave_one_out, score_grid, tune_feedback

@@ -12,17 +12,13 @@ import numpy as np
 import pandas as pd
 
 from .. import quaternion as quat
+from ..conventions import ACC, ANGLES, GYRO, REF
 from ..earth import earth_rate_ned, normal_gravity
 from .alignment import align_window, coarse_alignment
 from .lowpass import moving_average
 
-__all__ = ["GYRO", "ACC", "REF", "ANGLES", "OFFSET_MAX", "ACC_AVERAGE", "FILTER_PAD", "INTEGRATIONS", "log_arrays",
+__all__ = ["OFFSET_MAX", "ACC_AVERAGE", "FILTER_PAD", "INTEGRATIONS", "log_arrays",
            "calibrate", "apply_filter", "Prepared", "prepare"]
-
-GYRO = ["gyro_x", "gyro_y", "gyro_z"]
-ACC = ["acc_x", "acc_y", "acc_z"]
-REF = ["ref_roll", "ref_pitch", "ref_yaw"]
-ANGLES = ("roll", "pitch", "yaw")
 
 #: Largest relative departure of the initial specific-force norm from g that is removed as an offset.
 OFFSET_MAX = 0.05

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from ..rotations import wrap_angle
-from .prepare import ANGLES, REF
+from ..conventions import ANGLES, REF
 
 __all__ = ["rms_error", "initial_heading", "reference_angles"]
 
