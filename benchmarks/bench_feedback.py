@@ -3,12 +3,18 @@
 * ``tune_feedback`` over a 20 × 20 gain × rise-time grid on the 2183.54 s / 100 Hz flight (target: under 60 s on
   2 cores), against the naive way — one ``mechanize(feedback=...)`` per grid point (timed on a few points and
   scaled to 400).
-* When the BROAD trials are present (``../shared/data/broad``): mean inclination RMSE and run time of
-  ``Feedback.recommended()`` against ``ahrs`` Madgwick and Mahony and ``vqf`` VQF / offline VQF (6D, defaults).
+* Speed of the closed loop (issue 17): ``mechanize(log, feedback=Feedback.recommended())`` against ``vqf.VQF``
+  (6D, ``updateBatch`` on the same samples, and ``evaluate.standard_filter(log, "VQF")`` with its frame
+  conversions) and against open-loop ``mechanize``, best of 5 in the same run, on each BROAD trial (or on the
+  bundled flight when BROAD is absent); target: ratio to ``vqf.VQF`` ≤ 1.5.
+* When the BROAD trials are present (``../shared/data/broad``, or ``$IMUVIB_SHARED/data/broad``): mean
+  inclination RMSE and run time of ``Feedback.recommended()`` against ``ahrs`` Madgwick and Mahony and ``vqf``
+  VQF / offline VQF (6D, defaults).
 
-Run: ``.venv/bin/python benchmarks/bench_feedback.py [--skip-grid] [--skip-broad]``.
+Run: ``.venv/bin/python benchmarks/bench_feedback.py [--skip-grid] [--skip-broad] [--skip-speed]``.
 """
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -18,7 +24,32 @@ import numpy as np
 from imuvib import attitude as att
 from imuvib import broad, data, evaluate as ev
 
-BROAD = Path(__file__).resolve().parents[2] / "shared" / "data" / "broad"
+from _timing import best_of
+
+BROAD = Path(os.environ.get("IMUVIB_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "data" / "broad"
+
+
+def speed(logs):
+    import vqf
+
+    rec = att.Feedback.recommended()
+    att.mechanize(next(iter(logs.values())), feedback=rec)  # compile (cached on disk afterwards)
+    print("closed-loop speed (best of 5, same run):")
+    ratios = []
+    for name, lg in logs.items():
+        fs = float(lg.attrs["fs"])
+        gs = np.ascontiguousarray(lg[att.GYRO].to_numpy() @ np.diag([1.0, -1.0, -1.0]))
+        as_ = np.ascontiguousarray(lg[att.ACC].to_numpy() @ np.diag([1.0, -1.0, -1.0]))
+        t_fb, _ = best_of(lambda: att.mechanize(lg, feedback=rec), repeat=5)
+        t_open, _ = best_of(lambda: att.mechanize(lg), repeat=5)
+        t_vqf, _ = best_of(lambda: vqf.VQF(1.0 / fs).updateBatch(gs, as_), repeat=5)
+        t_vqf_df, _ = best_of(lambda: ev.standard_filter(lg, "VQF"), repeat=5)
+        ratios.append(t_fb / t_vqf)
+        print(f"  {name:36s} {len(lg):7d} samples: recommended {t_fb:6.3f} s, open loop {t_open:6.3f} s, "
+              f"vqf.VQF.updateBatch {t_vqf:6.3f} s, standard_filter('VQF') {t_vqf_df:6.3f} s   "
+              f"ratio recommended/VQF = {t_fb / t_vqf:4.2f} (to standard_filter {t_fb / t_vqf_df:4.2f})")
+    worst = max(ratios)
+    print(f"  worst ratio to vqf.VQF: {worst:.2f}; target <= 1.5: {'OK' if worst <= 1.5 else 'MISSED'}")
 
 
 def grid(fl, h0):
@@ -41,11 +72,25 @@ def grid(fl, h0):
               f"target < 60 s: {'OK' if t_grid < 60 else 'MISSED'}")
 
 
+def _reference(lg):
+    """Feedback.recommended() through the per-sample Python loop (the reference engine), as a frame."""
+    import pandas as pd
+
+    from imuvib import quaternion as quat
+    from imuvib.attitude import mechanization, prepare
+
+    rec = att.Feedback.recommended()
+    q, _ = mechanization.closed_loop(prepare.prepare(lg, rec.integration), rec, engine="reference")
+    roll, pitch, yaw = quat.to_euler(q)
+    return pd.DataFrame({"roll": roll, "pitch": pitch, "yaw": yaw}, index=lg.index)
+
+
 def broad_scores():
     logs = {k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()}
     methods = {
         "imuvib Feedback.recommended()": lambda lg: att.mechanize(lg, feedback=att.Feedback.recommended()),
         "imuvib thesis loop (k 0.7, Tr 20)": lambda lg: att.mechanize(lg, feedback=att.Feedback(0.7, 20.0)),
+        "imuvib recommended, reference engine": lambda lg: _reference(lg),
         "ahrs Madgwick": lambda lg: ev.standard_filter(lg, "Madgwick"),
         "ahrs Mahony": lambda lg: ev.standard_filter(lg, "Mahony"),
         "vqf VQF": lambda lg: ev.standard_filter(lg, "VQF"),
@@ -63,6 +108,11 @@ def broad_scores():
 
 
 def main(argv):
+    if "--skip-speed" not in argv:
+        if BROAD.is_dir():
+            speed({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
+        else:
+            speed({"flight": data.load("flight")})
     if "--skip-grid" not in argv:
         fl = data.load("flight")
         grid(fl, float(fl["ref_yaw"].iloc[0]))

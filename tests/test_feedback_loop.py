@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from imuvib import attitude as att
-from imuvib.attitude import loop, mechanization, prepare
+from imuvib.attitude import mechanization, prepare
 from imuvib.rotations import wrap_angle
 from imuvib.simulate import kinematics
 
@@ -227,3 +227,27 @@ def test_recovers_from_a_saturated_gyro():
     # to its size before the saturation
     assert err[t > 120].max() <= 1.5 * before
     assert np.all(np.isfinite(err))
+
+
+def test_compiled_rest_bias_equals_the_numpy_one():
+    log = sim_log(90, 100, wobble, bias=(0.3 * DEG, -0.2 * DEG, 0.1 * DEG), noise=0.003)
+    t = log.index.to_numpy()
+    pause = (t > 50) & (t < 55)  # a pause in the motion: the sensor held still for 5 s
+    log.loc[pause, att.GYRO] = log.loc[pause, att.GYRO].to_numpy().mean(axis=0)
+    pre = prepare.prepare(log)
+    np.testing.assert_allclose(mechanization.bias_from_rest(pre, engine="fast"),
+                               mechanization.bias_from_rest(pre, engine="reference"), atol=1e-12)
+
+
+def test_compiled_open_loop_equals_the_numpy_scan():
+    from imuvib import quaternion as quat
+    from imuvib.attitude import fast, openloop
+
+    log = sim_log(60, 100, wobble, noise=0.01)
+    t = log.index.to_numpy()
+    log = log[(t < 30) | (t > 31)]  # with a gap
+    for rule in ("rectangular", "trapezoidal"):
+        pre = prepare.prepare(log, rule)
+        a, b = fast.open_loop_fast(pre, pre.gyro), openloop.open_loop(pre, pre.gyro)
+        d = quat.multiply(a, quat.conjugate(b))
+        assert (2 * np.arcsin(np.clip(np.linalg.norm(d[:, 1:], axis=1), 0, 1))).max() < 1e-9

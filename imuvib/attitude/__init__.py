@@ -12,12 +12,13 @@ The mechanization (:func:`mechanize`)
    :data:`ALIGN_RATE` (at most :data:`ALIGN_MAX` s, at least one sample). Coarse alignment of its mean specific
    force gives roll and pitch; yaw is ``heading0``.
 3. Gyro mechanization: the increment of sample k is ``ω_k Δt_k`` (rectangular rule) or
-   ``(ω_{k−1} + ω_k) Δt_k / 2`` (trapezoidal rule); its rotation-vector quaternion updates the attitude,
-   ``q_k = q_ie,k* ⊗ q_{k−1} ⊗ q(Δθ_k)``, where ``q_ie,k`` turns the N-frame by the Earth rate
-   ``ω_ie^n = Ω (cos L, 0, −sin L)`` over ``Δt_k`` (the measured Earth rate is removed; transport rate is
-   neglected: the vehicle is taken as stationary). Open loop this is evaluated without a Python loop: the
-   N-frame rotations commute, so ``q_k = q(−ω_ie^n (t_k − t_0)) ⊗ q_0 ⊗ Π q(Δθ_j)`` with the product formed by
-   a blocked scan (:func:`imuvib.quaternion.cumulative_product`).
+   ``(ω_{k−1} + ω_k) Δt_k / 2`` (trapezoidal rule; the default unless the feedback names a rule); its
+   rotation-vector quaternion updates the attitude, ``q_k = q_ie,k* ⊗ q_{k−1} ⊗ q(Δθ_k)``, where ``q_ie,k`` turns
+   the N-frame by the Earth rate ``ω_ie^n = Ω (cos L, 0, −sin L)`` over ``Δt_k`` (the measured Earth rate is
+   removed; transport rate is neglected: the vehicle is taken as stationary). The increment over a gap (an interval
+   over :data:`~imuvib.attitude.events.GAP_FACTOR` median periods) is taken as zero. The integration is compiled
+   (:mod:`imuvib.attitude.fast`); :func:`imuvib.attitude.openloop.open_loop` evaluates the same product as a numpy
+   scan: the N-frame rotations commute, so ``q_k = q(−ω_ie^n (t_k − t_0)) ⊗ q_0 ⊗ Π q(Δθ_j)``.
 4. Accelerometer attitude: the initial offset (the part of the mean initial specific force that departs from the
    local normal gravity, along its direction; only when under :data:`OFFSET_MAX` of g) is subtracted, a causal moving average of :data:`ACC_AVERAGE` s is
    applied, and every sample is coarse-aligned.
@@ -40,10 +41,10 @@ from .mechanization import mechanize
 from .prepare import ACC_AVERAGE, FILTER_PAD, OFFSET_MAX
 from .rest import REST_ACC, REST_BIAS_TAU, REST_GYRO, REST_MIN, REST_TAU, rest_mask
 from .scoring import initial_heading, reference_angles, rms_error
-from .tuning import leave_one_out, score_grid, tune_feedback
+from .tuning import leave_one_out, preset_candidates, score_grid, tune_feedback
 
 __all__ = ["EARTH_RATE", "normal_gravity", "earth_rate_ned", "coarse_alignment", "Feedback", "loop_poles", "mechanize",
-           "rms_error", "reference_angles", "initial_heading", "tune_feedback", "score_grid", "leave_one_out", "rest_mask", "adaptive_weight",
+           "rms_error", "reference_angles", "initial_heading", "tune_feedback", "score_grid", "leave_one_out", "preset_candidates", "rest_mask", "adaptive_weight",
            "GYRO", "ACC", "REF", "ANGLES", "LN9", "ALIGN_TAU", "ALIGN_RATE", "ALIGN_MAX", "OFFSET_MAX", "ACC_AVERAGE",
            "FILTER_PAD", "REST_TAU", "REST_GYRO", "REST_ACC", "REST_MIN", "REST_BIAS_TAU", "ADAPT_ACC", "ADAPT_RATE",
            "ADAPT_TAU"]

@@ -1,8 +1,10 @@
-"""The closed loop compiled with numba: the same steps as :func:`imuvib.attitude.loop.run_reference` (see
-:mod:`imuvib.attitude.loop`), on arrays, compiled on first use (and cached on disk).
+"""The closed loop compiled with numba (compiled on first use, cached on disk): the gyro integration, the
+correction, the error filter and the bias in one pass per sample, and the rest-bias estimate in one pass.
 
-numba is used because the loop is sequential by nature: each sample's correction depends on the filtered error of
-the one before it. Its result agrees with the reference engine to rounding (tested to 1e-6 rad).
+It integrates the attitude directly, ``q_k = q(h) ⊗ E ⊗ q_{k−1} ⊗ q(Δθ_k)``, where the reference engine
+(:mod:`imuvib.attitude.loop`) writes it as a correction ``p_k`` of the open-loop attitude ``G_k`` (``q_k = p_k ⊗
+G_k``): the two forms are equal in exact arithmetic, and the tests hold them to 1e-6 rad. numba is used because the
+loop is sequential by nature: each sample's correction depends on the filtered error of the sample before.
 """
 
 from __future__ import annotations
@@ -13,9 +15,8 @@ import numpy as np
 from numba import njit
 
 from .feedback import LN9
-from .loop import LoopInputs
 
-__all__ = ["run_fast"]
+__all__ = ["mechanize_fast", "rest_bias_fast", "open_loop_fast"]
 
 
 @njit(cache=True, inline="always")
@@ -58,105 +59,247 @@ def _level(pw, px, py, pz, C, f0, f1, f2):
             rw * pz + rx * py - ry * px)
 
 
+@njit(cache=True, inline="always")
+def _rotvec_quat(vx, vy, vz):
+    th = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if th < 1e-4:
+        s = 0.5 - th * th / 48.0 + th ** 4 / 3840.0
+    else:
+        s = math.sin(0.5 * th) / th
+    return math.cos(0.5 * th), vx * s, vy * s, vz * s
+
+
+@njit(cache=True, inline="always")
+def _qmul(aw, ax, ay, az, bw, bx, by, bz):
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
 @njit(cache=True)
-def _kernel(dt, uniform, reset, w_ie, cg, fg, acc_ang, wt, gain, a, kb, navigation, p_out, b_out):
-    n = cg.shape[0]
-    R = np.empty((3, 3))
+def _mechanize_kernel(dt, gaps, reset, gyro, facc, acc_ang, q0, w_ie, rectangular, wt, gain, a, kb, navigation,
+                      q_out, euler_out, b_out):
+    n = gyro.shape[0]
     C = np.empty((3, 3))
-    Cq = np.zeros((3, 3))
     h = np.zeros(3)
     x = np.zeros(3)
     b = np.zeros(3)
     xe0 = xe1 = 0.0
-    _earth_turn(w_ie, dt[0], R)
-    alpha = math.exp(-a * dt[0])
-    pw, px, py, pz = 1.0, 0.0, 0.0, 0.0
+    qw, qx, qy, qz = q0[0], q0[1], q0[2], q0[3]
     use_bias = kb > 0.0
+    alpha = math.exp(-a * dt[0])
+    T_last = -1.0
+    ew = ex = ey = ez = 0.0
     for k in range(n):
         if k > 0:
             T = dt[k - 1]
-            if not uniform:
-                _earth_turn(w_ie, T, R)
+            if T != T_last:  # Earth-rate turn of the N-frame over T, and the filter's pole
+                ew, ex, ey, ez = _rotvec_quat(-w_ie[0] * T, -w_ie[1] * T, -w_ie[2] * T)
                 alpha = math.exp(-a * T)
-            # 1. turn with the N-frame
-            px, py, pz = (R[0, 0] * px + R[0, 1] * py + R[0, 2] * pz, R[1, 0] * px + R[1, 1] * py + R[1, 2] * pz,
-                          R[2, 0] * px + R[2, 1] * py + R[2, 2] * pz)
-            # 2. correct by the half rotation vector from the state after sample k-1
+                T_last = T
+            # 1. gyro increment (zero over a gap), 2. Earth turn: q <- E ⊗ q ⊗ q(Δθ)
+            if gaps[k - 1]:
+                dw, dx, dy, dz = 1.0, 0.0, 0.0, 0.0
+            elif rectangular:
+                dw, dx, dy, dz = _rotvec_quat(gyro[k, 0] * T, gyro[k, 1] * T, gyro[k, 2] * T)
+            else:
+                dw, dx, dy, dz = _rotvec_quat(0.5 * (gyro[k - 1, 0] + gyro[k, 0]) * T,
+                                              0.5 * (gyro[k - 1, 1] + gyro[k, 1]) * T,
+                                              0.5 * (gyro[k - 1, 2] + gyro[k, 2]) * T)
+            qw, qx, qy, qz = _qmul(qw, qx, qy, qz, dw, dx, dy, dz)
+            qw, qx, qy, qz = _qmul(ew, ex, ey, ez, qw, qx, qy, qz)
+            # 3. correction from the state after sample k-1 (C still holds C(q_{k-1}))
             c = 0.5 * gain * wt[k - 1] * T
             for i in range(3):
                 h[i] = c * x[i]
                 if use_bias:
-                    h[i] -= 0.5 * T * (Cq[i, 0] * b[0] + Cq[i, 1] * b[1] + Cq[i, 2] * b[2])
-            pw, px, py, pz = (pw - h[0] * px - h[1] * py - h[2] * pz, px + h[0] * pw + h[1] * pz - h[2] * py,
-                              py - h[0] * pz + h[1] * pw + h[2] * px, pz + h[0] * py - h[1] * px + h[2] * pw)
-            s = 1.0 / math.sqrt(pw * pw + px * px + py * py + pz * pz)
-            pw, px, py, pz = pw * s, px * s, py * s, pz * s
-        # 3. attitude C(q_k) = C(p_k) C(G_k), re-levelled after a gap or a saturation
-        _dcm(pw, px, py, pz, C)
+                    h[i] -= 0.5 * T * (C[i, 0] * b[0] + C[i, 1] * b[1] + C[i, 2] * b[2])
+            qw, qx, qy, qz = _qmul(1.0, h[0], h[1], h[2], qw, qx, qy, qz)
+            s = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            qw, qx, qy, qz = qw * s, qx * s, qy * s, qz * s
+        # 4. attitude, re-levelled after a gap or a saturation
+        _dcm(qw, qx, qy, qz, C)
         if reset[k]:
-            pw, px, py, pz = _level(pw, px, py, pz, C, fg[k, 0], fg[k, 1], fg[k, 2])
-            _dcm(pw, px, py, pz, C)
+            qw, qx, qy, qz = _level(qw, qx, qy, qz, C, facc[k, 0], facc[k, 1], facc[k, 2])
+            _dcm(qw, qx, qy, qz, C)
             x[0] = x[1] = x[2] = 0.0
             xe0 = xe1 = 0.0
-        for i in range(3):
-            for j in range(3):
-                Cq[i, j] = C[i, 0] * cg[k, 0, j] + C[i, 1] * cg[k, 1, j] + C[i, 2] * cg[k, 2, j]
-        # 4. error and its (weighted) low-pass
+        # 5. error and its (weighted) low-pass
         c = (1.0 - alpha) * wt[k]
         if navigation:
-            fn0 = C[0, 0] * fg[k, 0] + C[0, 1] * fg[k, 1] + C[0, 2] * fg[k, 2]
-            fn1 = C[1, 0] * fg[k, 0] + C[1, 1] * fg[k, 1] + C[1, 2] * fg[k, 2]
+            fn0 = C[0, 0] * facc[k, 0] + C[0, 1] * facc[k, 1] + C[0, 2] * facc[k, 2]
+            fn1 = C[1, 0] * facc[k, 0] + C[1, 1] * facc[k, 1] + C[1, 2] * facc[k, 2]
             x[0] += c * (-fn1 - x[0])
             x[1] += c * (fn0 - x[1])
             x[2] = 0.0
         else:
-            er = (acc_ang[k, 0] - math.atan2(Cq[2, 1], Cq[2, 2]) + math.pi) % (2 * math.pi) - math.pi
-            ep = acc_ang[k, 1] + math.asin(min(1.0, max(-1.0, Cq[2, 0])))
+            er = (acc_ang[k, 0] - math.atan2(C[2, 1], C[2, 2]) + math.pi) % (2 * math.pi) - math.pi
+            ep = acc_ang[k, 1] + math.asin(min(1.0, max(-1.0, C[2, 0])))
             xe0 += c * (er - xe0)
             xe1 += c * (ep - xe1)
-            hn = math.sqrt(Cq[0, 0] * Cq[0, 0] + Cq[1, 0] * Cq[1, 0])
+            hn = math.sqrt(C[0, 0] * C[0, 0] + C[1, 0] * C[1, 0])
             if hn < 1e-12:
                 hn = 1.0
-            x[0] = xe0 * Cq[0, 0] - xe1 * Cq[1, 0] / hn
-            x[1] = xe0 * Cq[1, 0] + xe1 * Cq[0, 0] / hn
-            x[2] = xe0 * Cq[2, 0]
-        # 5. integral bias
-        if use_bias:
-            if k > 0:
-                kt = kb * dt[k - 1]
-                b0 = b[0] - kt * (Cq[0, 0] * x[0] + Cq[1, 0] * x[1] + Cq[2, 0] * x[2])
-                b1 = b[1] - kt * (Cq[0, 1] * x[0] + Cq[1, 1] * x[1] + Cq[2, 1] * x[2])
-                b2 = b[2] - kt * (Cq[0, 2] * x[0] + Cq[1, 2] * x[1] + Cq[2, 2] * x[2])
-                b[0], b[1], b[2] = b0, b1, b2
-            b_out[k, 0], b_out[k, 1], b_out[k, 2] = b[0], b[1], b[2]
-        p_out[k, 0], p_out[k, 1], p_out[k, 2], p_out[k, 3] = pw, px, py, pz
+            x[0] = xe0 * C[0, 0] - xe1 * C[1, 0] / hn
+            x[1] = xe0 * C[1, 0] + xe1 * C[0, 0] / hn
+            x[2] = xe0 * C[2, 0]
+        # 6. integral bias
+        if use_bias and k > 0:
+            kt = kb * dt[k - 1]
+            b0 = b[0] - kt * (C[0, 0] * x[0] + C[1, 0] * x[1] + C[2, 0] * x[2])
+            b1 = b[1] - kt * (C[0, 1] * x[0] + C[1, 1] * x[1] + C[2, 1] * x[2])
+            b2 = b[2] - kt * (C[0, 2] * x[0] + C[1, 2] * x[1] + C[2, 2] * x[2])
+            b[0], b[1], b[2] = b0, b1, b2
+        b_out[k, 0], b_out[k, 1], b_out[k, 2] = b[0], b[1], b[2]
+        q_out[k, 0], q_out[k, 1], q_out[k, 2], q_out[k, 3] = qw, qx, qy, qz
+        euler_out[k, 0] = math.atan2(C[2, 1], C[2, 2])
+        euler_out[k, 1] = -math.asin(min(1.0, max(-1.0, C[2, 0])))
+        euler_out[k, 2] = math.atan2(C[1, 0], C[0, 0])
 
 
-def run_fast(inp: LoopInputs, gain: float, rise_time: float, bias_gain: float, navigation: bool,
-             weight: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-    """The closed loop for one parameter set, compiled (same arguments and result as
-    :func:`imuvib.attitude.loop.run_reference`).
+@njit(cache=True)
+def _rest_kernel(gyro, acc, fs, tau, th_gyro, th_acc, n_min, bias_tau, init, offset, out):
+    # rest detection (rest.rest_mask) and the bias tracked during rest (rest.rest_bias) in one pass
+    n = gyro.shape[0]
+    al = math.exp(-1.0 / (fs * tau))
+    ab = math.exp(-1.0 / (fs * bias_tau))
+    lg = gyro[0].copy()
+    la = acc[0].copy()
+    b = init.copy()
+    run = 0
+    for k in range(n):
+        dg = 0.0
+        da = 0.0
+        big = False
+        for j in range(3):
+            lg[j] = al * lg[j] + (1.0 - al) * gyro[k, j]
+            la[j] = al * la[j] + (1.0 - al) * acc[k, j]
+            dg += (gyro[k, j] - lg[j]) ** 2
+            da += (acc[k, j] - la[j]) ** 2
+            if abs(lg[j]) >= th_gyro:
+                big = True
+        if math.sqrt(dg) < th_gyro and math.sqrt(da) < th_acc and not big:
+            run += 1
+        else:
+            run = 0
+        if run >= n_min:
+            for j in range(3):
+                b[j] = ab * b[j] + (1.0 - ab) * (gyro[k, j] - offset[j])
+        for j in range(3):
+            out[k, j] = b[j]
+
+
+def rest_bias_fast(gyro: np.ndarray, acc: np.ndarray, fs: float, init, offset) -> np.ndarray:
+    """:func:`imuvib.attitude.rest.rest_bias` of :func:`imuvib.attitude.rest.rest_mask`, compiled, in one pass.
 
     Parameters
     ----------
-    inp : LoopInputs
-        See :func:`imuvib.attitude.loop.loop_inputs`.
-    gain, rise_time, bias_gain : float
-        ``k`` [1/s], ``T_r`` [s], ``k_b`` [1/s²].
-    navigation : bool
-        Error formed in the N-frame (else the thesis's Euler-angle error).
-    weight : ndarray, shape (N,)
-        Adaptive weight per sample.
+    gyro : ndarray, shape (N, 3)
+        Angular rate for the rest detection [rad/s].
+    acc : ndarray, shape (N, 3)
+        Specific force [m/s²].
+    fs : float
+        Sample rate [Hz].
+    init : array_like, shape (3,)
+        Bias before the first rest [rad/s].
+    offset : array_like, shape (3,)
+        Subtracted from ``gyro`` before the tracking (the Earth rate) [rad/s].
 
     Returns
     -------
-    p : ndarray, shape (N, 4)
-    b : ndarray, shape (N, 3) or None
+    ndarray, shape (N, 3)
+        The bias of ``gyro − offset`` in use at each sample [rad/s].
     """
-    n = len(inp.cg)
-    p = np.empty((n, 4))
+    from .rest import REST_ACC, REST_BIAS_TAU, REST_GYRO, REST_MIN, REST_TAU
+
+    out = np.empty_like(gyro)
+    _rest_kernel(np.ascontiguousarray(gyro, float), np.ascontiguousarray(acc, float), float(fs), REST_TAU, REST_GYRO,
+                 REST_ACC, max(1, int(round(REST_MIN * fs))), REST_BIAS_TAU, np.asarray(init, float),
+                 np.asarray(offset, float), out)
+    return out
+
+
+def mechanize_fast(pre, gyro: np.ndarray, feedback, weight: np.ndarray, reset: np.ndarray, gaps: np.ndarray):
+    """The closed-loop mechanization integrated directly in one compiled pass: ``q_k = q(h) ⊗ E ⊗ q_{k−1} ⊗
+    q(Δθ_k)`` (E the Earth-rate turn, h the correction of :mod:`imuvib.attitude.loop`), equal to the reference's
+    ``p_k ⊗ G_k`` up to rounding.
+
+    Parameters
+    ----------
+    pre : Prepared
+        The prepared log.
+    gyro : ndarray, shape (N, 3)
+        Angular rate to integrate (rest bias removed) [rad/s].
+    feedback : Feedback
+        The loop.
+    weight : ndarray, shape (N,)
+        Adaptive weight.
+    reset, gaps : ndarray of bool, shapes (N,) and (N−1,)
+        Re-levelling samples and gap intervals (:mod:`imuvib.attitude.events`).
+
+    Returns
+    -------
+    q : ndarray, shape (N, 4)
+    euler : ndarray, shape (N, 3)
+        Roll, pitch, yaw [rad].
+    b : ndarray, shape (N, 3)
+        Integral bias [rad/s] (zeros without an integral gain).
+    """
+    n = len(gyro)
+    q = np.empty((n, 4))
+    euler = np.empty((n, 3))
     b = np.empty((n, 3))
-    _kernel(inp.dt, inp.uniform, inp.reset, inp.w_ie, inp.cg, inp.fg, inp.acc_angles,
-            np.ascontiguousarray(weight, dtype=float), float(gain), LN9 / float(rise_time), float(bias_gain),
-            bool(navigation), p, b)
-    return p, (b if bias_gain > 0 else None)
+    _mechanize_kernel(np.ascontiguousarray(pre.dt, float), gaps, reset, np.ascontiguousarray(gyro, float),
+                      np.ascontiguousarray(pre.acc / pre.g), np.ascontiguousarray(pre.acc_angles, float),
+                      np.asarray(pre.q0, float), np.asarray(pre.w_ie, float), pre.integration == "rectangular",
+                      np.ascontiguousarray(weight, float), feedback.gain, LN9 / feedback.rise_time,
+                      feedback.bias_gain, feedback.error == "navigation", q, euler, b)
+    return q, euler, b
+
+
+@njit(cache=True)
+def _open_loop_kernel(dt, gaps, gyro, q0, w_ie, rectangular, q_out):
+    n = gyro.shape[0]
+    qw, qx, qy, qz = q0[0], q0[1], q0[2], q0[3]
+    q_out[0, 0], q_out[0, 1], q_out[0, 2], q_out[0, 3] = qw, qx, qy, qz
+    T_last = -1.0
+    ew = ex = ey = ez = 0.0
+    for k in range(1, n):
+        T = dt[k - 1]
+        if T != T_last:
+            ew, ex, ey, ez = _rotvec_quat(-w_ie[0] * T, -w_ie[1] * T, -w_ie[2] * T)
+            T_last = T
+        if not gaps[k - 1]:
+            if rectangular:
+                dw, dx, dy, dz = _rotvec_quat(gyro[k, 0] * T, gyro[k, 1] * T, gyro[k, 2] * T)
+            else:
+                dw, dx, dy, dz = _rotvec_quat(0.5 * (gyro[k - 1, 0] + gyro[k, 0]) * T,
+                                              0.5 * (gyro[k - 1, 1] + gyro[k, 1]) * T,
+                                              0.5 * (gyro[k - 1, 2] + gyro[k, 2]) * T)
+            qw, qx, qy, qz = _qmul(qw, qx, qy, qz, dw, dx, dy, dz)
+        qw, qx, qy, qz = _qmul(ew, ex, ey, ez, qw, qx, qy, qz)
+        s = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        qw, qx, qy, qz = qw * s, qx * s, qy * s, qz * s
+        q_out[k, 0], q_out[k, 1], q_out[k, 2], q_out[k, 3] = qw, qx, qy, qz
+
+
+def open_loop_fast(pre, gyro: np.ndarray) -> np.ndarray:
+    """Open-loop attitude ``(N, 4)`` integrated sample by sample, compiled: ``q_k = E ⊗ q_{k−1} ⊗ q(Δθ_k)``, the
+    same as :func:`imuvib.attitude.openloop.open_loop` (a blocked scan) up to rounding.
+
+    Parameters
+    ----------
+    pre : Prepared
+        The prepared log.
+    gyro : ndarray, shape (N, 3)
+        Angular rate [rad/s].
+
+    Returns
+    -------
+    ndarray, shape (N, 4)
+    """
+    from .events import gap_mask
+
+    q = np.empty((len(gyro), 4))
+    _open_loop_kernel(np.ascontiguousarray(pre.dt, float), gap_mask(pre.dt), np.ascontiguousarray(gyro, float),
+                      np.asarray(pre.q0, float), np.asarray(pre.w_ie, float), pre.integration == "rectangular", q)
+    return q

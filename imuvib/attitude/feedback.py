@@ -131,16 +131,19 @@ class Feedback:
     def recommended(cls) -> "Feedback":
         """The preset the book recommends for general use (fixed; never tuned on the log at hand).
 
-        Error formed in the N-frame from the un-normalised specific force, gyro bias from rest detection, no
-        adaptive gain and no integral term, ``k = 0.5 /s`` with ``T_r = 5 s`` (``a = 0.44 /s``, ζ ≈ 0.47, natural
-        frequency ``√(a k)`` ≈ 0.47 rad/s ≈ 0.075 Hz). Chosen while the book was written, from a coarse search
-        (k ∈ 0.3…1 /s, ζ ∈ 0.4…0.7) scored on the four BROAD trials (real motion with optical ground truth; mean
-        inclination RMSE ≈ 0.71° there, against 0.57° for VQF, on 2026-12-11); chapter 5 scores the preset afresh on
-        every build, on the bundled logs and on BROAD when it is present. Long, sustained accelerations that do
-        not average out within a few loop periods (coordinated turns of the bundled flight) still bias it: see
-        chapter 5 for a slower setting for that case.
+        Error formed in the N-frame from the un-normalised specific force, gyro bias from rest detection, the
+        rectangular increment rule, no adaptive gain and no integral term, ``k = 1.0 /s`` with ``T_r = 12 s``
+        (``a = 0.18 /s``, ζ ≈ 0.21, natural frequency ``√(a k)`` ≈ 0.43 rad/s ≈ 0.068 Hz).
+
+        How it was chosen: the grid :func:`imuvib.attitude.tuning.preset_candidates` (72 loops: both increment
+        rules, k 0.3…2 /s, T_r 3…30 s) was scored on the four BROAD trials (Laidig et al. 2021; real motion with
+        optical ground truth; inclination RMSE) and this is the loop with the lowest mean (0.553°, against 0.573°
+        for VQF, on 2026-12-17). That mean is in-sample; chapter 5 reports the honest figure, the leave-one-out
+        score (each trial scored with the loop chosen on the other three, :func:`imuvib.attitude.leave_one_out`),
+        and scores the preset afresh on every build. Long, sustained accelerations that do not average out within
+        a few loop periods (coordinated turns of the bundled flight) still bias it: see chapter 5.
         """
-        return cls(gain=0.5, rise_time=5.0, error="navigation", rest_bias=True)
+        return cls(gain=1.0, rise_time=12.0, error="navigation", rest_bias=True, integration="rectangular")
 
 
 def loop_poles(gain: float, rise_time: float, fs: float, *, bias_gain: float = 0.0) -> np.ndarray:

@@ -9,6 +9,7 @@ from .. import quaternion as quat
 from .adaptive import gain_weight
 from .feedback import Feedback
 from .loop import loop_inputs, run_reference
+from .events import gap_mask, reset_mask
 from .openloop import open_loop
 from .prepare import Prepared, prepare
 from .rest import REST_MIN, rest_bias, rest_mask
@@ -19,7 +20,14 @@ __all__ = ["mechanize", "bias_from_rest", "closed_loop", "ENGINES"]
 ENGINES = ("fast", "reference")
 
 
-def bias_from_rest(pre: Prepared) -> np.ndarray:
+def _rest_start(pre: Prepared):
+    """The Earth rate seen at the initial attitude, and the bias estimate before the first rest [rad/s]."""
+    w_ie_b = quat.to_dcm(pre.q0).T @ pre.w_ie
+    init = pre.gyro[: pre.n_align].mean(axis=0) - w_ie_b if pre.n_align >= REST_MIN * pre.fs else np.zeros(3)
+    return w_ie_b, init
+
+
+def bias_from_rest(pre: Prepared, *, engine: str = "reference") -> np.ndarray:
     """Gyro bias [rad/s] per sample from rest detection (``Feedback(rest_bias=True)``).
 
     Starts from the mean over the initial rest minus the Earth rate seen at the initial attitude (when that rest
@@ -30,14 +38,20 @@ def bias_from_rest(pre: Prepared) -> np.ndarray:
     ----------
     pre : Prepared
         The prepared log.
+    engine : {"reference", "fast"}
+        numpy (:func:`~imuvib.attitude.rest_mask`, :func:`~imuvib.attitude.rest.rest_bias`) or the same in one
+        compiled pass (:func:`imuvib.attitude.fast.rest_bias_fast`).
 
     Returns
     -------
     ndarray, shape (N, 3)
     """
+    w_ie_b, init = _rest_start(pre)
+    if engine == "fast":
+        from .fast import rest_bias_fast
+
+        return rest_bias_fast(pre.gyro, pre.acc, pre.fs, init, w_ie_b)
     rest = rest_mask(pre.gyro, pre.acc, pre.fs)
-    w_ie_b = quat.to_dcm(pre.q0).T @ pre.w_ie  # Earth rate seen at the initial attitude
-    init = pre.gyro[: pre.n_align].mean(axis=0) - w_ie_b if pre.n_align >= REST_MIN * pre.fs else np.zeros(3)
     return rest_bias(pre.gyro - w_ie_b, rest, pre.fs, init)
 
 
@@ -51,8 +65,9 @@ def closed_loop(pre: Prepared, feedback: Feedback, *, engine: str = "fast"):
     feedback : Feedback
         The loop.
     engine : {"fast", "reference"}
-        The compiled engine (:mod:`imuvib.attitude.fast`) or the per-sample Python one
-        (:func:`imuvib.attitude.loop.run_reference`).
+        The compiled engine (:func:`imuvib.attitude.fast.mechanize_fast`, with the compiled rest bias) or the
+        per-sample Python one (:func:`imuvib.attitude.loop.run_reference` on the open-loop attitude, with the numpy
+        rest bias).
 
     Returns
     -------
@@ -66,24 +81,42 @@ def closed_loop(pre: Prepared, feedback: Feedback, *, engine: str = "fast"):
     ValueError
         For an unknown engine.
     """
+    q, bias, _ = _closed_loop(pre, feedback, engine)
+    return q, bias
+
+
+def _open(pre: Prepared, gyro: np.ndarray, engine: str) -> np.ndarray:
+    """Open-loop attitude by the compiled integration or the numpy scan."""
+    if engine == "fast":
+        from .fast import open_loop_fast
+
+        return open_loop_fast(pre, gyro)
+    return open_loop(pre, gyro)
+
+
+def _closed_loop(pre: Prepared, feedback: Feedback, engine: str):
+    """:func:`closed_loop`, and the Euler angles ``(N, 3)`` [rad] (compiled engine) or None."""
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
     gyro = pre.gyro
     bias = np.zeros_like(gyro)
     if feedback.rest_bias:
-        bias = bias_from_rest(pre)
+        bias = bias_from_rest(pre, engine=engine)
         gyro = gyro - bias
-    G = open_loop(pre, gyro)
-    weight = gain_weight(pre) if feedback.adaptive else np.ones(len(G))
+    weight = gain_weight(pre) if feedback.adaptive else np.ones(len(gyro))
+    if feedback.bias_gain == 0 and (feedback.gain == 0 or not weight.any()):
+        return _open(pre, gyro, engine), bias, None  # a loop that never corrects is the open loop, exactly
     if engine == "fast":
-        from .fast import run_fast as run
-    else:
-        run = run_reference
-    p, b_loop = run(loop_inputs(pre, G), feedback.gain, feedback.rise_time, feedback.bias_gain,
-                    feedback.error == "navigation", weight)
+        from .fast import mechanize_fast
+
+        q, euler, b_loop = mechanize_fast(pre, gyro, feedback, weight, reset_mask(pre.dt, pre.gyro), gap_mask(pre.dt))
+        return q, bias + b_loop, euler
+    G = open_loop(pre, gyro)
+    p, b_loop = run_reference(loop_inputs(pre, G), feedback.gain, feedback.rise_time, feedback.bias_gain,
+                              feedback.error == "navigation", weight)
     if b_loop is not None:
         bias = bias + b_loop
-    return quat.multiply(p, G), bias
+    return quat.multiply(p, G), bias, None
 
 
 def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42, height_m=0.0, heading0=0.0,
@@ -105,7 +138,8 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
     gyro_filter, acc_filter : object with ``apply(x, axis=0)``, optional
         Filters applied to the gyro and accelerometer signals (e.g. from :func:`imuvib.filters.thesis_filters`).
     feedback : Feedback, optional
-        Drift-correction loop; ``None`` is open loop (and is evaluated without a per-sample loop).
+        Drift-correction loop; ``None`` is open loop (integrated by :func:`imuvib.attitude.fast.open_loop_fast`;
+        :func:`imuvib.attitude.openloop.open_loop` is the same as a numpy scan).
     calibration : dict, optional
         ``{"gyro": M_g, "acc": M_a}`` 3×3 misalignment/scale matrices (and optional ``"gyro_bias"``, ``"acc_bias"``
         3-vectors): ``x ← M (x − b)``.
@@ -128,14 +162,15 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
         integration = (feedback.integration if feedback is not None else None) or "trapezoidal"
     pre = prepare(log, integration, latitude_deg, height_m, heading0, gyro_filter, acc_filter, calibration)
     if feedback is None:
-        q, bias = open_loop(pre, pre.gyro), None
+        q, bias, euler = _open(pre, pre.gyro, "fast"), None, None
     else:
-        q, bias = closed_loop(pre, feedback)
-    roll, pitch, yaw = quat.to_euler(q)
-    out = pd.DataFrame({"roll": roll, "pitch": pitch, "yaw": yaw, "acc_roll": pre.acc_angles[:, 0],
-                        "acc_pitch": pre.acc_angles[:, 1]}, index=log.index.copy())
+        q, bias, euler = _closed_loop(pre, feedback, "fast")
+    roll, pitch, yaw = quat.to_euler(q) if euler is None else euler.T
+    cols = {"roll": roll, "pitch": pitch, "yaw": yaw, "acc_roll": pre.acc_angles[:, 0],
+            "acc_pitch": pre.acc_angles[:, 1]}
     if bias is not None:
-        out[["bias_x", "bias_y", "bias_z"]] = bias
+        cols.update(bias_x=bias[:, 0], bias_y=bias[:, 1], bias_z=bias[:, 2])
+    out = pd.DataFrame(cols, index=log.index.copy())
     out.attrs.update(fs=pre.fs, integration=integration, feedback=feedback,
                      alignment=dict(roll=pre.extra["roll0"], pitch=pre.extra["pitch0"], yaw=pre.extra["yaw0"],
                                     samples=pre.n_align))

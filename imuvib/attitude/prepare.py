@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from .. import quaternion as quat
-from ..conventions import ACC, ANGLES, GYRO, REF
+from ..conventions import ACC, GYRO
 from ..earth import earth_rate_ned, normal_gravity
 from .alignment import align_window, coarse_alignment
 from .lowpass import moving_average
@@ -64,7 +64,7 @@ def log_arrays(log) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise ValueError(f"log time index must be strictly increasing (row {i}, t={t[i]!r})")
     out = []
     for cols in (GYRO, ACC):
-        x = log[cols].to_numpy(dtype=float)
+        x = np.column_stack([log[c].to_numpy(dtype=float) for c in cols])  # (faster than log[cols])
         bad = ~np.isfinite(x)
         if bad.any():
             i, j = np.argwhere(bad)[0]

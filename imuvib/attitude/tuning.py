@@ -5,17 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .. import quaternion as quat
 from ..rotations import wrap_angle
 from .adaptive import gain_weight
 from .feedback import Feedback
-from .loop import loop_inputs
+from .events import gap_mask, reset_mask
 from .mechanization import bias_from_rest
-from .openloop import open_loop
 from .prepare import prepare
 from .scoring import reference_angles
 
-__all__ = ["tune_feedback", "score_grid", "leave_one_out"]
+__all__ = ["tune_feedback", "score_grid", "leave_one_out", "PRESET_GAINS", "PRESET_RISE_TIMES", "preset_candidates"]
+
+#: The grid :meth:`~imuvib.attitude.Feedback.recommended` was chosen from: gains [1/s] and rise times [s] (each with
+#: both increment rules, the N-frame error and the rest bias).
+PRESET_GAINS = (0.3, 0.5, 0.7, 1.0, 1.5, 2.0)
+PRESET_RISE_TIMES = (3.0, 5.0, 8.0, 12.0, 20.0, 30.0)
 
 
 def tune_feedback(log, *, gains, rise_times, angles=("roll", "pitch"), reference="auto", bias_gain=0.0,
@@ -24,8 +27,8 @@ def tune_feedback(log, *, gains, rise_times, angles=("roll", "pitch"), reference
                   calibration=None, batch=400) -> pd.DataFrame:
     """RMS attitude error of the closed loop over a grid of gains × rise times, and the best pair.
 
-    The log is prepared, rest-debiased and mechanized open loop once; the compiled loop
-    (:func:`imuvib.attitude.fast.run_fast`) then runs once per grid point. The result equals
+    The log is prepared and rest-debiased once; the compiled loop (:func:`imuvib.attitude.fast.mechanize_fast`)
+    then runs once per grid point. The result equals
     :func:`~imuvib.attitude.mechanize` with ``Feedback(gain, rise_time, ...)`` scored by
     :func:`~imuvib.attitude.rms_error` against :func:`~imuvib.attitude.reference_angles`.
 
@@ -57,7 +60,7 @@ def tune_feedback(log, *, gains, rise_times, angles=("roll", "pitch"), reference
     ValueError
         For bad parameters, a bad log, or no finite reference sample.
     """
-    from .fast import run_fast
+    from .fast import mechanize_fast
 
     gains = np.atleast_1d(np.asarray(gains, float))
     rise_times = np.atleast_1d(np.asarray(rise_times, float))
@@ -68,14 +71,14 @@ def tune_feedback(log, *, gains, rise_times, angles=("roll", "pitch"), reference
     grid = [Feedback(float(g), float(r), bias_gain=bias_gain, adaptive=adaptive, error=error, rest_bias=rest_bias)
             for g in gains for r in rise_times]  # validates every point
     pre = prepare(log, integration, latitude_deg, height_m, heading0, gyro_filter, acc_filter, calibration)
-    G = open_loop(pre, pre.gyro - bias_from_rest(pre) if rest_bias else pre.gyro)
+    gyro = pre.gyro - bias_from_rest(pre, engine="fast") if rest_bias else pre.gyro
     ref = _reference(log, pre, reference)
-    inp = loop_inputs(pre, G)
-    weight = gain_weight(pre) if adaptive else np.ones(len(G))
+    weight = gain_weight(pre) if adaptive else np.ones(len(gyro))
+    reset, gaps = reset_mask(pre.dt, pre.gyro), gap_mask(pre.dt)
     rows = []
     for fb in grid:
-        p, _ = run_fast(inp, fb.gain, fb.rise_time, fb.bias_gain, error == "navigation", weight)
-        rows.append(_squared_errors(quat.multiply(p, G), ref))
+        _, euler, _ = mechanize_fast(pre, gyro, fb, weight, reset, gaps)
+        rows.append(_squared_errors(euler[:, :2], ref))
     sq = np.array([r[0] for r in rows])  # (points, 2)
     cnt = rows[0][1]
     if np.any(cnt == 0):
@@ -98,13 +101,31 @@ def _reference(log, pre, reference) -> np.ndarray:
     return reference_angles(log, fake, reference)[["roll", "pitch"]].to_numpy()
 
 
-def _squared_errors(q: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _squared_errors(est: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sums of squared wrapped roll and pitch errors and their sample counts (NaN reference samples skipped)."""
-    c = quat.to_dcm(q)
-    est = np.column_stack([np.arctan2(c[:, 2, 1], c[:, 2, 2]), -np.arcsin(np.clip(c[:, 2, 0], -1.0, 1.0))])
     d = wrap_angle(est - ref)
     ok = np.isfinite(d)
     return np.where(ok, d, 0.0).__pow__(2).sum(0), ok.sum(0).astype(float)
+
+
+def preset_candidates(gains=PRESET_GAINS, rise_times=PRESET_RISE_TIMES,
+                      integrations=("rectangular", "trapezoidal")) -> dict:
+    """The candidate loops of the preset search, by name (``"rectangular, k 1, T_r 12"``).
+
+    Parameters
+    ----------
+    gains, rise_times : sequence of float
+        ``k`` [1/s] and ``T_r`` [s].
+    integrations : sequence of str
+        Increment rules.
+
+    Returns
+    -------
+    dict
+        Name → :class:`~imuvib.attitude.Feedback` (N-frame error, rest bias).
+    """
+    return {f"{rule}, k {g:g}, T_r {r:g}": Feedback(g, r, error="navigation", rest_bias=True, integration=rule)
+            for rule in integrations for g in gains for r in rise_times}
 
 
 def score_grid(logs: dict, candidates: dict, score) -> pd.DataFrame:
