@@ -125,7 +125,6 @@ SHAPE_PENDING = {
     "02_vibration_spectra.ipynb",
     "03_filter_design.ipynb",
     "04_filter_performance.ipynb",
-    "05_feedback_tuning.ipynb",
     "06_acquisition.ipynb",
 }
 

@@ -1,0 +1,785 @@
+"""Chapter 05 (drift-correction feedback): the tables, figures and the facts its prose cites.
+
+Every function takes logs or results and returns numbers, tables or the sentences built from them, so that the
+notebook is calls, figures, tables and prose. Angles in the returned tables are in degrees where the column says
+``[°]``; everything else is SI.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import signal
+
+from .. import attitude as att
+from .. import broad, filters
+from .. import evaluate as ev
+from .. import plots as ip
+from ..conventions import ACC, GYRO, RAD2DEG
+from ..rotations import wrap_angle
+
+__all__ = [
+    "THESIS_LOOP", "THESIS_T44", "broad_folder", "load_broad", "filter_step", "plot_filter_step", "table_4_4",
+    "table_4_4_facts", "turns", "turn_facts", "poles_table", "unstable_gain", "plot_step_responses",
+    "plot_tuning_map", "flight_maps", "map_facts", "variant_loops", "variants_table", "variant_facts",
+    "adaptive_table", "adaptive_facts", "plot_adaptive", "rest_facts", "integration_table", "integration_facts",
+    "preset_loo", "loo_facts", "steps_table", "steps_facts", "standard_methods", "comparison_table",
+    "comparison_facts", "one_log_runs", "one_log_table", "one_log_facts", "one_log_map", "one_log_map_facts",
+    "plot_block_diagram", "NO_BROAD", "signed_change", "short_trial", "glue_all", "first_span", "span_facts",
+    "constants_facts", "broad_preset_section", "map_display",
+]
+
+#: The thesis's loop: k = 0.7 /s, T_r = 20 s (Table 4.4's header), Euler-angle error, trapezoidal rule.
+THESIS_LOOP = att.Feedback(0.7, 20.0)
+#: Table 4.4 of the thesis: (roll, pitch without feedback, roll, pitch with feedback and filtering) [°].
+THESIS_T44 = {"RC model, shorter": (1.436, 1.180, 1.016, 0.327), "RC model, longer": (1.436, 1.180, 0.385, 0.288),
+              "flight": (99.123, 31.391, 1.562, 1.034)}
+#: What the prose says where the BROAD data are absent.
+NO_BROAD = "not available (BROAD data absent)"
+
+
+# ------------------------------------------------------------------------------------------------ data
+
+
+def broad_folder(path) -> Path:
+    """The BROAD folder: ``path`` when it exists, else ``$IMUVIB_SHARED/data/broad`` when that is set.
+
+    Parameters
+    ----------
+    path : str or Path
+        The notebook's parameter.
+
+    Returns
+    -------
+    Path
+    """
+    p = Path(path)
+    if not p.is_dir() and os.environ.get("IMUVIB_SHARED"):
+        p = Path(os.environ["IMUVIB_SHARED"]) / "data" / "broad"
+    return p
+
+
+def load_broad(path) -> dict:
+    """The BROAD trials (name → log, :func:`imuvib.broad.load_trial`) in :func:`broad_folder`, empty if absent."""
+    return {name: broad.load_trial(p) for name, p in broad.trials(broad_folder(path)).items()}
+
+
+def _deg(x):
+    return float(x) * RAD2DEG
+
+
+# ------------------------------------------------------------------------------------------------ the loop
+
+
+def filter_step(feedback: att.Feedback, fs: float) -> dict:
+    """Unit-step response of the discretised error filter over four rise times.
+
+    Returns
+    -------
+    dict
+        ``t`` [s], ``y`` [1], ``t10``, ``t90`` [s] (10 % and 90 % crossings) and ``rise`` = ``t90 − t10`` [s].
+    """
+    b, a = feedback.discrete(fs)
+    n = int(4 * feedback.rise_time * fs)
+    t = np.arange(n) / fs
+    y = signal.lfilter(b, a, np.ones(n))
+    t10, t90 = float(np.interp(0.1, y, t)), float(np.interp(0.9, y, t))
+    return dict(t=t, y=y, t10=t10, t90=t90, rise=t90 - t10)
+
+
+def plot_filter_step(ax, feedback: att.Feedback, fs: float) -> dict:
+    """Draw :func:`filter_step` with its 10–90 % band; returns the facts the prose cites."""
+    r = filter_step(feedback, fs)
+    ax.plot(r["t"], r["y"], color=ip.COLORS["estimate"], label="x_k for a unit step of e")
+    for v in (0.1, 0.9):
+        ax.axhline(v, color=ip.COLORS["limit"], ls="--", lw=0.8)
+    ax.axvspan(r["t10"], r["t90"], color="0.9", label=f"10–90 %: {r['rise']:.2f} s")
+    ip.label(ax, "time [s]", "filter output [1]", legend=True)
+    return dict(tr_measured=r["rise"], a_thesis=feedback.a, zeta_20=feedback.damping,
+                zeta_12=att.Feedback(0.7, 12.0).damping, fl_fs=fs)
+
+
+def plot_block_diagram(ax) -> None:
+    """The drift-correction loop as a block diagram (after the thesis's Fig. 4.28), drawn with matplotlib."""
+    from matplotlib.patches import FancyBboxPatch
+
+    ax.set_axis_off()
+    ax.set_xlim(0, 10)
+    ax.set_ylim(0, 4.2)
+    boxes = {"acc": (0.2, 2.9, "accelerometers\n→ tilt (roll, pitch)"), "sum": (3.0, 2.9, "Σ\nerror e"),
+             "lp": (4.7, 2.9, "low-pass\na / (s + a)\na = ln 9 / T_r"), "k": (6.9, 2.9, "gain k"),
+             "gyro": (0.2, 0.5, "gyroscopes ω"), "int": (3.8, 0.5, "Σ → integration\n(quaternion update)"),
+             "out": (7.6, 0.5, "attitude\nroll, pitch, yaw")}
+    w, h = 1.9, 0.95
+    for x, y, text in boxes.values():
+        ax.add_patch(FancyBboxPatch((x, y), w, h, boxstyle="round,pad=0.05", fc="0.95", ec="0.2"))
+        ax.text(x + w / 2, y + h / 2, text, ha="center", va="center", fontsize=8)
+
+    def arrow(x0, y0, x1, y1, text=None, dx=0.0, dy=0.12):
+        ax.annotate("", xy=(x1, y1), xytext=(x0, y0), arrowprops=dict(arrowstyle="->", lw=1.1))
+        if text:
+            ax.text((x0 + x1) / 2 + dx, (y0 + y1) / 2 + dy, text, ha="center", fontsize=7)
+
+    arrow(2.1, 3.37, 3.0, 3.37, "+")
+    arrow(4.9, 3.37, 4.7, 3.37)
+    arrow(6.6, 3.37, 6.9, 3.37, "x")
+    arrow(8.8, 3.37, 9.5, 3.37)
+    ax.plot([9.5, 9.5, 4.75], [3.37, 2.2, 2.2], color="k", lw=1.1)
+    arrow(4.75, 2.2, 4.75, 1.45, "correction k·x [rad/s]", dx=1.3, dy=0.0)
+    arrow(2.1, 0.97, 3.8, 0.97)
+    arrow(5.7, 0.97, 7.6, 0.97)
+    ax.plot([8.55, 8.55, 1.9, 1.9], [1.45, 2.0, 2.0, 2.0], color="k", lw=1.1)
+    ax.plot([1.9, 3.95], [2.0, 2.0], color="k", lw=1.1)
+    arrow(3.95, 2.0, 3.95, 2.9, "− gyro tilt", dx=0.55, dy=0.0)
+
+
+# ------------------------------------------------------------------------------------------------ Table 4.4
+
+
+def table_4_4(logs: dict, feedback: att.Feedback = THESIS_LOOP, heading: float = 0.0):
+    """Table 4.4: roll/pitch RMS without feedback and with the loop plus the thesis's filtering, beside the thesis.
+
+    Parameters
+    ----------
+    logs : dict
+        ``"RC model, shorter"``, ``"RC model, longer"``, ``"flight"`` → log.
+    feedback : Feedback
+        The loop (the thesis's by default).
+    heading : float
+        Initial yaw of the flight [rad].
+
+    Returns
+    -------
+    table : DataFrame
+        Indexed by ``(data set, angle)``, [°].
+    runs : dict
+        Data set → ``(open loop, closed loop, reference)`` frames.
+    """
+    rows, runs = [], {}
+    for label, log in logs.items():
+        kw = dict(heading0=heading) if label == "flight" else {}
+        gf, af = filters.thesis_recommended(log.attrs["fs"])
+        open_ = att.mechanize(log, **kw)
+        closed = att.mechanize(log, feedback=feedback, gyro_filter=gf, acc_filter=af, **kw)
+        ref = att.reference_angles(log, open_)
+        runs[label] = (open_, closed, ref)
+        th = THESIS_T44[label]
+        for i, angle in enumerate(("roll", "pitch")):
+            r0, r1 = _deg(att.rms_error(open_, ref, angle)), _deg(att.rms_error(closed, ref, angle))
+            rows.append({"data set": label, "length [s]": float(log.index[-1] - log.index[0] + 1 / log.attrs["fs"]),
+                         "angle": angle, "no feedback [°]": r0, "feedback + filtering [°]": r1,
+                         "improvement [°]": r0 - r1, "thesis: no feedback [°]": th[i],
+                         "thesis: feedback [°]": th[2 + i], "thesis: improvement [°]": th[i] - th[2 + i]})
+    return pd.DataFrame(rows).set_index(["data set", "angle"]), runs
+
+
+def table_4_4_facts(t44: pd.DataFrame, logs: dict) -> dict:
+    """The glued numbers of Table 4.4 (``t44_<short|long|fl>_<roll|pitch>_<open|fb>``) and the length ratio."""
+    out = {}
+    for label, key in (("RC model, shorter", "short"), ("RC model, longer", "long"), ("flight", "fl")):
+        for angle in ("roll", "pitch"):
+            out[f"t44_{key}_{angle}_open"] = float(t44.loc[(label, angle), "no feedback [°]"])
+            out[f"t44_{key}_{angle}_fb"] = float(t44.loc[(label, angle), "feedback + filtering [°]"])
+    lg, sh = logs["RC model, longer"], logs["RC model, shorter"]
+    out["len_ratio"] = float((lg.index[-1] - lg.index[0]) / (sh.index[-1] - sh.index[0]))
+    return out
+
+
+def turns(ref: pd.DataFrame, threshold_deg: float = 10.0):
+    """Turns in a reference attitude: |roll| above ``threshold_deg``.
+
+    Returns
+    -------
+    (count, fraction of time, largest bank [°], mask)
+    """
+    r = np.abs(ref["roll"].to_numpy())
+    on = r > math.radians(threshold_deg)
+    return int(np.sum(np.diff(on.astype(int)) == 1)), float(on.mean()), _deg(r.max()), on
+
+
+def turn_facts(runs_flight, ahrs_ref: pd.DataFrame) -> dict:
+    """Facts of the flight's coordinated turns: counts, banks, the loop's roll error in and out of the turns, and the
+    scores against a gravity-aided AHRS (``ahrs_ref``, e.g. VQF) as the thesis's yardstick was."""
+    open_fl, closed_fl, ref_fl = runs_flight
+    n_t, frac, bank, in_turn = turns(ref_fl)
+    err = np.abs(closed_fl["roll"].to_numpy() - ref_fl["roll"].to_numpy())
+    return dict(fl_n_turns=n_t, fl_turn_pct=100 * frac, fl_bank_max=bank,
+                fl_acc_roll_turn=_deg(np.mean(np.abs(open_fl["acc_roll"].to_numpy()[in_turn]))),
+                fl_ref_roll_turn=_deg(np.mean(np.abs(ref_fl["roll"].to_numpy()[in_turn]))),
+                fl_fb_roll_turn=_deg(np.sqrt(np.mean(err[in_turn] ** 2))),
+                fl_fb_roll_level=_deg(np.sqrt(np.mean(err[~in_turn] ** 2))),
+                fl_vs_ahrs_roll=_deg(att.rms_error(closed_fl, ahrs_ref, "roll")),
+                fl_vs_ahrs_pitch=_deg(att.rms_error(closed_fl, ahrs_ref, "pitch")),
+                ahrs_vs_true_roll=_deg(att.rms_error(ahrs_ref, ref_fl, "roll")))
+
+
+# ------------------------------------------------------------------------------------------------ stability
+
+
+def poles_table(gains, rise_time: float, fs: float) -> pd.DataFrame:
+    """Damping, largest pole modulus and the continuous-time equivalents of the loop's poles per gain."""
+    rows = []
+    for k in gains:
+        z = att.loop_poles(k, rise_time, fs)
+        s = np.log(z.astype(complex)) * fs
+        rows.append({"gain k [1/s]": k, "ζ": att.Feedback(k, rise_time).damping, "|z| max": float(np.abs(z).max()),
+                     "poles s [1/s]": ", ".join(f"{v.real:.3f}{v.imag:+.3f}j" for v in s)})
+    return pd.DataFrame(rows).set_index("gain k [1/s]")
+
+
+def unstable_gain(rise_time: float, fs: float, lo: float = 1.0, hi: float = 1e9) -> float:
+    """The gain [1/s] at which the discretised loop becomes unstable (largest |z| = 1), by bisection on
+    :func:`imuvib.attitude.loop_poles` (geometric, between ``lo`` and ``hi``)."""
+    for _ in range(200):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if np.abs(att.loop_poles(mid, rise_time, fs)).max() < 1 else (lo, mid)
+    return lo
+
+
+def plot_step_responses(ax, gains, rise_time: float, fs: float) -> dict:
+    """The closed loop's response to a 1° gyro attitude error for each gain; returns the stability facts."""
+    for k, color in zip(gains, ("C2", "C0", "C3", "C4", "C5")):
+        r = ev.step_response(att.Feedback(k, rise_time), fs=fs, duration=150.0, angle=math.radians(1.0))
+        ax.plot(r.index, r.to_numpy() * RAD2DEG, color=color,
+                label=f"k = {k} /s (ζ = {att.Feedback(k, rise_time).damping:.2f})")
+    ax.axhline(0, color="k", lw=0.6)
+    ip.label(ax, "time after the error [s]", "roll error [°]", legend=True)
+    r07 = ev.step_response(att.Feedback(0.7, rise_time), fs=fs, duration=150.0, angle=math.radians(1.0))
+    s07 = np.log(att.loop_poles(0.7, rise_time, fs).astype(complex)) * fs
+    return dict(k_unstable=unstable_gain(rise_time, fs), settle_07=math.log(50) / float(np.min(np.abs(s07.real))),
+                k_osc=att.Feedback(1.0, rise_time).a / 4, overshoot_07=float(-r07.min() / r07.iloc[0] * 100))
+
+
+# ------------------------------------------------------------------------------------------------ tuning maps
+
+
+def plot_tuning_map(ax, tab: pd.DataFrame, *, title: str = "", thesis=((20.0, 0.7),), zeta_lines=()) -> None:
+    """A :func:`imuvib.attitude.tune_feedback` table as a heat map of the RMS [°] over gain × rise time (log colour
+    scale), with the oscillation onset ζ = 1, optional lines of constant ζ, the best pair and the thesis's."""
+    import matplotlib.colors as mcolors
+
+    g = np.array(sorted(tab.index.unique("gain")))
+    r = np.array(sorted(tab.index.unique("rise_time")))
+    z = tab["rms"].unstack("rise_time").loc[g, r].to_numpy() * RAD2DEG
+    pc = ax.pcolormesh(r, g, z, shading="nearest", cmap="viridis", norm=mcolors.LogNorm())
+    ax.figure.colorbar(pc, ax=ax, label="roll/pitch RMS [°]")
+    rr = np.logspace(np.log10(r[0]), np.log10(r[-1]), 100)
+    ax.plot(rr, att.LN9 / rr / 4, color="k", lw=1.2, label="ζ = 1 (oscillation onset)")
+    for zeta, ls, lab in zeta_lines:
+        ax.plot(rr, att.LN9 / rr / (4 * zeta ** 2), color="k", ls=ls, lw=1, label=lab)
+    best = tab.attrs["best"]
+    ax.plot(best["rise_time"], best["gain"], "w*", ms=12, label="best")
+    ax.plot([p[0] for p in thesis], [p[1] for p in thesis], "rs", ms=6, label="thesis")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_ylim(g[0], g[-1])
+    ax.set_xlim(r[0], r[-1])
+    ip.label(ax, "rise time T_r [s]", "gain k [1/s]", title or None)
+
+
+def flight_maps(fl_span: pd.DataFrame, heading: float, gains, rise_times) -> tuple[dict, float]:
+    """The two flight maps (thesis loop; N-frame error + rest bias) and their run time [s]."""
+    t0 = time.perf_counter()
+    maps = {"thesis loop (Euler-angle error)": att.tune_feedback(fl_span, gains=gains, rise_times=rise_times,
+                                                                 heading0=heading),
+            "navigation-frame error + rest bias": att.tune_feedback(fl_span, gains=gains, rise_times=rise_times,
+                                                                    heading0=heading, error="navigation",
+                                                                    rest_bias=True)}
+    return maps, time.perf_counter() - t0
+
+
+def map_facts(maps: dict, rise_times) -> dict:
+    """The best pairs of the two flight maps and what the prose says about them."""
+    bt, bn = maps["thesis loop (Euler-angle error)"].attrs["best"], maps["navigation-frame error + rest bias"].attrs["best"]
+    return dict(best_t_k=bt["gain"], best_t_tr=bt["rise_time"], best_t_rms=_deg(bt["rms"]),
+                n_sets=sum(len(t) for t in maps.values()), best_t_zeta=att.Feedback(bt["gain"], bt["rise_time"]).damping,
+                best_n_tau=1.0 / bn["gain"], best_n_k=bn["gain"], best_n_tr=bn["rise_time"], best_n_rms=_deg(bn["rms"]),
+                best_n_edge="on the edge of the grid's rise times (with `k` ≪ `a` the rise time hardly matters)"
+                if bn["rise_time"] in (rise_times[0], rise_times[-1]) else "inside the grid")
+
+
+# ------------------------------------------------------------------------------------------------ variants
+
+
+def variant_loops(rec: att.Feedback, tuned: att.Feedback) -> dict:
+    """The loops compared in "Beyond the thesis"."""
+    return {"thesis: k 0.7, T_r 20": THESIS_LOOP, "thesis + adaptive gain": replace(THESIS_LOOP, adaptive=True),
+            "N-frame error + rest bias (recommended)": rec, "recommended + adaptive gain": replace(rec, adaptive=True),
+            "recommended + integral bias": replace(rec, bias_gain=0.02), "tuned on the flight (map above)": tuned}
+
+
+def variants_table(bundled: dict, broad_logs: dict, variants: dict) -> tuple[pd.DataFrame, pd.DataFrame | None]:
+    """Roll/pitch RMS [°] of every variant on the bundled logs and, when present, the mean BROAD inclination RMSE.
+
+    Returns the table (variants × logs, ``BROAD mean``) and the raw BROAD comparison (or None).
+    """
+    methods = {name: (lambda lg, f=f: att.mechanize(lg, feedback=f, heading0=att.initial_heading(lg)))
+               for name, f in variants.items()}
+    tab = ev.compare_methods(bundled, methods)["rms"].unstack("log") * RAD2DEG
+    broad_var = None
+    if broad_logs:
+        broad_var = ev.compare_methods(broad_logs, methods, score=broad.inclination_rmse)
+        tab["BROAD mean"] = (broad_var["rms"].unstack("log") * RAD2DEG).mean(axis=1)
+    return tab.loc[list(variants)], broad_var
+
+
+def variant_facts(tab: pd.DataFrame, fl_key: str, broad_logs: dict) -> dict:
+    """Sentences and numbers of the variants table."""
+    out = {}
+    for key, name in (("rec", "N-frame error + rest bias (recommended)"), ("rec_ad", "recommended + adaptive gain"),
+                      ("th", "thesis: k 0.7, T_r 20"), ("th_ad", "thesis + adaptive gain"),
+                      ("tuned", "tuned on the flight (map above)"), ("rec_bias", "recommended + integral bias")):
+        out[f"var_fl_{key}"] = float(tab.loc[name, fl_key])
+        out[f"var_rc_{key}"] = float(tab.loc[name, "RC model, longer"])
+    out["var_fl_best"] = str(tab[fl_key].idxmin())
+    if broad_logs:
+        b = tab["BROAD mean"]
+        out["broad_variants_text"] = (
+            f"On the BROAD trials (real IMU, fast rotations and translations, optical reference) the thesis's loop "
+            f"scores {b['thesis: k 0.7, T_r 20']:.1f}° and the recommended preset "
+            f"{b['N-frame error + rest bias (recommended)']:.2f}° mean inclination RMSE (in-sample: the preset was "
+            f"chosen on these trials; the leave-one-out score is below); the setting tuned on the flight scores "
+            f"{b['tuned on the flight (map above)']:.1f}°, which shows why tuning on the log at hand is not a "
+            "recommendation.")
+        w = float(np.mean([ev.adaptive_weight(lg).mean() for lg in broad_logs.values()]))
+        rec, ad = b["N-frame error + rest bias (recommended)"], b["recommended + adaptive gain"]
+        out["broad_adapt_text"] = (
+            f"On BROAD the adaptive gain {signed_change(rec, ad, 'the recommended preset')}: handheld motion rotates "
+            f"faster than {math.degrees(att.ADAPT_RATE[1]):.1f} °/s much of the time (mean weight {w:.2f}), so the "
+            f"loop is {'mostly' if w < 0.5 else 'often'} paused and the gyros run unaided. The gate is an aircraft "
+            "rule, not a general one; the recommended preset keeps it off.")
+    else:
+        out["broad_variants_text"] = "The BROAD scores of the variants are " + NO_BROAD + "."
+        out["broad_adapt_text"] = "Its effect on real handheld motion is " + NO_BROAD + "."
+    return out
+
+
+def signed_change(before: float, after: float, what: str, unit: str = "°") -> str:
+    """``"lowers <what> from 1.23° to 1.01°"`` / ``"raises ..."`` / ``"leaves <what> at 1.23°"`` (2 decimals)."""
+    if round(before, 2) == round(after, 2):
+        return f"leaves {what} at {before:.2f}{unit}"
+    verb = "lowers" if after < before else "raises"
+    return f"{verb} {what} from {before:.2f}{unit} to {after:.2f}{unit}"
+
+
+# ------------------------------------------------------------------------------------------------ adaptive gain
+
+
+def adaptive_table(fl, ref_fl, logs: dict, heading: float, *, closed_fl=None):
+    """The thesis's loop with and without the adaptive gain on the flight (T_r = 20 and 12 s) and the RC runs.
+
+    Columns: roll and pitch RMS [°], the peak roll error [°] and the peak roll error in the 60 s after each turn
+    [°] (flight only; the windup of issue 14 showed there). Returns ``(table, runs)`` with runs keyed by
+    ``(T_r, adaptive)`` for the flight.
+    """
+    gf, af = filters.thesis_recommended(fl.attrs["fs"])
+    _, _, _, in_turn = turns(ref_fl)
+    t = fl.index.to_numpy()
+    ends = t[1:][np.diff(in_turn.astype(int)) == -1]
+    after = np.zeros(len(t), bool)
+    for e in ends:
+        after |= (t > e) & (t < e + 60.0)
+    rows, runs = [], {}
+    for tr in (20.0, 12.0):
+        for adaptive in (False, True):
+            if tr == 20.0 and not adaptive and closed_fl is not None:
+                out = closed_fl
+            else:
+                out = att.mechanize(fl, feedback=att.Feedback(0.7, tr, adaptive=adaptive), gyro_filter=gf,
+                                    acc_filter=af, heading0=heading)
+            runs[(tr, adaptive)] = out
+            err = np.abs(wrap_angle(out["roll"].to_numpy() - ref_fl["roll"].to_numpy()))
+            rows.append({"log": "flight", "T_r [s]": tr, "adaptive": adaptive,
+                         "roll [°]": _deg(att.rms_error(out, ref_fl, "roll")),
+                         "pitch [°]": _deg(att.rms_error(out, ref_fl, "pitch")),
+                         "peak roll [°]": _deg(err.max()),
+                         "peak roll after turns [°]": _deg(err[after].max()) if after.any() else float("nan")})
+    for label in ("RC model, shorter", "RC model, longer"):
+        lg = logs[label]
+        g_, a_ = filters.thesis_recommended(lg.attrs["fs"])
+        for adaptive in (False, True):
+            out = att.mechanize(lg, feedback=att.Feedback(0.7, 20.0, adaptive=adaptive), gyro_filter=g_, acc_filter=a_)
+            ref_ = att.reference_angles(lg, out)
+            err = np.abs(wrap_angle(out["roll"].to_numpy() - ref_["roll"].to_numpy()))
+            rows.append({"log": label, "T_r [s]": 20.0, "adaptive": adaptive,
+                         "roll [°]": _deg(att.rms_error(out, ref_, "roll")),
+                         "pitch [°]": _deg(att.rms_error(out, ref_, "pitch")), "peak roll [°]": _deg(err.max()),
+                         "peak roll after turns [°]": float("nan")})
+    return pd.DataFrame(rows).set_index(["log", "T_r [s]", "adaptive"]), runs
+
+
+def adaptive_facts(tab: pd.DataFrame, fl, in_turn, weight: pd.Series) -> dict:
+    """Numbers and sentences of the adaptive-gain table."""
+    out = {}
+    for tr in (20, 12):
+        for adaptive, key in ((False, "off"), (True, "on")):
+            row = tab.loc[("flight", float(tr), adaptive)]
+            for angle in ("roll", "pitch"):
+                out[f"ad_{tr}_{key}_{angle}"] = float(row[f"{angle} [°]"])
+            out[f"ad_{tr}_{key}_peak"] = float(row["peak roll [°]"])
+            out[f"ad_{tr}_{key}_after"] = float(row["peak roll after turns [°]"])
+    out["ad_rc_change"] = max(float(np.abs(tab.loc[(lab, 20.0, True), ["roll [°]", "pitch [°]"]]
+                                           - tab.loc[(lab, 20.0, False), ["roll [°]", "pitch [°]"]]).max())
+                              for lab in ("RC model, shorter", "RC model, longer"))
+    out["ad_w_turn"] = float(weight[in_turn].mean())
+    out["ad_w_level"] = float(weight[~in_turn & (fl.index > 225)].mean())  # airborne (take-off ≈ 215 s), level
+    d = [float(tab.loc[("flight", float(t), True), "pitch [°]"] - tab.loc[("flight", float(t), False), "pitch [°]"])
+         for t in (20, 12)]
+    out["ad_pitch_text"] = ("pitch gets slightly worse ({:+.2f}° and {:+.2f}°), since the loop now also pauses in the "
+                            "short pull-ups and gusts that it used to correct".format(*d) if min(d) > 0
+                            else "pitch changes by {:+.2f}° and {:+.2f}°".format(*d))
+    a20, f20 = out["ad_20_on_after"], out["ad_20_off_after"]
+    out["ad_after_text"] = (f"the largest roll error in the minute after a turn is {a20:.1f}° with the adaptive gain "
+                            f"against {f20:.1f}° with the fixed one"
+                            + (" — no windup" if a20 <= f20 else " — the adaptive gain is worse there"))
+    return out
+
+
+def plot_adaptive(axes, fl, ref_fl, fixed, adaptive, weight) -> None:
+    """Roll of the flight with the fixed and the adaptive gain against the reference, and the weight."""
+    t = fl.index.to_numpy()
+    axes[0].plot(t, ref_fl["roll"] * RAD2DEG, color=ip.COLORS["reference"], lw=0.9, ls="--", label="reference")
+    axes[0].plot(t, fixed["roll"] * RAD2DEG, color="C1", lw=0.8, label="fixed gain")
+    axes[0].plot(t, adaptive["roll"] * RAD2DEG, color=ip.COLORS["estimate"], lw=0.8, label="adaptive gain")
+    ip.label(axes[0], "time [s]", "roll [°]", legend=True)
+    axes[1].plot(t, weight.to_numpy(), color=ip.COLORS["estimate"], lw=0.8)
+    ip.label(axes[1], "time [s]", "gain weight w [1]")
+
+
+def rest_facts(fl) -> dict:
+    """How much of the flight the rest detector flags at full rate and after low-pass decimation by 4."""
+    full = float(att.rest_mask(fl[GYRO].to_numpy(), fl[ACC].to_numpy(), fl.attrs["fs"]).mean())
+    sm = ev.decimate(fl, 4)
+    smooth = float(att.rest_mask(sm[GYRO].to_numpy(), sm[ACC].to_numpy(), sm.attrs["fs"]).mean())
+    return dict(rest_gyro=math.degrees(att.REST_GYRO), rest_acc=att.REST_ACC, rest_full=100 * full,
+                rest_smooth=100 * smooth, smooth_fs=sm.attrs["fs"])
+
+
+# ------------------------------------------------------------------------------------------------ BROAD
+
+
+def integration_table(broad_logs: dict, rec: att.Feedback) -> pd.DataFrame:
+    """BROAD inclination RMSE [°] per trial of the recommended loop with each increment rule."""
+    return pd.DataFrame({rule: {name: _deg(broad.inclination_rmse(att.mechanize(lg, feedback=rec, integration=rule),
+                                                                    lg)) for name, lg in broad_logs.items()}
+                         for rule in ("trapezoidal", "rectangular")})
+
+
+def integration_facts(integ: pd.DataFrame, broad_logs: dict) -> dict:
+    """The sentence on the increment rule."""
+    if integ.empty:
+        return dict(int_broad_text="would matter on fast real rotations; that comparison is " + NO_BROAD + ".")
+    rmax = max(float(np.linalg.norm(lg[GYRO].to_numpy(), axis=1).max()) for lg in broad_logs.values())
+    fs = float(np.median([lg.attrs["fs"] for lg in broad_logs.values()]))
+    worst = integ["trapezoidal"].idxmax()
+    better = "rectangular" if integ["rectangular"].mean() < integ["trapezoidal"].mean() else "trapezoidal"
+    return dict(int_broad_text=(
+        f"does matter on BROAD's fast rotations (up to {math.degrees(rmax):.0f} °/s at {fs:.0f} Hz): with the "
+        f"recommended loop, the mean inclination RMSE is {integ['trapezoidal'].mean():.2f}° with the trapezoidal "
+        f"rule and {integ['rectangular'].mean():.2f}° with the rectangular one, and on the worst trial ({worst}) "
+        f"{integ.loc[worst, 'trapezoidal']:.2f}° against {integ.loc[worst, 'rectangular']:.2f}°. The {better} rule "
+        "is better here."))
+
+
+def preset_loo(broad_logs: dict):
+    """The preset search on BROAD, honestly scored: every candidate of
+    :func:`imuvib.attitude.tuning.preset_candidates` on every trial, and the leave-one-out choice.
+
+    Returns
+    -------
+    scores : DataFrame
+        Candidates × trials [°].
+    loo : DataFrame
+        :func:`imuvib.attitude.leave_one_out` of ``scores`` [°].
+    """
+    scores = att.score_grid(broad_logs, att.preset_candidates(), broad.inclination_rmse) * RAD2DEG
+    return scores, att.leave_one_out(scores)
+
+
+def loo_facts(scores: pd.DataFrame, loo: pd.DataFrame, vqf: pd.Series) -> dict:
+    """Sentences on the leave-one-out result against VQF (``vqf``: trial → RMSE [°])."""
+    mean_loo, mean_in = float(loo["score"].mean()), float(scores.mean(axis=1).min())
+    v = float(vqf.mean())
+    worst = (loo["score"] - vqf.reindex(loo.index)).max()
+    chosen = scores.mean(axis=1).idxmin()
+    same = int((loo["choice"] == chosen).sum())
+    return dict(
+        loo_mean=mean_loo, loo_in=mean_in, loo_vqf=v, loo_worst=float(worst), loo_chosen=chosen,
+        loo_text=(f"Scored honestly — each trial with the loop chosen on the other three — the search reaches "
+                  f"{mean_loo:.3f}° mean inclination RMSE, "
+                  + (f"at or below VQF's {v:.3f}°" if mean_loo <= v else f"{mean_loo - v:.3f}° above VQF's {v:.3f}°")
+                  + f"; chosen and scored on all four trials (in-sample) the same search claims {mean_in:.3f}°. "
+                  f"The worst trial is {abs(worst):.2f}° {'above' if worst > 0 else 'below'} VQF "
+                  + ("(within the 0.2° the goal allows)" if worst <= 0.2 else "(beyond the 0.2° the goal allows)")
+                  + f". {same} of the 4 folds chose the loop that all four trials choose ({chosen}), which is "
+                  "`Feedback.recommended()`."))
+
+
+def steps_table(broad_logs: dict, loo: pd.DataFrame, extra: dict | None = None) -> pd.DataFrame:
+    """How each step from the thesis's loop to the preset moves the BROAD inclination RMSE [°], per trial.
+
+    The steps keep k = 0.7 /s, T_r = 20 s until the last, whose gains (and rule) are the leave-one-out choice for
+    each trial (:func:`preset_loo`), so every number is measured on a trial that did not choose it. ``extra``:
+    name → callable ``log -> frame`` appended as rows (e.g. VQF, Madgwick).
+    """
+    steps = {"thesis loop (Euler error, trapezoidal)": THESIS_LOOP,
+             "+ error in the N-frame": replace(THESIS_LOOP, error="navigation"),
+             "+ gyro bias at rest": replace(THESIS_LOOP, error="navigation", rest_bias=True),
+             "+ rectangular rule": replace(THESIS_LOOP, error="navigation", rest_bias=True, integration="rectangular")}
+    rows = {}
+    for name, fb in steps.items():
+        rows[name] = {t: _deg(broad.inclination_rmse(att.mechanize(lg, feedback=fb), lg)) for t, lg in broad_logs.items()}
+    rows["+ gains and rule chosen leave-one-out"] = {t: float(loo.loc[t, "score"]) for t in broad_logs}
+    rec = att.Feedback.recommended()
+    rows["Feedback.recommended() (in-sample)"] = {t: _deg(broad.inclination_rmse(att.mechanize(lg, feedback=rec), lg))
+                                                  for t, lg in broad_logs.items()}
+    for name, fn in (extra or {}).items():
+        rows[name] = {t: _deg(broad.inclination_rmse(fn(lg), lg)) for t, lg in broad_logs.items()}
+    tab = pd.DataFrame(rows).T
+    tab.columns = [short_trial(c) for c in tab.columns]
+    tab["mean"] = tab.mean(axis=1)
+    return tab
+
+
+def short_trial(name: str) -> str:
+    """A BROAD trial's display name: ``"01_undisturbed_slow_rotation_A"`` → ``"01 slow rotation A"``."""
+    return " ".join(w for w in str(name).split("_") if w != "undisturbed")
+
+
+def steps_facts(tab: pd.DataFrame) -> dict:
+    """What each step did to the mean, as a sentence."""
+    names = [n for n in tab.index if n.startswith(("thesis", "+"))]
+    parts = []
+    for a, b in zip(names[:-1], names[1:]):
+        parts.append(f"{b[2:]} {'takes' if tab.loc[b, 'mean'] < tab.loc[a, 'mean'] else 'moves'} it to "
+                     f"{tab.loc[b, 'mean']:.2f}°")
+    return dict(steps_text=f"The thesis's loop scores {tab.loc[names[0], 'mean']:.2f}° mean inclination RMSE on "
+                           "BROAD; " + ", ".join(parts) + ".")
+
+
+# ------------------------------------------------------------------------------------------------ comparison
+
+
+def standard_methods(rec: att.Feedback, *, ahrs: bool = True) -> dict:
+    """Name → callable of the comparison: our two loops, Madgwick and Mahony (``ahrs``, optional), VQF, offline VQF."""
+    m = {"imuvib thesis loop": lambda lg: att.mechanize(lg, feedback=THESIS_LOOP),
+         "imuvib recommended": lambda lg: att.mechanize(lg, feedback=rec),
+         "Madgwick (ahrs)": lambda lg: ev.standard_filter(lg, "Madgwick"),
+         "Mahony (ahrs)": lambda lg: ev.standard_filter(lg, "Mahony"),
+         "VQF": lambda lg: ev.standard_filter(lg, "VQF"),
+         "offline VQF (non-causal)": lambda lg: ev.standard_filter(lg, "offline VQF")}
+    return m if ahrs else {k: v for k, v in m.items() if "ahrs" not in k}
+
+
+def comparison_table(bundled: dict, broad_logs: dict, rec: att.Feedback, *, ahrs_on_broad: bool = False):
+    """RMS [°] and run time of every method on the bundled logs and the mean over the BROAD trials.
+
+    Returns ``(table, raw)``: the display table (``RMS [°]``, ``time [s]``, ``µs per sample``) and the raw
+    :func:`imuvib.evaluate.compare_methods` result.
+    """
+    parts = [ev.compare_methods(bundled, standard_methods(rec))]
+    if broad_logs:
+        raw_b = ev.compare_methods(broad_logs, standard_methods(rec, ahrs=ahrs_on_broad), score=broad.inclination_rmse)
+        mean = raw_b.groupby(level="method", sort=False).agg({"rms": "mean", "time": "sum", "samples": "sum"})
+        mean.index = pd.MultiIndex.from_product([["BROAD (mean of trials)"], mean.index], names=["log", "method"])
+        parts.append(mean)
+    raw = pd.concat(parts)
+    show = pd.DataFrame({"RMS [°]": raw["rms"] * RAD2DEG, "time [s]": raw["time"],
+                         "µs per sample": raw["time"] / raw["samples"] * 1e6})
+    return show, raw
+
+
+def comparison_facts(show: pd.DataFrame, fl_key: str) -> dict:
+    """Sentences and numbers of the comparison table."""
+    out = dict(std_fl_rec=float(show.loc[(fl_key, "imuvib recommended"), "RMS [°]"]),
+               std_fl_vqf=float(show.loc[(fl_key, "VQF"), "RMS [°]"]),
+               std_fl_madg=float(show.loc[(fl_key, "Madgwick (ahrs)"), "RMS [°]"]))
+    rc = show.xs("RC model, shorter", level="log")["RMS [°]"]
+    ahrs_rc = rc[[m for m in rc.index if "ahrs" in m]]
+    others = rc.drop(ahrs_rc.index)
+    out["std_rc_text"] = ("all do well except the `ahrs` filters ({:.1f}° and {:.1f}° against at most {:.2f}° for the "
+                          "others), whose default gains let the engine vibration through".format(
+                              *ahrs_rc.to_numpy(), others.max()) if ahrs_rc.min() > 2 * others.max()
+                          else f"the methods score {rc.min():.2f}–{rc.max():.2f}°")
+    key = "BROAD (mean of trials)"
+    if key in show.index.get_level_values("log"):
+        b = show.xs(key, level="log")
+        rec, vqf, th = b.loc["imuvib recommended"], b.loc["VQF"], b.loc["imuvib thesis loop"]
+        out["std_broad_text"] = (
+            f"On the BROAD trials the recommended preset scores {rec['RMS [°]']:.2f}° (in-sample) against "
+            f"{vqf['RMS [°]']:.2f}° for VQF, in {rec['time [s]'] / vqf['time [s]']:.1f} times VQF's run time here "
+            f"(both from a log frame to angles); the thesis's loop scores {th['RMS [°]']:.1f}°.")
+        out["rec_broad_text"] = (f"{rec['RMS [°]']:.2f}° mean inclination RMSE on BROAD in-sample (VQF: "
+                                 f"{vqf['RMS [°]']:.2f}°)")
+    else:
+        out["std_broad_text"] = "The comparison on the BROAD trials is " + NO_BROAD + "."
+        out["rec_broad_text"] = "its BROAD score is " + NO_BROAD
+    ours = show.loc[[i for i in show.index if i[1].startswith("imuvib")], "µs per sample"]
+    out["us_lo"], out["us_hi"] = float(ours.min()), float(ours.max())
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ one log
+
+
+def one_log_runs(one: pd.DataFrame, rec: att.Feedback) -> dict:
+    """The chapter's loops and VQF on one log: name → frame with ``roll pitch yaw`` [rad]."""
+    h = att.initial_heading(one)
+    g, a = filters.thesis_recommended(one.attrs["fs"])
+    loops = {"no feedback": dict(),
+             "thesis loop + filtering": dict(feedback=THESIS_LOOP, gyro_filter=g, acc_filter=a),
+             "thesis loop + adaptive gain + filtering": dict(feedback=replace(THESIS_LOOP, adaptive=True),
+                                                             gyro_filter=g, acc_filter=a),
+             "recommended": dict(feedback=rec), "recommended + adaptive gain": dict(feedback=replace(rec, adaptive=True))}
+    runs = {name: att.mechanize(one, heading0=h, **kw) for name, kw in loops.items()}
+    runs["VQF"] = ev.standard_filter(one, "VQF")
+    runs["offline VQF (non-causal)"] = ev.standard_filter(one, "offline VQF")
+    return runs
+
+
+def one_log_table(runs: dict, ref: pd.DataFrame) -> pd.DataFrame:
+    """Roll, pitch and pooled RMS [°] of every run against ``ref``."""
+    tab = pd.DataFrame({name: {"roll [°]": _deg(att.rms_error(out, ref, "roll")),
+                               "pitch [°]": _deg(att.rms_error(out, ref, "pitch")),
+                               "roll and pitch [°]": _deg(att.rms_error(out, ref))} for name, out in runs.items()}).T
+    tab.index.name = "method"
+    return tab
+
+
+def one_log_facts(one: pd.DataFrame, runs: dict, tab: pd.DataFrame, has_ref: bool) -> dict:
+    """Numbers and sentences of the one-log section."""
+    rp = tab["roll and pitch [°]"]
+    out = dict(one_len=float(one.index[-1] - one.index[0]), one_fs=float(one.attrs["fs"]))
+    out["one_ref_text"] = (
+        "The errors are RMS values against the log's own reference attitude." if has_ref else
+        "The log has no reference attitude, so — as the thesis did for its RC model — the errors are measured "
+        "against the initial accelerometer alignment held constant: they say how far each estimate departs from the "
+        "starting attitude, which is an error only as far as the sensor really stayed there.")
+    for key, name in (("nofb", "no feedback"), ("th", "thesis loop + filtering"),
+                      ("th_ad", "thesis loop + adaptive gain + filtering"), ("rec", "recommended"),
+                      ("rec_ad", "recommended + adaptive gain"), ("vqf", "VQF"), ("ovqf", "offline VQF (non-causal)")):
+        out[f"one_rms_{key}"] = float(rp[name])
+    ours = rp.drop(["no feedback", "VQF", "offline VQF (non-causal)"])
+    out["one_best_text"] = (f"the best loop is “{ours.idxmin()}” ({ours.min():.2f}°), "
+                            + (f"below VQF's {rp['VQF']:.2f}°" if ours.min() < rp["VQF"]
+                               else f"against {rp['VQF']:.2f}° for VQF"))
+    worse = ours.index[ours >= rp["no feedback"]]
+    out["one_fb_text"] = ("every loop lowers the error" if len(worse) == 0 else
+                          "no loop lowers the error" if len(worse) == len(ours) else
+                          "every loop lowers the error except " + " and ".join(f"“{n}”" for n in worse))
+    out["one_adapt_text"] = (
+        "the adaptive gain " + signed_change(rp["thesis loop + filtering"], rp["thesis loop + adaptive gain + filtering"],
+                                             "it") + " for the thesis's loop and "
+        + signed_change(rp["recommended"], rp["recommended + adaptive gain"], "it") + " for the recommended preset")
+    g, a = filters.thesis_recommended(one.attrs["fs"])
+    w = ev.adaptive_weight(one, gyro_filter=g, acc_filter=a)
+    out["one_w_mean"], out["one_w_low"] = float(w.mean()), 100 * float((w < 0.5).mean())
+    fs = float(one.attrs["fs"])
+    rest_s = runs["no feedback"].attrs["alignment"]["samples"] / fs
+    rest_pct = 100 * float(att.rest_mask(one[GYRO].to_numpy(), one[ACC].to_numpy(), fs).mean())
+    out["one_rest_text"] = (
+        (f"The recommended preset takes the gyro bias from the initial {rest_s:.1f} s in which the gyros show no "
+         "rotation (a rest, or steady unaccelerated motion, which the inertial sensors cannot tell apart)"
+         if rest_s >= att.REST_MIN else
+         f"This log does not start at rest (the gyros show rotation after {rest_s:.2f} s, less than "
+         f"{att.REST_MIN:.1f} s), so the recommended preset starts without a gyro-bias estimate")
+        + (f"; its rest detector flags {rest_pct:.1f} % of the samples later on, where it updates the bias."
+           if rest_pct > 0 else "; its rest detector flags no later sample, so the bias is not updated."))
+    return out
+
+
+def one_log_map(one: pd.DataFrame, span: float):
+    """The thesis loop's 8 × 8 map (k, T_r, with the thesis's 0.7 /s, 20 s on the grid) on the first ``span`` s."""
+    span = min(float(span), float(one.index[-1] - one.index[0]))
+    part = one.loc[: one.index[0] + span].copy()
+    part.attrs = dict(one.attrs)
+    g8 = np.sort(np.append(np.logspace(-2.5, 0.5, 7), 0.7))
+    r8 = np.sort(np.append(np.logspace(0.0, 2.5, 7), 20.0))
+    return att.tune_feedback(part, gains=g8, rise_times=r8, heading0=att.initial_heading(one)), span
+
+
+def one_log_map_facts(tab: pd.DataFrame, span: float) -> dict:
+    """Numbers and sentences of the one-log map."""
+    b = tab.attrs["best"]
+    g = sorted(tab.index.unique("gain"))
+    r = sorted(tab.index.unique("rise_time"))
+    th = _deg(tab.loc[(0.7, 20.0), "rms"])
+    text = ("the thesis's setting is the best point of the grid" if (b["gain"], b["rise_time"]) == (0.7, 20.0)
+            else f"the thesis's setting scores {th:.2f}° on the same span"
+            + (" (the best pair is on the edge of the grid: the optimum may lie beyond it)"
+               if b["gain"] in (g[0], g[-1]) or b["rise_time"] in (r[0], r[-1]) else ""))
+    return dict(one_span=span, one_best_k=b["gain"], one_best_tr=b["rise_time"], one_best_rms=_deg(b["rms"]),
+                one_best_zeta=att.Feedback(b["gain"], b["rise_time"]).damping, one_grid_text=text)
+
+
+# ------------------------------------------------------------------------------------------------ helpers
+
+
+def glue_all(facts: dict) -> None:
+    """Glue every ``name → value`` of a facts dict for the prose (:func:`imuvib.book.glue`)."""
+    from ..book import glue
+
+    for name, value in facts.items():
+        glue(name, value)
+
+
+def first_span(log: pd.DataFrame, span: float) -> pd.DataFrame:
+    """The first ``span`` s of a log (attrs kept)."""
+    part = log.loc[: log.index[0] + span].copy()
+    part.attrs = dict(log.attrs)
+    return part
+
+
+def span_facts(ref_fl: pd.DataFrame, span: float) -> dict:
+    """How many of the flight's turns fall in its first ``span`` s, as the prose says it."""
+    n_all = turns(ref_fl)[0]
+    n = turns(ref_fl.loc[: ref_fl.index[0] + span])[0]
+    return dict(span=float(span), span_turns_text=f"{n} of the flight's {n_all} turns")
+
+
+def constants_facts(rec: att.Feedback) -> dict:
+    """The adaptive gain's and the rest detector's constants, and the preset's parameters, for the prose."""
+    return dict(adapt_tau=att.ADAPT_TAU, adapt_acc_lo=att.ADAPT_ACC[0], adapt_acc_hi=att.ADAPT_ACC[1],
+                adapt_acc_lo_pct=100 * att.ADAPT_ACC[0], adapt_acc_hi_pct=100 * att.ADAPT_ACC[1],
+                adapt_rate_lo=math.degrees(att.ADAPT_RATE[0]), adapt_rate_hi=math.degrees(att.ADAPT_RATE[1]),
+                adapt_f15_pct=100 * (1 / math.cos(math.radians(15)) - 1), rest_tau=att.REST_TAU,
+                rest_min=att.REST_MIN, rest_bias_tau=att.REST_BIAS_TAU, rec_k=rec.gain, rec_tr=rec.rise_time,
+                rec_zeta=rec.damping, rec_rule=rec.integration or "trapezoidal",
+                n_candidates=len(att.preset_candidates()))
+
+
+def broad_preset_section(broad_logs: dict, *, madgwick: bool = False):
+    """The leave-one-out choice, the steps table (with VQF, offline VQF and optionally Madgwick) and their facts.
+
+    Returns ``(loo, steps, facts)``; without BROAD, two empty frames and the "not available" sentences.
+    """
+    if not broad_logs:
+        return pd.DataFrame(), pd.DataFrame(), dict(loo_text="The leave-one-out choice is " + NO_BROAD + ".",
+                                                    steps_text="The steps' effect is " + NO_BROAD + ".")
+    scores, loo = preset_loo(broad_logs)
+    extra = {"VQF": lambda lg: ev.standard_filter(lg, "VQF"),
+             "offline VQF (non-causal)": lambda lg: ev.standard_filter(lg, "offline VQF")}
+    if madgwick:
+        extra["Madgwick (ahrs)"] = lambda lg: ev.standard_filter(lg, "Madgwick")
+    steps = steps_table(broad_logs, loo, extra)
+    vqf = pd.Series({t: steps.loc["VQF", short_trial(t)] for t in broad_logs})
+    facts = {**loo_facts(scores, loo, vqf), **steps_facts(steps)}
+    show = loo.copy()
+    show.index = [short_trial(t) for t in show.index]
+    show.columns = ["loop chosen on the other trials", "its RMSE here [°]", "its mean on the others [°]",
+                    "best any candidate reaches here [°]"]
+    return show, steps, facts
+
+
+def map_display(tab: pd.DataFrame) -> pd.DataFrame:
+    """A tuning map as a table of RMS [°] with labelled gains and rise times."""
+    show = (tab["rms"].unstack("rise_time") * RAD2DEG).round(2)
+    show.index = [f"k = {k:.3g}" for k in show.index]
+    show.columns = [f"T_r = {r:.3g} s" for r in show.columns]
+    return show

@@ -1,0 +1,152 @@
+"""Tests of imuvib.chapters.feedback_tuning (chapter 05's tables, figures and sentences)."""
+
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import pytest  # noqa: E402
+
+from imuvib import attitude as att  # noqa: E402
+from imuvib.chapters import feedback_tuning as ch  # noqa: E402
+
+DEG = math.pi / 180
+
+
+def _linear_error(gain, rise_time, fs, n=4000):
+    """The documented one-axis linear loop, simulated directly (independent of loop_poles)."""
+    T = 1 / fs
+    al = math.exp(-math.log(9) / rise_time * T)
+    eps, x = 1.0, 0.0
+    for _ in range(n):
+        eps = eps + T * gain * x
+        x = al * x - (1 - al) * eps
+        if abs(eps) > 1e6:
+            break
+    return abs(eps)
+
+
+def test_filter_step_rise_time_is_the_parameter():
+    for tr, fs in ((20.0, 100.0), (3.0, 50.0)):
+        r = ch.filter_step(att.Feedback(0.7, tr), fs)
+        assert r["rise"] == pytest.approx(tr, abs=1.5 / fs)
+        assert r["t10"] == pytest.approx(math.log(10 / 9) * tr / math.log(9), abs=1.5 / fs)
+
+
+def test_unstable_gain_separates_a_decaying_from_a_growing_loop():
+    k = ch.unstable_gain(12.0, 100.0)
+    assert _linear_error(0.98 * k, 12.0, 100.0) < 1.0
+    assert _linear_error(1.02 * k, 12.0, 100.0) > 1e3
+
+
+def test_turns_counts_known_turns():
+    t = np.arange(0, 100, 0.1)
+    roll = np.where((t > 10) & (t < 20), 30 * DEG, 0.0) + np.where((t > 50) & (t < 80), -20 * DEG, 0.0)
+    n, frac, bank, mask = ch.turns(pd.DataFrame({"roll": roll}, index=t))
+    assert n == 2
+    assert frac == pytest.approx(0.4, abs=0.01)
+    assert bank == pytest.approx(30.0)
+    assert mask.sum() == pytest.approx(0.4 * len(t), abs=3)
+
+
+def test_signed_change_and_short_trial_read_as_english():
+    assert ch.signed_change(1.234, 1.01, "it") == "lowers it from 1.23° to 1.01°"
+    assert ch.signed_change(1.0, 1.5, "the error") == "raises the error from 1.00° to 1.50°"
+    assert ch.signed_change(1.001, 1.004, "it") == "leaves it at 1.00°"
+    assert ch.short_trial("06_undisturbed_fast_rotation_A") == "06 fast rotation A"
+
+
+def test_table_4_4_facts_from_a_hand_made_table():
+    idx = pd.MultiIndex.from_product([["RC model, shorter", "RC model, longer", "flight"], ["roll", "pitch"]],
+                                     names=["data set", "angle"])
+    t44 = pd.DataFrame({"no feedback [°]": np.arange(6.0), "feedback + filtering [°]": np.arange(6.0) / 10}, index=idx)
+    logs = {"RC model, shorter": pd.DataFrame(index=[0.0, 10.0]), "RC model, longer": pd.DataFrame(index=[0.0, 50.0])}
+    f = ch.table_4_4_facts(t44, logs)
+    assert f["t44_short_roll_open"] == 0.0 and f["t44_fl_pitch_fb"] == pytest.approx(0.5)
+    assert f["len_ratio"] == pytest.approx(5.0)
+
+
+def test_loo_facts_says_above_or_below_vqf_from_the_numbers():
+    scores = pd.DataFrame({"a": [0.5, 0.6], "b": [0.7, 0.4]}, index=["x", "y"])
+    loo = att.leave_one_out(scores)
+    # left out a: chosen on b → y (0.4) → 0.6 on a; left out b: chosen on a → x → 0.7 on b
+    assert list(loo["choice"]) == ["y", "x"] and list(loo["score"]) == [0.6, 0.7]
+    assert list(loo["in_sample"]) == [0.5, 0.4]
+    above = ch.loo_facts(scores, loo, pd.Series({"a": 0.55, "b": 0.6}))
+    assert above["loo_mean"] == pytest.approx(0.65)
+    assert "0.075° above VQF's 0.575°" in above["loo_text"] and "within the 0.2°" in above["loo_text"]
+    below = ch.loo_facts(scores, loo, pd.Series({"a": 0.7, "b": 0.8}))
+    assert "at or below VQF's 0.750°" in below["loo_text"]
+    with pytest.raises(ValueError):
+        att.leave_one_out(scores[["a"]])
+
+
+def test_steps_facts_follow_the_means():
+    tab = pd.DataFrame({"mean": [6.0, 2.0, 2.5]}, index=["thesis loop (Euler error, trapezoidal)",
+                                                         "+ error in the N-frame", "+ gyro bias at rest"])
+    text = ch.steps_facts(tab)["steps_text"]
+    assert text.startswith("The thesis's loop scores 6.00°")
+    assert "error in the N-frame takes it to 2.00°" in text and "gyro bias at rest moves it to 2.50°" in text
+
+
+def test_comparison_facts_from_a_hand_made_table():
+    methods = ["imuvib thesis loop", "imuvib recommended", "Madgwick (ahrs)", "Mahony (ahrs)", "VQF"]
+    idx = pd.MultiIndex.from_product([["RC model, shorter", "fl"], methods], names=["log", "method"])
+    show = pd.DataFrame({"RMS [°]": [0.2, 0.3, 5.0, 6.0, 0.25] * 2, "time [s]": 1.0,
+                         "µs per sample": [2.0, 3.0, 50, 60, 1.0] * 2}, index=idx)
+    f = ch.comparison_facts(show, "fl")
+    assert "except the `ahrs` filters (5.0° and 6.0° against at most 0.30°" in f["std_rc_text"]
+    assert f["std_broad_text"].endswith(ch.NO_BROAD + ".")
+    assert (f["us_lo"], f["us_hi"]) == (2.0, 3.0)
+
+
+def _small_log(seconds=120.0, fs=50.0, bias=(0.2 * DEG, -0.1 * DEG, 0.0)):
+    n = int(seconds * fs)
+    t = np.arange(n) / fs
+    w = att.earth_rate_ned(50.08) + np.asarray(bias)
+    log = pd.DataFrame(np.column_stack([np.tile(w, (n, 1)), np.tile([0, 0, -att.normal_gravity(50.08)], (n, 1))]),
+                       index=pd.Index(t, name="t"), columns=att.GYRO + att.ACC)
+    log[["ref_roll", "ref_pitch", "ref_yaw"]] = 0.0
+    log.attrs["fs"] = fs
+    return log
+
+
+def test_tuning_map_marks_the_best_pair_and_map_display_in_degrees():
+    log = _small_log()
+    tab = att.tune_feedback(log, gains=[0.05, 0.3], rise_times=[2.0, 10.0])
+    fig, ax = plt.subplots()
+    ch.plot_tuning_map(ax, tab, title="x")
+    star = [l for l in ax.lines if l.get_marker() == "*"][0]
+    assert (star.get_xdata()[0], star.get_ydata()[0]) == (tab.attrs["best"]["rise_time"], tab.attrs["best"]["gain"])
+    assert ax.get_xlabel() == "rise time T_r [s]"
+    plt.close(fig)
+    show = ch.map_display(tab)
+    assert show.loc["k = 0.3", "T_r = 2 s"] == pytest.approx(round(tab.loc[(0.3, 2.0), "rms"] / DEG, 2))
+
+
+def test_one_log_table_equals_rms_error():
+    log = _small_log()
+    runs = {"no feedback": att.mechanize(log), "loop": att.mechanize(log, feedback=att.Feedback(0.5, 5.0))}
+    tab = ch.one_log_table(runs, log)
+    assert tab.loc["loop", "roll [°]"] == pytest.approx(att.rms_error(runs["loop"], log, "roll") / DEG)
+    assert tab.loc["loop", "roll and pitch [°]"] < tab.loc["no feedback", "roll and pitch [°]"]
+
+
+def test_block_diagram_draws_the_loop():
+    fig, ax = plt.subplots()
+    ch.plot_block_diagram(ax)
+    texts = " ".join(t.get_text() for t in ax.texts)
+    for word in ("accelerometers", "low-pass", "gain k", "gyroscopes", "integration"):
+        assert word in texts
+    plt.close(fig)
+
+
+def test_broad_section_without_the_data_says_so():
+    loo, steps, facts = ch.broad_preset_section({})
+    assert loo.empty and steps.empty
+    assert facts["loo_text"].endswith(ch.NO_BROAD + ".")
+    assert ch.integration_facts(pd.DataFrame(), {})["int_broad_text"].endswith(ch.NO_BROAD + ".")
+    assert ch.load_broad("/nonexistent/folder") == {} or ch.broad_folder("/nonexistent/folder").is_dir()
