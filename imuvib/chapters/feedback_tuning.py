@@ -31,7 +31,7 @@ __all__ = [
     "adaptive_table", "adaptive_facts", "plot_adaptive", "rest_facts", "integration_table", "integration_facts",
     "preset_loo", "loo_facts", "steps_table", "steps_facts", "standard_methods", "comparison_table",
     "comparison_facts", "one_log_runs", "one_log_table", "one_log_facts", "one_log_map", "one_log_map_facts",
-    "plot_block_diagram", "NO_BROAD", "signed_change", "short_trial", "glue_all", "first_span", "span_facts",
+    "plot_block_diagram", "NO_BROAD", "signed_change", "short_trial", "glue_all", "unprefixed", "first_span", "span_facts",
     "constants_facts", "broad_preset_section", "map_display",
 ]
 
@@ -106,37 +106,43 @@ def plot_filter_step(ax, feedback: att.Feedback, fs: float) -> dict:
 
 
 def plot_block_diagram(ax) -> None:
-    """The drift-correction loop as a block diagram (after the thesis's Fig. 4.28), drawn with matplotlib."""
-    from matplotlib.patches import FancyBboxPatch
+    """The drift-correction loop as a block diagram (after the thesis's Fig. 4.28), drawn with matplotlib.
+
+    Top row: the accelerometer tilt minus the gyro attitude's tilt is the error e, low-passed by a/(s + a) and
+    scaled by k; the correction k·x enters the gyro integration (bottom row) as an angular rate.
+    """
+    from matplotlib.patches import Circle, FancyBboxPatch
 
     ax.set_axis_off()
     ax.set_xlim(0, 10)
-    ax.set_ylim(0, 4.2)
-    boxes = {"acc": (0.2, 2.9, "accelerometers\n→ tilt (roll, pitch)"), "sum": (3.0, 2.9, "Σ\nerror e"),
-             "lp": (4.7, 2.9, "low-pass\na / (s + a)\na = ln 9 / T_r"), "k": (6.9, 2.9, "gain k"),
-             "gyro": (0.2, 0.5, "gyroscopes ω"), "int": (3.8, 0.5, "Σ → integration\n(quaternion update)"),
-             "out": (7.6, 0.5, "attitude\nroll, pitch, yaw")}
-    w, h = 1.9, 0.95
-    for x, y, text in boxes.values():
-        ax.add_patch(FancyBboxPatch((x, y), w, h, boxstyle="round,pad=0.05", fc="0.95", ec="0.2"))
+    ax.set_ylim(0.2, 4.3)
+    h = 0.9
+    boxes = {"acc": (0.2, 2.95, 2.1, "accelerometers\n→ tilt (roll, pitch)"),
+             "lp": (4.1, 2.95, 1.9, "low-pass\na / (s + a), a = ln 9 / T_r"), "k": (6.6, 2.95, 1.3, "gain k"),
+             "gyro": (0.2, 0.55, 2.1, "gyroscopes ω"), "int": (3.6, 0.55, 2.4, "integration\n(quaternion update)"),
+             "out": (7.3, 0.55, 2.2, "attitude\nroll, pitch, yaw")}
+    for x, y, w, text in boxes.values():
+        ax.add_patch(FancyBboxPatch((x, y), w, h, boxstyle="round,pad=0.04", fc="0.95", ec="0.2"))
         ax.text(x + w / 2, y + h / 2, text, ha="center", va="center", fontsize=8)
+    ax.add_patch(Circle((3.2, 3.4), 0.28, fc="white", ec="0.2"))
+    ax.text(3.2, 3.4, "Σ", ha="center", va="center", fontsize=10)
 
-    def arrow(x0, y0, x1, y1, text=None, dx=0.0, dy=0.12):
-        ax.annotate("", xy=(x1, y1), xytext=(x0, y0), arrowprops=dict(arrowstyle="->", lw=1.1))
+    def arrow(points, text=None, at=0, dx=0.0, dy=0.12):
+        xs, ys = zip(*points)
+        ax.plot(xs[:-1] + (xs[-1],), ys, color="k", lw=1.1) if len(points) > 2 else None
+        ax.annotate("", xy=points[-1], xytext=points[-2], arrowprops=dict(arrowstyle="->", lw=1.1))
         if text:
+            (x0, y0), (x1, y1) = points[at], points[at + 1]
             ax.text((x0 + x1) / 2 + dx, (y0 + y1) / 2 + dy, text, ha="center", fontsize=7)
 
-    arrow(2.1, 3.37, 3.0, 3.37, "+")
-    arrow(4.9, 3.37, 4.7, 3.37)
-    arrow(6.6, 3.37, 6.9, 3.37, "x")
-    arrow(8.8, 3.37, 9.5, 3.37)
-    ax.plot([9.5, 9.5, 4.75], [3.37, 2.2, 2.2], color="k", lw=1.1)
-    arrow(4.75, 2.2, 4.75, 1.45, "correction k·x [rad/s]", dx=1.3, dy=0.0)
-    arrow(2.1, 0.97, 3.8, 0.97)
-    arrow(5.7, 0.97, 7.6, 0.97)
-    ax.plot([8.55, 8.55, 1.9, 1.9], [1.45, 2.0, 2.0, 2.0], color="k", lw=1.1)
-    ax.plot([1.9, 3.95], [2.0, 2.0], color="k", lw=1.1)
-    arrow(3.95, 2.0, 3.95, 2.9, "− gyro tilt", dx=0.55, dy=0.0)
+    arrow([(2.3, 3.4), (2.92, 3.4)], "+", dx=0.25)
+    arrow([(3.48, 3.4), (4.1, 3.4)], "e")
+    arrow([(6.0, 3.4), (6.6, 3.4)], "x")
+    arrow([(7.9, 3.4), (9.7, 3.4), (9.7, 2.45), (5.4, 2.45), (5.4, 1.45)], "correction k·x [rad/s]", at=2, dy=0.1)
+    arrow([(2.3, 1.0), (3.6, 1.0)])
+    arrow([(6.0, 1.0), (7.3, 1.0)])
+    arrow([(8.4, 1.45), (8.4, 1.9), (3.2, 1.9), (3.2, 3.12)], "tilt of the attitude", at=1, dx=1.3, dy=0.1)
+    ax.text(3.4, 2.85, "−", fontsize=9)
 
 
 # ------------------------------------------------------------------------------------------------ Table 4.4
@@ -259,16 +265,22 @@ def plot_step_responses(ax, gains, rise_time: float, fs: float) -> dict:
 # ------------------------------------------------------------------------------------------------ tuning maps
 
 
-def plot_tuning_map(ax, tab: pd.DataFrame, *, title: str = "", thesis=((20.0, 0.7),), zeta_lines=()) -> None:
+def plot_tuning_map(ax, tab: pd.DataFrame, *, title: str = "", thesis=((20.0, 0.7),), zeta_lines=(),
+                    legend: bool = False) -> None:
     """A :func:`imuvib.attitude.tune_feedback` table as a heat map of the RMS [°] over gain × rise time (log colour
-    scale), with the oscillation onset ζ = 1, optional lines of constant ζ, the best pair and the thesis's."""
+    scale), with the oscillation onset ζ = 1, optional lines of constant ζ, the best pair and the thesis's; with
+    ``legend`` a legend below the axes (off the data)."""
     import matplotlib.colors as mcolors
+    from matplotlib.ticker import ScalarFormatter
 
     g = np.array(sorted(tab.index.unique("gain")))
     r = np.array(sorted(tab.index.unique("rise_time")))
     z = tab["rms"].unstack("rise_time").loc[g, r].to_numpy() * RAD2DEG
     pc = ax.pcolormesh(r, g, z, shading="nearest", cmap="viridis", norm=mcolors.LogNorm())
-    ax.figure.colorbar(pc, ax=ax, label="roll/pitch RMS [°]")
+    cb = ax.figure.colorbar(pc, ax=ax, label="roll/pitch RMS [°]")
+    for axis in (cb.ax.yaxis,):
+        axis.set_major_formatter(ScalarFormatter())
+        axis.set_minor_formatter(ScalarFormatter())
     rr = np.logspace(np.log10(r[0]), np.log10(r[-1]), 100)
     ax.plot(rr, att.LN9 / rr / 4, color="k", lw=1.2, label="ζ = 1 (oscillation onset)")
     for zeta, ls, lab in zeta_lines:
@@ -281,6 +293,8 @@ def plot_tuning_map(ax, tab: pd.DataFrame, *, title: str = "", thesis=((20.0, 0.
     ax.set_ylim(g[0], g[-1])
     ax.set_xlim(r[0], r[-1])
     ip.label(ax, "rise time T_r [s]", "gain k [1/s]", title or None)
+    if legend:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, fontsize=7)
 
 
 def flight_maps(fl_span: pd.DataFrame, heading: float, gains, rise_times) -> tuple[dict, float]:
@@ -375,7 +389,7 @@ def adaptive_table(fl, ref_fl, logs: dict, heading: float, *, closed_fl=None):
     """The thesis's loop with and without the adaptive gain on the flight (T_r = 20 and 12 s) and the RC runs.
 
     Columns: roll and pitch RMS [°], the peak roll error [°] and the peak roll error in the 60 s after each turn
-    [°] (flight only; the windup of issue 14 showed there). Returns ``(table, runs)`` with runs keyed by
+    [°] (flight only, "–" for the RC runs, which have no turns; the windup of issue 14 showed there). Returns ``(table, runs)`` with runs keyed by
     ``(T_r, adaptive)`` for the flight.
     """
     gf, af = filters.thesis_recommended(fl.attrs["fs"])
@@ -411,7 +425,10 @@ def adaptive_table(fl, ref_fl, logs: dict, heading: float, *, closed_fl=None):
                          "roll [°]": _deg(att.rms_error(out, ref_, "roll")),
                          "pitch [°]": _deg(att.rms_error(out, ref_, "pitch")), "peak roll [°]": _deg(err.max()),
                          "peak roll after turns [°]": float("nan")})
-    return pd.DataFrame(rows).set_index(["log", "T_r [s]", "adaptive"]), runs
+    tab = pd.DataFrame(rows).set_index(["log", "T_r [s]", "adaptive"])
+    # the RC runs have no turns: a dash, not a NaN, in the rendered table
+    tab["peak roll after turns [°]"] = [round(v, 3) if np.isfinite(v) else "–" for v in tab["peak roll after turns [°]"]]
+    return tab, runs
 
 
 def adaptive_facts(tab: pd.DataFrame, fl, in_turn, weight: pd.Series) -> dict:
@@ -517,8 +534,14 @@ def loo_facts(scores: pd.DataFrame, loo: pd.DataFrame, vqf: pd.Series) -> dict:
                   + f"; chosen and scored on all four trials (in-sample) the same search claims {mean_in:.3f}°. "
                   f"The worst trial is {abs(worst):.2f}° {'above' if worst > 0 else 'below'} VQF "
                   + ("(within the 0.2° the goal allows)" if worst <= 0.2 else "(beyond the 0.2° the goal allows)")
-                  + f". {same} of the 4 folds chose the loop that all four trials choose ({chosen}), which is "
-                  "`Feedback.recommended()`."))
+                  + f". {_count(same, len(loo))} of the {len(loo)} folds chose the loop that all the trials together "
+                  f"choose ({chosen}), which is `Feedback.recommended()`: the optimum is flat, and the folds land on "
+                  "different points of it."))
+
+
+def _count(n: int, total: int) -> str:
+    """``"None"``, ``"One"``, ``"All"`` or the number, to start a sentence."""
+    return "None" if n == 0 else "All" if n == total else "One" if n == 1 else str(n)
 
 
 def steps_table(broad_logs: dict, loo: pd.DataFrame, extra: dict | None = None) -> pd.DataFrame:
@@ -613,7 +636,7 @@ def comparison_facts(show: pd.DataFrame, fl_key: str) -> dict:
         rec, vqf, th = b.loc["imuvib recommended"], b.loc["VQF"], b.loc["imuvib thesis loop"]
         out["std_broad_text"] = (
             f"On the BROAD trials the recommended preset scores {rec['RMS [°]']:.2f}° (in-sample) against "
-            f"{vqf['RMS [°]']:.2f}° for VQF, in {rec['time [s]'] / vqf['time [s]']:.1f} times VQF's run time here "
+            f"{vqf['RMS [°]']:.2f}° for VQF, taking {rec['time [s]'] / vqf['time [s]']:.1f} × VQF's run time here "
             f"(both from a log frame to angles); the thesis's loop scores {th['RMS [°]']:.1f}°.")
         out["rec_broad_text"] = (f"{rec['RMS [°]']:.2f}° mean inclination RMSE on BROAD in-sample (VQF: "
                                  f"{vqf['RMS [°]']:.2f}°)")
@@ -652,10 +675,10 @@ def one_log_table(runs: dict, ref: pd.DataFrame) -> pd.DataFrame:
     return tab
 
 
-def one_log_facts(one: pd.DataFrame, runs: dict, tab: pd.DataFrame, has_ref: bool) -> dict:
-    """Numbers and sentences of the one-log section."""
+def one_log_facts(one: pd.DataFrame, runs: dict, tab: pd.DataFrame, has_ref: bool, name: str = "the log") -> dict:
+    """Numbers and sentences of the one-log section (``name``: the log's display name)."""
     rp = tab["roll and pitch [°]"]
-    out = dict(one_len=float(one.index[-1] - one.index[0]), one_fs=float(one.attrs["fs"]))
+    out = dict(one_name=name, one_len=float(one.index[-1] - one.index[0]), one_fs=float(one.attrs["fs"]))
     out["one_ref_text"] = (
         "The errors are RMS values against the log's own reference attitude." if has_ref else
         "The log has no reference attitude, so — as the thesis did for its RC model — the errors are measured "
@@ -721,6 +744,24 @@ def one_log_map_facts(tab: pd.DataFrame, span: float) -> dict:
 # ------------------------------------------------------------------------------------------------ helpers
 
 
+def unprefixed(facts: dict, prefix: str) -> dict:
+    """``facts`` with ``prefix`` removed from the names that start with it: the notebook glues them back as
+    ``f"{prefix}{name}"``, so that every glued name of a section carries the section's prefix.
+
+    Parameters
+    ----------
+    facts : dict
+        Name → value.
+    prefix : str
+        The section's prefix, e.g. ``"t44_"``.
+
+    Returns
+    -------
+    dict
+    """
+    return {k[len(prefix):] if k.startswith(prefix) else k: v for k, v in facts.items()}
+
+
 def glue_all(facts: dict) -> None:
     """Glue every ``name → value`` of a facts dict for the prose (:func:`imuvib.book.glue`)."""
     from ..book import glue
@@ -740,7 +781,7 @@ def span_facts(ref_fl: pd.DataFrame, span: float) -> dict:
     """How many of the flight's turns fall in its first ``span`` s, as the prose says it."""
     n_all = turns(ref_fl)[0]
     n = turns(ref_fl.loc[: ref_fl.index[0] + span])[0]
-    return dict(span=float(span), span_turns_text=f"{n} of the flight's {n_all} turns")
+    return dict(span_s=float(span), span_turns_text=f"{n} of the flight's {n_all} turns")
 
 
 def constants_facts(rec: att.Feedback) -> dict:
