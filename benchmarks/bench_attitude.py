@@ -23,6 +23,7 @@ def main(argv):
     fl = data.load("flight")
     n = len(fl)
     h0 = float(fl["ref_yaw"].iloc[0])
+    att.mechanize(fl.iloc[:1000])  # compile the integration first (cached on disk afterwards)
     t_mech, out = best_of(lambda: att.mechanize(fl, heading0=h0))
     print(f"flight: {n} samples at {fl.attrs['fs']:.0f} Hz")
     print(f"imuvib.attitude.mechanize (open loop)     {t_mech:8.3f} s  ({t_mech / n * 1e6:.2f} µs/sample)"
@@ -30,8 +31,9 @@ def main(argv):
     t_vqf, q = best_of(lambda: ev.standard_filter(fl, "offline VQF"))
     print(f"vqf.offlineVQF                            {t_vqf:8.3f} s  ({t_vqf / n * 1e6:.2f} µs/sample)"
           f"   ratio vqf/imuvib = {t_vqf / t_mech:.2f}")
-    t_fb, _ = best_of(lambda: att.mechanize(fl, heading0=h0, feedback=att.Feedback.recommended()), repeat=1)
-    print(f"imuvib.attitude.mechanize (with feedback) {t_fb:8.3f} s  ({t_fb / n * 1e6:.2f} µs/sample, per-sample loop)")
+    att.mechanize(fl.iloc[:1000], feedback=att.Feedback.recommended())  # compile first
+    t_fb, _ = best_of(lambda: att.mechanize(fl, heading0=h0, feedback=att.Feedback.recommended()), repeat=3)
+    print(f"imuvib.attitude.mechanize (with feedback) {t_fb:8.3f} s  ({t_fb / n * 1e6:.2f} µs/sample, compiled loop)")
     if "--skip-ahrs" not in argv:
         t_mad, _ = best_of(lambda: ev.standard_filter(fl, "Madgwick"), repeat=1)
         print(f"ahrs.filters.Madgwick                     {t_mad:8.3f} s  ({t_mad / n * 1e6:.2f} µs/sample)"

@@ -16,6 +16,10 @@ from .attitude import adaptive_weight  # noqa: F401  (re-exported: the weight of
 from .attitude.prepare import log_arrays
 from .rotations import wrap_angle as wrap
 
+__all__ = ["NO_FILTER", "STANDARD", "AUTO_SHIFT", "AUTO_UPDATE_HZ", "performance_table", "best_filters",
+           "standard_filter", "rpm_notch", "decimate", "integration_comparison", "plot_attitude", "plot_runs",
+           "compare_methods", "adaptive_weight"]
+
 NO_FILTER = "no filter"
 
 

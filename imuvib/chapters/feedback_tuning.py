@@ -286,7 +286,7 @@ def plot_tuning_map(ax, tab: pd.DataFrame, *, title: str = "", thesis=((20.0, 0.
     for zeta, ls, lab in zeta_lines:
         ax.plot(rr, att.LN9 / rr / (4 * zeta ** 2), color="k", ls=ls, lw=1, label=lab)
     best = tab.attrs["best"]
-    ax.plot(best["rise_time"], best["gain"], "w*", ms=12, label="best")
+    ax.plot(best["rise_time"], best["gain"], "w*", ms=12, mec="k", label="best")
     ax.plot([p[0] for p in thesis], [p[1] for p in thesis], "rs", ms=6, label="thesis")
     ax.set_xscale("log")
     ax.set_yscale("log")
