@@ -12,8 +12,8 @@ Conventions
 * *Counts* are the sign-extended integer register values; SI values are ``counts * LSB`` (temperature:
   ``TEMP_OFFSET + counts * TEMP_LSB``).
 * **Mounting.** The sensor axes (the x/y/z arrows printed on the ADIS16405 package) are assumed aligned with the
-  body frame (x forward, y right, z down), i.e. :data:`MOUNTING` is the identity: ``v_body = MOUNTING @ v_sensor``.
-  Mount the package with its z arrow pointing down, or pass ``mounting=`` to :func:`read_acquisition_csv`. The
+  body frame (x forward, y right, z down), i.e. :data:`imuvib.datasheet.MOUNTING` is the identity: ``v_body = MOUNTING @ v_sensor``.
+  Mount the package with its z arrow pointing down, or pass ``mounting=`` to :func:`imuvib.formats.acquisition_csv.read_acquisition_csv`. The
   accelerometers measure specific force, so a level sensor at rest reads (0, 0, −g) in this frame.
 """
 
@@ -25,6 +25,10 @@ from .datasheet import (ACC_LSB, ACC_RANGE, ARW, AUX_LSB, BURST_WORDS, FS_MAX, G
                         MAG_LSB, MAG_NOISE, MOUNTING, PRODUCT_ID, PRODUCT_ID_ADIS16400, SUPPLY_LSB, TEMP_LSB,
                         TEMP_OFFSET, VRW, check_mounting, counts_to_si)
 from .formats.acquisition_csv import LOG_COLUMNS, LOG_MAGIC, LOG_VERSION, read_acquisition_csv  # noqa: F401
+
+__all__ = ["REGISTERS", "DEFAULTS", "ND_BIT", "EA_BIT", "DIAG_STAT_BITS", "sign_extend", "burst_counts",
+           "burst_flags", "encode_burst", "decode_diag_stat", "sample_rate", "smpl_prd_for_rate", "sens_avg",
+           "decode_sens_avg", "gyro_lsb", "filter_cutoff"]
 
 # --------------------------------------------------------------------------------------------- register map
 #: Register byte addresses (lower byte; the upper byte is at address + 1), datasheet Table 8.
@@ -76,7 +80,7 @@ def burst_counts(words) -> np.ndarray:
     Parameters
     ----------
     words : array_like, shape (..., 12)
-        Raw 16-bit burst words in :data:`BURST_WORDS` order (ND/EA bits may be set).
+        Raw 16-bit burst words in :data:`imuvib.datasheet.BURST_WORDS` order (ND/EA bits may be set).
 
     Returns
     -------
