@@ -66,7 +66,18 @@ def broad_folder(path) -> Path:
 
 
 def load_broad(path) -> dict:
-    """The BROAD trials (name → log, :func:`imuvib.broad.load_trial`) in :func:`broad_folder`, empty if absent."""
+    """The BROAD trials (name → log, :func:`imuvib.broad.load_trial`) in :func:`broad_folder`, empty if absent.
+
+    Parameters
+    ----------
+    path : str or Path
+        The BROAD folder (see :func:`broad_folder`).
+
+    Returns
+    -------
+    dict
+        Trial name → log.
+    """
     return {name: broad.load_trial(p) for name, p in broad.trials(broad_folder(path)).items()}
 
 
@@ -84,6 +95,13 @@ def filter_step(feedback: att.Feedback, fs: float) -> dict:
     -------
     dict
         ``t`` [s], ``y`` [1], ``t10``, ``t90`` [s] (10 % and 90 % crossings) and ``rise`` = ``t90 − t10`` [s].
+
+    Parameters
+    ----------
+    feedback : Feedback
+        The loop.
+    fs : float
+        Sample rate [Hz].
     """
     b, a = feedback.discrete(fs)
     n = int(4 * feedback.rise_time * fs)
@@ -94,7 +112,22 @@ def filter_step(feedback: att.Feedback, fs: float) -> dict:
 
 
 def plot_filter_step(ax, feedback: att.Feedback, fs: float) -> dict:
-    """Draw :func:`filter_step` with its 10–90 % band; returns the facts the prose cites."""
+    """Draw :func:`filter_step` with its 10–90 % band; returns the facts the prose cites.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Where to draw.
+    feedback : Feedback
+        The loop.
+    fs : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    dict
+        Facts: measured rise time [s], ``a`` [1/s], the thesis's damping ratios, the rate [Hz].
+    """
     r = filter_step(feedback, fs)
     ax.plot(r["t"], r["y"], color=ip.COLORS["estimate"], label="x_k for a unit step of e")
     for v in (0.1, 0.9):
@@ -110,6 +143,11 @@ def plot_block_diagram(ax) -> None:
 
     Top row: the accelerometer tilt minus the gyro attitude's tilt is the error e, low-passed by a/(s + a) and
     scaled by k; the correction k·x enters the gyro integration (bottom row) as an angular rate.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Where to draw.
     """
     from matplotlib.patches import Circle, FancyBboxPatch
 
@@ -186,7 +224,20 @@ def table_4_4(logs: dict, feedback: att.Feedback = THESIS_LOOP, heading: float =
 
 
 def table_4_4_facts(t44: pd.DataFrame, logs: dict) -> dict:
-    """The glued numbers of Table 4.4 (``t44_<short|long|fl>_<roll|pitch>_<open|fb>``) and the length ratio."""
+    """The glued numbers of Table 4.4 (``t44_<short|long|fl>_<roll|pitch>_<open|fb>``) and the length ratio.
+
+    Parameters
+    ----------
+    t44 : DataFrame
+        :func:`table_4_4` result.
+    logs : dict
+        The chapter's bundled logs by label ("RC model, shorter", "RC model, longer", "flight").
+
+    Returns
+    -------
+    dict
+        Name → value [°].
+    """
     out = {}
     for label, key in (("RC model, shorter", "short"), ("RC model, longer", "long"), ("flight", "fl")):
         for angle in ("roll", "pitch"):
@@ -203,6 +254,13 @@ def turns(ref: pd.DataFrame, threshold_deg: float = 10.0):
     Returns
     -------
     (count, fraction of time, largest bank [°], mask)
+
+    Parameters
+    ----------
+    ref : DataFrame
+        Reference attitude [rad].
+    threshold_deg : float
+        Bank threshold [°].
     """
     r = np.abs(ref["roll"].to_numpy())
     on = r > math.radians(threshold_deg)
@@ -211,7 +269,20 @@ def turns(ref: pd.DataFrame, threshold_deg: float = 10.0):
 
 def turn_facts(runs_flight, ahrs_ref: pd.DataFrame) -> dict:
     """Facts of the flight's coordinated turns: counts, banks, the loop's roll error in and out of the turns, and the
-    scores against a gravity-aided AHRS (``ahrs_ref``, e.g. VQF) as the thesis's yardstick was."""
+    scores against a gravity-aided AHRS (``ahrs_ref``, e.g. VQF) as the thesis's yardstick was.
+
+    Parameters
+    ----------
+    runs_flight : tuple of DataFrame
+        ``(open loop, closed loop, reference)`` of the flight (from :func:`table_4_4`).
+    ahrs_ref : DataFrame
+        A gravity-aided AHRS solution of the flight (``roll pitch yaw`` [rad]).
+
+    Returns
+    -------
+    dict
+        Name → value ([°], counts, percentages).
+    """
     open_fl, closed_fl, ref_fl = runs_flight
     n_t, frac, bank, in_turn = turns(ref_fl)
     err = np.abs(closed_fl["roll"].to_numpy() - ref_fl["roll"].to_numpy())
@@ -229,7 +300,22 @@ def turn_facts(runs_flight, ahrs_ref: pd.DataFrame) -> dict:
 
 
 def poles_table(gains, rise_time: float, fs: float) -> pd.DataFrame:
-    """Damping, largest pole modulus and the continuous-time equivalents of the loop's poles per gain."""
+    """Damping, largest pole modulus and the continuous-time equivalents of the loop's poles per gain.
+
+    Parameters
+    ----------
+    gains : sequence of float
+        Gains ``k`` [1/s].
+    rise_time : float
+        Rise time ``T_r`` [s].
+    fs : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    DataFrame
+        Per gain: ζ, the largest |z| and the poles s [1/s].
+    """
     rows = []
     for k in gains:
         z = att.loop_poles(k, rise_time, fs)
@@ -241,7 +327,24 @@ def poles_table(gains, rise_time: float, fs: float) -> pd.DataFrame:
 
 def unstable_gain(rise_time: float, fs: float, lo: float = 1.0, hi: float = 1e9) -> float:
     """The gain [1/s] at which the discretised loop becomes unstable (largest |z| = 1), by bisection on
-    :func:`imuvib.attitude.loop_poles` (geometric, between ``lo`` and ``hi``)."""
+    :func:`imuvib.attitude.loop_poles` (geometric, between ``lo`` and ``hi``).
+
+    Parameters
+    ----------
+    rise_time : float
+        Rise time ``T_r`` [s].
+    fs : float
+        Sample rate [Hz].
+    lo : float
+        Lower end of the bisection [1/s].
+    hi : float
+        Upper end [1/s].
+
+    Returns
+    -------
+    float
+        Gain [1/s].
+    """
     for _ in range(200):
         mid = math.sqrt(lo * hi)
         lo, hi = (mid, hi) if np.abs(att.loop_poles(mid, rise_time, fs)).max() < 1 else (lo, mid)
@@ -249,7 +352,24 @@ def unstable_gain(rise_time: float, fs: float, lo: float = 1.0, hi: float = 1e9)
 
 
 def plot_step_responses(ax, gains, rise_time: float, fs: float) -> dict:
-    """The closed loop's response to a 1° gyro attitude error for each gain; returns the stability facts."""
+    """The closed loop's response to a 1° gyro attitude error for each gain; returns the stability facts.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Where to draw.
+    gains : sequence of float
+        Gains ``k`` [1/s].
+    rise_time : float
+        Rise time ``T_r`` [s].
+    fs : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    dict
+        The instability gain [1/s], the 2 % settling time at k = 0.7 [s], the oscillation onset a/4 [1/s] and the overshoot at k = 0.7 [%].
+    """
     for k, color in zip(gains, ("C2", "C0", "C3", "C4", "C5")):
         r = ev.step_response(att.Feedback(k, rise_time), fs=fs, duration=150.0, angle=math.radians(1.0))
         ax.plot(r.index, r.to_numpy() * RAD2DEG, color=color,
@@ -269,7 +389,23 @@ def plot_tuning_map(ax, tab: pd.DataFrame, *, title: str = "", thesis=((20.0, 0.
                     legend: bool = False) -> None:
     """A :func:`imuvib.attitude.tune_feedback` table as a heat map of the RMS [°] over gain × rise time (log colour
     scale), with the oscillation onset ζ = 1, optional lines of constant ζ, the best pair and the thesis's; with
-    ``legend`` a legend below the axes (off the data)."""
+    ``legend`` a legend below the axes (off the data).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Where to draw.
+    tab : DataFrame
+        The section's table (see the function that makes it).
+    title : str
+        Axes title.
+    thesis : sequence of (T_r, k)
+        The thesis's settings to mark.
+    zeta_lines : sequence of (ζ, linestyle, label)
+        Lines of constant damping to draw.
+    legend : bool
+        Draw a legend below the axes.
+    """
     import matplotlib.colors as mcolors
     from matplotlib.ticker import ScalarFormatter
 
@@ -298,7 +434,26 @@ def plot_tuning_map(ax, tab: pd.DataFrame, *, title: str = "", thesis=((20.0, 0.
 
 
 def flight_maps(fl_span: pd.DataFrame, heading: float, gains, rise_times) -> tuple[dict, float]:
-    """The two flight maps (thesis loop; N-frame error + rest bias) and their run time [s]."""
+    """The two flight maps (thesis loop; N-frame error + rest bias) and their run time [s].
+
+    Parameters
+    ----------
+    fl_span : DataFrame
+        The flight's first minutes.
+    heading : float
+        Initial yaw [rad].
+    gains : sequence of float
+        Gains ``k`` [1/s].
+    rise_times : sequence of float
+        Rise times ``T_r`` [s] of the grid.
+
+    Returns
+    -------
+    maps : dict
+        Name → :func:`imuvib.attitude.tune_feedback` table.
+    seconds : float
+        Their run time [s].
+    """
     t0 = time.perf_counter()
     maps = {"thesis loop (Euler-angle error)": att.tune_feedback(fl_span, gains=gains, rise_times=rise_times,
                                                                  heading0=heading),
@@ -309,7 +464,20 @@ def flight_maps(fl_span: pd.DataFrame, heading: float, gains, rise_times) -> tup
 
 
 def map_facts(maps: dict, rise_times) -> dict:
-    """The best pairs of the two flight maps and what the prose says about them."""
+    """The best pairs of the two flight maps and what the prose says about them.
+
+    Parameters
+    ----------
+    maps : dict
+        :func:`flight_maps` result.
+    rise_times : sequence of float
+        Rise times ``T_r`` [s] of the grid.
+
+    Returns
+    -------
+    dict
+        Best pairs, their RMS [°] and ζ, and the sentence on the grid edge.
+    """
     bt, bn = maps["thesis loop (Euler-angle error)"].attrs["best"], maps["navigation-frame error + rest bias"].attrs["best"]
     return dict(best_t_k=bt["gain"], best_t_tr=bt["rise_time"], best_t_rms=_deg(bt["rms"]),
                 n_sets=sum(len(t) for t in maps.values()), best_t_zeta=att.Feedback(bt["gain"], bt["rise_time"]).damping,
@@ -322,7 +490,20 @@ def map_facts(maps: dict, rise_times) -> dict:
 
 
 def variant_loops(rec: att.Feedback, tuned: att.Feedback) -> dict:
-    """The loops compared in "Beyond the thesis"."""
+    """The loops compared in "Beyond the thesis".
+
+    Parameters
+    ----------
+    rec : Feedback
+        The recommended preset.
+    tuned : Feedback
+        The loop tuned on the flight.
+
+    Returns
+    -------
+    dict
+        Name → Feedback.
+    """
     return {"thesis: k 0.7, T_r 20": THESIS_LOOP, "thesis + adaptive gain": replace(THESIS_LOOP, adaptive=True),
             "N-frame error + rest bias (recommended)": rec, "recommended + adaptive gain": replace(rec, adaptive=True),
             "recommended + integral bias": replace(rec, bias_gain=0.02), "tuned on the flight (map above)": tuned}
@@ -332,6 +513,15 @@ def variants_table(bundled: dict, broad_logs: dict, variants: dict) -> tuple[pd.
     """Roll/pitch RMS [°] of every variant on the bundled logs and, when present, the mean BROAD inclination RMSE.
 
     Returns the table (variants × logs, ``BROAD mean``) and the raw BROAD comparison (or None).
+
+    Parameters
+    ----------
+    bundled : dict
+        Bundled logs by label.
+    broad_logs : dict
+        BROAD trials by name (empty when absent).
+    variants : dict
+        Name → Feedback (:func:`variant_loops`).
     """
     methods = {name: (lambda lg, f=f: att.mechanize(lg, feedback=f, heading0=att.initial_heading(lg)))
                for name, f in variants.items()}
@@ -344,7 +534,22 @@ def variants_table(bundled: dict, broad_logs: dict, variants: dict) -> tuple[pd.
 
 
 def variant_facts(tab: pd.DataFrame, fl_key: str, broad_logs: dict) -> dict:
-    """Sentences and numbers of the variants table."""
+    """Sentences and numbers of the variants table.
+
+    Parameters
+    ----------
+    tab : DataFrame
+        The section's table (see the function that makes it).
+    fl_key : str
+        The flight span's column label.
+    broad_logs : dict
+        BROAD trials by name (empty when absent).
+
+    Returns
+    -------
+    dict
+        Numbers [°] and sentences.
+    """
     out = {}
     for key, name in (("rec", "N-frame error + rest bias (recommended)"), ("rec_ad", "recommended + adaptive gain"),
                       ("th", "thesis: k 0.7, T_r 20"), ("th_ad", "thesis + adaptive gain"),
@@ -375,7 +580,23 @@ def variant_facts(tab: pd.DataFrame, fl_key: str, broad_logs: dict) -> dict:
 
 
 def signed_change(before: float, after: float, what: str, unit: str = "°") -> str:
-    """``"lowers <what> from 1.23° to 1.01°"`` / ``"raises ..."`` / ``"leaves <what> at 1.23°"`` (2 decimals)."""
+    """``"lowers <what> from 1.23° to 1.01°"`` / ``"raises ..."`` / ``"leaves <what> at 1.23°"`` (2 decimals).
+
+    Parameters
+    ----------
+    before : float
+        Value before [°].
+    after : float
+        Value after [°].
+    what : str
+        What changes (the sentence's object).
+    unit : str
+        Unit appended to the numbers.
+
+    Returns
+    -------
+    str
+    """
     if round(before, 2) == round(after, 2):
         return f"leaves {what} at {before:.2f}{unit}"
     verb = "lowers" if after < before else "raises"
@@ -391,6 +612,19 @@ def adaptive_table(fl, ref_fl, logs: dict, heading: float, *, closed_fl=None):
     Columns: roll and pitch RMS [°], the peak roll error [°] and the peak roll error in the 60 s after each turn
     [°] (flight only, "–" for the RC runs, which have no turns; the windup of issue 14 showed there). Returns ``(table, runs)`` with runs keyed by
     ``(T_r, adaptive)`` for the flight.
+
+    Parameters
+    ----------
+    fl : DataFrame
+        The bundled flight.
+    ref_fl : DataFrame
+        The flight's reference attitude [rad].
+    logs : dict
+        The chapter's bundled logs by label ("RC model, shorter", "RC model, longer", "flight").
+    heading : float
+        Initial yaw [rad].
+    closed_fl : DataFrame, optional
+        The flight's Table 4.4 run, reused for (20 s, fixed gain).
     """
     gf, af = filters.thesis_recommended(fl.attrs["fs"])
     _, _, _, in_turn = turns(ref_fl)
@@ -432,7 +666,24 @@ def adaptive_table(fl, ref_fl, logs: dict, heading: float, *, closed_fl=None):
 
 
 def adaptive_facts(tab: pd.DataFrame, fl, in_turn, weight: pd.Series) -> dict:
-    """Numbers and sentences of the adaptive-gain table."""
+    """Numbers and sentences of the adaptive-gain table.
+
+    Parameters
+    ----------
+    tab : DataFrame
+        The section's table (see the function that makes it).
+    fl : DataFrame
+        The bundled flight.
+    in_turn : ndarray of bool
+        Samples in a turn (:func:`turns`).
+    weight : Series
+        Adaptive weight per sample [1].
+
+    Returns
+    -------
+    dict
+        Numbers [°] and sentences.
+    """
     out = {}
     for tr in (20, 12):
         for adaptive, key in ((False, "off"), (True, "on")):
@@ -459,7 +710,23 @@ def adaptive_facts(tab: pd.DataFrame, fl, in_turn, weight: pd.Series) -> dict:
 
 
 def plot_adaptive(axes, fl, ref_fl, fixed, adaptive, weight) -> None:
-    """Roll of the flight with the fixed and the adaptive gain against the reference, and the weight."""
+    """Roll of the flight with the fixed and the adaptive gain against the reference, and the weight.
+
+    Parameters
+    ----------
+    axes : sequence of matplotlib Axes
+        Two axes: roll, and the weight.
+    fl : DataFrame
+        The bundled flight.
+    ref_fl : DataFrame
+        The flight's reference attitude [rad].
+    fixed : DataFrame
+        Mechanization with the fixed gain.
+    adaptive : DataFrame
+        Mechanization with the adaptive gain.
+    weight : Series
+        Adaptive weight per sample [1].
+    """
     t = fl.index.to_numpy()
     axes[0].plot(t, ref_fl["roll"] * RAD2DEG, color=ip.COLORS["reference"], lw=0.9, ls="--", label="reference")
     axes[0].plot(t, fixed["roll"] * RAD2DEG, color="C1", lw=0.8, label="fixed gain")
@@ -470,7 +737,18 @@ def plot_adaptive(axes, fl, ref_fl, fixed, adaptive, weight) -> None:
 
 
 def rest_facts(fl) -> dict:
-    """How much of the flight the rest detector flags at full rate and after low-pass decimation by 4."""
+    """How much of the flight the rest detector flags at full rate and after low-pass decimation by 4.
+
+    Parameters
+    ----------
+    fl : DataFrame
+        The bundled flight.
+
+    Returns
+    -------
+    dict
+        Thresholds, flagged percentages and the decimated rate [Hz].
+    """
     full = float(att.rest_mask(fl[GYRO].to_numpy(), fl[ACC].to_numpy(), fl.attrs["fs"]).mean())
     sm = ev.decimate(fl, 4)
     smooth = float(att.rest_mask(sm[GYRO].to_numpy(), sm[ACC].to_numpy(), sm.attrs["fs"]).mean())
@@ -482,14 +760,40 @@ def rest_facts(fl) -> dict:
 
 
 def integration_table(broad_logs: dict, rec: att.Feedback) -> pd.DataFrame:
-    """BROAD inclination RMSE [°] per trial of the recommended loop with each increment rule."""
+    """BROAD inclination RMSE [°] per trial of the recommended loop with each increment rule.
+
+    Parameters
+    ----------
+    broad_logs : dict
+        BROAD trials by name (empty when absent).
+    rec : Feedback
+        The recommended preset.
+
+    Returns
+    -------
+    DataFrame
+        Trials × rules [°].
+    """
     return pd.DataFrame({rule: {name: _deg(broad.inclination_rmse(att.mechanize(lg, feedback=rec, integration=rule),
                                                                     lg)) for name, lg in broad_logs.items()}
                          for rule in ("trapezoidal", "rectangular")})
 
 
 def integration_facts(integ: pd.DataFrame, broad_logs: dict) -> dict:
-    """The sentence on the increment rule."""
+    """The sentence on the increment rule.
+
+    Parameters
+    ----------
+    integ : DataFrame
+        :func:`integration_table` result (empty without BROAD).
+    broad_logs : dict
+        BROAD trials by name (empty when absent).
+
+    Returns
+    -------
+    dict
+        The sentence.
+    """
     if integ.empty:
         return dict(int_broad_text="would matter on fast real rotations; that comparison is " + NO_BROAD + ".")
     rmax = max(float(np.linalg.norm(lg[GYRO].to_numpy(), axis=1).max()) for lg in broad_logs.values())
@@ -514,13 +818,33 @@ def preset_loo(broad_logs: dict):
         Candidates × trials [°].
     loo : DataFrame
         :func:`imuvib.attitude.leave_one_out` of ``scores`` [°].
+
+    Parameters
+    ----------
+    broad_logs : dict
+        BROAD trials by name (empty when absent).
     """
     scores = att.score_grid(broad_logs, att.preset_candidates(), broad.inclination_rmse) * RAD2DEG
     return scores, att.leave_one_out(scores)
 
 
 def loo_facts(scores: pd.DataFrame, loo: pd.DataFrame, vqf: pd.Series) -> dict:
-    """Sentences on the leave-one-out result against VQF (``vqf``: trial → RMSE [°])."""
+    """Sentences on the leave-one-out result against VQF (``vqf``: trial → RMSE [°]).
+
+    Parameters
+    ----------
+    scores : DataFrame
+        Candidates × trials [°] (:func:`preset_loo`).
+    loo : DataFrame
+        :func:`imuvib.attitude.leave_one_out` of the scores [°].
+    vqf : Series
+        VQF's RMSE per trial [°].
+
+    Returns
+    -------
+    dict
+        Means [°] and the sentence.
+    """
     mean_loo, mean_in = float(loo["score"].mean()), float(scores.mean(axis=1).min())
     v = float(vqf.mean())
     worst = (loo["score"] - vqf.reindex(loo.index)).max()
@@ -550,6 +874,20 @@ def steps_table(broad_logs: dict, loo: pd.DataFrame, extra: dict | None = None) 
     The steps keep k = 0.7 /s, T_r = 20 s until the last, whose gains (and rule) are the leave-one-out choice for
     each trial (:func:`preset_loo`), so every number is measured on a trial that did not choose it. ``extra``:
     name → callable ``log -> frame`` appended as rows (e.g. VQF, Madgwick).
+
+    Parameters
+    ----------
+    broad_logs : dict
+        BROAD trials by name (empty when absent).
+    loo : DataFrame
+        :func:`imuvib.attitude.leave_one_out` of the scores [°].
+    extra : dict, optional
+        Name → callable ``log -> frame`` added as rows.
+
+    Returns
+    -------
+    DataFrame
+        Steps (and extra rows) × trials, with their mean [°].
     """
     steps = {"thesis loop (Euler error, trapezoidal)": THESIS_LOOP,
              "+ error in the N-frame": replace(THESIS_LOOP, error="navigation"),
@@ -571,12 +909,33 @@ def steps_table(broad_logs: dict, loo: pd.DataFrame, extra: dict | None = None) 
 
 
 def short_trial(name: str) -> str:
-    """A BROAD trial's display name: ``"01_undisturbed_slow_rotation_A"`` → ``"01 slow rotation A"``."""
+    """A BROAD trial's display name: ``"01_undisturbed_slow_rotation_A"`` → ``"01 slow rotation A"``.
+
+    Parameters
+    ----------
+    name : str
+        A name.
+
+    Returns
+    -------
+    str
+    """
     return " ".join(w for w in str(name).split("_") if w != "undisturbed")
 
 
 def steps_facts(tab: pd.DataFrame) -> dict:
-    """What each step did to the mean, as a sentence."""
+    """What each step did to the mean, as a sentence.
+
+    Parameters
+    ----------
+    tab : DataFrame
+        The section's table (see the function that makes it).
+
+    Returns
+    -------
+    dict
+        The sentence.
+    """
     names = [n for n in tab.index if n.startswith(("thesis", "+"))]
     parts = []
     for a, b in zip(names[:-1], names[1:]):
@@ -590,7 +949,20 @@ def steps_facts(tab: pd.DataFrame) -> dict:
 
 
 def standard_methods(rec: att.Feedback, *, ahrs: bool = True) -> dict:
-    """Name → callable of the comparison: our two loops, Madgwick and Mahony (``ahrs``, optional), VQF, offline VQF."""
+    """Name → callable of the comparison: our two loops, Madgwick and Mahony (``ahrs``, optional), VQF, offline VQF.
+
+    Parameters
+    ----------
+    rec : Feedback
+        The recommended preset.
+    ahrs : bool
+        Include the slow pure-Python ``ahrs`` filters.
+
+    Returns
+    -------
+    dict
+        Name → callable ``log -> frame``.
+    """
     m = {"imuvib thesis loop": lambda lg: att.mechanize(lg, feedback=THESIS_LOOP),
          "imuvib recommended": lambda lg: att.mechanize(lg, feedback=rec),
          "Madgwick (ahrs)": lambda lg: ev.standard_filter(lg, "Madgwick"),
@@ -605,6 +977,17 @@ def comparison_table(bundled: dict, broad_logs: dict, rec: att.Feedback, *, ahrs
 
     Returns ``(table, raw)``: the display table (``RMS [°]``, ``time [s]``, ``µs per sample``) and the raw
     :func:`imuvib.evaluate.compare_methods` result.
+
+    Parameters
+    ----------
+    bundled : dict
+        Bundled logs by label.
+    broad_logs : dict
+        BROAD trials by name (empty when absent).
+    rec : Feedback
+        The recommended preset.
+    ahrs_on_broad : bool
+        Run the ``ahrs`` filters on BROAD too (slow).
     """
     parts = [ev.compare_methods(bundled, standard_methods(rec))]
     if broad_logs:
@@ -619,7 +1002,20 @@ def comparison_table(bundled: dict, broad_logs: dict, rec: att.Feedback, *, ahrs
 
 
 def comparison_facts(show: pd.DataFrame, fl_key: str) -> dict:
-    """Sentences and numbers of the comparison table."""
+    """Sentences and numbers of the comparison table.
+
+    Parameters
+    ----------
+    show : DataFrame
+        :func:`comparison_table` display table.
+    fl_key : str
+        The flight span's column label.
+
+    Returns
+    -------
+    dict
+        Numbers [°], µs per sample, sentences.
+    """
     out = dict(std_fl_rec=float(show.loc[(fl_key, "imuvib recommended"), "RMS [°]"]),
                std_fl_vqf=float(show.loc[(fl_key, "VQF"), "RMS [°]"]),
                std_fl_madg=float(show.loc[(fl_key, "Madgwick (ahrs)"), "RMS [°]"]))
@@ -652,7 +1048,20 @@ def comparison_facts(show: pd.DataFrame, fl_key: str) -> dict:
 
 
 def one_log_runs(one: pd.DataFrame, rec: att.Feedback) -> dict:
-    """The chapter's loops and VQF on one log: name → frame with ``roll pitch yaw`` [rad]."""
+    """The chapter's loops and VQF on one log: name → frame with ``roll pitch yaw`` [rad].
+
+    Parameters
+    ----------
+    one : DataFrame
+        The log of the one-log section.
+    rec : Feedback
+        The recommended preset.
+
+    Returns
+    -------
+    dict
+        Name → frame.
+    """
     h = att.initial_heading(one)
     g, a = filters.thesis_recommended(one.attrs["fs"])
     loops = {"no feedback": dict(),
@@ -667,7 +1076,20 @@ def one_log_runs(one: pd.DataFrame, rec: att.Feedback) -> dict:
 
 
 def one_log_table(runs: dict, ref: pd.DataFrame) -> pd.DataFrame:
-    """Roll, pitch and pooled RMS [°] of every run against ``ref``."""
+    """Roll, pitch and pooled RMS [°] of every run against ``ref``.
+
+    Parameters
+    ----------
+    runs : dict
+        Name → mechanization (:func:`one_log_runs`).
+    ref : DataFrame
+        Reference attitude [rad].
+
+    Returns
+    -------
+    DataFrame
+        Method × (roll, pitch, pooled) [°].
+    """
     tab = pd.DataFrame({name: {"roll [°]": _deg(att.rms_error(out, ref, "roll")),
                                "pitch [°]": _deg(att.rms_error(out, ref, "pitch")),
                                "roll and pitch [°]": _deg(att.rms_error(out, ref))} for name, out in runs.items()}).T
@@ -676,7 +1098,26 @@ def one_log_table(runs: dict, ref: pd.DataFrame) -> pd.DataFrame:
 
 
 def one_log_facts(one: pd.DataFrame, runs: dict, tab: pd.DataFrame, has_ref: bool, name: str = "the log") -> dict:
-    """Numbers and sentences of the one-log section (``name``: the log's display name)."""
+    """Numbers and sentences of the one-log section (``name``: the log's display name).
+
+    Parameters
+    ----------
+    one : DataFrame
+        The log of the one-log section.
+    runs : dict
+        Name → mechanization (:func:`one_log_runs`).
+    tab : DataFrame
+        The section's table (see the function that makes it).
+    has_ref : bool
+        Whether the reference is the log's own.
+    name : str
+        A name.
+
+    Returns
+    -------
+    dict
+        Numbers and sentences.
+    """
     rp = tab["roll and pitch [°]"]
     out = dict(one_name=name, one_len=float(one.index[-1] - one.index[0]), one_fs=float(one.attrs["fs"]))
     out["one_ref_text"] = (
@@ -718,7 +1159,22 @@ def one_log_facts(one: pd.DataFrame, runs: dict, tab: pd.DataFrame, has_ref: boo
 
 
 def one_log_map(one: pd.DataFrame, span: float):
-    """The thesis loop's 8 × 8 map (k, T_r, with the thesis's 0.7 /s, 20 s on the grid) on the first ``span`` s."""
+    """The thesis loop's 8 × 8 map (k, T_r, with the thesis's 0.7 /s, 20 s on the grid) on the first ``span`` s.
+
+    Parameters
+    ----------
+    one : DataFrame
+        The log of the one-log section.
+    span : float
+        Length [s] of the span.
+
+    Returns
+    -------
+    table : DataFrame
+        :func:`imuvib.attitude.tune_feedback` result.
+    span : float
+        The span used [s].
+    """
     span = min(float(span), float(one.index[-1] - one.index[0]))
     part = one.loc[: one.index[0] + span].copy()
     part.attrs = dict(one.attrs)
@@ -728,7 +1184,20 @@ def one_log_map(one: pd.DataFrame, span: float):
 
 
 def one_log_map_facts(tab: pd.DataFrame, span: float) -> dict:
-    """Numbers and sentences of the one-log map."""
+    """Numbers and sentences of the one-log map.
+
+    Parameters
+    ----------
+    tab : DataFrame
+        The section's table (see the function that makes it).
+    span : float
+        Length [s] of the span.
+
+    Returns
+    -------
+    dict
+        Numbers and the sentence.
+    """
     b = tab.attrs["best"]
     g = sorted(tab.index.unique("gain"))
     r = sorted(tab.index.unique("rise_time"))
@@ -763,7 +1232,13 @@ def unprefixed(facts: dict, prefix: str) -> dict:
 
 
 def glue_all(facts: dict) -> None:
-    """Glue every ``name → value`` of a facts dict for the prose (:func:`imuvib.book.glue`)."""
+    """Glue every ``name → value`` of a facts dict for the prose (:func:`imuvib.book.glue`).
+
+    Parameters
+    ----------
+    facts : dict
+        Name → value.
+    """
     from ..book import glue
 
     for name, value in facts.items():
@@ -771,21 +1246,55 @@ def glue_all(facts: dict) -> None:
 
 
 def first_span(log: pd.DataFrame, span: float) -> pd.DataFrame:
-    """The first ``span`` s of a log (attrs kept)."""
+    """The first ``span`` s of a log (attrs kept).
+
+    Parameters
+    ----------
+    log : DataFrame
+        A log.
+    span : float
+        Length [s] of the span.
+
+    Returns
+    -------
+    DataFrame
+    """
     part = log.loc[: log.index[0] + span].copy()
     part.attrs = dict(log.attrs)
     return part
 
 
 def span_facts(ref_fl: pd.DataFrame, span: float) -> dict:
-    """How many of the flight's turns fall in its first ``span`` s, as the prose says it."""
+    """How many of the flight's turns fall in its first ``span`` s, as the prose says it.
+
+    Parameters
+    ----------
+    ref_fl : DataFrame
+        The flight's reference attitude [rad].
+    span : float
+        Length [s] of the span.
+
+    Returns
+    -------
+    dict
+    """
     n_all = turns(ref_fl)[0]
     n = turns(ref_fl.loc[: ref_fl.index[0] + span])[0]
     return dict(span_s=float(span), span_turns_text=f"{n} of the flight's {n_all} turns")
 
 
 def constants_facts(rec: att.Feedback) -> dict:
-    """The adaptive gain's and the rest detector's constants, and the preset's parameters, for the prose."""
+    """The adaptive gain's and the rest detector's constants, and the preset's parameters, for the prose.
+
+    Parameters
+    ----------
+    rec : Feedback
+        The recommended preset.
+
+    Returns
+    -------
+    dict
+    """
     return dict(adapt_tau=att.ADAPT_TAU, adapt_acc_lo=att.ADAPT_ACC[0], adapt_acc_hi=att.ADAPT_ACC[1],
                 adapt_acc_lo_pct=100 * att.ADAPT_ACC[0], adapt_acc_hi_pct=100 * att.ADAPT_ACC[1],
                 adapt_rate_lo=math.degrees(att.ADAPT_RATE[0]), adapt_rate_hi=math.degrees(att.ADAPT_RATE[1]),
@@ -799,6 +1308,13 @@ def broad_preset_section(broad_logs: dict, *, madgwick: bool = False):
     """The leave-one-out choice, the steps table (with VQF, offline VQF and optionally Madgwick) and their facts.
 
     Returns ``(loo, steps, facts)``; without BROAD, two empty frames and the "not available" sentences.
+
+    Parameters
+    ----------
+    broad_logs : dict
+        BROAD trials by name (empty when absent).
+    madgwick : bool
+        Add Madgwick (slow, pure Python).
     """
     if not broad_logs:
         return pd.DataFrame(), pd.DataFrame(), dict(loo_text="The leave-one-out choice is " + NO_BROAD + ".",
@@ -819,7 +1335,18 @@ def broad_preset_section(broad_logs: dict, *, madgwick: bool = False):
 
 
 def map_display(tab: pd.DataFrame) -> pd.DataFrame:
-    """A tuning map as a table of RMS [°] with labelled gains and rise times."""
+    """A tuning map as a table of RMS [°] with labelled gains and rise times.
+
+    Parameters
+    ----------
+    tab : DataFrame
+        The section's table (see the function that makes it).
+
+    Returns
+    -------
+    DataFrame
+        Gains × rise times [°].
+    """
     show = (tab["rms"].unstack("rise_time") * RAD2DEG).round(2)
     show.index = [f"k = {k:.3g}" for k in show.index]
     show.columns = [f"T_r = {r:.3g} s" for r in show.columns]
