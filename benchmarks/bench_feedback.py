@@ -35,7 +35,7 @@ def speed(logs):
     rec = att.Feedback.recommended()
     att.mechanize(next(iter(logs.values())), feedback=rec)  # compile (cached on disk afterwards)
     print("closed-loop speed (best of 5, same run):")
-    ratios = []
+    ratios, totals = [], [0.0, 0.0]
     for name, lg in logs.items():
         fs = float(lg.attrs["fs"])
         gs = np.ascontiguousarray(lg[att.GYRO].to_numpy() @ np.diag([1.0, -1.0, -1.0]))
@@ -45,11 +45,14 @@ def speed(logs):
         t_vqf, _ = best_of(lambda: vqf.VQF(1.0 / fs).updateBatch(gs, as_), repeat=5)
         t_vqf_df, _ = best_of(lambda: ev.standard_filter(lg, "VQF"), repeat=5)
         ratios.append(t_fb / t_vqf)
+        totals[0] += t_fb
+        totals[1] += t_vqf
         print(f"  {name:36s} {len(lg):7d} samples: recommended {t_fb:6.3f} s, open loop {t_open:6.3f} s, "
               f"vqf.VQF.updateBatch {t_vqf:6.3f} s, standard_filter('VQF') {t_vqf_df:6.3f} s   "
               f"ratio recommended/VQF = {t_fb / t_vqf:4.2f} (to standard_filter {t_fb / t_vqf_df:4.2f})")
     worst = max(ratios)
-    print(f"  worst ratio to vqf.VQF: {worst:.2f}; target <= 1.5: {'OK' if worst <= 1.5 else 'MISSED'}")
+    print(f"  ratio of the summed times to vqf.VQF: {totals[0] / totals[1]:.2f}; worst single log: {worst:.2f} "
+          f"(target <= 1.5: {'OK' if worst <= 1.5 else 'MISSED'}; on a loaded machine a single log's ratio is noisy)")
 
 
 def grid(fl, h0):

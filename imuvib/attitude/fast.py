@@ -20,19 +20,6 @@ __all__ = ["mechanize_fast", "rest_bias_fast", "open_loop_fast"]
 
 
 @njit(cache=True, inline="always")
-def _earth_turn(w, T, R):
-    # R = C(q(−w T)), via the quaternion of the rotation vector −w T
-    vx, vy, vz = -w[0] * T, -w[1] * T, -w[2] * T
-    ang = math.sqrt(vx * vx + vy * vy + vz * vz)
-    if ang > 0.0:
-        s = math.sin(0.5 * ang) / ang
-        qw, qx, qy, qz = math.cos(0.5 * ang), vx * s, vy * s, vz * s
-    else:
-        qw, qx, qy, qz = 1.0, 0.0, 0.0, 0.0
-    _dcm(qw, qx, qy, qz, R)
-
-
-@njit(cache=True, inline="always")
 def _dcm(pw, px, py, pz, C):
     xx, yy, zz = px * px, py * py, pz * pz
     xy, xz, yz, wx, wy, wz = px * py, px * pz, py * pz, pw * px, pw * py, pw * pz
@@ -75,6 +62,62 @@ def _qmul(aw, ax, ay, az, bw, bx, by, bz):
             aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
 
 
+@njit(cache=True, inline="always")
+def _increment(gyro, k, T, rectangular):
+    # the rotation of sample k: q(ω_k T) or q((ω_{k-1} + ω_k) T / 2)
+    if rectangular:
+        return _rotvec_quat(gyro[k, 0] * T, gyro[k, 1] * T, gyro[k, 2] * T)
+    return _rotvec_quat(0.5 * (gyro[k - 1, 0] + gyro[k, 0]) * T, 0.5 * (gyro[k - 1, 1] + gyro[k, 1]) * T,
+                        0.5 * (gyro[k - 1, 2] + gyro[k, 2]) * T)
+
+
+@njit(cache=True, inline="always")
+def _correct(qw, qx, qy, qz, C, x, b, c, T, use_bias, h):
+    # q <- q(h) ⊗ q, h = c x − T/2 C b (the state after the previous sample; C = C(q_{k-1})), normalised
+    for i in range(3):
+        h[i] = c * x[i]
+        if use_bias:
+            h[i] -= 0.5 * T * (C[i, 0] * b[0] + C[i, 1] * b[1] + C[i, 2] * b[2])
+    qw, qx, qy, qz = _qmul(1.0, h[0], h[1], h[2], qw, qx, qy, qz)
+    s = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    return qw * s, qx * s, qy * s, qz * s
+
+
+@njit(cache=True, inline="always")
+def _filter_navigation(C, f, c, x):
+    # N-frame error (C f / g) × (0, 0, −1) through the weighted low-pass, in place
+    fn0 = C[0, 0] * f[0] + C[0, 1] * f[1] + C[0, 2] * f[2]
+    fn1 = C[1, 0] * f[0] + C[1, 1] * f[1] + C[1, 2] * f[2]
+    x[0] += c * (-fn1 - x[0])
+    x[1] += c * (fn0 - x[1])
+    x[2] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _filter_euler(C, acc_roll, acc_pitch, c, xe0, xe1, x):
+    # Euler-angle error through the weighted low-pass; x (in place) the N-frame rate direction it implies
+    er = (acc_roll - math.atan2(C[2, 1], C[2, 2]) + math.pi) % (2 * math.pi) - math.pi
+    ep = acc_pitch + math.asin(min(1.0, max(-1.0, C[2, 0])))
+    xe0 += c * (er - xe0)
+    xe1 += c * (ep - xe1)
+    hn = math.sqrt(C[0, 0] * C[0, 0] + C[1, 0] * C[1, 0])
+    if hn < 1e-12:
+        hn = 1.0
+    x[0] = xe0 * C[0, 0] - xe1 * C[1, 0] / hn
+    x[1] = xe0 * C[1, 0] + xe1 * C[0, 0] / hn
+    x[2] = xe0 * C[2, 0]
+    return xe0, xe1
+
+
+@njit(cache=True, inline="always")
+def _integrate_bias(C, x, kt, b):
+    # b <- b − k_b T Cᵀ x, in place
+    b0 = b[0] - kt * (C[0, 0] * x[0] + C[1, 0] * x[1] + C[2, 0] * x[2])
+    b1 = b[1] - kt * (C[0, 1] * x[0] + C[1, 1] * x[1] + C[2, 1] * x[2])
+    b2 = b[2] - kt * (C[0, 2] * x[0] + C[1, 2] * x[1] + C[2, 2] * x[2])
+    b[0], b[1], b[2] = b0, b1, b2
+
+
 @njit(cache=True)
 def _mechanize_kernel(dt, gaps, reset, gyro, facc, acc_ang, q0, w_ie, rectangular, wt, gain, a, kb, navigation,
                       q_out, euler_out, b_out):
@@ -96,59 +139,29 @@ def _mechanize_kernel(dt, gaps, reset, gyro, facc, acc_ang, q0, w_ie, rectangula
                 ew, ex, ey, ez = _rotvec_quat(-w_ie[0] * T, -w_ie[1] * T, -w_ie[2] * T)
                 alpha = math.exp(-a * T)
                 T_last = T
-            # 1. gyro increment (zero over a gap), 2. Earth turn: q <- E ⊗ q ⊗ q(Δθ)
-            if gaps[k - 1]:
-                dw, dx, dy, dz = 1.0, 0.0, 0.0, 0.0
-            elif rectangular:
-                dw, dx, dy, dz = _rotvec_quat(gyro[k, 0] * T, gyro[k, 1] * T, gyro[k, 2] * T)
-            else:
-                dw, dx, dy, dz = _rotvec_quat(0.5 * (gyro[k - 1, 0] + gyro[k, 0]) * T,
-                                              0.5 * (gyro[k - 1, 1] + gyro[k, 1]) * T,
-                                              0.5 * (gyro[k - 1, 2] + gyro[k, 2]) * T)
-            qw, qx, qy, qz = _qmul(qw, qx, qy, qz, dw, dx, dy, dz)
+            # 1. gyro increment (none over a gap) and Earth turn: q <- E ⊗ q ⊗ q(Δθ)
+            if not gaps[k - 1]:
+                dw, dx, dy, dz = _increment(gyro, k, T, rectangular)
+                qw, qx, qy, qz = _qmul(qw, qx, qy, qz, dw, dx, dy, dz)
             qw, qx, qy, qz = _qmul(ew, ex, ey, ez, qw, qx, qy, qz)
-            # 3. correction from the state after sample k-1 (C still holds C(q_{k-1}))
-            c = 0.5 * gain * wt[k - 1] * T
-            for i in range(3):
-                h[i] = c * x[i]
-                if use_bias:
-                    h[i] -= 0.5 * T * (C[i, 0] * b[0] + C[i, 1] * b[1] + C[i, 2] * b[2])
-            qw, qx, qy, qz = _qmul(1.0, h[0], h[1], h[2], qw, qx, qy, qz)
-            s = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-            qw, qx, qy, qz = qw * s, qx * s, qy * s, qz * s
-        # 4. attitude, re-levelled after a gap or a saturation
+            # 2. correction from the state after sample k-1
+            qw, qx, qy, qz = _correct(qw, qx, qy, qz, C, x, b, 0.5 * gain * wt[k - 1] * T, T, use_bias, h)
+        # 3. attitude, re-levelled after a gap or a saturation
         _dcm(qw, qx, qy, qz, C)
         if reset[k]:
             qw, qx, qy, qz = _level(qw, qx, qy, qz, C, facc[k, 0], facc[k, 1], facc[k, 2])
             _dcm(qw, qx, qy, qz, C)
-            x[0] = x[1] = x[2] = 0.0
+            x[:] = 0.0
             xe0 = xe1 = 0.0
-        # 5. error and its (weighted) low-pass
+        # 4. error and its (weighted) low-pass
         c = (1.0 - alpha) * wt[k]
         if navigation:
-            fn0 = C[0, 0] * facc[k, 0] + C[0, 1] * facc[k, 1] + C[0, 2] * facc[k, 2]
-            fn1 = C[1, 0] * facc[k, 0] + C[1, 1] * facc[k, 1] + C[1, 2] * facc[k, 2]
-            x[0] += c * (-fn1 - x[0])
-            x[1] += c * (fn0 - x[1])
-            x[2] = 0.0
+            _filter_navigation(C, facc[k], c, x)
         else:
-            er = (acc_ang[k, 0] - math.atan2(C[2, 1], C[2, 2]) + math.pi) % (2 * math.pi) - math.pi
-            ep = acc_ang[k, 1] + math.asin(min(1.0, max(-1.0, C[2, 0])))
-            xe0 += c * (er - xe0)
-            xe1 += c * (ep - xe1)
-            hn = math.sqrt(C[0, 0] * C[0, 0] + C[1, 0] * C[1, 0])
-            if hn < 1e-12:
-                hn = 1.0
-            x[0] = xe0 * C[0, 0] - xe1 * C[1, 0] / hn
-            x[1] = xe0 * C[1, 0] + xe1 * C[0, 0] / hn
-            x[2] = xe0 * C[2, 0]
-        # 6. integral bias
+            xe0, xe1 = _filter_euler(C, acc_ang[k, 0], acc_ang[k, 1], c, xe0, xe1, x)
+        # 5. integral bias
         if use_bias and k > 0:
-            kt = kb * dt[k - 1]
-            b0 = b[0] - kt * (C[0, 0] * x[0] + C[1, 0] * x[1] + C[2, 0] * x[2])
-            b1 = b[1] - kt * (C[0, 1] * x[0] + C[1, 1] * x[1] + C[2, 1] * x[2])
-            b2 = b[2] - kt * (C[0, 2] * x[0] + C[1, 2] * x[1] + C[2, 2] * x[2])
-            b[0], b[1], b[2] = b0, b1, b2
+            _integrate_bias(C, x, kb * dt[k - 1], b)
         b_out[k, 0], b_out[k, 1], b_out[k, 2] = b[0], b[1], b[2]
         q_out[k, 0], q_out[k, 1], q_out[k, 2], q_out[k, 3] = qw, qx, qy, qz
         euler_out[k, 0] = math.atan2(C[2, 1], C[2, 2])
@@ -269,12 +282,7 @@ def _open_loop_kernel(dt, gaps, gyro, q0, w_ie, rectangular, q_out):
             ew, ex, ey, ez = _rotvec_quat(-w_ie[0] * T, -w_ie[1] * T, -w_ie[2] * T)
             T_last = T
         if not gaps[k - 1]:
-            if rectangular:
-                dw, dx, dy, dz = _rotvec_quat(gyro[k, 0] * T, gyro[k, 1] * T, gyro[k, 2] * T)
-            else:
-                dw, dx, dy, dz = _rotvec_quat(0.5 * (gyro[k - 1, 0] + gyro[k, 0]) * T,
-                                              0.5 * (gyro[k - 1, 1] + gyro[k, 1]) * T,
-                                              0.5 * (gyro[k - 1, 2] + gyro[k, 2]) * T)
+            dw, dx, dy, dz = _increment(gyro, k, T, rectangular)
             qw, qx, qy, qz = _qmul(qw, qx, qy, qz, dw, dx, dy, dz)
         qw, qx, qy, qz = _qmul(ew, ex, ey, ez, qw, qx, qy, qz)
         s = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
