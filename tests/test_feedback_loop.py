@@ -59,6 +59,8 @@ def tilt_error(out, log):
 @pytest.mark.parametrize("fb", [att.Feedback(0.7, 20.0), att.Feedback(0.5, 5.0, error="navigation", rest_bias=True),
                                 att.Feedback(1.0, 3.0, bias_gain=0.05, adaptive=True),
                                 att.Feedback(0.5, 4.0, error="navigation", bias_gain=0.02, adaptive=True,
+                                             integration="rectangular"),
+                                att.Feedback(1.0, 12.0, error="navigation", rest_bias=True, scale_gain=0.03,
                                              integration="rectangular")])
 def test_fast_engine_equals_the_reference_loop(fb):
     log = sim_log(60, 100, wobble, bias=(0.3 * DEG, -0.2 * DEG, 0.1 * DEG), noise=0.01)
@@ -78,7 +80,7 @@ def test_fast_engine_equals_the_reference_loop(fb):
 
 
 def test_invalid_parameters_raise_value_error():
-    for kw in (dict(gain=-1.0), dict(rise_time=0.0), dict(bias_gain=-0.1), dict(error="body"),
+    for kw in (dict(gain=-1.0), dict(rise_time=0.0), dict(bias_gain=-0.1), dict(scale_gain=-0.01), dict(error="body"),
                dict(integration="simpson"), dict(gain=float("inf"))):
         with pytest.raises(ValueError):
             att.Feedback(**kw)
@@ -126,6 +128,22 @@ def test_scale_factor_error_is_bounded_by_the_loop():
 
 
 # -------------------------------------------------------------------------------------------- robustness
+
+
+def test_scale_factor_error_is_recovered():
+    """A known 2 % scale-factor error on the roll gyro while tumbling: the estimate converges to it (within 10 %), the
+    axes that hardly turn stay near zero, and the tilt error falls well below the loop's without the estimate."""
+    log = sim_log(300, 100, tumble)
+    scaled = log.copy()
+    scaled[att.GYRO] = log[att.GYRO].to_numpy() * np.array([1.02, 1.0, 1.0])
+    fb = att.Feedback(1.0, 12.0, error="navigation", scale_gain=0.03)
+    out = att.mechanize(scaled, feedback=fb)
+    # the gyro reads (1 + 0.02) ω, the estimate removes s ω: s → 0.02 / 1.02 of the reading
+    assert out["scale_x"].iloc[-1000:].mean() == pytest.approx(0.02 / 1.02, rel=0.1)
+    assert abs(out["scale_y"].iloc[-1]) < 0.01 and abs(out["scale_z"].iloc[-1]) < 0.01
+    without = att.mechanize(scaled, feedback=att.Feedback(1.0, 12.0, error="navigation"))
+    t = log.index.to_numpy()
+    assert tilt_error(out, log)[t > 200].max() < 0.2 * tilt_error(without, log)[t > 200].max()
 
 
 def coordinated_turn(t, bank=30 * DEG, t_in=60.0, t_out=240.0, speed=50.0):

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .feedback import LN9
+from .feedback import LN9, SCALE_NORM
 
 __all__ = ["mechanize_fast", "rest_bias_fast", "open_loop_fast"]
 
@@ -120,7 +120,7 @@ def _integrate_bias(C, x, kt, b):
 
 @njit(cache=True)
 def _mechanize_kernel(dt, gaps, reset, gyro, facc, acc_ang, q0, w_ie, rectangular, wt, gain, a, kb, navigation,
-                      q_out, euler_out, b_out):
+                      q_out, euler_out, b_out, ks, s_norm, s_out):
     n = gyro.shape[0]
     C = np.empty((3, 3))
     h = np.zeros(3)
@@ -128,7 +128,11 @@ def _mechanize_kernel(dt, gaps, reset, gyro, facc, acc_ang, q0, w_ie, rectangula
     b = np.zeros(3)
     xe0 = xe1 = 0.0
     qw, qx, qy, qz = q0[0], q0[1], q0[2], q0[3]
-    use_bias = kb > 0.0
+    use_bias = kb > 0.0 or ks > 0.0
+    sf = np.zeros(3)  # scale-factor error estimate per body axis
+    sig = np.zeros((3, 3))  # sensitivity of the attitude error (N-frame) to sf[j], row j
+    xi = np.zeros((3, 3))  # sensitivity of the filtered error x to sf[j]
+    r = np.zeros(3)
     alpha = math.exp(-a * dt[0])
     T_last = -1.0
     ew = ex = ey = ez = 0.0
@@ -145,7 +149,13 @@ def _mechanize_kernel(dt, gaps, reset, gyro, facc, acc_ang, q0, w_ie, rectangula
                 qw, qx, qy, qz = _qmul(qw, qx, qy, qz, dw, dx, dy, dz)
             qw, qx, qy, qz = _qmul(ew, ex, ey, ez, qw, qx, qy, qz)
             # 2. correction from the state after sample k-1
-            qw, qx, qy, qz = _correct(qw, qx, qy, qz, C, x, b, 0.5 * gain * wt[k - 1] * T, T, use_bias, h)
+            for j in range(3):
+                r[j] = b[j] + sf[j] * gyro[k, j]
+            qw, qx, qy, qz = _correct(qw, qx, qy, qz, C, x, r, 0.5 * gain * wt[k - 1] * T, T, use_bias, h)
+            if ks > 0.0:  # the sensitivities follow the loop's own dynamics, driven by −C e_j ω_j
+                for j in range(3):
+                    for i in range(3):
+                        sig[j, i] += T * (gain * wt[k - 1] * xi[j, i] - C[i, j] * gyro[k, j])
         # 3. attitude, re-levelled after a gap or a saturation
         _dcm(qw, qx, qy, qz, C)
         if reset[k]:
@@ -159,10 +169,17 @@ def _mechanize_kernel(dt, gaps, reset, gyro, facc, acc_ang, q0, w_ie, rectangula
             _filter_navigation(C, facc[k], c, x)
         else:
             xe0, xe1 = _filter_euler(C, acc_ang[k, 0], acc_ang[k, 1], c, xe0, xe1, x)
-        # 5. integral bias
+        # 5. integral bias and scale factor (normalised gradient step along the sensitivities)
         if use_bias and k > 0:
             _integrate_bias(C, x, kb * dt[k - 1], b)
+            if ks > 0.0:
+                for j in range(3):
+                    xi[j, 0] += c * (-sig[j, 0] - xi[j, 0])
+                    xi[j, 1] += c * (-sig[j, 1] - xi[j, 1])
+                    nrm = s_norm + xi[j, 0] * xi[j, 0] + xi[j, 1] * xi[j, 1]
+                    sf[j] -= ks * dt[k - 1] * (xi[j, 0] * x[0] + xi[j, 1] * x[1]) / nrm
         b_out[k, 0], b_out[k, 1], b_out[k, 2] = b[0], b[1], b[2]
+        s_out[k, 0], s_out[k, 1], s_out[k, 2] = sf[0], sf[1], sf[2]
         q_out[k, 0], q_out[k, 1], q_out[k, 2], q_out[k, 3] = qw, qx, qy, qz
         euler_out[k, 0] = math.atan2(C[2, 1], C[2, 2])
         euler_out[k, 1] = -math.asin(min(1.0, max(-1.0, C[2, 0])))
@@ -256,17 +273,20 @@ def mechanize_fast(pre, gyro: np.ndarray, feedback, weight: np.ndarray, reset: n
         Roll, pitch, yaw [rad].
     b : ndarray, shape (N, 3)
         Integral bias [rad/s] (zeros without an integral gain).
+    s : ndarray, shape (N, 3)
+        Gyro scale-factor error estimate [1] (zeros without a scale-factor gain).
     """
     n = len(gyro)
     q = np.empty((n, 4))
     euler = np.empty((n, 3))
     b = np.empty((n, 3))
+    s = np.empty((n, 3))
     _mechanize_kernel(np.ascontiguousarray(pre.dt, float), gaps, reset, np.ascontiguousarray(gyro, float),
                       np.ascontiguousarray(pre.acc / pre.g), np.ascontiguousarray(pre.acc_angles, float),
                       np.asarray(pre.q0, float), np.asarray(pre.w_ie, float), pre.integration == "rectangular",
                       np.ascontiguousarray(weight, float), feedback.gain, LN9 / feedback.rise_time,
-                      feedback.bias_gain, feedback.error == "navigation", q, euler, b)
-    return q, euler, b
+                      feedback.bias_gain, feedback.error == "navigation", q, euler, b, feedback.scale_gain, SCALE_NORM, s)
+    return q, euler, b, s
 
 
 @njit(cache=True)

@@ -10,9 +10,12 @@ import numpy as np
 
 from .prepare import INTEGRATIONS
 
-__all__ = ["LN9", "ERRORS", "Feedback", "loop_poles"]
+__all__ = ["LN9", "ERRORS", "SCALE_NORM", "Feedback", "loop_poles"]
 
 LN9 = math.log(9.0)
+#: Regularisation [rad²] of the scale-factor estimate's normalised step: the step is divided by
+#: ``SCALE_NORM + |ξ_j|²``, so an axis that is not turned (ξ_j ≈ 0) is hardly updated.
+SCALE_NORM = 1e-2
 #: The ways of forming the error (see :class:`Feedback`).
 ERRORS = ("euler", "navigation")
 
@@ -35,6 +38,13 @@ class Feedback:
         Integral gain ``k_b`` [1/s²] (≥ 0) of an on-line gyro-bias estimate ``b``: ``ḃ = −k_b C_n^b v`` where ``v`` is
         the filtered error as an N-frame rate; ``b`` is subtracted from the gyro. The linear loop stays stable for
         ``k_b < a k`` (see :func:`loop_poles`).
+    scale_gain : float
+        Step ``k_s`` [1/s] (≥ 0) of an on-line gyro scale-factor error estimate ``s`` (per body axis; the gyro rate
+        is taken as ``(1 − s) ω``, i.e. ``s ⊙ ω`` is removed with the bias). It is a normalised gradient step on
+        ``|x|²``: the sensitivities of the attitude error and of ``x`` to ``s_j`` (``σ_j``, ``ξ_j``) follow the
+        loop's own linearised dynamics driven by ``−C e_j ω_j``, and ``s_j ← s_j − k_s Δt (ξ_j · x) / (SCALE_NORM +
+        |ξ_j|²)``. Only axes that turn while the accelerometers see the tilt are observable; the others stay
+        near zero.
     adaptive : bool
         Lower the gain while the specific force departs from gravity or the rotation is fast: the gain is scaled by
         ``w = w_acc · w_rate``, each falling linearly from 1 to 0 over :data:`~imuvib.attitude.ADAPT_ACC`
@@ -64,14 +74,17 @@ class Feedback:
     gain: float = 0.7
     rise_time: float = 20.0
     bias_gain: float = 0.0
+    scale_gain: float = 0.0
     adaptive: bool = False
     error: str = "euler"
     rest_bias: bool = False
     integration: str | None = None
 
     def __init__(self, gain: float = 0.7, rise_time: float = 20.0, *, bias_gain: float = 0.0, adaptive: bool = False,
-                 error: str = "euler", rest_bias: bool = False, integration: str | None = None):
-        for name, v in (("gain", gain), ("rise_time", rise_time), ("bias_gain", bias_gain)):
+                 error: str = "euler", rest_bias: bool = False, integration: str | None = None,
+                 scale_gain: float = 0.0):
+        for name, v in (("gain", gain), ("rise_time", rise_time), ("bias_gain", bias_gain),
+                        ("scale_gain", scale_gain)):
             if not isinstance(v, (int, float, np.number)) or not math.isfinite(v):
                 raise ValueError(f"Feedback {name} must be a finite number, got {v!r}")
         if gain < 0:
@@ -80,6 +93,8 @@ class Feedback:
             raise ValueError(f"Feedback rise_time must be > 0 [s], got {rise_time}")
         if bias_gain < 0:
             raise ValueError(f"Feedback bias_gain must be >= 0 [1/s²], got {bias_gain}")
+        if scale_gain < 0:
+            raise ValueError(f"Feedback scale_gain must be >= 0 [1/s], got {scale_gain}")
         if error not in ERRORS:
             raise ValueError(f"Feedback error must be 'euler' or 'navigation', got {error!r}")
         if integration is not None and integration not in INTEGRATIONS:
@@ -87,6 +102,7 @@ class Feedback:
         object.__setattr__(self, "gain", float(gain))
         object.__setattr__(self, "rise_time", float(rise_time))
         object.__setattr__(self, "bias_gain", float(bias_gain))
+        object.__setattr__(self, "scale_gain", float(scale_gain))
         object.__setattr__(self, "adaptive", bool(adaptive))
         object.__setattr__(self, "error", error)
         object.__setattr__(self, "rest_bias", bool(rest_bias))
@@ -132,18 +148,24 @@ class Feedback:
         """The preset the book recommends for general use (fixed; never tuned on the log at hand).
 
         Error formed in the N-frame from the un-normalised specific force, gyro bias from rest detection, the
-        rectangular increment rule, no adaptive gain and no integral term, ``k = 1.0 /s`` with ``T_r = 12 s``
-        (``a = 0.18 /s``, ζ ≈ 0.21, natural frequency ``√(a k)`` ≈ 0.43 rad/s ≈ 0.068 Hz).
+        rectangular increment rule, the on-line scale-factor estimate (``k_s = 0.03 /s``), no adaptive gain and no
+        integral bias term, ``k = 0.7 /s`` with ``T_r = 12 s`` (``a = 0.18 /s``, ζ ≈ 0.26, natural frequency
+        ``√(a k)`` ≈ 0.36 rad/s ≈ 0.057 Hz).
 
-        How it was chosen: the grid :func:`imuvib.attitude.tuning.preset_candidates` (72 loops: both increment
-        rules, k 0.3…2 /s, T_r 3…30 s) was scored on the four BROAD trials (Laidig et al. 2021; real motion with
-        optical ground truth; inclination RMSE) and this is the loop with the lowest mean (0.553°, against 0.573°
-        for VQF, on 2026-12-17). That mean is in-sample; chapter 5 reports the honest figure, the leave-one-out
-        score (each trial scored with the loop chosen on the other three, :func:`imuvib.attitude.leave_one_out`),
-        and scores the preset afresh on every build. Long, sustained accelerations that do not average out within
-        a few loop periods (coordinated turns of the bundled flight) still bias it: see chapter 5.
+        How it was chosen: the grid :func:`imuvib.attitude.tuning.preset_candidates` (144 loops: both increment
+        rules, k 0.3…2 /s, T_r 3…30 s, without and with the scale-factor estimate) was scored on the four BROAD
+        trials (Laidig et al. 2021; real motion with optical ground truth; inclination RMSE) and this is the loop
+        with the lowest mean (0.534° in-sample, against 0.573° for VQF, on 2026-12-17). Scored leave-one-out (each
+        trial with the loop chosen on the other three, :func:`imuvib.attitude.leave_one_out`) the same search gives
+        0.555°; chapter 5 recomputes both on every build. Long, sustained accelerations that do not average out
+        within a few loop periods (coordinated turns of the bundled flight) still bias it: see chapter 5.
+
+        Returns
+        -------
+        Feedback
         """
-        return cls(gain=1.0, rise_time=12.0, error="navigation", rest_bias=True, integration="rectangular")
+        return cls(gain=0.7, rise_time=12.0, error="navigation", rest_bias=True, integration="rectangular",
+                   scale_gain=0.03)
 
 
 def loop_poles(gain: float, rise_time: float, fs: float, *, bias_gain: float = 0.0) -> np.ndarray:

@@ -10,7 +10,9 @@ open_loop`) and ``p`` the accumulated N-frame correction. Per sample k:
 3. **attitude**: ``C(q_k) = C(p_k) C(G_k)``;
 4. **error and filter**: the N-frame error ``e_n = (C(p) C(G) f / g) × (0, 0, −1)`` (or the Euler-angle error of
    the thesis, turned into an N-frame rate direction) through ``x ← x + w (1 − α)(e − x)``;
-5. **bias**: ``b ← b − k_b Δt C(q_k)ᵀ x`` (only with an integral gain).
+5. **bias and scale factor**: ``b ← b − k_b Δt C(q_k)ᵀ x`` (with an integral gain) and, with a scale-factor gain,
+   the sensitivities ``σ_j ← σ_j + Δt (w k ξ_j − C e_j ω_j)``, ``ξ_j ← ξ_j + w (1 − α)(−σ_j − ξ_j)`` (horizontal
+   parts) and ``s_j ← s_j − k_s Δt (ξ_j · x) / (SCALE_NORM + |ξ_j|²)``; step 2 then also removes ``C (s ⊙ ω)``.
 
 At the samples flagged by :func:`imuvib.attitude.events.reset_mask` (after a gap or a saturated gyro), step 3 is
 followed by a **re-levelling**: ``p`` is turned by the smallest rotation that brings the specific force onto the
@@ -26,7 +28,7 @@ import numpy as np
 
 from .. import quaternion as quat
 from .events import reset_mask
-from .feedback import LN9
+from .feedback import LN9, SCALE_NORM
 from .prepare import Prepared
 
 __all__ = ["LoopInputs", "loop_inputs", "earth_turn", "run_reference"]
@@ -36,7 +38,8 @@ __all__ = ["LoopInputs", "loop_inputs", "earth_turn", "run_reference"]
 class LoopInputs:
     """What the loop engines need of a prepared log and its open-loop attitude ``G``.
 
-    ``dt`` sample intervals [s] ``(N−1,)``; ``uniform`` whether they are all equal; ``reset`` the samples where the
+    ``dt`` sample intervals [s] ``(N−1,)``; ``uniform`` whether they are all equal; ``gyro`` the rate ``G`` was
+    integrated from [rad/s] ``(N, 3)``; ``reset`` the samples where the
     attitude is re-levelled ``(N,)`` (:func:`~imuvib.attitude.events.reset_mask`); ``cg`` ``C(G_k)`` ``(N, 3, 3)``;
     ``fg`` the specific force in the open-loop N-frame over g, ``C(G_k) f_k / g`` ``(N, 3)``; ``acc_angles``
     accelerometer roll and pitch ``(N, 2)`` [rad]; ``w_ie`` the Earth rate in the N-frame [rad/s].
@@ -44,6 +47,7 @@ class LoopInputs:
 
     dt: np.ndarray
     uniform: bool
+    gyro: np.ndarray
     reset: np.ndarray
     cg: np.ndarray
     fg: np.ndarray
@@ -51,7 +55,7 @@ class LoopInputs:
     w_ie: np.ndarray
 
 
-def loop_inputs(pre: Prepared, G: np.ndarray) -> LoopInputs:
+def loop_inputs(pre: Prepared, G: np.ndarray, gyro: np.ndarray) -> LoopInputs:
     """The :class:`LoopInputs` of a prepared log and its open-loop quaternions ``G`` ``(N, 4)``.
 
     Parameters
@@ -60,6 +64,8 @@ def loop_inputs(pre: Prepared, G: np.ndarray) -> LoopInputs:
         The prepared log.
     G : ndarray, shape (N, 4)
         Open-loop attitude.
+    gyro : ndarray, shape (N, 3)
+        The angular rate [rad/s] ``G`` was integrated from.
 
     Returns
     -------
@@ -68,7 +74,8 @@ def loop_inputs(pre: Prepared, G: np.ndarray) -> LoopInputs:
     cg = quat.to_dcm(G)
     fg = np.einsum("nij,nj->ni", cg, pre.acc) / pre.g
     uniform = bool(np.allclose(pre.dt, pre.dt[0], rtol=1e-9, atol=0))
-    return LoopInputs(dt=np.ascontiguousarray(pre.dt, float), uniform=uniform, reset=reset_mask(pre.dt, pre.gyro),
+    return LoopInputs(dt=np.ascontiguousarray(pre.dt, float), uniform=uniform,
+                      gyro=np.ascontiguousarray(gyro, float), reset=reset_mask(pre.dt, pre.gyro),
                       cg=np.ascontiguousarray(cg),
                       fg=np.ascontiguousarray(fg), acc_angles=np.ascontiguousarray(pre.acc_angles, float),
                       w_ie=np.asarray(pre.w_ie, float))
@@ -100,12 +107,26 @@ def _turn(R, p):
             R[2][0] * px + R[2][1] * py + R[2][2] * pz)
 
 
-def _half_rotation(c, x, T, Cq, b):
+def _half_rotation(c, x, T, Cq, b, s, w):
     h = [c * x[0], c * x[1], c * x[2]]
     if b is not None:
+        r = [b[j] + s[j] * w[j] for j in range(3)]
         for i in range(3):
-            h[i] -= 0.5 * T * (Cq[i][0] * b[0] + Cq[i][1] * b[1] + Cq[i][2] * b[2])
+            h[i] -= 0.5 * T * (Cq[i][0] * r[0] + Cq[i][1] * r[1] + Cq[i][2] * r[2])
     return h
+
+
+def _sensitivities(sig, xi, Cq, w, T, kw):
+    """σ_j ← σ_j + T (k w ξ_j − C e_j ω_j): the attitude error's sensitivity to s_j, through the loop."""
+    return [[sig[j][i] + T * (kw * xi[j][i] - Cq[i][j] * w[j]) for i in range(3)] for j in range(3)]
+
+
+def _scale_step(s, sig, xi, x, c, st):
+    """ξ_j through the error filter, then the normalised gradient step on s_j."""
+    xi = [[xi[j][0] + c * (-sig[j][0] - xi[j][0]), xi[j][1] + c * (-sig[j][1] - xi[j][1]), 0.0] for j in range(3)]
+    s = [s[j] - st * (xi[j][0] * x[0] + xi[j][1] * x[1]) / (SCALE_NORM + xi[j][0] ** 2 + xi[j][1] ** 2)
+         for j in range(3)]
+    return s, xi
 
 
 def _correct(p, h):
@@ -175,7 +196,7 @@ def _integrate_bias(b, Cq, x, kt):
 
 
 def run_reference(inp: LoopInputs, gain: float, rise_time: float, bias_gain: float, navigation: bool,
-                  weight: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+                  weight: np.ndarray, scale_gain: float = 0.0):
     """The closed loop for one parameter set, one sample at a time (steps in the module docstring).
 
     Parameters
@@ -188,18 +209,22 @@ def run_reference(inp: LoopInputs, gain: float, rise_time: float, bias_gain: flo
         Error formed in the N-frame (else the thesis's Euler-angle error).
     weight : ndarray, shape (N,)
         Adaptive weight per sample (ones for a fixed gain).
+    scale_gain : float
+        ``k_s`` [1/s] of the scale-factor estimate.
 
     Returns
     -------
     p : ndarray, shape (N, 4)
         The N-frame correction quaternions.
-    b : ndarray, shape (N, 3) or None
-        The integral bias estimate [rad/s] (None without an integral gain).
+    b, s : ndarray, shape (N, 3), or None
+        The integral bias estimate [rad/s] and the scale-factor error estimate [1] (None without an integral or a
+        scale-factor gain).
     """
     n = len(inp.cg)
     a = LN9 / rise_time
-    kb = float(bias_gain)
+    kb, ks = float(bias_gain), float(scale_gain)
     dt = inp.dt.tolist()
+    gyro = inp.gyro.tolist()
     cg = inp.cg.tolist()
     fg = inp.fg.tolist()
     acc_angles = inp.acc_angles.tolist()
@@ -207,16 +232,21 @@ def run_reference(inp: LoopInputs, gain: float, rise_time: float, bias_gain: flo
     R, alpha = earth_turn(inp.w_ie, dt[0]).tolist(), math.exp(-a * dt[0])
     p = (1.0, 0.0, 0.0, 0.0)
     x, xe = [0.0, 0.0, 0.0], (0.0, 0.0)
-    b = [0.0, 0.0, 0.0] if kb > 0 else None
+    b = [0.0, 0.0, 0.0] if kb > 0 or ks > 0 else None
+    s = [0.0, 0.0, 0.0]
+    sig, xi = [[0.0] * 3 for _ in range(3)], [[0.0] * 3 for _ in range(3)]
     Cq = None
     p_out = [None] * n
     b_out = [None] * n
+    s_out = [None] * n
     for k in range(n):
         if k > 0:
             T = dt[k - 1]
             if not inp.uniform:
                 R, alpha = earth_turn(inp.w_ie, T).tolist(), math.exp(-a * T)
-            p = _correct(_turn(R, p), _half_rotation(0.5 * gain * wt[k - 1] * T, x, T, Cq, b))
+            p = _correct(_turn(R, p), _half_rotation(0.5 * gain * wt[k - 1] * T, x, T, Cq, b, s, gyro[k]))
+            if ks > 0:
+                sig = _sensitivities(sig, xi, Cq, gyro[k], T, gain * wt[k - 1])
         C = _dcm(p)
         if inp.reset[k]:
             p = _level(p, C, fg[k])
@@ -231,6 +261,10 @@ def run_reference(inp: LoopInputs, gain: float, rise_time: float, bias_gain: flo
         if b is not None:
             if k > 0:
                 b = _integrate_bias(b, Cq, x, kb * dt[k - 1])
-            b_out[k] = b
+                if ks > 0:
+                    s, xi = _scale_step(s, sig, xi, x, c, ks * dt[k - 1])
+            b_out[k], s_out[k] = b, s
         p_out[k] = p
-    return np.array(p_out), (np.array(b_out) if b is not None else None)
+    if b is None:
+        return np.array(p_out), None, None
+    return np.array(p_out), np.array(b_out), np.array(s_out)

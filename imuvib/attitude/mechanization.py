@@ -81,7 +81,7 @@ def closed_loop(pre: Prepared, feedback: Feedback, *, engine: str = "fast"):
     ValueError
         For an unknown engine.
     """
-    q, bias, _ = _closed_loop(pre, feedback, engine)
+    q, bias, _, _ = _closed_loop(pre, feedback, engine)
     return q, bias
 
 
@@ -104,19 +104,21 @@ def _closed_loop(pre: Prepared, feedback: Feedback, engine: str):
         bias = bias_from_rest(pre, engine=engine)
         gyro = gyro - bias
     weight = gain_weight(pre) if feedback.adaptive else np.ones(len(gyro))
-    if feedback.bias_gain == 0 and (feedback.gain == 0 or not weight.any()):
-        return _open(pre, gyro, engine), bias, None  # a loop that never corrects is the open loop, exactly
+    zero = np.zeros_like(gyro)
+    if feedback.bias_gain == 0 and feedback.scale_gain == 0 and (feedback.gain == 0 or not weight.any()):
+        return _open(pre, gyro, engine), bias, None, zero  # a loop that never corrects is the open loop, exactly
     if engine == "fast":
         from .fast import mechanize_fast
 
-        q, euler, b_loop = mechanize_fast(pre, gyro, feedback, weight, reset_mask(pre.dt, pre.gyro), gap_mask(pre.dt))
-        return q, bias + b_loop, euler
+        q, euler, b_loop, scale = mechanize_fast(pre, gyro, feedback, weight, reset_mask(pre.dt, pre.gyro),
+                                                 gap_mask(pre.dt))
+        return q, bias + b_loop, euler, scale
     G = open_loop(pre, gyro)
-    p, b_loop = run_reference(loop_inputs(pre, G), feedback.gain, feedback.rise_time, feedback.bias_gain,
-                              feedback.error == "navigation", weight)
+    p, b_loop, scale = run_reference(loop_inputs(pre, G, gyro), feedback.gain, feedback.rise_time,
+                                     feedback.bias_gain, feedback.error == "navigation", weight, feedback.scale_gain)
     if b_loop is not None:
         bias = bias + b_loop
-    return quat.multiply(p, G), bias, None
+    return quat.multiply(p, G), bias, None, (zero if scale is None else scale)
 
 
 def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42, height_m=0.0, heading0=0.0,
@@ -148,7 +150,8 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
     -------
     DataFrame
         On the log's index with ``roll pitch yaw`` (gyro mechanization) and ``acc_roll acc_pitch`` [rad]; with
-        feedback also ``bias_x bias_y bias_z`` [rad/s] (the gyro bias in use). ``attrs`` holds ``fs``,
+        feedback also ``bias_x bias_y bias_z`` [rad/s] (the gyro bias in use) and, with a scale-factor gain,
+        ``scale_x scale_y scale_z`` [1] (the scale-factor error estimate: the rate used is ``(1 − s) ω``). ``attrs`` holds ``fs``,
         ``alignment`` (roll, pitch, yaw [rad] and ``samples``), ``integration`` and ``feedback``.
 
     Raises
@@ -162,14 +165,16 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
         integration = (feedback.integration if feedback is not None else None) or "trapezoidal"
     pre = prepare(log, integration, latitude_deg, height_m, heading0, gyro_filter, acc_filter, calibration)
     if feedback is None:
-        q, bias, euler = _open(pre, pre.gyro, "fast"), None, None
+        q, bias, euler, scale = _open(pre, pre.gyro, "fast"), None, None, None
     else:
-        q, bias, euler = _closed_loop(pre, feedback, "fast")
+        q, bias, euler, scale = _closed_loop(pre, feedback, "fast")
     roll, pitch, yaw = quat.to_euler(q) if euler is None else euler.T
     cols = {"roll": roll, "pitch": pitch, "yaw": yaw, "acc_roll": pre.acc_angles[:, 0],
             "acc_pitch": pre.acc_angles[:, 1]}
     if bias is not None:
         cols.update(bias_x=bias[:, 0], bias_y=bias[:, 1], bias_z=bias[:, 2])
+    if feedback is not None and feedback.scale_gain > 0:
+        cols.update(scale_x=scale[:, 0], scale_y=scale[:, 1], scale_z=scale[:, 2])
     out = pd.DataFrame(cols, index=log.index.copy())
     out.attrs.update(fs=pre.fs, integration=integration, feedback=feedback,
                      alignment=dict(roll=pre.extra["roll0"], pitch=pre.extra["pitch0"], yaw=pre.extra["yaw0"],

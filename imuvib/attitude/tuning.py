@@ -13,12 +13,15 @@ from .mechanization import bias_from_rest
 from .prepare import prepare
 from .scoring import reference_angles
 
-__all__ = ["tune_feedback", "score_grid", "leave_one_out", "PRESET_GAINS", "PRESET_RISE_TIMES", "preset_candidates"]
+__all__ = ["tune_feedback", "score_grid", "leave_one_out", "PRESET_GAINS", "PRESET_RISE_TIMES", "PRESET_SCALE_GAINS",
+           "preset_candidates"]
 
 #: The grid :meth:`~imuvib.attitude.Feedback.recommended` was chosen from: gains [1/s] and rise times [s] (each with
 #: both increment rules, the N-frame error and the rest bias).
 PRESET_GAINS = (0.3, 0.5, 0.7, 1.0, 1.5, 2.0)
 PRESET_RISE_TIMES = (3.0, 5.0, 8.0, 12.0, 20.0, 30.0)
+#: ... and without or with the scale-factor estimate (its step [1/s]).
+PRESET_SCALE_GAINS = (0.0, 0.03)
 
 
 def tune_feedback(log, *, gains, rise_times, angles=("roll", "pitch"), reference="auto", bias_gain=0.0,
@@ -77,7 +80,7 @@ def tune_feedback(log, *, gains, rise_times, angles=("roll", "pitch"), reference
     reset, gaps = reset_mask(pre.dt, pre.gyro), gap_mask(pre.dt)
     rows = []
     for fb in grid:
-        _, euler, _ = mechanize_fast(pre, gyro, fb, weight, reset, gaps)
+        _, euler, _, _ = mechanize_fast(pre, gyro, fb, weight, reset, gaps)
         rows.append(_squared_errors(euler[:, :2], ref))
     sq = np.array([r[0] for r in rows])  # (points, 2)
     cnt = rows[0][1]
@@ -109,8 +112,8 @@ def _squared_errors(est: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def preset_candidates(gains=PRESET_GAINS, rise_times=PRESET_RISE_TIMES,
-                      integrations=("rectangular", "trapezoidal")) -> dict:
-    """The candidate loops of the preset search, by name (``"rectangular, k 1, T_r 12"``).
+                      integrations=("rectangular", "trapezoidal"), scale_gains=PRESET_SCALE_GAINS) -> dict:
+    """The candidate loops of the preset search, by name (``"rectangular, k 1, T_r 12, k_s 0.03"``).
 
     Parameters
     ----------
@@ -118,14 +121,17 @@ def preset_candidates(gains=PRESET_GAINS, rise_times=PRESET_RISE_TIMES,
         ``k`` [1/s] and ``T_r`` [s].
     integrations : sequence of str
         Increment rules.
+    scale_gains : sequence of float
+        Steps of the scale-factor estimate [1/s] (0: none).
 
     Returns
     -------
     dict
         Name → :class:`~imuvib.attitude.Feedback` (N-frame error, rest bias).
     """
-    return {f"{rule}, k {g:g}, T_r {r:g}": Feedback(g, r, error="navigation", rest_bias=True, integration=rule)
-            for rule in integrations for g in gains for r in rise_times}
+    return {f"{rule}, k {g:g}, T_r {r:g}, k_s {s:g}": Feedback(g, r, error="navigation", rest_bias=True,
+                                                               integration=rule, scale_gain=s)
+            for rule in integrations for g in gains for r in rise_times for s in scale_gains}
 
 
 def score_grid(logs: dict, candidates: dict, score) -> pd.DataFrame:

@@ -871,8 +871,8 @@ def _count(n: int, total: int) -> str:
 def steps_table(broad_logs: dict, loo: pd.DataFrame, extra: dict | None = None) -> pd.DataFrame:
     """How each step from the thesis's loop to the preset moves the BROAD inclination RMSE [°], per trial.
 
-    The steps keep k = 0.7 /s, T_r = 20 s until the last, whose gains (and rule) are the leave-one-out choice for
-    each trial (:func:`preset_loo`), so every number is measured on a trial that did not choose it. ``extra``:
+    The steps keep k = 0.7 /s, T_r = 20 s until the last, whose gains, rule and scale-factor step are the
+    leave-one-out choice for each trial (:func:`preset_loo`), so every number is measured on a trial that did not choose it. ``extra``:
     name → callable ``log -> frame`` appended as rows (e.g. VQF, Madgwick).
 
     Parameters
@@ -892,11 +892,13 @@ def steps_table(broad_logs: dict, loo: pd.DataFrame, extra: dict | None = None) 
     steps = {"thesis loop (Euler error, trapezoidal)": THESIS_LOOP,
              "+ error in the N-frame": replace(THESIS_LOOP, error="navigation"),
              "+ gyro bias at rest": replace(THESIS_LOOP, error="navigation", rest_bias=True),
-             "+ rectangular rule": replace(THESIS_LOOP, error="navigation", rest_bias=True, integration="rectangular")}
+             "+ rectangular rule": replace(THESIS_LOOP, error="navigation", rest_bias=True, integration="rectangular"),
+             "+ scale-factor estimate": replace(THESIS_LOOP, error="navigation", rest_bias=True,
+                                                integration="rectangular", scale_gain=0.03)}
     rows = {}
     for name, fb in steps.items():
         rows[name] = {t: _deg(broad.inclination_rmse(att.mechanize(lg, feedback=fb), lg)) for t, lg in broad_logs.items()}
-    rows["+ gains and rule chosen leave-one-out"] = {t: float(loo.loc[t, "score"]) for t in broad_logs}
+    rows["+ gains chosen leave-one-out"] = {t: float(loo.loc[t, "score"]) for t in broad_logs}
     rec = att.Feedback.recommended()
     rows["Feedback.recommended() (in-sample)"] = {t: _deg(broad.inclination_rmse(att.mechanize(lg, feedback=rec), lg))
                                                   for t, lg in broad_logs.items()}
