@@ -269,3 +269,18 @@ def test_compiled_open_loop_equals_the_numpy_scan():
         a, b = fast.open_loop_fast(pre, pre.gyro), openloop.open_loop(pre, pre.gyro)
         d = quat.multiply(a, quat.conjugate(b))
         assert (2 * np.arcsin(np.clip(np.linalg.norm(d[:, 1:], axis=1), 0, 1))).max() < 1e-9
+
+
+def test_saturation_mask_marks_runs_at_the_rail_only():
+    from imuvib.attitude import events
+
+    g = np.zeros((20, 3))
+    g[:, 0] = np.linspace(-1.0, 0.5, 20)
+    g[5:9, 1] = 2.0  # 4 samples at the y rail
+    g[12, 1] = 2.0  # a single sample at the rail: not a saturation
+    g[15:17, 2] = -3.0  # 2 samples: shorter than SATURATION_RUN
+    m = events.saturation_mask(g)
+    assert m.tolist() == [i in range(5, 9) for i in range(20)]
+    assert not events.saturation_mask(g * 0.01).any()  # below SATURATION_MIN_RATE no rail is recognised
+    r = events.reset_mask(np.full(19, 0.01), g)
+    assert np.flatnonzero(r).tolist() == [9]

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 __all__ = ["GAP_FACTOR", "SATURATION_MIN_RATE", "SATURATION_RUN", "gap_mask", "saturation_mask", "reset_mask"]
 
@@ -52,19 +53,33 @@ def saturation_mask(gyro: np.ndarray) -> np.ndarray:
     -------
     ndarray of bool, shape (N,)
     """
-    g = np.abs(np.asarray(gyro, float))
-    rail = g.max(axis=0)
-    at = (g >= rail * (1.0 - 1e-9)) & (rail > SATURATION_MIN_RATE)
+    g = np.ascontiguousarray(gyro, dtype=float)
     out = np.zeros(len(g), bool)
-    for j in range(g.shape[1]):
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], at[:, j].astype(np.int8), [0]])))
-        for s, e in zip(edges[::2], edges[1::2]):
-            if e - s >= SATURATION_RUN:
-                out[s:e] = True
+    _saturation(g, SATURATION_MIN_RATE, SATURATION_RUN, out)
     return out
 
 
-def reset_mask(dt: np.ndarray, gyro: np.ndarray) -> np.ndarray:
+@njit(cache=True)
+def _saturation(g, min_rate, run, out):
+    n = g.shape[0]
+    for j in range(g.shape[1]):
+        rail = 0.0
+        for k in range(n):
+            rail = max(rail, abs(g[k, j]))
+        if rail <= min_rate:
+            continue
+        start = -1
+        for k in range(n + 1):
+            at = k < n and abs(g[k, j]) >= rail * (1.0 - 1e-9)
+            if at and start < 0:
+                start = k
+            elif not at and start >= 0:
+                if k - start >= run:
+                    out[start:k] = True
+                start = -1
+
+
+def reset_mask(dt: np.ndarray, gyro: np.ndarray, gaps: np.ndarray | None = None) -> np.ndarray:
     """True at the first sample after each gap and after each saturated run (see :func:`gap_mask`,
     :func:`saturation_mask`).
 
@@ -74,6 +89,8 @@ def reset_mask(dt: np.ndarray, gyro: np.ndarray) -> np.ndarray:
         Sample intervals [s].
     gyro : ndarray, shape (N, 3)
         Angular rate [rad/s].
+    gaps : ndarray of bool, shape (N−1,), optional
+        :func:`gap_mask` of ``dt``, if already computed.
 
     Returns
     -------
@@ -81,5 +98,5 @@ def reset_mask(dt: np.ndarray, gyro: np.ndarray) -> np.ndarray:
     """
     sat = saturation_mask(gyro)
     out = np.zeros(len(sat), bool)
-    out[1:] = gap_mask(dt) | (sat[:-1] & ~sat[1:])
+    out[1:] = (gap_mask(dt) if gaps is None else gaps) | (sat[:-1] & ~sat[1:])
     return out

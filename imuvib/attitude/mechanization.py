@@ -110,8 +110,8 @@ def _closed_loop(pre: Prepared, feedback: Feedback, engine: str):
     if engine == "fast":
         from .fast import mechanize_fast
 
-        q, euler, b_loop, scale = mechanize_fast(pre, gyro, feedback, weight, reset_mask(pre.dt, pre.gyro),
-                                                 gap_mask(pre.dt))
+        gaps = gap_mask(pre.dt)
+        q, euler, b_loop, scale = mechanize_fast(pre, gyro, feedback, weight, reset_mask(pre.dt, pre.gyro, gaps), gaps)
         return q, bias + b_loop, euler, scale
     G = open_loop(pre, gyro)
     p, b_loop, scale = run_reference(loop_inputs(pre, G, gyro), feedback.gain, feedback.rise_time,
