@@ -85,11 +85,13 @@ def test_loo_facts_says_above_or_below_vqf_from_the_numbers():
 
 
 def test_steps_facts_follow_the_means():
-    tab = pd.DataFrame({"mean": [6.0, 2.0, 2.5]}, index=["thesis loop (Euler error, trapezoidal)",
-                                                         "+ error in the N-frame", "+ gyro bias at rest"])
+    tab = pd.DataFrame({"mean": [6.0, 2.0, 2.5, 2.501]}, index=["thesis loop (Euler error, trapezoidal)",
+                                                                "+ error in the N-frame", "+ gyro bias at rest",
+                                                                "+ rectangular rule"])
     text = ch.steps_facts(tab)["steps_text"]
     assert text.startswith("The thesis's loop scores 6.00°")
-    assert "error in the N-frame takes it to 2.00°" in text and "gyro bias at rest moves it to 2.50°" in text
+    assert "error in the N-frame takes it to 2.00°" in text and "gyro bias at rest raises it to 2.50°" in text
+    assert "rectangular rule leaves it at 2.50°" in text
 
 
 def test_comparison_facts_from_a_hand_made_table():

@@ -859,8 +859,9 @@ def loo_facts(scores: pd.DataFrame, loo: pd.DataFrame, vqf: pd.Series) -> dict:
                   f"The worst trial is {abs(worst):.2f}° {'above' if worst > 0 else 'below'} VQF "
                   + ("(within the 0.2° the goal allows)" if worst <= 0.2 else "(beyond the 0.2° the goal allows)")
                   + f". {_count(same, len(loo))} of the {len(loo)} folds chose the loop that all the trials together "
-                  f"choose ({chosen}), which is `Feedback.recommended()`: the optimum is flat, and the folds land on "
-                  "different points of it."))
+                  f"choose ({chosen}), which is `Feedback.recommended()`"
+                  + (": the optimum is flat, and the folds land on different points of it." if same < len(loo)
+                     else ".")))
 
 
 def _count(n: int, total: int) -> str:
@@ -941,8 +942,10 @@ def steps_facts(tab: pd.DataFrame) -> dict:
     names = [n for n in tab.index if n.startswith(("thesis", "+"))]
     parts = []
     for a, b in zip(names[:-1], names[1:]):
-        parts.append(f"{b[2:]} {'takes' if tab.loc[b, 'mean'] < tab.loc[a, 'mean'] else 'moves'} it to "
-                     f"{tab.loc[b, 'mean']:.2f}°")
+        before, after = tab.loc[a, "mean"], tab.loc[b, "mean"]
+        verb = ("leaves it at" if round(before, 2) == round(after, 2) else "takes it to" if after < before
+                else "raises it to")
+        parts.append(f"{b[2:]} {verb} {after:.2f}°")
     return dict(steps_text=f"The thesis's loop scores {tab.loc[names[0], 'mean']:.2f}° mean inclination RMSE on "
                            "BROAD; " + ", ".join(parts) + ".")
 
