@@ -10,7 +10,9 @@ File formats read by :func:`load_log` (one module each in :mod:`imuvib.formats`,
 (a) **the project's CSV** (written by :func:`save_log`), :mod:`imuvib.formats.project_csv`;
 (b) **a CSV written by the ADIS16405 evaluation software**, :mod:`imuvib.formats.adis_eval_csv` (no time column:
     pass ``fs=`` or ``duration=``);
-(c) **the acquisition script's CSV**, :mod:`imuvib.formats.acquisition_csv`.
+(c) **the acquisition script's CSV**, :mod:`imuvib.formats.acquisition_csv`;
+(d) **the project's Parquet log** (written by :func:`save_log` for a ``.parquet`` path, and by the acquisition
+    script with ``--format parquet``), :mod:`imuvib.formats.parquet`, readable in row groups.
 
 Malformed input raises :class:`LogFormatError`, naming the file and the line or column. Rows are never dropped
 silently; gaps in time (a step over 1.5 sample periods) are listed in ``attrs["gaps"]`` and reported by a warning.
@@ -33,10 +35,11 @@ __all__ = ["load_log", "save_log", "LogFormatError", "validate_log", "find_gaps"
 
 
 def save_log(df: pd.DataFrame, path) -> Path:
-    """Write ``df`` as the project's CSV and return the path.
+    """Write ``df`` as the project's CSV, or as Parquet when ``path`` ends in ``.parquet``; return the path.
 
-    Values are written in their shortest exact representation, so ``load_log(save_log(df, p))`` gives back the
-    same values and attrs. The output is deterministic (same frame → same bytes).
+    CSV values are written in their shortest exact representation and Parquet stores the doubles themselves, so
+    ``load_log(save_log(df, p))`` gives back the same values and attrs either way (Parquet keeps the attrs in the
+    file's metadata). The output is deterministic (same frame → same bytes).
 
     Parameters
     ----------
@@ -55,6 +58,8 @@ def save_log(df: pd.DataFrame, path) -> Path:
     LogFormatError
         If ``df`` is not a valid log.
     """
+    if Path(path).suffix.lower() == ".parquet":
+        return formats.parquet.write(df, path)
     return formats.project_csv.write(df, path)
 
 

@@ -11,16 +11,17 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from . import acquisition_csv, adis_eval_csv, project_csv
+from . import acquisition_csv, adis_eval_csv, parquet, project_csv
 
 __all__ = ["READERS", "HEAD_BYTES", "reader_for", "by_name"]
 
 #: Bytes of the file's head given to each ``sniff``.
 HEAD_BYTES = 64 * 1024
 
-#: The format modules, in the order they are tried (most specific signature first; the evaluation-software CSV,
+#: The format modules, in the order they are tried (most specific signature first: the magic line, Parquet's magic
+#: bytes; the evaluation-software CSV,
 #: recognised by its column header alone, last).
-READERS: list[ModuleType] = [project_csv, acquisition_csv, adis_eval_csv]
+READERS: list[ModuleType] = [project_csv, parquet, acquisition_csv, adis_eval_csv]
 
 
 def by_name(name: str) -> ModuleType:

@@ -29,7 +29,7 @@ from ..conventions import COLUMNS, UNITS
 from ..schema import LogFormatError, jsonable, validate_log
 from .csvrows import read_numeric
 
-__all__ = ["FORMAT", "MAGIC", "sniff", "read", "write"]
+__all__ = ["FORMAT", "MAGIC", "sniff", "read", "write", "format_column", "WRITE_CHUNK"]
 
 FORMAT = "imuvib-csv"
 MAGIC = "# imuvib-log v1"
@@ -106,8 +106,10 @@ def _read(path: Path, fs=None) -> pd.DataFrame:
 def write(df: pd.DataFrame, path) -> Path:
     """Write ``df`` as the project's CSV (format (a) of this module) and return the path.
 
-    Values are written in their shortest exact representation, so ``load_log(save_log(df, p))`` gives back the
-    same values and attrs. The output is deterministic (same frame → same bytes).
+    Values are written in their shortest exact representation (Python's ``repr``), so ``load_log(save_log(df, p))``
+    gives back the same values and attrs; NaN is an empty field. The output is deterministic (same frame → same
+    bytes), and the same bytes as ``pandas.DataFrame.to_csv`` writes for these columns. The numbers are formatted
+    by :func:`format_column` in chunks of :data:`WRITE_CHUNK` rows.
     """
     path = Path(path)
     validate_log(df.copy(), where=str(path))
@@ -115,12 +117,66 @@ def write(df: pd.DataFrame, path) -> Path:
     attrs = {k: v for k, v in df.attrs.items() if k != "gaps"}
     header = f"{MAGIC}\n# attrs: {json.dumps(jsonable(attrs), sort_keys=True)}\n"
     names = ["t [s]"] + [f"{c} [{UNITS[c]}]" for c in cols]
-    body = pd.DataFrame(df[cols].to_numpy(float), columns=names[1:])
-    body.insert(0, names[0], np.asarray(df.index, float))
+    columns = [np.asarray(df.index, float)] + [df[c].to_numpy(float) for c in cols]
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f"{path.name}.{os.getpid()}.part")
-    with open(tmp, "w", newline="") as fh:
-        fh.write(header)
-        body.to_csv(fh, index=False, lineterminator="\n")
+    from ..progress import progress
+
+    with open(tmp, "wb") as fh:
+        fh.write(header.encode())
+        fh.write((",".join(names) + "\n").encode())
+        starts = range(0, len(df), WRITE_CHUNK)
+        for s in progress(starts, desc=f"save {path.name}", unit="chunk"):
+            fh.write(_lines([c[s:s + WRITE_CHUNK] for c in columns]))
     tmp.replace(path)
     return path
+
+
+#: Rows formatted at a time by :func:`write`.
+WRITE_CHUNK = 1 << 18
+# In [1e-4, 1e10) Arrow's shortest round-trip formatting (double-conversion) prints the same digits as Python's
+# repr, in the same positional notation, except that it leaves out the ".0" of whole numbers. Outside that range
+# the two choose the exponent notation differently, so those values (a few percent of an IMU log) go through repr.
+_ARROW_LO, _ARROW_HI = 1e-4, 1e10
+
+
+def format_column(x: np.ndarray):
+    """Python's ``repr`` of every value of ``x`` (NaN as an empty string), as a ``pyarrow.StringArray``.
+
+    Parameters
+    ----------
+    x : ndarray of float64, shape (n,)
+        Values.
+
+    Returns
+    -------
+    pyarrow.StringArray
+        ``repr(float(v))`` per value, ``""`` for NaN.
+    """
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    s = pa.array(x).cast(pa.string())
+    whole = np.floor(x) == x
+    if whole.any():
+        s = pc.if_else(pa.array(whole), pc.binary_join_element_wise(s, ".0", ""), s)
+    a = np.abs(x)
+    other = ~((a >= _ARROW_LO) & (a < _ARROW_HI))  # NaN is here too
+    if other.any():
+        vals = x[other].tolist()
+        s = pc.replace_with_mask(s, pa.array(other), pa.array([repr(v) if v == v else "" for v in vals],
+                                                               type=pa.string()))
+    return s
+
+
+def _lines(columns: list[np.ndarray]) -> memoryview:
+    """The CSV lines of the given columns (one row each), as one buffer."""
+    import pyarrow.compute as pc
+
+    cells = [format_column(c) for c in columns]
+    lines = pc.binary_join_element_wise(*cells, ",")
+    lines = pc.binary_join_element_wise(lines, "", "\n")
+    offsets = np.frombuffer(lines.buffers()[1], dtype=np.int32, count=len(lines) + 1, offset=lines.offset * 4)
+    data = lines.buffers()[2]
+    return memoryview(data)[int(offsets[0]):int(offsets[-1])]
