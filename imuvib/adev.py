@@ -358,3 +358,148 @@ def sums_fft(th: np.ndarray, ms: np.ndarray, col: np.ndarray | None = None) -> n
     if redo.size:
         S_total[redo] = sums_direct(th, ms[redo])
     return S_total
+
+
+# --------------------------------------------------------------------------------------------- log files
+
+
+class LogColumns:
+    """Rate columns of a log file, read in chunks and integrated into θ arrays.
+
+    A Parquet log is read one row group at a time and θ goes to memory-mapped files in a temporary folder, so the
+    resident memory stays a few row groups whatever the log's length; any other format is read whole by
+    :func:`imuvib.io.load_log`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file.
+    columns : list of str, optional
+        Columns to analyse (default the gyro and accelerometer axes the log has).
+    fs : float, optional
+        Sample rate [Hz]; default the file's (if given it must agree with it).
+
+    Raises
+    ------
+    FileNotFoundError, imuvib.io.LogFormatError
+        For a missing or malformed file.
+    ValueError
+        For a column the log does not have, or an ``fs`` that disagrees with the file.
+    """
+
+    def __init__(self, path, columns=None, fs: float | None = None):
+        from . import formats
+        from .conventions import ACC, GYRO
+        from .io import load_log
+
+        self.path = Path(path)
+        if not self.path.exists():
+            raise FileNotFoundError(f"{self.path}: no such log file")
+        with open(self.path, "rb") as fh:
+            head = fh.read(formats.HEAD_BYTES)
+        self.streamed = formats.reader_for(self.path, head) is formats.parquet
+        if self.streamed:
+            attrs = formats.parquet.read_attrs(self.path)
+            have = formats.parquet.column_names(self.path)
+            self.n = formats.parquet.num_rows(self.path)
+            self._frame = None
+        else:
+            self._frame = load_log(self.path)
+            attrs, have, self.n = self._frame.attrs, list(self._frame.columns), len(self._frame)
+        if columns is None:
+            columns = [c for c in (*GYRO, *ACC) if c in have]
+        elif isinstance(columns, str):
+            columns = [columns]
+        columns = list(columns)
+        missing = [c for c in columns if c not in have]
+        if missing or not columns:
+            raise ValueError(f"{self.path}: no column(s) {', '.join(missing) or '(none asked)'}; "
+                             f"the log has {', '.join(have)}")
+        self.columns = columns
+        file_fs = attrs.get("fs")
+        if file_fs is None:
+            raise ValueError(f"{self.path}: no sample rate (attrs['fs']) in the file")
+        if fs is not None and not math.isclose(float(fs), float(file_fs), rel_tol=1e-9):
+            raise ValueError(f"{self.path}: fs={fs} given but the file says fs={file_fs}")
+        self.fs = float(file_fs)
+
+    def chunks(self):
+        """Yield ``(t, values)`` chunks: times [s] and the columns' samples, shape (n, k)."""
+        from .formats import parquet
+
+        if self.streamed:
+            yield from parquet.iter_chunks(self.path, self.columns)
+        else:
+            yield self._frame.index.to_numpy(dtype=float), self._frame[self.columns].to_numpy(dtype=float)
+
+    def thetas(self, workdir=None) -> list[np.ndarray]:
+        """θ of every column (two passes over the file: the means and checks, then the cumulative sums).
+
+        Parameters
+        ----------
+        workdir : str or Path, optional
+            Folder for the memory-mapped θ files of a streamed log (default: in memory for a log read whole; a
+            streamed log needs one).
+
+        Returns
+        -------
+        list of ndarray, shape (N + 1,) each
+            θ per column, the same bits as :func:`integrate` gives on the column in memory.
+
+        Raises
+        ------
+        ValueError
+            A NaN/inf sample, a gap in time, or a constant column (naming the file, the sample and the column).
+        """
+        from .progress import progress
+        from .schema import GAP_FACTOR
+
+        k = len(self.columns)
+        means = [BlockMean() for _ in range(k)]
+        lo = np.full(k, np.inf)
+        hi = np.full(k, -np.inf)
+        pos = 0
+        t_last = None
+        n_groups = self._groups()
+        for t, v in progress(self.chunks(), total=n_groups, desc=f"read {self.path.name}", unit="chunk"):
+            bad = ~np.isfinite(v)
+            if bad.any():
+                i, j = np.argwhere(bad)[0]
+                raise ValueError(f"{self.path}: column {self.columns[j]!r} has a NaN/inf value at sample "
+                                 f"{pos + i} (t = {t[i]:.6g} s); the Allan deviation needs gap-free data")
+            tt = t if t_last is None else np.concatenate([[t_last], t])
+            gap = np.flatnonzero(np.diff(tt) > GAP_FACTOR / self.fs)
+            if gap.size:
+                g = int(gap[0])
+                raise ValueError(f"{self.path}: a gap in time from t = {tt[g]:.6g} s to {tt[g + 1]:.6g} s; the Allan "
+                                 "deviation needs gap-free data (split the record)")
+            t_last = t[-1] if len(t) else t_last
+            for j in range(k):
+                means[j].feed(v[:, j])
+            lo = np.minimum(lo, v.min(axis=0))
+            hi = np.maximum(hi, v.max(axis=0))
+            pos += len(t)
+        const = [c for c, a, b in zip(self.columns, lo, hi) if a == b]
+        if const:
+            raise ValueError(f"{self.path}: column(s) {', '.join(const)} are constant: the Allan deviation is "
+                             "identically zero")
+        if self.streamed:
+            if workdir is None:
+                raise ValueError("a streamed log needs a workdir for its θ files")
+            th = [np.lib.format.open_memmap(Path(workdir) / f"theta_{j}.npy", mode="w+", dtype=np.float64,
+                                            shape=(self.n + 1,)).view(np.ndarray) for j in range(k)]
+        else:
+            th = [np.empty(self.n + 1) for _ in range(k)]
+        ints = []
+        for j in range(k):
+            th[j][0] = 0.0
+            ints.append(_Integrator(th[j], means[j].mean()))
+        for _, v in progress(self.chunks(), total=n_groups, desc=f"integrate {self.path.name}", unit="chunk"):
+            for j in range(k):
+                ints[j].feed(np.ascontiguousarray(v[:, j]))
+        return th
+
+    def _groups(self) -> int:
+        from .formats import parquet
+
+        return parquet.num_row_groups(self.path) if self.streamed else 1

@@ -9,15 +9,18 @@ size m (τ = m/fs),
 which is what ``allantools.oadev(x, rate=fs, data_type="freq")`` computes (tested to 1e-9 relative). The result
 carries the units of ``x``. Two numerical routes give the same numbers:
 
-* *direct* (grids up to :data:`DIRECT_MAX_TAUS` cluster sizes): per m, the m-sample sums a = θ[m:] − θ[:−m] and
-  their lag-m difference, written into reused buffers, then one dot product — three memory passes per τ;
+* *direct* (grids up to :data:`DIRECT_MAX_TAUS` cluster sizes): per m one fused, compiled pass over θ
+  (:func:`imuvib.adev.sums_direct`);
 * *FFT* (dense grids such as ``taus="all"``): the sum of squares is expanded into prefix sums of θ², the full
   autocorrelation of θ (one FFT) and the "head/tail" partial autocorrelations Σ_{i<m} θ[i]θ[i+m], computed for
   every m at once by a divide-and-conquer of batched FFTs (O(N log² N)). A linear trend of ``x`` is removed first
   and its exact contribution added back, and every m whose a-priori rounding-error bound exceeds
-  :data:`FFT_RTOL` of its sum is recomputed directly, so the result stays within ~1e-10 of the direct route.
+  :data:`imuvib.adev.FFT_RTOL` of its sum is recomputed directly, so the result stays within ~1e-10 of the
+  direct route.
 
-Columns (axes) run in parallel threads (numpy releases the GIL).
+Columns (axes) run in parallel threads. Given a log file's path, :func:`allan_deviation` streams it
+(:class:`imuvib.adev.LogColumns`: a Parquet log row group by row group, θ in memory-mapped temporary files) and
+gives the same bits as on the columns in memory.
 
 Confidence intervals (:attr:`AllanDeviation.ci_low`, ``ci_high``)
     The equivalent degrees of freedom (EDF) of the *overlapping* estimator depend on the noise type. For each τ
@@ -50,9 +53,10 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.fft
 import scipy.optimize
 import scipy.stats
+
+from . import adev
 
 #: Largest cluster size of the built-in grids, as a fraction of the record: m ≤ N / STOP_RATIO. At m = N/4 the
 #: overlapping estimator still averages N/2 + 1 terms but has only ~2–4 degrees of freedom (thesis eq. 4.1 error
@@ -63,28 +67,20 @@ STOP_RATIO = 4
 DEFAULT_NUM_TAUS = 100
 #: Fewest samples accepted.
 MIN_SAMPLES = 16
-#: Block length of the direct route (two float64 buffers of this length stay in the L2 cache).
-DIRECT_BLOCK = 65536
 #: Grids with more cluster sizes than this use the FFT route.
 DIRECT_MAX_TAUS = 1500
-#: Rounding-error bound (relative to the sum of squares) above which an FFT-route value is recomputed directly.
-FFT_RTOL = 1e-11
-#: Lowest frequency bins of θ summed exactly (as sin⁴ terms) in the FFT route.
-FFT_LOW_BINS = 2048
-#: Safety factor on the FFT route's rounding-error bound.
-FFT_BOUND_SAFETY = 1.0
-#: Cluster sizes always computed directly in the FFT route.
-FFT_DIRECT_BELOW = 16
 #: One-sigma (68.27 %) confidence level.
 ONE_SIGMA = math.erf(1 / math.sqrt(2))
 #: Minimum number of non-overlapping clusters for the lag-1 noise identification.
 NOISE_ID_MIN_CLUSTERS = 32
+#: The noise identification uses at most this many clusters (the first ones): millions give r₁ to ±0.001 already,
+#: and a day-long log's θ then needs no full-length temporaries.
+NOISE_ID_MAX_CLUSTERS = 1 << 21
 #: At most this many log-spaced cluster sizes get their own noise identification (it changes slowly with τ).
 NOISE_ID_POINTS = 40
 #: Bias-instability plateau factor √(2 ln2/π) = 0.664: σ_flat = 0.664·B.
 BI_FACTOR = math.sqrt(2 * math.log(2) / math.pi)
 
-_EPS = np.finfo(float).eps
 
 
 # --------------------------------------------------------------------------------------------- result type
@@ -247,162 +243,10 @@ def _check_input(x, fs):
 # --------------------------------------------------------------------------------------------- kernels
 
 
-def _integrate(col: np.ndarray) -> np.ndarray:
-    """θ = [0, cumsum(x − mean)] in float64 (length N + 1)."""
-    th = np.empty(len(col) + 1)
-    th[0] = 0.0
-    np.cumsum(col - col.mean(), out=th[1:])
-    return th
-
-
-def _sums_direct(th: np.ndarray, ms: np.ndarray) -> np.ndarray:
-    """Σ_i (θ[i+2m] − 2θ[i+m] + θ[i])² over the n = L − 2m valid i, per m (direct route).
-
-    Computed as the lag-m difference of m-sample sums, ((θ[i+2m] − θ[i+m]) − (θ[i+m] − θ[i]))², in blocks of
-    :data:`DIRECT_BLOCK` samples so that the temporaries stay in cache: per m the record is streamed once.
-    """
-    L = len(th)
-    out = np.empty(len(ms))
-    B = DIRECT_BLOCK
-    b1 = np.empty(B)
-    b2 = np.empty(B)
-    for j, m in enumerate(ms):
-        m = int(m)
-        n = L - 2 * m
-        acc = 0.0
-        for s in range(0, n, B):
-            e = min(n, s + B)
-            k = e - s
-            u = np.subtract(th[s + 2 * m:e + 2 * m], th[s + m:e + m], out=b1[:k])
-            v = np.subtract(th[s + m:e + m], th[s:e], out=b2[:k])
-            np.subtract(u, v, out=u)
-            acc += np.einsum("i,i->", u, u)  # not BLAS: its threads would fight the column threads
-        out[j] = acc
-    return out
-
-
-def _head_products(th: np.ndarray, m_top: int) -> np.ndarray:
-    """H[m] = Σ_{i<m} θ[i]·θ[i+m] for every m in [0, M) with M ≥ m_top (divide and conquer of batched FFTs).
-
-    Lags are split into blocks; the products of a block's lower half of indices with every lag of its upper half
-    form a short cross-correlation, all blocks of one level in one batched FFT; leaves are summed directly.
-    """
-    levels = max(0, math.ceil(math.log2(max(m_top, 1) / 32)))
-    leaf = max(1, math.ceil(m_top / 2**levels))
-    M = leaf * 2**levels
-    t = np.zeros(3 * M + 2)
-    k = min(len(th), len(t))
-    t[:k] = th[:k]
-    # leaves: lags m = a + e (e < leaf), indices i = a + d, d < e; θ[i + m] = θ[2a + d + e]
-    nb = M // leaf
-    tb = t[:M].reshape(nb, leaf)
-    t2 = t[:2 * M].reshape(nb, 2 * leaf)
-    hl = np.zeros((nb, leaf))
-    for d in range(leaf - 1):
-        hl[:, d + 1:] += tb[:, d:d + 1] * t2[:, 2 * d + 1:d + leaf]
-    H = hl.ravel()
-    h = leaf
-    while h < M:
-        nb = M // (2 * h)
-        U = t[:M].reshape(nb, 2 * h)[:, :h]                  # θ[a + i'], a = 2hk
-        W = t[h:h + 4 * h * nb].reshape(nb, 4 * h)[:, :2 * h]  # θ[2a + h + j]
-        uf = scipy.fft.rfft(U, n=2 * h, axis=1)
-        wf = scipy.fft.rfft(W, n=2 * h, axis=1)
-        c = scipy.fft.irfft(np.conj(uf) * wf, n=2 * h, axis=1)[:, :h]
-        H.reshape(nb, 2 * h)[:, h:] += c
-        h *= 2
-    return H
-
-
-def _head_convolution(u: np.ndarray, v: np.ndarray, n_out: int) -> np.ndarray:
-    """c[k] = Σ_{t≤k} u[t]·v[k−t] for k < n_out, each output from heads only as long as needed.
-
-    Outputs in [2^j, 2^(j+1)) come from one FFT of the first 2^(j+1) samples, so their rounding error scales with
-    the norm of those samples rather than of the whole head.
-    """
-    c = np.empty(n_out)
-    lo = 0
-    hi = min(n_out, 64)
-    while lo < n_out:
-        nc = scipy.fft.next_fast_len(2 * hi, real=True)
-        full = scipy.fft.irfft(scipy.fft.rfft(u[:hi], n=nc) * scipy.fft.rfft(v[:hi], n=nc), n=nc)
-        c[lo:hi] = full[lo:hi]
-        lo, hi = hi, min(n_out, 2 * hi)
-    return c
-
-
-def _sums_fft(th: np.ndarray, ms: np.ndarray, col: np.ndarray) -> np.ndarray:
-    """Same sums as :func:`_sums_direct` for many m at once (FFT route, see the module notes).
-
-    θ (mean and a linear trend of x removed, so θ[0] = θ[N] = 0) is treated as periodic with period N. The
-    circular sum of squared second differences is exact by Parseval, Σ_k |Θ_k|² 16 sin⁴(πkm/N)/N: the lowest
-    :data:`FFT_LOW_BINS` bins (most of θ's power) are summed as sin⁴ terms, the rest through the circular
-    autocorrelation (6R(0) − 8R(m) + 2R(2m)). The 2m − 1 terms that wrap around the end are then subtracted; they
-    only involve θ within 2m samples of either end (prefix sums of squares, the head products of θ and of the
-    reversed θ, and one convolution of the two heads).
-    """
-    L = len(th)
-    N = L - 1
-    ms = ms.astype(np.int64)
-    # remove a linear trend of x: θ = θ_r + q, q[i] = (b/2)·i(i − N), zero at both ends; d = d_r + b·m²
-    xc = col - col.mean()
-    i = np.arange(N, dtype=float) - (N - 1) / 2
-    b = float(np.dot(i, xc) / np.dot(i, i))
-    ii = np.arange(L, dtype=float)
-    thr = th - 0.5 * b * ii * (ii - N) - th[N] * ii / N
-    thr[0] = thr[N] = 0.0
-    m_top = int(ms.max()) + 1
-    # circular part
-    p = thr[:N]
-    P = scipy.fft.rfft(p)
-    pw = P.real**2 + P.imag**2
-    wk = np.full(len(pw), 2.0)
-    wk[0] = 1.0
-    if N % 2 == 0:
-        wk[-1] = 1.0
-    R = scipy.fft.irfft(pw, n=N)
-    Sc = 6.0 * R[0] - 8.0 * R[ms] + 2.0 * R[(2 * ms) % N]
-    lg = 4.0 + math.log2(N)
-    r0 = np.full(len(ms), abs(R[0]))
-    # where the expansion over all bins cancels too much, sum the lowest bins exactly as sin⁴ terms
-    fine = np.flatnonzero(_EPS * lg * 16.0 * abs(R[0]) * FFT_BOUND_SAFETY > FFT_RTOL * np.abs(Sc))
-    if fine.size:
-        K = min(FFT_LOW_BINS, len(pw) - 1)
-        low_w = wk[1:K + 1] * pw[1:K + 1] * (16.0 / N)
-        kk = np.arange(1, K + 1, dtype=float) * (np.pi / N)
-        pw_hi = pw.copy()
-        pw_hi[:K + 1] = 0.0
-        Rh = scipy.fft.irfft(pw_hi, n=N)
-        mf = ms[fine]
-        low = np.empty(len(fine))
-        step = max(1, 2**20 // K)
-        for s in range(0, len(fine), step):
-            low[s:s + step] = (np.sin(np.outer(mf[s:s + step].astype(float), kk)) ** 4) @ low_w
-        Sc[fine] = low + 6.0 * Rh[0] - 8.0 * Rh[mf] + 2.0 * Rh[(2 * mf) % N]
-        r0[fine] = abs(Rh[0])
-    # wrap-around terms
-    hth = thr[:2 * m_top + 1]
-    hph = thr[::-1][:2 * m_top + 1]
-    Qt = np.concatenate([[0.0], np.cumsum(hth * hth)])
-    Qp = np.concatenate([[0.0], np.cumsum(hph * hph)])
-    Cv = _head_convolution(hth, hph, 2 * m_top + 1)
-    Ht = _head_products(hth, m_top)
-    Hp = _head_products(hph, m_top)
-    W = (Qt[2 * ms] + 4.0 * Qt[ms] + 4.0 * Qp[ms] + Qp[2 * ms] - 4.0 * Ht[ms] - 4.0 * Hp[ms]
-         - 8.0 * Cv[ms] + 2.0 * Cv[2 * ms])
-    S = Sc - W
-    # add back the parabola: Σ(d_r + b m²)² = S + 2 b m² Σd_r + n b² m⁴
-    n = L - 2 * ms
-    P1 = np.concatenate([[0.0], np.cumsum(thr)])
-    D = (P1[L] - P1[2 * ms]) - 2.0 * (P1[L - ms] - P1[ms]) + P1[L - 2 * ms]
-    mf = ms.astype(float)
-    S_total = S + 2.0 * b * mf**2 * D + n * b**2 * mf**4
-    # a-priori rounding bound of the cancelling parts; recompute the m that fail it directly
-    bound = _EPS * lg * 16.0 * (r0 + Qt[2 * ms] + Qp[2 * ms]) * FFT_BOUND_SAFETY
-    redo = np.flatnonzero((bound > FFT_RTOL * np.abs(S)) | (ms <= FFT_DIRECT_BELOW))
-    if redo.size:
-        S_total[redo] = _sums_direct(th, ms[redo])
-    return S_total
+# The sums of squared second differences (direct and FFT routes, θ from streamed columns) are in imuvib.adev.
+_integrate = adev.integrate
+_sums_direct = adev.sums_direct
+_sums_fft = adev.sums_fft
 
 
 # --------------------------------------------------------------------------------------------- noise ID, EDF
@@ -441,7 +285,7 @@ def noise_id(th: np.ndarray, ms: np.ndarray) -> np.ndarray:
     vals = []
     for j in sub:
         m = int(ms[j])
-        K = N // m
+        K = min(N // m, NOISE_ID_MAX_CLUSTERS)
         z = np.diff(th[:K * m + 1:m]) / m
         vals.append(_lag1_alpha(z))
     vals = np.asarray(vals, dtype=np.int64)
@@ -488,14 +332,11 @@ def chi2_interval(dev, edf, confidence: float = ONE_SIGMA):
 # --------------------------------------------------------------------------------------------- main entry
 
 
-def _one_column(col, ms, overlapping, route):
-    th = _integrate(col)
-    N = len(col)
+def _from_theta(th, ms, overlapping, route):
+    """(adev, alpha) of one column from its θ."""
+    N = len(th) - 1
     if overlapping:
-        if route == "fft":
-            s = _sums_fft(th, ms, col)
-        else:
-            s = _sums_direct(th, ms)
+        s = _sums_fft(th, ms) if route == "fft" else _sums_direct(th, ms)
         nterm = N + 1 - 2 * ms
     else:
         s = np.empty(len(ms))
@@ -509,16 +350,22 @@ def _one_column(col, ms, overlapping, route):
     return np.sqrt(np.maximum(avar, 0.0)), noise_id(th, ms)
 
 
-def allan_deviation(x, fs, taus=None, *, overlapping: bool = True, confidence: float = ONE_SIGMA,
-                    workers: int | None = None) -> AllanDeviation:
+def _one_column(col, ms, overlapping, route):
+    return _from_theta(_integrate(col), ms, overlapping, route)
+
+
+def allan_deviation(x, fs: float | None = None, taus=None, *, overlapping: bool = True,
+                    confidence: float = ONE_SIGMA, workers: int | None = None, columns=None) -> AllanDeviation:
     """Allan deviation of rate samples, with EDF-based confidence intervals.
 
     Parameters
     ----------
-    x : array_like, shape (N,) or (N, k)
-        Rate samples (one column per axis), any units; gap-free, finite.
+    x : array_like, shape (N,) or (N, k), or str or Path
+        Rate samples (one column per axis), any units; gap-free, finite. Or a log file's path: its columns are
+        streamed from the file (a Parquet log in row groups, in bounded memory; other formats are loaded whole),
+        with the same result as on the columns in memory.
     fs : float
-        Sample rate [Hz].
+        Sample rate [Hz]; required for arrays; for a file it is the file's (if given, it must agree).
     taus : None, "octave", "all" or array_like
         Averaging-time grid, see :func:`cluster_sizes`: ``None`` = 100 log-spaced cluster sizes from 1 sample to
         N/4 samples (:data:`STOP_RATIO`), ``"octave"`` = powers of two to N/4, ``"all"`` = every m to N/4, or
@@ -529,6 +376,9 @@ def allan_deviation(x, fs, taus=None, *, overlapping: bool = True, confidence: f
         Level of the confidence interval (default 68.27 %).
     workers : int, optional
         Threads over columns (default: the CPU count).
+    columns : list of str, optional
+        For a file: the columns to analyse (default its gyro and accelerometer axes, in
+        :data:`imuvib.conventions.GYRO` + ``ACC`` order; the result's columns follow this order).
 
     Returns
     -------
@@ -537,22 +387,64 @@ def allan_deviation(x, fs, taus=None, *, overlapping: bool = True, confidence: f
     Raises
     ------
     ValueError
-        NaN/inf in ``x``, fewer than :data:`MIN_SAMPLES` samples, a constant column, a wrong shape, or τ outside
-        the computable range.
+        NaN/inf in ``x``, fewer than :data:`MIN_SAMPLES` samples, a constant column, a wrong shape, a gap in a
+        log's time, or τ outside the computable range.
+    TypeError
+        ``fs`` missing for an array, or ``columns`` given for an array.
+    FileNotFoundError, imuvib.io.LogFormatError
+        For a missing or malformed log file.
     """
-    cols, fs = _check_input(x, fs)
     if not 0 < confidence < 1:
         raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    if isinstance(x, (str, os.PathLike)):
+        return _from_file(x, fs, taus, overlapping, confidence, workers, columns)
+    if fs is None:
+        raise TypeError("allan_deviation: fs [Hz] is required for an array (a log file's path carries its own)")
+    if columns is not None:
+        raise TypeError("allan_deviation: columns= applies to a log file's path; select the array's columns instead")
+    cols, fs = _check_input(x, fs)
     N, k = cols.shape
     ms = cluster_sizes(N, fs, taus, overlapping=overlapping)
     route = "fft" if (overlapping and len(ms) > DIRECT_MAX_TAUS) else "direct"
-    workers = max(1, min(k, workers or os.cpu_count() or 1))
-    args = [(np.ascontiguousarray(cols[:, j]), ms, overlapping, route) for j in range(k)]
-    if workers == 1:
-        results = [_one_column(*a) for a in args]
-    else:
+    results = _run_columns(_one_column, [(np.ascontiguousarray(cols[:, j]), ms, overlapping, route)
+                                         for j in range(k)], workers)
+    return _assemble(results, ms, N, fs, overlapping, confidence, one_d=np.ndim(x) == 1)
+
+
+def _run_columns(fn, args, workers):
+    from .progress import progress
+
+    workers = max(1, min(len(args), workers or os.cpu_count() or 1))
+    with progress(total=len(args), desc="Allan deviation", unit="column") as bar:
+        def run(a):
+            r = fn(*a)
+            bar.update()
+            return r
+
+        if workers == 1:
+            return [run(a) for a in args]
         with ThreadPoolExecutor(workers) as ex:
-            results = list(ex.map(lambda a: _one_column(*a), args))
+            return list(ex.map(run, args))
+
+
+def _from_file(path, fs, taus, overlapping, confidence, workers, columns) -> AllanDeviation:
+    import tempfile
+
+    src = adev.LogColumns(path, columns=columns, fs=fs)
+    N = src.n
+    if N < MIN_SAMPLES:
+        raise ValueError(f"{src.path}: {N} samples: at least {MIN_SAMPLES} are needed for a few clusters")
+    ms = cluster_sizes(N, src.fs, taus, overlapping=overlapping)
+    route = "fft" if (overlapping and len(ms) > DIRECT_MAX_TAUS) else "direct"
+    with tempfile.TemporaryDirectory(prefix="imuvib-adev-") as tmp:
+        thetas = src.thetas(tmp)
+        results = _run_columns(_from_theta, [(th, ms, overlapping, route) for th in thetas], workers)
+        del thetas
+    return _assemble(results, ms, N, src.fs, overlapping, confidence, one_d=False)
+
+
+def _assemble(results, ms, N, fs, overlapping, confidence, *, one_d) -> AllanDeviation:
+    k = len(results)
     adev = np.column_stack([r[0] for r in results])
     alpha = np.column_stack([r[1] for r in results])
     if overlapping:
@@ -563,7 +455,7 @@ def allan_deviation(x, fs, taus=None, *, overlapping: bool = True, confidence: f
         edf = np.repeat(np.maximum(nterm, 1).astype(float)[:, None], k, axis=1)
     lo, hi = chi2_interval(adev, edf, confidence)
     error = 1.0 / np.sqrt(2.0 * (N / ms - 1.0))
-    if np.ndim(x) == 1:
+    if one_d:
         adev, lo, hi, edf, alpha = adev[:, 0], lo[:, 0], hi[:, 0], edf[:, 0], alpha[:, 0]
     return AllanDeviation(tau=ms / fs, adev=adev, m=ms, n=nterm, ci_low=lo, ci_high=hi, error=error, edf=edf,
                           alpha=alpha, fs=fs, n_samples=N, overlapping=overlapping, confidence=confidence)

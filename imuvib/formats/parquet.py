@@ -25,7 +25,7 @@ from ..conventions import COLUMNS, UNITS
 from ..schema import LogFormatError, jsonable, validate_log
 
 __all__ = ["FORMAT", "ATTRS_KEY", "VERSION_KEY", "ROW_GROUP_ROWS", "sniff", "read", "write", "read_attrs",
-           "num_rows", "column_names", "iter_chunks", "Appender"]
+           "num_rows", "num_row_groups", "column_names", "iter_chunks", "Appender"]
 
 FORMAT = "imuvib-parquet"
 #: Key-value metadata key of the attrs (JSON object).
@@ -113,6 +113,11 @@ def read_attrs(path) -> dict:
 def num_rows(path) -> int:
     """Number of samples in a Parquet log (from its footer)."""
     return int(_open(Path(path)).metadata.num_rows)
+
+
+def num_row_groups(path) -> int:
+    """Number of row groups (chunks of :func:`iter_chunks`) in a Parquet log."""
+    return int(_open(Path(path)).metadata.num_row_groups)
 
 
 def column_names(path) -> list[str]:
