@@ -1,0 +1,337 @@
+"""``imuvib scan DIR --out summary.parquet``: one summary row per log of a folder, for fleets of logs.
+
+``python -m imuvib scan DIR --out FILE [--jobs N] [--scheduler ADDRESS]``
+
+Every file under ``DIR`` that :func:`imuvib.io.load_log` recognises (and every ``.csv``/``.parquet`` file, which
+gives an error row when it is not a log) is summarised by :func:`summarize` into one row of ``FILE`` (Parquet or
+CSV, by its suffix) and one JSON file in the folder ``FILE``'s stem names beside it (``summary/<log path>.json``).
+Logs run in parallel on a local process pool (``--jobs``, default the CPU count) or, with ``--scheduler
+ADDRESS``, on a Dask distributed cluster, through the same ``concurrent.futures`` executor interface. A log that
+fails to read gives a row whose ``error`` says why; the scan goes on.
+
+A row holds (units in the names):
+
+* ``path``, ``format``, ``n_samples``, ``duration_s``, ``fs_hz``, ``n_gaps``, ``gap_s`` (total time in gaps);
+* per axis and band (:data:`BANDS`: the attitude-control band and :func:`imuvib.filters.vibration_band` of the
+  log's rate), the band-passed signal's RMS over 1 s windows: mean, 95th and 99th percentile
+  (``vib_<band>_<axis>_{mean,p95,p99}``, rad/s or m/s²), so that a short bad stretch is not averaged away;
+* ``clip_gyro``, ``clip_acc``: samples within one LSB of the ADIS16405's range;
+* ``line{1,2,3}_hz`` and ``line{1,2,3}_source``: the strongest lines of the accelerometer spectrum above
+  :data:`LINE_MIN_HZ`, and whether each is a (possibly aliased) harmonic of the logged RPM (``"rpm×k"``) or found
+  in the spectrum only (``"spectrum"``);
+* ``noise_<axis>``: a noise-density estimate √(median PSD / 2) [unit/√Hz] (the Allan N of white noise; on a
+  moving log an upper bound);
+* ``warnings``: what loading said (gaps, ...) and ``imuvib.io.check_rate``'s findings when it exists;
+* ``verdict`` (``ok``, ``warn: ...`` or ``error``) and ``thresholds`` (the limits it used, JSON).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import traceback
+import warnings
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import scipy.signal
+
+from . import formats
+from . import io as imuio
+from .conventions import ACC, GYRO
+from .datasheet import ACC_LSB, ACC_RANGE, GYRO_LSB, GYRO_RANGE
+from .filters import vibration_band
+from .progress import progress
+from .schema import jsonable
+from .spectra import alias_frequency
+
+__all__ = ["summarize", "scan", "find_logs", "main", "BANDS", "THRESHOLDS", "LINE_MIN_HZ", "WINDOW_S"]
+
+#: Bands [Hz] of the vibration levels: what reaches an attitude controller, and the engine-vibration band at the
+#: log's rate (``None``: :func:`imuvib.filters.vibration_band`).
+BANDS = {"control": (0.5, 20.0), "vibration": None}
+#: Window of the RMS levels [s].
+WINDOW_S = 1.0
+#: Lowest frequency of a reported spectral line [Hz].
+LINE_MIN_HZ = 2.0
+#: Verdict limits: clipped samples allowed, 99th-percentile accelerometer vibration [m/s² RMS] and gyro vibration
+#: [rad/s RMS] in the vibration band, and the share of time in gaps.
+THRESHOLDS = {"clip_max": 0, "acc_vib_p99_max": 0.5 * 9.80665, "gyro_vib_p99_max": math.radians(5.0),
+              "gap_share_max": 0.001}
+_SUFFIXES = {".csv", ".parquet"}
+
+
+def find_logs(root) -> list[Path]:
+    """Files under ``root`` that a format of :mod:`imuvib.formats` recognises, plus ``.csv``/``.parquet`` files.
+
+    Parameters
+    ----------
+    root : str or Path
+        The folder.
+
+    Returns
+    -------
+    list of Path
+        Sorted paths.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root}: no such folder")
+    out = []
+    for p in sorted(root.rglob("*")):
+        if not p.is_file() or any(part.startswith(".") for part in p.relative_to(root).parts):
+            continue
+        if p.suffix.lower() in _SUFFIXES:
+            out.append(p)
+            continue
+        try:
+            with open(p, "rb") as fh:
+                head = fh.read(formats.HEAD_BYTES)
+        except OSError:
+            continue
+        if head.strip() and formats.reader_for(p, head) is not None:
+            out.append(p)
+    return out
+
+
+def _window_rms(y: np.ndarray, n: int) -> np.ndarray:
+    k = len(y) // n
+    if k == 0:
+        return np.sqrt(np.mean(y**2, axis=0, keepdims=True))
+    return np.sqrt(np.mean(y[:k * n].reshape(k, n, -1) ** 2, axis=1))
+
+
+def _levels(x: np.ndarray, fs: float, names: list[str]) -> dict:
+    row = {}
+    n = max(1, int(round(WINDOW_S * fs)))
+    for band, edges in BANDS.items():
+        lo, hi = vibration_band(fs) if edges is None else edges
+        hi = min(hi, 0.45 * fs)
+        if not lo < hi:
+            continue
+        sos = scipy.signal.butter(4, [lo, hi], btype="bandpass", fs=fs, output="sos")
+        y = scipy.signal.sosfilt(sos, x - x.mean(axis=0), axis=0)
+        w = _window_rms(y, n)
+        for j, c in enumerate(names):
+            row[f"vib_{band}_{c}_mean"] = float(w[:, j].mean())
+            row[f"vib_{band}_{c}_p95"] = float(np.percentile(w[:, j], 95))
+            row[f"vib_{band}_{c}_p99"] = float(np.percentile(w[:, j], 99))
+        row[f"band_{band}_hz"] = f"{lo:g}-{hi:g}"
+    return row
+
+
+def _lines(acc: np.ndarray, fs: float, rpm: np.ndarray | None) -> dict:
+    nper = int(min(len(acc), 2 ** int(math.log2(max(fs * 4, 16)))))
+    f, P = scipy.signal.welch(acc - acc.mean(axis=0), fs=fs, nperseg=nper, axis=0)
+    p = P.sum(axis=1)
+    keep = f >= LINE_MIN_HZ
+    f, p = f[keep], p[keep]
+    row = {}
+    if len(p) < 3:
+        return row
+    floor = np.median(p)
+    idx, props = scipy.signal.find_peaks(p, prominence=4 * floor)
+    order = idx[np.argsort(p[idx])[::-1]][:3]
+    f_rot = None
+    if rpm is not None and np.isfinite(rpm).any() and np.nanmedian(rpm) > 0:
+        f_rot = float(np.nanmedian(rpm)) / 60.0
+    df = f[1] - f[0]
+    for k in range(3):
+        if k < len(order):
+            fk = float(f[order[k]])
+            source = "spectrum"
+            if f_rot is not None:
+                orders = np.arange(1, 13)
+                hit = np.flatnonzero(np.abs(alias_frequency(orders * f_rot, fs) - fk) <= 2 * df)
+                if hit.size:
+                    source = f"rpm×{int(orders[hit[0]])}"
+            row[f"line{k + 1}_hz"], row[f"line{k + 1}_source"] = fk, source
+        else:
+            row[f"line{k + 1}_hz"], row[f"line{k + 1}_source"] = float("nan"), ""
+    return row
+
+
+def _noise(x: np.ndarray, fs: float, names: list[str]) -> dict:
+    nper = int(min(len(x), 2 ** int(math.log2(max(fs * 4, 16)))))
+    f, P = scipy.signal.welch(x, fs=fs, nperseg=nper, axis=0)
+    keep = (f >= 1.0) & (f <= 0.4 * fs)
+    return {f"noise_{c}": float(np.sqrt(np.median(P[keep, j]) / 2.0)) for j, c in enumerate(names)}
+
+
+def _verdict(row: dict) -> str:
+    why = []
+    clipped = row.get("clip_gyro", 0) + row.get("clip_acc", 0)
+    if clipped > THRESHOLDS["clip_max"]:
+        why.append(f"{clipped} clipped samples")
+    acc99 = max((v for k, v in row.items() if k.startswith("vib_vibration_acc") and k.endswith("_p99")), default=0)
+    if acc99 > THRESHOLDS["acc_vib_p99_max"]:
+        why.append(f"accelerometer vibration p99 {acc99:.3g} m/s² > {THRESHOLDS['acc_vib_p99_max']:.3g}")
+    gy99 = max((v for k, v in row.items() if k.startswith("vib_vibration_gyro") and k.endswith("_p99")), default=0)
+    if gy99 > THRESHOLDS["gyro_vib_p99_max"]:
+        why.append(f"gyro vibration p99 {gy99:.3g} rad/s > {THRESHOLDS['gyro_vib_p99_max']:.3g}")
+    if row.get("duration_s") and row.get("gap_s", 0) / row["duration_s"] > THRESHOLDS["gap_share_max"]:
+        why.append(f"{row['gap_s']:.3g} s in gaps")
+    return "ok" if not why else "warn: " + "; ".join(why)
+
+
+def summarize(path, root=None) -> dict:
+    """The summary row of one log (see the module notes); never raises: a failure gives ``error`` and ``verdict``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file.
+    root : str or Path, optional
+        Folder the ``path`` column is given relative to.
+
+    Returns
+    -------
+    dict
+        Column name → value.
+    """
+    path = Path(path)
+    rel = str(path.relative_to(root)) if root is not None else str(path)
+    row: dict = {"path": rel, "error": ""}
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            log = imuio.load_log(path)
+            notes = [str(w.message) for w in caught]
+            if hasattr(imuio, "check_rate"):
+                found = imuio.check_rate(log)
+                if found:
+                    notes += [str(found)] if isinstance(found, str) else [str(x) for x in found]
+        fs = float(log.attrs["fs"])
+        t = log.index.to_numpy(float)
+        gaps = log.attrs.get("gaps", [])
+        row.update(format=log.attrs.get("format", ""), n_samples=len(log), duration_s=float(t[-1] - t[0] + 1 / fs),
+                   fs_hz=fs, n_gaps=len(gaps), gap_s=float(sum(b - a for a, b in gaps)))
+        names = [c for c in (*GYRO, *ACC) if c in log.columns]
+        x = log[names].to_numpy(float)
+        row.update(_levels(x, fs, names))
+        g = log[list(GYRO)].to_numpy(float)
+        a = log[list(ACC)].to_numpy(float)
+        row["clip_gyro"] = int((np.abs(g) >= GYRO_RANGE - GYRO_LSB).sum())
+        row["clip_acc"] = int((np.abs(a) >= ACC_RANGE - ACC_LSB).sum())
+        row.update(_lines(a, fs, log["rpm"].to_numpy(float) if "rpm" in log.columns else None))
+        row.update(_noise(x, fs, names))
+        row["warnings"] = " | ".join(notes)
+        row["verdict"] = _verdict(row)
+    except Exception as e:  # a broken log is a row, not the end of the scan
+        row["error"] = f"{type(e).__name__}: {e}"
+        row["verdict"] = "error"
+        row["traceback"] = traceback.format_exc(limit=3)
+    row["thresholds"] = json.dumps(THRESHOLDS, sort_keys=True)
+    return row
+
+
+def _executor(jobs: int, scheduler: str | None):
+    if scheduler:
+        try:
+            from distributed import Client
+        except ImportError as e:  # pragma: no cover - optional extra
+            raise SystemExit("scan --scheduler needs dask[distributed] (pip install 'imuvib[cluster]')") from e
+        client = Client(scheduler, timeout="30s")
+        return client, client.get_executor()
+    return None, ProcessPoolExecutor(max_workers=jobs)
+
+
+def scan(root, out, *, jobs: int | None = None, scheduler: str | None = None) -> pd.DataFrame:
+    """Summarise every log under ``root`` into ``out`` (``.parquet`` or ``.csv``) and one JSON per log.
+
+    Parameters
+    ----------
+    root : str or Path
+        The folder of logs.
+    out : str or Path
+        The summary table; its suffix picks the format. The JSON summaries go to the folder ``out`` without its
+        suffix (``summary.parquet`` → ``summary/``), one per log at the log's relative path plus ``.json``.
+    jobs : int, optional
+        Local worker processes (default: the CPU count); ignored with ``scheduler``.
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (``tcp://host:port``) to run the logs on instead.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The summary, one row per log in path order.
+
+    Raises
+    ------
+    ValueError
+        For an ``out`` suffix other than ``.parquet``/``.csv``.
+    FileNotFoundError
+        If ``root`` is not a folder.
+    """
+    root, out = Path(root), Path(out)
+    if out.suffix.lower() not in (".parquet", ".csv"):
+        raise ValueError(f"--out {out}: the summary is written as .parquet or .csv")
+    paths = find_logs(root)
+    jobs = max(1, int(jobs or os.cpu_count() or 1))
+    rows = []
+    client, ex = _executor(jobs, scheduler)
+    try:
+        futures = [ex.submit(summarize, p, root) for p in paths]
+        for fut in progress(as_completed(futures), total=len(futures), desc="scan", unit="log"):
+            rows.append(fut.result())
+    finally:
+        ex.shutdown(wait=True)
+        if client is not None:
+            client.close()
+    table = pd.DataFrame(rows, columns=_column_order(rows))
+    table = table.sort_values("path", kind="stable").reset_index(drop=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    jdir = out.with_suffix("")
+    for r in rows:
+        jp = jdir / (r["path"] + ".json")
+        jp.parent.mkdir(parents=True, exist_ok=True)
+        jp.write_text(json.dumps(jsonable({k: _json_value(v) for k, v in r.items()}), indent=1, sort_keys=True))
+    table = table.drop(columns=["traceback"], errors="ignore")
+    if out.suffix.lower() == ".parquet":
+        table.to_parquet(out, index=False)
+    else:
+        table.to_csv(out, index=False, lineterminator="\n")
+    return table
+
+
+def _json_value(v):
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
+def _column_order(rows: list[dict]) -> list[str]:
+    cols: list[str] = []
+    for r in rows:
+        for k in r:
+            if k not in cols:
+                cols.append(k)
+    first = ["path", "format", "verdict", "error"]
+    return [c for c in first if c in cols] + [c for c in cols if c not in first]
+
+
+def main(argv=None) -> int:
+    """Command line: ``python -m imuvib scan DIR --out FILE [--jobs N] [--scheduler ADDRESS]``; returns the exit
+    code (0, also when some logs failed: their rows say why; 2 for bad arguments)."""
+    ap = argparse.ArgumentParser(prog="imuvib scan", description=__doc__.splitlines()[0])
+    ap.add_argument("dir", type=Path, help="folder of logs (searched recursively)")
+    ap.add_argument("--out", type=Path, required=True, help="summary table, .parquet or .csv")
+    ap.add_argument("--jobs", type=int, default=None, help="local worker processes (default: CPU count)")
+    ap.add_argument("--scheduler", default=None, help="Dask distributed scheduler address (tcp://host:port)")
+    args = ap.parse_args(argv)
+    try:
+        table = scan(args.dir, args.out, jobs=args.jobs, scheduler=args.scheduler)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"imuvib scan: {e}", file=sys.stderr)
+        return 2
+    bad = int((table["verdict"] == "error").sum()) if len(table) else 0
+    warn = int(table["verdict"].str.startswith("warn").sum()) if len(table) else 0
+    print(f"{len(table)} logs: {len(table) - bad - warn} ok, {warn} with warnings, {bad} unreadable -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,93 @@
+"""imuvib scan: one row per log with known injected vibration, clipping and gaps; errors as rows; pool and Dask."""
+
+import json
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from imuvib import scan as S
+from imuvib.__main__ import main as cli
+from imuvib.datasheet import ACC_RANGE, GYRO_RANGE
+from imuvib.io import make_log, save_log
+
+FS = 320.0
+
+
+def _log(n, *, f_vib=None, amp=0.0, rpm=None, burst=None, seed=0, clip=0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / FS
+    gyro = 1e-3 * rng.standard_normal((n, 3))
+    acc = 0.02 * rng.standard_normal((n, 3)) + [0.0, 0.0, -9.81]
+    if f_vib:
+        acc[:, 2] += amp * np.sin(2 * np.pi * f_vib * t)
+    if burst:
+        a, b, level = burst
+        acc[a:b, 0] += level * np.sin(2 * np.pi * 60.0 * t[a:b])
+    if clip:
+        gyro[100:100 + clip, 1] = GYRO_RANGE
+    extra = {"rpm": np.full(n, rpm)} if rpm else {}
+    return make_log(t, gyro=gyro, acc=acc, fs=FS, sensor="sim", source="test", description="scan test", **extra)
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    d = tmp_path_factory.mktemp("logs")
+    save_log(_log(20 * 320, f_vib=90.0, amp=1.0, rpm=2700.0), d / "engine.csv")  # 90 Hz = 2 × 45 Hz (2700 rpm)
+    save_log(_log(20 * 320, clip=7, seed=1), d / "sub" / "clipped.parquet")
+    save_log(_log(30 * 320, burst=(3200, 3520, 12.0), seed=2), d / "burst.parquet")  # 1 s bad stretch of 30 s
+    (d / "broken.csv").write_text("# imuvib-log v1\nnot a header\n1,2\n")
+    (d / "notes.txt").write_text("not a log\n")
+    return d
+
+
+def _check(table, d):
+    assert list(table["path"]) == ["broken.csv", "burst.parquet", "engine.csv", "sub/clipped.parquet"]
+    r = table.set_index("path")
+    assert r.loc["broken.csv", "verdict"] == "error" and "LogFormatError" in r.loc["broken.csv", "error"]
+    eng = r.loc["engine.csv"]
+    assert eng["format"] == "imuvib-csv" and eng["fs_hz"] == FS and eng["n_samples"] == 6400
+    assert abs(eng["duration_s"] - 20.0) < 1e-9 and eng["n_gaps"] == 0
+    assert abs(eng["line1_hz"] - 90.0) <= 1.0 and eng["line1_source"] == "rpm×2"
+    # a 1 m/s² sine has RMS 1/√2 in the vibration band (40-150 Hz at 320 Hz)
+    assert eng["vib_vibration_acc_z_mean"] == pytest.approx(1 / np.sqrt(2), rel=0.03)
+    assert eng["vib_vibration_acc_x_mean"] < 0.05
+    assert eng["verdict"] == "ok"
+    assert r.loc["sub/clipped.parquet", "clip_gyro"] == 7 and r.loc["sub/clipped.parquet", "clip_acc"] == 0
+    assert r.loc["sub/clipped.parquet", "verdict"].startswith("warn: 7 clipped")
+    b = r.loc["burst.parquet"]
+    # the 12 m/s² burst fills 1 window of 30: the mean hides it, the 99th percentile does not
+    assert b["vib_vibration_acc_x_mean"] < 0.5 < 4.9 < b["vib_vibration_acc_x_p99"]
+    assert "accelerometer vibration p99" in b["verdict"]
+    # white gyro noise 1e-3 rad/s at 320 Hz: density 1e-3/√320 rad/s/√Hz
+    assert eng["noise_gyro_x"] == pytest.approx(1e-3 / np.sqrt(FS), rel=0.1)
+    return r
+
+
+def test_scan_process_pool(folder, tmp_path):
+    out = tmp_path / "summary.parquet"
+    assert cli(["scan", str(folder), "--out", str(out), "--jobs", "2"]) == 0
+    table = pd.read_parquet(out)
+    _check(table, folder)
+    js = json.loads((tmp_path / "summary" / "sub" / "clipped.parquet.json").read_text())
+    assert js["clip_gyro"] == 7 and json.loads(js["thresholds"]) == S.THRESHOLDS
+    assert (tmp_path / "summary" / "broken.csv.json").exists()
+
+
+def test_scan_csv_out_and_bad_args(folder, tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    assert S.main([str(folder), "--out", str(out), "--jobs", "1"]) == 0
+    _check(pd.read_csv(out, keep_default_na=False, na_values=[""]), folder)
+    assert S.main([str(folder), "--out", str(tmp_path / "s.xlsx")]) == 2
+    assert "parquet or .csv" in capsys.readouterr().err
+
+
+def test_scan_on_a_local_dask_cluster(folder, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                      silence_logs=40) as cluster:
+            table = S.scan(folder, tmp_path / "d.parquet", scheduler=cluster.scheduler_address)
+    _check(table, folder)
