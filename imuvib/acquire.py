@@ -377,6 +377,79 @@ class LogWriter:
             self.f.close()
 
 
+#: Seconds between the row groups of a Parquet log (each append also rewrites the footer, so fewer, larger groups
+#: than the CSV's flushes; a crash loses at most this much).
+PARQUET_FLUSH_INTERVAL = 5.0
+
+
+class ParquetLogWriter:
+    """Parquet log (:mod:`imuvib.formats.parquet`, SI units, the stale samples left out as the CSV reader does),
+    one row group appended every :data:`PARQUET_FLUSH_INTERVAL` s; the file is a valid log after each append.
+
+    Same calls as :class:`LogWriter`; ``tracker`` gives the measured rate and the counts for the final attrs.
+    """
+
+    NAMES = [f"{s}_{a}" for s in ("gyro", "acc", "mag") for a in "xyz"] + ["temp"]
+
+    def __init__(self, path, meta: dict, force: bool = False, us_per_tick: float = 1.0, tracker=None):
+        from .formats.parquet import Appender
+
+        self.path = Path(path)
+        if self.path.exists() and not force:
+            raise FileExistsError(f"{self.path} exists")
+        self.meta, self.us_per_tick, self.tracker = meta, us_per_tick, tracker
+        self.rows = self.kept = self.stale = 0
+        self._t0 = None
+        self._buf: list[tuple[np.ndarray, np.ndarray]] = []
+        self._last = time.monotonic()
+        self._app = Appender(self.path, self.NAMES, self._attrs())
+
+    def _attrs(self) -> dict:
+        m = self.meta
+        fs_nom = float(m.get("fs_nominal", float("nan")))
+        fs = self.tracker.fit.fs if self.tracker is not None else float("nan")
+        c = self.tracker.counts() if self.tracker is not None else {}
+        return {"fs": fs if np.isfinite(fs) else fs_nom, "fs_nominal": fs_nom, "sensor": "ADIS16405",
+                "source": str(self.path),
+                "description": (f"ADIS16405 serial acquisition ({m.get('port', '?')}, started "
+                                f"{m.get('start_utc', '?')}, SMPL_PRD {m.get('smpl_prd', '?')}, "
+                                f"SENS_AVG {m.get('sens_avg', '?')})"),
+                "n_samples": self.kept, "n_lost": c.get("lost_frames", 0), "n_missed_drdy": c.get("missed_drdy", 0),
+                "n_stale": self.stale, "mounting": np.eye(3).tolist(), "meta": m}
+
+    def write(self, rows: np.ndarray, t_dev_ticks: np.ndarray, t_host: float):
+        if len(rows) == 0:
+            return
+        counts = adis.burst_counts(rows["words"])
+        nd, _ = adis.burst_flags(rows["words"])
+        t_dev = np.asarray(t_dev_ticks, dtype=float)
+        t_dev = t_dev if self.us_per_tick == 1.0 else np.rint(t_dev * self.us_per_tick)
+        if self._t0 is None:
+            self._t0 = t_dev[0]
+        keep = np.asarray(nd, bool)
+        si = adis.counts_to_si(counts[keep], gyro_lsb=float(self.meta.get("gyro_lsb", adis.GYRO_LSB)))
+        self._buf.append(((t_dev[keep] - self._t0) * 1e-6, np.column_stack([si[k] for k in self.NAMES])))
+        self.rows += len(rows)
+        self.kept += int(keep.sum())
+        self.stale += int((~keep).sum())
+
+    def _append(self):
+        if self._buf:
+            t = np.concatenate([b[0] for b in self._buf])
+            v = np.vstack([b[1] for b in self._buf])
+            self._buf = []
+            self._app.append(t, v, self._attrs())  # a crash keeps the rate measured so far
+        self._last = time.monotonic()
+
+    def flush(self):
+        if time.monotonic() - self._last >= PARQUET_FLUSH_INTERVAL:
+            self._append()
+
+    def close(self):
+        self._append()
+        self._app.close(self._attrs())
+
+
 def write_json_atomic(path, obj):
     tmp = Path(f"{path}.tmp")
     with open(tmp, "w", encoding="utf-8") as f:
@@ -390,7 +463,7 @@ def write_json_atomic(path, obj):
 # ------------------------------------------------------------------------------------------------ recording
 def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, filter_taps: int = 1,
            duration: float | None = None, force: bool = False, stop: threading.Event | None = None,
-           progress=None, stall_timeout: float = 2.0) -> dict:
+           progress=None, stall_timeout: float = 2.0, format: str | None = None) -> dict:
     """Configure the sensor, stream into ``out`` (CSV) and its JSON summary; return the summary dict.
 
     Parameters
@@ -416,6 +489,9 @@ def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, fil
         otherwise).
     stall_timeout : float
         Seconds without any sample after which the stream counts as stalled.
+    format : {"csv", "parquet"}, optional
+        Log format (default: ``parquet`` for a ``.parquet`` path, else the acquisition CSV). Parquet writes the
+        SI log directly, a row group every :data:`PARQUET_FLUSH_INTERVAL` s (for long recordings).
 
     Raises
     ------
@@ -429,6 +505,9 @@ def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, fil
     stop = stop if stop is not None else threading.Event()
     out = Path(out)
     jpath = summary_path(out)
+    fmt = format or ("parquet" if out.suffix.lower() == ".parquet" else "csv")
+    if fmt not in ("csv", "parquet"):
+        raise AcquisitionError(f"--format {fmt!r}: expected csv or parquet", EXIT_USAGE)
     if out.suffix.lower() == ".json":
         raise AcquisitionError(f"--out {out} must not end in .json (the summary is written next to it)", EXIT_USAGE)
     if not force:
@@ -475,7 +554,10 @@ def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, fil
                 "mounting": "identity: sensor axes = body axes (x forward, y right, z down)",
                 "imuvib": __version__}
         tracker = StreamTracker(device["timer_hz"])
-        writer = LogWriter(out, meta, force=force, us_per_tick=tracker.us_per_tick)
+        if fmt == "parquet":
+            writer = ParquetLogWriter(out, meta, force=force, us_per_tick=tracker.us_per_tick, tracker=tracker)
+        else:
+            writer = LogWriter(out, meta, force=force, us_per_tick=tracker.us_per_tick)
         status, t0 = "complete", None
         summary = {}
 
@@ -598,6 +680,8 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=None, metavar="S", help="seconds to record (default: Ctrl-C)")
     ap.add_argument("--out", required=True, metavar="FILE", help="CSV log to write (summary: FILE with .json)")
     ap.add_argument("--force", action="store_true", help="overwrite an existing log")
+    ap.add_argument("--format", choices=("csv", "parquet"), default=None,
+                    help="log format (default: parquet for a .parquet FILE, else csv)")
     a = ap.parse_args(argv)
 
     stop = threading.Event()
@@ -610,7 +694,7 @@ def main(argv=None) -> int:
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         record(a.port, a.out, baud=a.baud, rate=a.rate, filter_taps=a.filter_taps, duration=a.duration,
-               force=a.force, stop=stop)
+               force=a.force, stop=stop, format=a.format)
     except AcquisitionError as exc:
         print(f"imuvib.acquire: error: {exc}", file=sys.stderr)
         return exc.exit_code

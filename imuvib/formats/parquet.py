@@ -271,8 +271,9 @@ class Appender:
         self._write_at(0, _MAGIC + self._footer())
         self._end = len(_MAGIC)
 
-    def append(self, t, values) -> None:
-        """Append one row group: times ``t`` [s], shape (n,), and ``values``, shape (n, k), in column order."""
+    def append(self, t, values, attrs: dict | None = None) -> None:
+        """Append one row group: times ``t`` [s], shape (n,), and ``values``, shape (n, k), in column order;
+        ``attrs``, if given, replace the stored ones from this footer on."""
         t = np.asarray(t, dtype=float)
         values = np.asarray(values, dtype=float).reshape(len(t), len(self.columns))
         if len(t) == 0:
@@ -293,6 +294,8 @@ class Appender:
             _shift_row_group(rg, shift)
             self._groups.append(rg)
         self.rows += len(t)
+        if attrs is not None:
+            self._schema = _schema(self.columns, dict(attrs))
         self._write_at(self._end, body + self._footer())
         self._end += len(body)
 
