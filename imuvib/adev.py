@@ -36,7 +36,7 @@ try:  # the fused direct pass; numpy fallback below
 except ImportError:  # pragma: no cover - numba is a pinned dependency
     numba = None
 
-__all__ = ["integrate", "BlockMean", "sums_direct", "sums_fft", "LogColumns", "HAVE_NUMBA", "MEAN_BLOCK",
+__all__ = ["integrate", "BlockMean", "sums_direct", "sums_fft", "lag1_alpha", "LogColumns", "HAVE_NUMBA", "MEAN_BLOCK",
            "DIRECT_BLOCK", "TILE", "FFT_RTOL", "FFT_LOW_BINS", "FFT_BOUND_SAFETY", "FFT_DIRECT_BELOW"]
 
 #: Whether the compiled kernel is available.
@@ -152,9 +152,11 @@ if HAVE_NUMBA:
         L = th.shape[0]
         for j in range(ms.shape[0]):
             m = ms[j]
+            n = L - 2 * m
+            a, b, c = th[:n], th[m:m + n], th[2 * m:2 * m + n]  # views: the loop vectorises (4-5x)
             acc = 0.0
-            for i in range(L - 2 * m):
-                d = th[i + 2 * m] - 2.0 * th[i + m] + th[i]
+            for i in range(n):
+                d = c[i] - 2.0 * b[i] + a[i]
                 acc += d * d
             out[j] = acc
 
@@ -170,11 +172,64 @@ if HAVE_NUMBA:
                 e = min(s + tile, L - 2 * m)
                 if e <= s:
                     continue
+                a, b, c = th[s:e], th[s + m:e + m], th[s + 2 * m:e + 2 * m]
                 acc = 0.0
-                for i in range(s, e):
-                    d = th[i + 2 * m] - 2.0 * th[i + m] + th[i]
+                for i in range(e - s):
+                    d = c[i] - 2.0 * b[i] + a[i]
                     acc += d * d
                 out[j] += acc
+
+
+    @numba.njit(nogil=True, fastmath=True, cache=True)
+    def _lag1_alpha(th, m, K):  # pragma: no cover - compiled
+        """α of the detrended m-cluster means of θ (the rule of allan.noise_id), differencing only as needed."""
+        z = np.empty(K)
+        for k in range(K):
+            z[k] = (th[(k + 1) * m] - th[k * m]) / m
+        kc_mean = (K - 1) / 2.0
+        zm = 0.0
+        for k in range(K):
+            zm += z[k]
+        zm /= K
+        skz = 0.0
+        skk = 0.0
+        for k in range(K):
+            kc = k - kc_mean
+            skz += kc * (z[k] - zm)
+            skk += kc * kc
+        slope = skz / skk
+        for k in range(K):
+            z[k] = z[k] - zm - (k - kc_mean) * slope
+        n = K
+        for d in range(3):
+            if d > 0:
+                for k in range(n - 1):
+                    z[k] = z[k + 1] - z[k]
+                n -= 1
+            mu = 0.0
+            for k in range(n):
+                mu += z[k]
+            mu /= n
+            den = 0.0
+            num = 0.0
+            for k in range(n):
+                den += (z[k] - mu) ** 2
+            for k in range(n - 1):
+                num += (z[k] - mu) * (z[k + 1] - mu)
+            r1 = num / den if den > 0 else 0.0
+            rho = r1 / (1.0 + r1)
+            if rho < 0.25 or d >= 2:
+                return min(2, max(-2, int(-np.round(2.0 * rho)) - 2 * d))
+        return 0
+
+
+def lag1_alpha(th: np.ndarray, m: int, K: int) -> int | None:
+    """Riley–Greenhall noise exponent α from the first ``K`` m-sample cluster means of θ (compiled), or None
+    without numba. Same rule as :func:`imuvib.allan.noise_id`: difference (at most twice) until δ = r₁/(1 + r₁)
+    < 0.25, then α = −round(2δ) − 2d clipped to [−2, 2]."""
+    if not HAVE_NUMBA or K < 4:
+        return None
+    return int(_lag1_alpha(th, int(m), int(K)))
 
 
 def _numpy_direct(th: np.ndarray, ms: np.ndarray) -> np.ndarray:

@@ -286,8 +286,8 @@ def noise_id(th: np.ndarray, ms: np.ndarray) -> np.ndarray:
     for j in sub:
         m = int(ms[j])
         K = min(N // m, NOISE_ID_MAX_CLUSTERS)
-        z = np.diff(th[:K * m + 1:m]) / m
-        vals.append(_lag1_alpha(z))
+        fast = adev.lag1_alpha(th, m, K)
+        vals.append(fast if fast is not None else _lag1_alpha(np.diff(th[:K * m + 1:m]) / m))
     vals = np.asarray(vals, dtype=np.int64)
     if len(sub):
         pos = np.searchsorted(np.log(ms[sub]), np.log(ms[ids]))
