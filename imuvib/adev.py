@@ -324,32 +324,16 @@ def _head_products(th: np.ndarray, m_top: int) -> np.ndarray:
     return H
 
 
-def _head_convolution(u: np.ndarray, v: np.ndarray, n_out: int) -> np.ndarray:
-    """c[k] = Σ_{t≤k} u[t]·v[k−t] for k < n_out, each output from heads only as long as needed.
-
-    Outputs in [2^j, 2^(j+1)) come from one FFT of the first 2^(j+1) samples, so their rounding error scales with
-    the norm of those samples rather than of the whole head.
-    """
-    c = np.empty(n_out)
-    lo = 0
-    hi = min(n_out, 64)
-    while lo < n_out:
-        nc = scipy.fft.next_fast_len(2 * hi, real=True)
-        full = scipy.fft.irfft(scipy.fft.rfft(u[:hi], n=nc) * scipy.fft.rfft(v[:hi], n=nc), n=nc)
-        c[lo:hi] = full[lo:hi]
-        lo, hi = hi, min(n_out, 2 * hi)
-    return c
-
-
 def sums_fft(th: np.ndarray, ms: np.ndarray, col: np.ndarray | None = None) -> np.ndarray:
     """Same sums as :func:`sums_direct` for many m at once (FFT route, see the module notes).
 
-    θ (mean and a linear trend of x removed, so θ[0] = θ[N] = 0) is treated as periodic with period N. The
-    circular sum of squared second differences is exact by Parseval, Σ_k |Θ_k|² 16 sin⁴(πkm/N)/N: the lowest
-    :data:`FFT_LOW_BINS` bins (most of θ's power) are summed as sin⁴ terms, the rest through the circular
-    autocorrelation (6R(0) − 8R(m) + 2R(2m)). The 2m − 1 terms that wrap around the end are then subtracted; they
-    only involve θ within 2m samples of either end (prefix sums of squares, the head products of θ and of the
-    reversed θ, and one convolution of the two heads).
+    θ (mean and a linear trend of x removed, so θ[0] = θ[N] = 0) is padded with zeros to a fast FFT length
+    M ≥ N + 2m for every m and treated as periodic with period M. The circular sum of squared second differences
+    is exact by Parseval, Σ_k |Θ_k|² 16 sin⁴(πkm/M)/M: the lowest :data:`FFT_LOW_BINS` bins (most of θ's power)
+    are summed as sin⁴ terms, the rest through the circular autocorrelation (6R(0) − 8R(m) + 2R(2m)). The 2m
+    terms that run into the padding are then subtracted; they only involve θ within 2m samples of either end
+    (prefix sums of squares and the head products of θ and of the reversed θ; the zeros keep head and tail apart).
+    (Padding matters: a record length with a large prime factor makes a length-N FFT 10-20x slower.)
     """
     L = len(th)
     N = L - 1
@@ -362,44 +346,44 @@ def sums_fft(th: np.ndarray, ms: np.ndarray, col: np.ndarray | None = None) -> n
     thr = th - 0.5 * b * ii * (ii - N) - th[N] * ii / N
     thr[0] = thr[N] = 0.0
     m_top = int(ms.max()) + 1
-    # circular part
-    p = thr[:N]
+    # circular part, period M (zero padding)
+    M = scipy.fft.next_fast_len(N + 2 * m_top, real=True)
+    p = np.zeros(M)
+    p[:N] = thr[:N]
     P = scipy.fft.rfft(p)
     pw = P.real**2 + P.imag**2
     wk = np.full(len(pw), 2.0)
     wk[0] = 1.0
-    if N % 2 == 0:
+    if M % 2 == 0:
         wk[-1] = 1.0
-    R = scipy.fft.irfft(pw, n=N)
-    Sc = 6.0 * R[0] - 8.0 * R[ms] + 2.0 * R[(2 * ms) % N]
-    lg = 4.0 + math.log2(N)
+    R = scipy.fft.irfft(pw, n=M)
+    Sc = 6.0 * R[0] - 8.0 * R[ms] + 2.0 * R[2 * ms]
+    lg = 4.0 + math.log2(M)
     r0 = np.full(len(ms), abs(R[0]))
     # where the expansion over all bins cancels too much, sum the lowest bins exactly as sin⁴ terms
     fine = np.flatnonzero(_EPS * lg * 16.0 * abs(R[0]) * FFT_BOUND_SAFETY > FFT_RTOL * np.abs(Sc))
     if fine.size:
         K = min(FFT_LOW_BINS, len(pw) - 1)
-        low_w = wk[1:K + 1] * pw[1:K + 1] * (16.0 / N)
-        kk = np.arange(1, K + 1, dtype=float) * (np.pi / N)
+        low_w = wk[1:K + 1] * pw[1:K + 1] * (16.0 / M)
+        kk = np.arange(1, K + 1, dtype=float) * (np.pi / M)
         pw_hi = pw.copy()
         pw_hi[:K + 1] = 0.0
-        Rh = scipy.fft.irfft(pw_hi, n=N)
+        Rh = scipy.fft.irfft(pw_hi, n=M)
         mf = ms[fine]
         low = np.empty(len(fine))
         step = max(1, 2**20 // K)
         for s in range(0, len(fine), step):
             low[s:s + step] = (np.sin(np.outer(mf[s:s + step].astype(float), kk)) ** 4) @ low_w
-        Sc[fine] = low + 6.0 * Rh[0] - 8.0 * Rh[mf] + 2.0 * Rh[(2 * mf) % N]
+        Sc[fine] = low + 6.0 * Rh[0] - 8.0 * Rh[mf] + 2.0 * Rh[2 * mf]
         r0[fine] = abs(Rh[0])
-    # wrap-around terms
+    # the terms that run into the padding: tail Σ_{j<2m}(r[j] − 2r[j−m])², head Σ_{u<2m}(θ[u] − 2θ[u−m])²
     hth = thr[:2 * m_top + 1]
     hph = thr[::-1][:2 * m_top + 1]
     Qt = np.concatenate([[0.0], np.cumsum(hth * hth)])
     Qp = np.concatenate([[0.0], np.cumsum(hph * hph)])
-    Cv = _head_convolution(hth, hph, 2 * m_top + 1)
     Ht = _head_products(hth, m_top)
     Hp = _head_products(hph, m_top)
-    W = (Qt[2 * ms] + 4.0 * Qt[ms] + 4.0 * Qp[ms] + Qp[2 * ms] - 4.0 * Ht[ms] - 4.0 * Hp[ms]
-         - 8.0 * Cv[ms] + 2.0 * Cv[2 * ms])
+    W = Qt[2 * ms] + 4.0 * Qt[ms] + 4.0 * Qp[ms] + Qp[2 * ms] - 4.0 * Ht[ms] - 4.0 * Hp[ms]
     S = Sc - W
     # add back the parabola: Σ(d_r + b m²)² = S + 2 b m² Σd_r + n b² m⁴
     n = L - 2 * ms

@@ -320,11 +320,31 @@ def edf_overlapping(alpha, m, n_samples) -> np.ndarray:
     return np.maximum(np.nan_to_num(edf, nan=1.0), 0.5)
 
 
+#: Above this many EDF values (dense grids) the χ² quantiles are interpolated (cubic spline in log–log over
+#: :data:`CHI2_NODES` exact values; relative error < 1e-9, tested) instead of inverted one by one (~4 µs each).
+CHI2_EXACT_MAX = 4096
+CHI2_NODES = 4096
+
+
+def _chi2_ppf(q: float, edf) -> np.ndarray:
+    edf = np.asarray(edf, dtype=float)
+    if edf.size <= CHI2_EXACT_MAX:
+        return scipy.stats.chi2.ppf(q, edf)
+    import scipy.interpolate
+
+    lo, hi = float(edf.min()), float(edf.max())
+    if hi <= lo * (1 + 1e-12):
+        return np.full(edf.shape, scipy.stats.chi2.ppf(q, lo))
+    nodes = np.geomspace(lo, hi, CHI2_NODES)
+    spline = scipy.interpolate.CubicSpline(np.log(nodes), np.log(scipy.stats.chi2.ppf(q, nodes)))
+    return np.exp(spline(np.log(edf)))
+
+
 def chi2_interval(dev, edf, confidence: float = ONE_SIGMA):
     """χ² confidence interval (low, high) of a deviation with ``edf`` degrees of freedom (SP 1065 eq. 45)."""
     lo_q = (1 - confidence) / 2
-    chi_lo = scipy.stats.chi2.ppf(lo_q, edf)
-    chi_hi = scipy.stats.chi2.ppf(1 - lo_q, edf)
+    chi_lo = _chi2_ppf(lo_q, edf)
+    chi_hi = _chi2_ppf(1 - lo_q, edf)
     dev = np.asarray(dev)
     return dev * np.sqrt(edf / chi_hi), dev * np.sqrt(edf / chi_lo)
 

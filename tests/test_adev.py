@@ -89,3 +89,13 @@ def test_file_errors(tmp_path):
         allan.allan_deviation(pg)
     with pytest.raises(FileNotFoundError):
         allan.allan_deviation(tmp_path / "missing.parquet")
+
+
+def test_chi2_interval_on_dense_grids_matches_scipy():
+    import scipy.stats
+
+    edf = np.concatenate([np.geomspace(0.5, 3e6, 20_000), np.random.default_rng(0).uniform(0.5, 60, 10_000)])
+    assert edf.size > allan.CHI2_EXACT_MAX
+    lo, hi = allan.chi2_interval(np.ones_like(edf), edf, 0.997)
+    np.testing.assert_allclose(lo, np.sqrt(edf / scipy.stats.chi2.ppf(0.9985, edf)), rtol=1e-9)
+    np.testing.assert_allclose(hi, np.sqrt(edf / scipy.stats.chi2.ppf(0.0015, edf)), rtol=1e-9)
