@@ -53,6 +53,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.interpolate
 import scipy.optimize
 import scipy.stats
 
@@ -330,8 +331,6 @@ def _chi2_ppf(q: float, edf) -> np.ndarray:
     edf = np.asarray(edf, dtype=float)
     if edf.size <= CHI2_EXACT_MAX:
         return scipy.stats.chi2.ppf(q, edf)
-    import scipy.interpolate
-
     lo, hi = float(edf.min()), float(edf.max())
     if hi <= lo * (1 + 1e-12):
         return np.full(edf.shape, scipy.stats.chi2.ppf(q, lo))
