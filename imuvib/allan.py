@@ -204,6 +204,16 @@ def cluster_sizes(n_samples: int, fs: float, taus=None, *, overlapping: bool = T
 # --------------------------------------------------------------------------------------------- input checks
 
 
+def _constant_columns(cols: np.ndarray) -> np.ndarray:
+    """Which columns hold one value only (checked on a sample first: a varying column shows it at once)."""
+    head = cols[:4096]
+    maybe = np.all(head == head[0], axis=0)
+    out = np.zeros(cols.shape[1], bool)
+    for j in np.flatnonzero(maybe):
+        out[j] = np.ptp(cols[:, j]) == 0
+    return out
+
+
 def _check_input(x, fs):
     try:
         fs = float(fs)
@@ -228,13 +238,13 @@ def _check_input(x, fs):
     n = cols.shape[0]
     if n < MIN_SAMPLES:
         raise ValueError(f"x has {n} samples: at least {MIN_SAMPLES} are needed for a few clusters")
-    finite = np.isfinite(cols)
-    if not finite.all():
+    finite = np.isfinite(cols.sum(axis=0)).all() or np.isfinite(cols)  # one pass when all is well
+    if not np.all(finite):
         i, j = np.argwhere(~finite)[0]
         count = int((~finite).sum())
         raise ValueError(f"x contains {count} NaN/inf value(s), first at sample {i} (column {j}); "
                          "the Allan deviation needs gap-free data (split the record or fill the gap)")
-    const = np.ptp(cols, axis=0) == 0
+    const = np.all(cols == cols[0], axis=0) if n * cols.shape[1] < 1 << 16 else _constant_columns(cols)
     if const.any():
         raise ValueError(f"column(s) {np.flatnonzero(const).tolist()} of x are constant: the Allan deviation "
                          "is identically zero")
