@@ -125,9 +125,10 @@ def write(df: pd.DataFrame, path) -> Path:
     with open(tmp, "wb") as fh:
         fh.write(header.encode())
         fh.write((",".join(names) + "\n").encode())
-        starts = range(0, len(df), WRITE_CHUNK)
-        for s in progress(starts, desc=f"save {path.name}", unit="chunk"):
-            fh.write(_lines([c[s:s + WRITE_CHUNK] for c in columns]))
+        total = -(-len(df) // WRITE_CHUNK)
+        for buf in progress(_formatted_chunks(columns, len(df)), total=total, desc=f"save {path.name}",
+                            unit="chunk"):
+            fh.write(buf)
     tmp.replace(path)
     return path
 
@@ -158,16 +159,23 @@ def format_column(x: np.ndarray):
 
     x = np.ascontiguousarray(x, dtype=np.float64)
     s = pa.array(x).cast(pa.string())
-    whole = np.floor(x) == x
-    if whole.any():
-        s = pc.if_else(pa.array(whole), pc.binary_join_element_wise(s, ".0", ""), s)
     a = np.abs(x)
     other = ~((a >= _ARROW_LO) & (a < _ARROW_HI))  # NaN is here too
-    if other.any():
-        vals = x[other].tolist()
-        s = pc.replace_with_mask(s, pa.array(other), pa.array([repr(v) if v == v else "" for v in vals],
-                                                               type=pa.string()))
+    whole = (np.floor(x) == x) & ~other
+    if whole.sum() > WHOLE_VECTOR_MIN:  # many whole numbers (a counter, a rounded RPM): append ".0" in Arrow
+        s = pc.if_else(pa.array(whole), pc.binary_join_element_wise(s, ".0", ""), s)
+        fix = other
+    else:
+        fix = other | whole
+    if fix.any():
+        vals = x[fix].tolist()
+        s = pc.replace_with_mask(s, pa.array(fix), pa.array([repr(v) if v == v else "" for v in vals],
+                                                             type=pa.string()))
     return s
+
+
+#: Above this many whole numbers in a chunk of a column, their ".0" is appended by Arrow rather than by repr.
+WHOLE_VECTOR_MIN = 4096
 
 
 def _lines(columns: list[np.ndarray]) -> memoryview:
@@ -175,8 +183,25 @@ def _lines(columns: list[np.ndarray]) -> memoryview:
     import pyarrow.compute as pc
 
     cells = [format_column(c) for c in columns]
+    cells[-1] = pc.binary_join_element_wise(cells[-1], "\n", "")
     lines = pc.binary_join_element_wise(*cells, ",")
-    lines = pc.binary_join_element_wise(lines, "", "\n")
     offsets = np.frombuffer(lines.buffers()[1], dtype=np.int32, count=len(lines) + 1, offset=lines.offset * 4)
     data = lines.buffers()[2]
     return memoryview(data)[int(offsets[0]):int(offsets[-1])]
+
+
+def _formatted_chunks(columns: list[np.ndarray], n: int):
+    """:func:`_lines` of successive :data:`WRITE_CHUNK`-row chunks, in order, two at a time in threads (Arrow
+    formats without the GIL), at most four chunks in flight."""
+    from collections import deque
+    from concurrent.futures import ThreadPoolExecutor
+
+    starts = iter(range(0, n, WRITE_CHUNK))
+    with ThreadPoolExecutor(2) as ex:
+        pending: deque = deque()
+        for s in starts:
+            pending.append(ex.submit(_lines, [c[s:s + WRITE_CHUNK] for c in columns]))
+            if len(pending) >= 4:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
