@@ -41,6 +41,7 @@ import yaml
 
 from .filters import THESIS_EDGES
 from .io import load_log
+from .progress import NullBar, progress
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -178,9 +179,19 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
     nb_dir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(out / "_build", ignore_errors=True)
     times = []
+    bar = progress(total=len(chapters), desc="report", unit="chapter")  # on a terminal only
+    if not isinstance(bar, NullBar) and echo is print:
+        parts: list[str] = []
+
+        def echo(*args, end="\n", flush=False, **kw):  # noqa: F811 - whole lines printed above the bar
+            parts.append(" ".join(map(str, args)) + ("" if end == "\n" else end))
+            if end == "\n":
+                bar.write("".join(parts))
+                parts.clear()
     for k, (ch, log) in enumerate(chapters, start=1):
         src = ROOT / "notebooks" / f"{ch.notebook}.ipynb"
         dst = nb_dir / src.name
+        bar.set_postfix_str(ch.notebook)
         echo(f"[{k}/{len(chapters)}] {ch.notebook} on {log.name} ...", end="", flush=True)
         t0 = time.perf_counter()
         nbformat.write(report_notebook(nbformat.read(src, as_version=4), full=full), dst)
@@ -195,6 +206,8 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
         dt = time.perf_counter() - t0
         times.append((ch.notebook, dt))
         echo(f" {dt:.1f} s")
+        bar.update()
+    bar.close()
     _write_book_files(out, chapters, logs)
     if not build:
         return nb_dir
