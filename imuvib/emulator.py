@@ -26,7 +26,7 @@ Faults (``--faults key=p,...``, probabilities per frame, seeded): ``drop`` (fram
 ``corrupt`` (one random bit flipped), ``garbage`` (1–64 random bytes before the frame), ``stale`` (burst read before the
 next sample: previous values, ND clear), ``miss`` (the bridge misses a data-ready edge: drdy advances, no frame).
 If the host does not read, the transmit buffer fills and frames are dropped with the TX_OVERFLOW flag. Everything
-injected in the latest streaming session is recorded (:attr:`Emulator.log`, written to ``--fault-log`` on STOP and at
+injected in the latest streaming session is recorded (``Emulator.log``, written to ``--fault-log`` on STOP and at
 exit) so a test can compare the host's counts with the truth.
 """
 
@@ -50,6 +50,9 @@ import numpy as np
 from imuvib.conventions import G0
 from imuvib import adis16405 as adis
 from imuvib import protocol as P
+
+__all__ = ["FAULT_KINDS", "FIRMWARE", "TIMER_HZ", "parse_faults", "StationaryModel", "ReplayModel",
+           "bartlett_filter", "SensorRegisters", "Emulator", "pty_emulator", "spawn", "main"]
 
 FAULT_KINDS = ("drop", "corrupt", "garbage", "stale", "miss")
 FIRMWARE = (1, 0)
@@ -271,7 +274,7 @@ class Emulator:
         Bridge timer value at the first START (default random); e.g. ``2**32 - 500_000`` to test the timestamp
         wrap.
     fault_log : str or Path, optional
-        JSON file written with :attr:`log` at every STOP and at exit.
+        JSON file written with ``log`` at every STOP and at exit.
     silent : bool
         Never answer (a dead bridge).
     tx_buffer : int
