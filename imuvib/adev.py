@@ -463,13 +463,14 @@ class LogColumns:
         self.fs = float(file_fs)
 
     def chunks(self):
-        """Yield ``(t, values)`` chunks: times [s] and the columns' samples, shape (n, k)."""
+        """Yield ``(t, columns)`` chunks: times [s] and a list of the columns' samples."""
         from .formats import parquet
 
         if self.streamed:
-            yield from parquet.iter_chunks(self.path, self.columns)
+            yield from parquet.iter_columns(self.path, self.columns)
         else:
-            yield self._frame.index.to_numpy(dtype=float), self._frame[self.columns].to_numpy(dtype=float)
+            yield (self._frame.index.to_numpy(dtype=float),
+                   [np.ascontiguousarray(self._frame[c].to_numpy(dtype=float)) for c in self.columns])
 
     def thetas(self, workdir=None) -> list[np.ndarray]:
         """θ of every column (two passes over the file: the means and checks, then the cumulative sums).
@@ -495,17 +496,17 @@ class LogColumns:
 
         k = len(self.columns)
         means = [BlockMean() for _ in range(k)]
-        lo = np.full(k, np.inf)
-        hi = np.full(k, -np.inf)
+        first = [None] * k
+        varies = np.zeros(k, bool)
         pos = 0
         t_last = None
         n_groups = self._groups()
         for t, v in progress(self.chunks(), total=n_groups, desc=f"read {self.path.name}", unit="chunk"):
-            bad = ~np.isfinite(v)
-            if bad.any():
-                i, j = np.argwhere(bad)[0]
-                raise ValueError(f"{self.path}: column {self.columns[j]!r} has a NaN/inf value at sample "
-                                 f"{pos + i} (t = {t[i]:.6g} s); the Allan deviation needs gap-free data")
+            for j, col in enumerate(v):
+                if not np.isfinite(col.sum()) and not np.isfinite(col).all():  # one pass when all is well
+                    i = int(np.flatnonzero(~np.isfinite(col))[0])
+                    raise ValueError(f"{self.path}: column {self.columns[j]!r} has a NaN/inf value at sample "
+                                     f"{pos + i} (t = {t[i]:.6g} s); the Allan deviation needs gap-free data")
             tt = t if t_last is None else np.concatenate([[t_last], t])
             gap = np.flatnonzero(np.diff(tt) > GAP_FACTOR / self.fs)
             if gap.size:
@@ -513,12 +514,13 @@ class LogColumns:
                 raise ValueError(f"{self.path}: a gap in time from t = {tt[g]:.6g} s to {tt[g + 1]:.6g} s; the Allan "
                                  "deviation needs gap-free data (split the record)")
             t_last = t[-1] if len(t) else t_last
-            for j in range(k):
-                means[j].feed(v[:, j])
-            lo = np.minimum(lo, v.min(axis=0))
-            hi = np.maximum(hi, v.max(axis=0))
+            for j, col in enumerate(v):
+                means[j].feed(col)
+                if len(col) and not varies[j]:
+                    first[j] = col[0] if first[j] is None else first[j]
+                    varies[j] = bool((col != first[j]).any())
             pos += len(t)
-        const = [c for c, a, b in zip(self.columns, lo, hi) if a == b]
+        const = [c for c, var in zip(self.columns, varies) if not var]
         if const:
             raise ValueError(f"{self.path}: column(s) {', '.join(const)} are constant: the Allan deviation is "
                              "identically zero")
@@ -534,8 +536,8 @@ class LogColumns:
             th[j][0] = 0.0
             ints.append(_Integrator(th[j], means[j].mean()))
         for _, v in progress(self.chunks(), total=n_groups, desc=f"integrate {self.path.name}", unit="chunk"):
-            for j in range(k):
-                ints[j].feed(np.ascontiguousarray(v[:, j]))
+            for j, col in enumerate(v):
+                ints[j].feed(col)
         return th
 
     def _groups(self) -> int:

@@ -25,7 +25,7 @@ from ..conventions import COLUMNS, UNITS
 from ..schema import LogFormatError, jsonable, validate_log
 
 __all__ = ["FORMAT", "ATTRS_KEY", "VERSION_KEY", "ROW_GROUP_ROWS", "sniff", "read", "write", "read_attrs",
-           "num_rows", "num_row_groups", "column_names", "iter_chunks", "Appender"]
+           "num_rows", "num_row_groups", "column_names", "iter_chunks", "iter_columns", "Appender"]
 
 FORMAT = "imuvib-parquet"
 #: Key-value metadata key of the attrs (JSON object).
@@ -150,13 +150,42 @@ def iter_chunks(path, columns=None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     missing = [c for c in cols if c not in names[1:]]
     if missing:
         raise LogFormatError(f"{path}: no column(s) {', '.join(missing)} (has {', '.join(names[1:])})")
+    for t, columns in iter_columns(path, cols):
+        vals = np.empty((len(t), len(cols)))
+        for j, c in enumerate(columns):
+            vals[:, j] = c
+        yield t, vals
+
+
+def iter_columns(path, columns=None) -> Iterator[tuple[np.ndarray, list[np.ndarray]]]:
+    """Like :func:`iter_chunks`, but each row group's columns as separate arrays (no copy: read-only views of
+    Arrow's buffers).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    columns : list of str, optional
+        Log columns to read (default all).
+
+    Yields
+    ------
+    t : ndarray, shape (n,)
+        Times [s] of the row group.
+    values : list of ndarray, shape (n,) each
+        The columns, in the order asked.
+    """
+    path = Path(path)
+    pf = _open(path)
+    names = _check_columns(path, pf)
+    cols = names[1:] if columns is None else list(columns)
+    missing = [c for c in cols if c not in names[1:]]
+    if missing:
+        raise LogFormatError(f"{path}: no column(s) {', '.join(missing)} (has {', '.join(names[1:])})")
     for g in range(pf.metadata.num_row_groups):
         tab = pf.read_row_group(g, columns=["t"] + cols)
-        t = tab.column(0).to_numpy()
-        vals = np.empty((len(t), len(cols)))
-        for j in range(len(cols)):
-            vals[:, j] = tab.column(j + 1).to_numpy()
-        yield t, vals
+        arrays = [tab.column(j).to_numpy() for j in range(len(cols) + 1)]
+        yield arrays[0], arrays[1:]
 
 
 def read(path: Path, *, fs: float | None = None) -> pd.DataFrame:
