@@ -187,7 +187,7 @@ def child_stream(path: str, out: str):
                       "anon_before_mb": base_anon / 1024, "n": res.n_samples, "n_tau": len(res.tau)}))
 
 
-def bench_day(tmp: Path, hours: float):
+def bench_day(tmp: Path, hours: float, no_peer: bool = False):
     from imuvib import allan
     from imuvib.formats import parquet as P
 
@@ -215,6 +215,9 @@ def bench_day(tmp: Path, hours: float):
     t_mem = time.perf_counter() - t0
     same = bool(np.array_equal(mem.adev, streamed["adev"][:, 0]) and np.array_equal(mem.alpha, streamed["alpha"][:, 0]))
     print(f"  imuvib in memory, gyro_x only                       : {t_mem:8.1f} s   (identical to streamed: {same})")
+    if no_peer:
+        print("  (allantools skipped: --no-peer)")
+        return
     try:
         import allantools
     except ImportError:
@@ -234,6 +237,7 @@ def main(argv=None):
     ap.add_argument("--day", action="store_true", help="the 24-hour streamed Allan deviation")
     ap.add_argument("--hours-csv", type=float, default=6.0)
     ap.add_argument("--hours-day", type=float, default=24.0)
+    ap.add_argument("--no-peer", action="store_true", help="skip allantools in --day (it takes minutes)")
     ap.add_argument("--tmp", default=None, help="folder for the generated files (default: the system's temp)")
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -243,7 +247,7 @@ def main(argv=None):
     print(f"cpus: {os.cpu_count()}, numpy {np.__version__}")
     with tempfile.TemporaryDirectory(dir=args.tmp, prefix="imuvib-bench-io-") as d:
         if args.day:
-            bench_day(Path(d), args.hours_day)
+            bench_day(Path(d), args.hours_day, args.no_peer)
         if args.csv:
             bench_csv(Path(d), args.hours_csv)
         if not (args.day or args.csv):

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +46,7 @@ MEAN_BLOCK = 65536
 #: Block length of the numpy fallback of the direct route (two float64 buffers of this length stay in the L2 cache).
 DIRECT_BLOCK = 65536
 #: Tile length (samples of i) of the compiled direct pass on long records.
-TILE = 16384
+TILE = 65536
 #: Records longer than this use the tiled pass (shorter θ stay in the last-level cache anyway).
 TILE_ABOVE = 4_000_000
 #: Rounding-error bound (relative to the sum of squares) above which an FFT-route value is recomputed directly.
@@ -491,20 +491,46 @@ class LogColumns:
         ValueError
             A NaN/inf sample, a gap in time, or a constant column (naming the file, the sample and the column).
         """
-        from .progress import progress
-        from .schema import GAP_FACTOR
-
         k = len(self.columns)
         means = [BlockMean() for _ in range(k)]
         first = [None] * k
         varies = np.zeros(k, bool)
+        n_groups = self._groups()
+        pool = ThreadPoolExecutor(max(1, min(k, os.cpu_count() or 1)))  # columns in parallel (numpy frees the GIL)
+
+        def check(j, col):
+            if not np.isfinite(col.sum()) and not np.isfinite(col).all():  # one pass when all is well
+                return int(np.flatnonzero(~np.isfinite(col))[0])
+            means[j].feed(col)
+            if len(col) and not varies[j]:
+                first[j] = col[0] if first[j] is None else first[j]
+                varies[j] = bool((col != first[j]).any())
+            return None
+
+        try:
+            self._first_pass(pool, check, n_groups)
+        except BaseException:
+            pool.shutdown()
+            raise
+        const = [c for c, var in zip(self.columns, varies) if not var]
+        if const:
+            pool.shutdown()
+            raise ValueError(f"{self.path}: column(s) {', '.join(const)} are constant: the Allan deviation is "
+                             "identically zero")
+        return self._second_pass(pool, means, workdir, n_groups)
+
+    def _first_pass(self, pool, check, n_groups) -> None:
+        """Means and checks (finite values, no gap in time) over every chunk."""
+        from .progress import progress
+        from .schema import GAP_FACTOR
+
+        k = len(self.columns)
         pos = 0
         t_last = None
-        n_groups = self._groups()
         for t, v in progress(self.chunks(), total=n_groups, desc=f"read {self.path.name}", unit="chunk"):
-            for j, col in enumerate(v):
-                if not np.isfinite(col.sum()) and not np.isfinite(col).all():  # one pass when all is well
-                    i = int(np.flatnonzero(~np.isfinite(col))[0])
+            for j, i in enumerate(pool.map(check, range(k), v)):
+                if i is not None:
+                    pool.shutdown()
                     raise ValueError(f"{self.path}: column {self.columns[j]!r} has a NaN/inf value at sample "
                                      f"{pos + i} (t = {t[i]:.6g} s); the Allan deviation needs gap-free data")
             tt = t if t_last is None else np.concatenate([[t_last], t])
@@ -514,16 +540,13 @@ class LogColumns:
                 raise ValueError(f"{self.path}: a gap in time from t = {tt[g]:.6g} s to {tt[g + 1]:.6g} s; the Allan "
                                  "deviation needs gap-free data (split the record)")
             t_last = t[-1] if len(t) else t_last
-            for j, col in enumerate(v):
-                means[j].feed(col)
-                if len(col) and not varies[j]:
-                    first[j] = col[0] if first[j] is None else first[j]
-                    varies[j] = bool((col != first[j]).any())
             pos += len(t)
-        const = [c for c, var in zip(self.columns, varies) if not var]
-        if const:
-            raise ValueError(f"{self.path}: column(s) {', '.join(const)} are constant: the Allan deviation is "
-                             "identically zero")
+
+    def _second_pass(self, pool, means, workdir, n_groups) -> list[np.ndarray]:
+        """θ of every column (the sequential cumulative sums), columns in parallel."""
+        from .progress import progress
+
+        k = len(self.columns)
         if self.streamed:
             if workdir is None:
                 raise ValueError("a streamed log needs a workdir for its θ files")
@@ -535,9 +558,9 @@ class LogColumns:
         for j in range(k):
             th[j][0] = 0.0
             ints.append(_Integrator(th[j], means[j].mean()))
-        for _, v in progress(self.chunks(), total=n_groups, desc=f"integrate {self.path.name}", unit="chunk"):
-            for j, col in enumerate(v):
-                ints[j].feed(col)
+        with pool:
+            for _, v in progress(self.chunks(), total=n_groups, desc=f"integrate {self.path.name}", unit="chunk"):
+                list(pool.map(lambda j, col: ints[j].feed(col), range(k), v))
         return th
 
     def _groups(self) -> int:
