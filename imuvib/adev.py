@@ -420,7 +420,7 @@ class LogColumns:
 
     Raises
     ------
-    FileNotFoundError, imuvib.io.LogFormatError
+    FileNotFoundError, imuvib.schema.LogFormatError
         For a missing or malformed file.
     ValueError
         For a column the log does not have, or an ``fs`` that disagrees with the file.

@@ -420,7 +420,7 @@ def allan_deviation(x, fs: float | None = None, taus=None, *, overlapping: bool 
         log's time, or τ outside the computable range.
     TypeError
         ``fs`` missing for an array, or ``columns`` given for an array.
-    FileNotFoundError, imuvib.io.LogFormatError
+    FileNotFoundError, imuvib.schema.LogFormatError
         For a missing or malformed log file.
     """
     if not 0 < confidence < 1:

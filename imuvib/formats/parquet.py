@@ -103,7 +103,7 @@ def read_attrs(path) -> dict:
 
     Raises
     ------
-    LogFormatError
+    imuvib.schema.LogFormatError
         If the file is not a Parquet log of this project.
     """
     path = Path(path)
@@ -248,7 +248,7 @@ def write(df: pd.DataFrame, path, *, row_group_rows: int = ROW_GROUP_ROWS) -> Pa
 
     Raises
     ------
-    LogFormatError
+    imuvib.schema.LogFormatError
         If ``df`` is not a valid log.
     """
     _, pq = _pq()
