@@ -227,7 +227,8 @@ def bench_day(tmp: Path, hours: float, no_peer: bool = False):
     ref = allantools.oadev(x, rate=FS, data_type="freq", taus=mem.tau)[1]
     t_at = time.perf_counter() - t0
     rel = float(np.max(np.abs(streamed["adev"][:, 0] / ref - 1)))
-    print(f"  allantools.oadev in memory, gyro_x only             : {t_at:8.1f} s   (max relative difference {rel:.1e})")
+    print(f"  allantools.oadev in memory, gyro_x only             : {t_at:8.1f} s   "
+          f"(max relative difference {rel:.1e})")
     print(f"  ratio allantools (x6 axes, extrapolated) / streamed : {6 * t_at / info['wall_s']:8.1f} x")
 
 

@@ -1,6 +1,7 @@
 """Computation core of the overlapping Allan deviation: the sums of squared second differences of θ.
 
-For rate samples x (N of them) the integrated signal is θ[0] = 0, θ[i+1] = θ[i] + (x[i] − x̄), and per cluster size m
+For rate samples x (N of them) the integrated signal is θ[0] = 0, θ[i+1] = θ[i] + (x[i] − x̄), and per cluster
+size m
 
     S(m) = Σ_{i=0}^{n−1} (θ[i+2m] − 2θ[i+m] + θ[i])²,      n = N + 1 − 2m,
 
