@@ -230,6 +230,14 @@ def summarize(path, root=None) -> dict:
     return row
 
 
+#: Most logs per task sent to a worker.
+BATCH_MAX = 16
+
+
+def _summarize_batch(paths: list, root) -> list[dict]:
+    return [summarize(p, root) for p in paths]
+
+
 def _executor(jobs: int, scheduler: str | None):
     if scheduler:
         try:
@@ -273,12 +281,19 @@ def scan(root, out, *, jobs: int | None = None, scheduler: str | None = None) ->
         raise ValueError(f"--out {out}: the summary is written as .parquet or .csv")
     paths = find_logs(root)
     jobs = max(1, int(jobs or os.cpu_count() or 1))
+    if scheduler:
+        jobs = max(jobs, 4)  # a cluster's size is unknown here: smaller batches
     rows = []
     client, ex = _executor(jobs, scheduler)
+    size = max(1, min(BATCH_MAX, len(paths) // (4 * jobs)))  # a few batches per worker: less IPC, still balanced
+    batches = [paths[i:i + size] for i in range(0, len(paths), size)]
     try:
-        futures = [ex.submit(summarize, p, root) for p in paths]
-        for fut in progress(as_completed(futures), total=len(futures), desc="scan", unit="log"):
-            rows.append(fut.result())
+        futures = [ex.submit(_summarize_batch, b, root) for b in batches]
+        with progress(total=len(paths), desc="scan", unit="log") as bar:
+            for fut in as_completed(futures):
+                got = fut.result()
+                rows.extend(got)
+                bar.update(len(got))
     finally:
         ex.shutdown(wait=True)
         if client is not None:
