@@ -20,9 +20,18 @@ by central differences and converted to body rates, then decimated by picking sa
 ω_ib^b = ω_nb^b + C_nb ω_ie^n (Earth rate at the site; the transport rate, under 10 % of it at these speeds, is
 left out, as in the mechanization), the accelerometer the specific force f_b = C_nb (a_n − g_n).
 
+The ADIS16405 data sets (:func:`adis_noise`) follow the real part at short τ: the white noise is generated at the
+part's internal rate (819.2 Hz, SMPL_PRD = 0x01), passed through the on-chip SENS_AVG filter (two cascaded
+4-tap moving averages, the factory default 0x0402, the model of :func:`imuvib.emulator.bartlett_filter`) and read
+at the output instants (the latest internal sample, as the evaluation board's asynchronous reads did), so
+neighbouring samples are correlated and the per-sample noise is what the part outputs; the slow terms (B, K, R)
+are generated at the output rate. The thesis's quantization coefficients are *not* used: taken literally they
+would make the accelerometers 4–10× noisier per sample than the datasheet's 9 mg rms (see
+:func:`per_sample_noise`).
+
 Vibration is a sum of harmonics of a (time-varying) fundamental, evaluated at the sampling instants, so harmonics
-above the Nyquist frequency alias exactly as they would in an ideally sampled sensor (the ADIS16405's internal
-averaging filter is not modelled).
+above the Nyquist frequency alias exactly as they would in an ideally sampled sensor (the on-chip filter is applied
+to the sensor noise only, not to the vibration).
 
 Run ``python -m imuvib.simulate --all --out DIR`` to write every data set as the project's CSV.
 """
@@ -43,7 +52,9 @@ from .schema import make_log
 from .rotations import euler_rates_to_body, euler_to_dcm, wrap_angle
 
 #: Bumped whenever a data set changes, so cached files are regenerated.
-VERSION = 7
+#: 8: ADIS16405 noise through the on-chip SENS_AVG filter at 819.2 Hz, no thesis quantization term (issue 14).
+#: 9: the RoTiP mount one decade weaker than the pad, the Bellanca's rocking as roll (issue 14); rpm_1 (issue 16).
+VERSION = 9
 
 #: The thesis's site (CTU Prague) [deg, deg, m].
 SITE = (50.08, 14.42, 250.0)
@@ -193,10 +204,61 @@ def _smooth_steps(t: np.ndarray, times, values, width: float) -> np.ndarray:
     return ma[m - off: m - off + len(t)]
 
 
+#: The ADIS16405's internal sample rate [Hz] (SMPL_PRD = 0x01) and the factory-default SENS_AVG taps per stage.
+INTERNAL_FS = 819.2
+SENS_AVG_TAPS = 4
+
+
+def sens_avg_kernel(taps: int = SENS_AVG_TAPS) -> np.ndarray:
+    """Impulse response of the on-chip SENS_AVG filter: two cascaded ``taps``-point moving averages (DC gain 1)."""
+    return np.convolve(np.ones(taps), np.ones(taps)) / taps**2
+
+
+def onchip_white_noise(n: int, fs: float, density: float, rng: np.random.Generator, *,
+                       internal_fs: float = INTERNAL_FS, taps: int = SENS_AVG_TAPS) -> np.ndarray:
+    """White noise of density ``density`` [x/√Hz] as the ADIS16405 outputs it at ``fs`` [Hz].
+
+    Generated at ``internal_fs`` (std density·√internal_fs), filtered by :func:`sens_avg_kernel` and read at the
+    output instants k/fs (the latest internal sample). The filter has unit DC gain, so the long-τ random walk stays
+    ``density``, while the per-sample std drops to density·√internal_fs·√Σh² (×0.41 for 4 taps) and neighbouring
+    output samples are correlated.
+    """
+    if density == 0:
+        return np.zeros(n)
+    h = sens_avg_kernel(taps)
+    idx = np.floor(np.arange(n) * (internal_fs / fs)).astype(np.int64) + len(h) - 1
+    w = density * np.sqrt(internal_fs) * rng.standard_normal(int(idx[-1]) + 1)
+    return np.convolve(w, h, mode="full")[idx]
+
+
+def per_sample_noise(terms: dict, fs: float) -> float:
+    """Per-sample std [x] of white quantization + random walk at ``fs`` implied by IEEE Std 952 coefficients
+    taken literally: √(3Q²·fs² + N²·fs) (the σ(τ) model at τ = 1/fs)."""
+    return float(np.sqrt(3 * terms.get("quantization", 0.0) ** 2 * fs**2 + terms.get("random_walk", 0.0) ** 2 * fs))
+
+
+def adis_noise(n: int, fs: float, rng: np.random.Generator, axis_terms: dict, *, onchip: bool = True) -> np.ndarray:
+    """Noise of one ADIS16405 axis: N through the on-chip filter (:func:`onchip_white_noise`), B, K, R at ``fs``.
+
+    ``axis_terms`` are SI coefficients by term name; a ``quantization`` entry is ignored when ``onchip`` (the
+    part's short-τ behaviour comes from its filter, see the module notes).
+    """
+    slow = {k: v for k, v in axis_terms.items() if k not in ("quantization", "random_walk")}
+    if not onchip:
+        return sensor_noise(n, fs, rng, **axis_terms)
+    return onchip_white_noise(n, fs, axis_terms.get("random_walk", 0.0), rng) + sensor_noise(n, fs, rng, **slow)
+
+
+def bundled_noise_si() -> dict[str, dict[str, float]]:
+    """The noise terms the bundled ADIS16405 data sets are made with (SI): the thesis's Tables 4.1/4.2 without
+    the quantization term."""
+    return {a: dict(t, quantization=0.0) for a, t in thesis_noise_si().items()}
+
+
 def _adis_noise(n, fs, rng, scale=1.0):
-    """ADIS16405 noise for six axes at the thesis's levels (Tables 4.1, 4.2), times ``scale``; plus biases."""
-    terms = thesis_noise_si()
-    noise = np.column_stack([sensor_noise(n, fs, rng, **{k: v * scale for k, v in terms[a].items()})
+    """ADIS16405 noise for six axes at the thesis's levels (Tables 4.1, 4.2, no Q), times ``scale``; plus biases."""
+    terms = bundled_noise_si()
+    noise = np.column_stack([adis_noise(n, fs, rng, {k: v * scale for k, v in terms[a].items()})
                              for a in ["gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z"]])
     bias = np.concatenate([np.deg2rad([0.12, -0.08, 0.05]), np.array([0.06, -0.04, 0.09])])
     return noise + bias, terms, bias
@@ -209,7 +271,8 @@ FS_ADIS = 320.0
 
 
 def static(seed: int | None = None):
-    """1.3 h static run at 231.5859 Hz on a foam pad (thesis §4.1): noise of Tables 4.1/4.2, ADIS quantization."""
+    """1.3 h static run at 231.5859 Hz on a foam pad (thesis §4.1): N, B, K, R of Tables 4.1/4.2 through the on-chip
+    SENS_AVG filter (no thesis Q term), ADIS LSB quantization."""
     rng = _rng("static", seed)
     fs = FS_STATIC
     n = int(round(1.3 * 3600 * fs))
@@ -222,8 +285,10 @@ def static(seed: int | None = None):
     temp = adis.TEMP_OFFSET + np.round((temp - adis.TEMP_OFFSET) / adis.TEMP_LSB) * adis.TEMP_LSB
     truth = {a: dict(terms[a], bias=float(b)) for a, b in zip(["gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z"], bias)}
     log = make_log(t, gyro=gyro, acc=acc, temp=temp, fs=fs, sensor="ADIS16405 (simulated)", source="imuvib.simulate.static",
-                   description="Static 1.3 h run on a soft foam pad (thesis section 4.1): per-axis noise terms of "
-                               "thesis Tables 4.1 and 4.2, constant biases, 1.5 degC warm-up, ADIS16405 LSB quantization.")
+                   description="Static 1.3 h run on a soft foam pad (thesis section 4.1): per-axis N, B, K, R of "
+                               "thesis Tables 4.1 and 4.2 (no quantization term), white noise through the on-chip "
+                               "SENS_AVG filter (4 taps at 819.2 Hz), constant biases, 1.5 degC warm-up, ADIS16405 LSB "
+                               "quantization.")
     truth.update(_bias_truth(bias))
     log.attrs.update(truth=truth, attitude=dict(roll=roll0, pitch=pitch0, yaw=yaw0))
     return log
@@ -237,11 +302,28 @@ def _level_rest(n, fs):
     return kinematics(n, fs, lambda tt: (np.zeros_like(tt), np.zeros_like(tt), np.zeros_like(tt)))
 
 
+#: The eccentric motor's speed range [Hz] (thesis section 4.2: 40-110 Hz) and its harmonic amplitudes on a soft pad
+#: at full speed, per harmonic and axis (accelerometers [m/s²], gyroscopes [rad/s]).
+PAD_F0 = (40.0, 110.0)
+PAD_ACC = ((1.5, 2.5, 1.0), (0.5, 0.8, 0.4))
+PAD_GYRO = ((0.10, 0.06, 0.12), (0.03, 0.02, 0.04))
+#: The RoTiP mount: a resonance [Hz] and quality factor, and an overall damping against the soft pad, chosen so that
+#: the vibration on the table is one decade weaker than on the pad over the sweep (thesis section 4.2).
+MOUNT_RESONANCE_HZ, MOUNT_Q, MOUNT_DAMPING = 110.0, 2.0, 0.125
+
+
+def mount_gain(f):
+    """Gain [1] of the stiff RoTiP mount at vibration frequency ``f`` [Hz]: a second-order band-pass around
+    :data:`MOUNT_RESONANCE_HZ` with quality factor :data:`MOUNT_Q` (1 at the resonance, 0.2 at 40 Hz)."""
+    r = np.asarray(f, dtype=float) / MOUNT_RESONANCE_HZ
+    return 1.0 / np.sqrt(1.0 + MOUNT_Q**2 * (r - 1.0 / r) ** 2)
+
+
 def motor_pad(seed: int | None = None):
     """Eccentric-motor rig on a soft pad at 320 Hz (thesis Figs 4.6–4.9): 1 s PWM steps, then a ramp up and down."""
     rng = _rng("motor_pad", seed)
     fs = FS_ADIS
-    steps = np.linspace(40, 110, 8)
+    steps = np.linspace(*PAD_F0, 8)
     rest, step_len, ramp = 2.0, 1.0, 25.0
     duration = rest + len(steps) * step_len + 2 * ramp + rest
     n = int(round(duration * fs))
@@ -258,8 +340,8 @@ def motor_pad(seed: int | None = None):
     f0_safe = np.where(f0 > 0, f0, 40.0)
     # the eccentric mass: force grows with speed squared; a soft pad passes it all
     grow = (f0_safe / 110.0) ** 2 * on
-    vib_acc = harmonic_vibration(t, f0_safe, [[1.5, 2.5, 1.0], [0.5, 0.8, 0.4]], rng) * grow[:, None]
-    vib_gyro = harmonic_vibration(t, f0_safe, [[0.10, 0.06, 0.12], [0.03, 0.02, 0.04]], rng) * grow[:, None]
+    vib_acc = harmonic_vibration(t, f0_safe, PAD_ACC, rng) * grow[:, None]
+    vib_gyro = harmonic_vibration(t, f0_safe, PAD_GYRO, rng) * grow[:, None]
     noise, _, bias = _adis_noise(n, fs, rng)
     g, a = adis_output(gyro + vib_gyro + noise[:, :3], acc + vib_acc + noise[:, 3:])
     log = make_log(t, gyro=g, acc=a, rpm=f0 * 60.0, fs=fs, sensor="ADIS16405 (simulated)", source="imuvib.simulate.motor_pad",
@@ -305,18 +387,26 @@ def _rotip(name: str, vibration: bool, seed):
     noise, _, bias = _adis_noise(n, fs, rng)
     extra = {}
     if vibration:
-        # stiff mount: a decade weaker than on the pad, harmonics 75-150 Hz, plus broadband gyro vibration
-        f0 = 75 + 75 * 0.5 * (1 - np.cos(2 * np.pi * t / duration))
-        vib_acc = harmonic_vibration(t, f0, [[0.15, 0.25, 0.10], [0.05, 0.08, 0.04]], rng)
-        vib_gyro = harmonic_vibration(t, f0, [[0.010, 0.006, 0.012], [0.003, 0.002, 0.004]], rng)
+        # the same motor as on the pad, its speed swept 40-110 Hz and back over the run; the stiff mount on the table
+        # passes its vibration through the mount's resonance (thesis section 4.2: "dampened the vibrations by one
+        # decade and shifted the harmonics to the range of approximately 75 Hz to 150 Hz")
+        f0 = PAD_F0[0] + (PAD_F0[1] - PAD_F0[0]) * 0.5 * (1 - np.cos(2 * np.pi * t / duration))
+        grow = (f0 / PAD_F0[1]) ** 2
+        vib_acc = np.zeros((n, 3))
+        vib_gyro = np.zeros((n, 3))
+        for k, (amp_acc, amp_gyro) in enumerate(zip(PAD_ACC, PAD_GYRO), start=1):
+            gain = (MOUNT_DAMPING * mount_gain(k * f0) * grow)[:, None]
+            vib_acc += harmonic_vibration(t, k * f0, [amp_acc], rng) * gain
+            vib_gyro += harmonic_vibration(t, k * f0, [amp_gyro], rng) * gain
         vib_gyro += 0.004 * rng.standard_normal((n, 3))
         gyro, acc = gyro + vib_gyro, acc + vib_acc
         extra["rpm"] = f0 * 60.0
     g, a = adis_output(gyro + noise[:, :3], acc + noise[:, 3:])
     desc = ("RoTiP calibration table (thesis section 4.2, Fig. 4.13): roll to 40 deg, pitch to 20 deg, yaw to 60 deg and "
             "back at 10 deg/s with 5 s rests; ref_* = the table's angles. ")
-    desc += ("Motor attached, stiff mount: harmonics 75-150 Hz a decade weaker than on the pad, broadband gyro "
-             "vibration; rpm = motor speed." if vibration else "No vibration source.")
+    desc += ("The pad's motor attached, swept 40-110 Hz and back; the stiff mount passes its harmonics through a "
+             "resonance near 110 Hz (most energy 75-150 Hz, aliased above 160 Hz) about a decade weaker than the pad, "
+             "plus broadband gyro vibration; rpm = motor speed." if vibration else "No vibration source.")
     log = make_log(t, gyro=g, acc=a, ref=ang, fs=fs, sensor="ADIS16405 (simulated)", source=f"imuvib.simulate.{name}",
                    description=desc, **extra)
     log.attrs["truth"] = _bias_truth(bias)
@@ -335,8 +425,25 @@ def rotip_vibration(seed: int | None = None):
 
 #: MVVS 58S: 6700 RPM maximum (thesis §4.2); two-stroke, one firing per revolution.
 MAX_RPM = 6700.0
-PITCH_BELLANCA = 8.0 * DEG  # tail-dragger on its wheels, nose up
+PITCH_BELLANCA = 8.0 * DEG  # tail-dragger on its wheels, nose up (aircraft pitch)
+ROLL_BELLANCA = 0.4 * DEG  # the engine torque's slight roll (aircraft roll)
+HEADING_BELLANCA = 90.0 * DEG  # nose east, so that the sensor's x axis points north
 ROCK_HZ = 16.0
+#: Sensor axes in the aircraft frame (columns x_s, y_s, z_s): y along the fuselage (forward), x to the left, z down
+#: (thesis section 4.2: the fuselage's roll "captured ... in the gyroscope y signal").
+BELLANCA_MOUNT = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def sensor_euler(roll, pitch, yaw, mount=None):
+    """Euler angles [rad] of the Bellanca's sensor for the aircraft's ``roll``, ``pitch``, ``yaw`` [rad].
+
+    ``mount`` (default :data:`BELLANCA_MOUNT`) holds the sensor axes in the aircraft frame; the sensor's
+    body-to-NED matrix is ``C_bn(aircraft) @ mount``. Returns ``(roll, pitch, yaw)`` of the sensor (arrays or floats).
+    """
+    mount = BELLANCA_MOUNT if mount is None else np.asarray(mount, dtype=float)
+    c = euler_to_dcm(roll, pitch, yaw) @ mount
+    return (np.arctan2(c[..., 2, 1], c[..., 2, 2]), -np.arcsin(np.clip(c[..., 2, 0], -1.0, 1.0)),
+            np.arctan2(c[..., 1, 0], c[..., 0, 0]))
 
 
 def _bellanca(name: str, duration: float, rpm_times, rpm_values, seed):
@@ -346,10 +453,11 @@ def _bellanca(name: str, duration: float, rpm_times, rpm_values, seed):
     rock_amp = 0.05 * DEG
 
     def euler(tt):
-        # wingless fuselage rocking near 16 Hz, seen in gyro y (thesis Fig. 4.19); engine torque rolls it slightly
+        # the wingless fuselage rocks in roll near 16 Hz (thesis Fig. 4.19), the engine torque rolls it slightly;
+        # the sensor, mounted with its y axis along the fuselage, sees that roll on gyro y
         env = 0.6 + 0.4 * np.sin(2 * np.pi * tt / 7.0)
-        pitch = PITCH_BELLANCA + rock_amp * env * np.sin(2 * np.pi * ROCK_HZ * tt)
-        return (np.full_like(tt, 0.4 * DEG), pitch, np.full_like(tt, 0.0))
+        roll = ROLL_BELLANCA + rock_amp * env * np.sin(2 * np.pi * ROCK_HZ * tt)
+        return sensor_euler(roll, np.full_like(tt, PITCH_BELLANCA), np.full_like(tt, HEADING_BELLANCA))
 
     t, gyro, acc, ang = kinematics(n, fs, euler)
     rpm = _smooth_steps(t, rpm_times, rpm_values, 1.0)
@@ -363,8 +471,13 @@ def _bellanca(name: str, duration: float, rpm_times, rpm_values, seed):
     log = make_log(t, gyro=g, acc=a, rpm=rpm, fs=fs, sensor="ADIS16405 (simulated)", source=f"imuvib.simulate.{name}",
                    description=f"RC model Bellanca Super Decathlon XXL on the ground, no wings (thesis section 4.2, Figs "
                                f"4.14-4.19): MVVS 58S engine harmonics (fundamental = rpm/60, aliased above 160 Hz), "
-                               f"16 Hz fuselage rocking in gyro y, no reference attitude.")
-    log.attrs["truth"] = dict(roll=float(0.4 * DEG), pitch=float(PITCH_BELLANCA), **_bias_truth(bias))
+                               f"16 Hz fuselage rocking in roll, seen in gyro y (the sensor's y axis is along the "
+                               f"fuselage), no reference attitude.")
+    s_roll, s_pitch, s_yaw = sensor_euler(ROLL_BELLANCA, PITCH_BELLANCA, HEADING_BELLANCA)
+    log.attrs["truth"] = dict(roll=float(s_roll), pitch=float(s_pitch), yaw=float(s_yaw),
+                              aircraft=dict(roll=float(ROLL_BELLANCA), pitch=float(PITCH_BELLANCA),
+                                            yaw=float(HEADING_BELLANCA)),
+                              mounting=BELLANCA_MOUNT.tolist(), **_bias_truth(bias))
     return log
 
 
@@ -508,3 +621,12 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+__all__ = [
+    "VERSION", "SITE", "THESIS_TABLE_4_1", "THESIS_TABLE_4_2", "TO_SI", "INTERNAL_FS", "SENS_AVG_TAPS",
+    "thesis_noise_si", "bundled_noise_si", "flicker_noise", "sensor_noise", "sens_avg_kernel",
+    "onchip_white_noise", "per_sample_noise", "adis_noise", "adis_output", "kinematics", "harmonic_vibration",
+    "FS_STATIC", "FS_ADIS", "FS_FLIGHT", "static", "motor_pad", "rotip_still", "rotip_vibration",
+    "bellanca_varying", "bellanca_high_rpm", "flight", "DATASETS", "generate", "main",
+]
