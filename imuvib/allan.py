@@ -441,7 +441,7 @@ def allan_deviation(x, fs: float | None = None, taus=None, *, overlapping: bool 
     route = "fft" if (overlapping and len(ms) > DIRECT_MAX_TAUS) else "direct"
     results = _run_columns(_one_column, [(np.ascontiguousarray(cols[:, j]), ms, overlapping, route)
                                          for j in range(k)], workers)
-    return _assemble(results, ms, N, fs, overlapping, confidence, one_d=np.ndim(x) == 1)
+    return _adev_result(results, ms, N, fs, overlapping, confidence, one_d=np.ndim(x) == 1)
 
 
 def _run_columns(fn, args, workers):
@@ -473,10 +473,10 @@ def _from_file(path, fs, taus, overlapping, confidence, workers, columns) -> All
         thetas = src.thetas(tmp)
         results = _run_columns(_from_theta, [(th, ms, overlapping, route) for th in thetas], workers)
         del thetas
-    return _assemble(results, ms, N, src.fs, overlapping, confidence, one_d=False)
+    return _adev_result(results, ms, N, src.fs, overlapping, confidence, one_d=False)
 
 
-def _assemble(results, ms, N, fs, overlapping, confidence, *, one_d) -> AllanDeviation:
+def _adev_result(results, ms, N, fs, overlapping, confidence, *, one_d) -> AllanDeviation:
     k = len(results)
     adev = np.column_stack([r[0] for r in results])
     alpha = np.column_stack([r[1] for r in results])
