@@ -439,7 +439,7 @@ def allan_deviation(x, fs: float | None = None, taus=None, *, overlapping: bool 
     N, k = cols.shape
     ms = cluster_sizes(N, fs, taus, overlapping=overlapping)
     route = "fft" if (overlapping and len(ms) > DIRECT_MAX_TAUS) else "direct"
-    results = _run_columns(_one_column, [(np.ascontiguousarray(cols[:, j]), ms, overlapping, route)
+    results = _run_columns(_one_column, [(cols[:, j], ms, overlapping, route)
                                          for j in range(k)], workers)
     return _adev_result(results, ms, N, fs, overlapping, confidence, one_d=np.ndim(x) == 1)
 
