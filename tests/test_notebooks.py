@@ -130,7 +130,6 @@ def test_parameters_cell_is_never_bundled(path):
 MAX_CELL_LINES = 15
 #: Notebooks still being thinned (issue 12), one per line; strict, so a thinned one must leave the list.
 SHAPE_PENDING = {
-    "05_feedback_tuning.ipynb",
     "06_acquisition.ipynb",
 }
 
