@@ -43,7 +43,7 @@ from imuvib import protocol as P
 
 __all__ = ["EXIT_OK", "EXIT_USAGE", "EXIT_PORT", "EXIT_DEVICE", "FLUSH_INTERVAL", "SUMMARY_INTERVAL",
            "AcquisitionError", "summary_path", "open_port", "Bridge", "configure", "RateFit", "StreamTracker",
-           "LogWriter", "write_json_atomic", "record", "main"]
+           "LogWriter", "ParquetLogWriter", "PARQUET_FLUSH_INTERVAL", "write_json_atomic", "record", "main"]
 
 EXIT_OK, EXIT_USAGE, EXIT_PORT, EXIT_DEVICE = 0, 2, 3, 4
 _M32 = (1 << 32) - 1
@@ -381,6 +381,79 @@ class LogWriter:
             self.f.close()
 
 
+#: Seconds between the row groups of a Parquet log (each append also rewrites the footer, so fewer, larger groups
+#: than the CSV's flushes; a crash loses at most this much).
+PARQUET_FLUSH_INTERVAL = 5.0
+
+
+class ParquetLogWriter:
+    """Parquet log (:mod:`imuvib.formats.parquet`, SI units, the stale samples left out as the CSV reader does),
+    one row group appended every :data:`PARQUET_FLUSH_INTERVAL` s; the file is a valid log after each append.
+
+    Same calls as :class:`LogWriter`; ``tracker`` gives the measured rate and the counts for the final attrs.
+    """
+
+    NAMES = [f"{s}_{a}" for s in ("gyro", "acc", "mag") for a in "xyz"] + ["temp"]
+
+    def __init__(self, path, meta: dict, force: bool = False, us_per_tick: float = 1.0, tracker=None):
+        from .formats.parquet import Appender
+
+        self.path = Path(path)
+        if self.path.exists() and not force:
+            raise FileExistsError(f"{self.path} exists")
+        self.meta, self.us_per_tick, self.tracker = meta, us_per_tick, tracker
+        self.rows = self.kept = self.stale = 0
+        self._t0 = None
+        self._buf: list[tuple[np.ndarray, np.ndarray]] = []
+        self._last = time.monotonic()
+        self._app = Appender(self.path, self.NAMES, self._attrs())
+
+    def _attrs(self) -> dict:
+        m = self.meta
+        fs_nom = float(m.get("fs_nominal", float("nan")))
+        fs = self.tracker.fit.fs if self.tracker is not None else float("nan")
+        c = self.tracker.counts() if self.tracker is not None else {}
+        return {"fs": fs if np.isfinite(fs) else fs_nom, "fs_nominal": fs_nom, "sensor": "ADIS16405",
+                "source": str(self.path),
+                "description": (f"ADIS16405 serial acquisition ({m.get('port', '?')}, started "
+                                f"{m.get('start_utc', '?')}, SMPL_PRD {m.get('smpl_prd', '?')}, "
+                                f"SENS_AVG {m.get('sens_avg', '?')})"),
+                "n_samples": self.kept, "n_lost": c.get("lost_frames", 0), "n_missed_drdy": c.get("missed_drdy", 0),
+                "n_stale": self.stale, "mounting": np.eye(3).tolist(), "meta": m}
+
+    def write(self, rows: np.ndarray, t_dev_ticks: np.ndarray, t_host: float):
+        if len(rows) == 0:
+            return
+        counts = adis.burst_counts(rows["words"])
+        nd, _ = adis.burst_flags(rows["words"])
+        t_dev = np.asarray(t_dev_ticks, dtype=float)
+        t_dev = t_dev if self.us_per_tick == 1.0 else np.rint(t_dev * self.us_per_tick)
+        if self._t0 is None:
+            self._t0 = t_dev[0]
+        keep = np.asarray(nd, bool)
+        si = adis.counts_to_si(counts[keep], gyro_lsb=float(self.meta.get("gyro_lsb", adis.GYRO_LSB)))
+        self._buf.append(((t_dev[keep] - self._t0) * 1e-6, np.column_stack([si[k] for k in self.NAMES])))
+        self.rows += len(rows)
+        self.kept += int(keep.sum())
+        self.stale += int((~keep).sum())
+
+    def _append(self):
+        if self._buf:
+            t = np.concatenate([b[0] for b in self._buf])
+            v = np.vstack([b[1] for b in self._buf])
+            self._buf = []
+            self._app.append(t, v, self._attrs())  # a crash keeps the rate measured so far
+        self._last = time.monotonic()
+
+    def flush(self):
+        if time.monotonic() - self._last >= PARQUET_FLUSH_INTERVAL:
+            self._append()
+
+    def close(self):
+        self._append()
+        self._app.close(self._attrs())
+
+
 def write_json_atomic(path, obj):
     tmp = Path(f"{path}.tmp")
     with open(tmp, "w", encoding="utf-8") as f:
@@ -438,12 +511,16 @@ class _Session:
     """One recording: the bridge, the stream tracker, the log writer, and what the summary reports."""
 
     def __init__(self, bridge: Bridge, out: Path, jpath: Path, meta: dict, device: dict, settings: dict,
-                 force: bool, err, warnings: list):
+                 force: bool, err, warnings: list, fmt: str = "csv"):
         self.bridge, self.out, self.jpath, self.meta = bridge, out, jpath, meta
         self.device, self.settings, self.err, self.warnings = device, settings, err, warnings
         self.tty = hasattr(err, "isatty") and err.isatty()
         self.tracker = StreamTracker(device["timer_hz"])
-        self.writer = LogWriter(out, meta, force=force, us_per_tick=self.tracker.us_per_tick)
+        if fmt == "parquet":
+            self.writer = ParquetLogWriter(out, meta, force=force, us_per_tick=self.tracker.us_per_tick,
+                                           tracker=self.tracker)
+        else:
+            self.writer = LogWriter(out, meta, force=force, us_per_tick=self.tracker.us_per_tick)
         self.status, self.t0, self.summary = "complete", None, {}
         self.temp = float("nan")
         self._prog_prev = (0, 0.0)
@@ -554,7 +631,7 @@ class _Session:
 
 def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, filter_taps: int = 1,
            duration: float | None = None, force: bool = False, stop: threading.Event | None = None,
-           progress=None, stall_timeout: float = 2.0) -> dict:
+           progress=None, stall_timeout: float = 2.0, format: str | None = None) -> dict:
     """Configure the sensor, stream into ``out`` (CSV) and its JSON summary; return the summary dict.
 
     Parameters
@@ -580,6 +657,9 @@ def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, fil
         otherwise).
     stall_timeout : float
         Seconds without any sample after which the stream counts as stalled.
+    format : {"csv", "parquet"}, optional
+        Log format (default: ``parquet`` for a ``.parquet`` path, else the acquisition CSV). Parquet writes the
+        SI log directly, a row group every :data:`PARQUET_FLUSH_INTERVAL` s (for long recordings).
 
     Returns
     -------
@@ -596,6 +676,9 @@ def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, fil
     err = progress if progress is not None else sys.stderr
     stop = stop if stop is not None else threading.Event()
     out, jpath = _check_outputs(out, force)
+    fmt = format or ("parquet" if out.suffix.lower() == ".parquet" else "csv")
+    if fmt not in ("csv", "parquet"):
+        raise AcquisitionError(f"--format {fmt!r}: expected csv or parquet", EXIT_USAGE)
     smpl_prd, fs_nominal, sens = _register_settings(rate, filter_taps, duration, err)
     warnings: list[str] = []
 
@@ -617,7 +700,7 @@ def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, fil
                     "gyro_range_dps": g_range, "fs_nominal": fs_nominal, "rate_requested": rate,
                     "filter_cutoff_hz": adis.filter_cutoff(taps, fs_nominal)}
         session = _Session(bridge, out, jpath, _log_meta(port, baud, device, settings, g_range), device, settings,
-                           force, err, warnings)
+                           force, err, warnings, fmt)
         port_ok = True
         try:
             session.stream(stop, duration, stall_timeout)
@@ -645,6 +728,8 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=None, metavar="S", help="seconds to record (default: Ctrl-C)")
     ap.add_argument("--out", required=True, metavar="FILE", help="CSV log to write (summary: FILE with .json)")
     ap.add_argument("--force", action="store_true", help="overwrite an existing log")
+    ap.add_argument("--format", choices=("csv", "parquet"), default=None,
+                    help="log format (default: parquet for a .parquet FILE, else csv)")
     a = ap.parse_args(argv)
 
     stop = threading.Event()
@@ -657,7 +742,7 @@ def main(argv=None) -> int:
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         record(a.port, a.out, baud=a.baud, rate=a.rate, filter_taps=a.filter_taps, duration=a.duration,
-               force=a.force, stop=stop)
+               force=a.force, stop=stop, format=a.format)
     except AcquisitionError as exc:
         print(f"imuvib.acquire: error: {exc}", file=sys.stderr)
         return exc.exit_code

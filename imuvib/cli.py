@@ -17,6 +17,7 @@ COMMANDS = {
     "emulator": ("imuvib.emulator", "a software ADIS16405 bridge on a pseudo-terminal, for testing acquire"),
     "simulate": ("imuvib.simulate", "write the bundled data sets as CSV"),
     "advise": ("imuvib.advise", "recommend PX4/ArduPilot/Betaflight gyro filter parameters from a flight log"),
+    "scan": ("imuvib.scan", "summarise every log of a folder (levels, clipping, lines, verdict) into one table"),
 }
 
 
