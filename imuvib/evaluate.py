@@ -17,7 +17,7 @@ from .attitude.prepare import log_arrays
 from .rotations import wrap_angle as wrap
 
 __all__ = ["NO_FILTER", "STANDARD", "AUTO_SHIFT", "AUTO_UPDATE_HZ", "performance_table", "best_filters",
-           "standard_filter", "rpm_notch", "decimate", "integration_comparison", "plot_attitude", "plot_runs",
+           "standard_filter", "rpm_notch", "decimate", "integration_comparison",
            "compare_methods", "adaptive_weight"]
 
 NO_FILTER = "no filter"
@@ -228,54 +228,6 @@ def integration_comparison(log, factors=(1, 2, 4, 8, 16, 32), *, antialias=True,
                      "trapezoidal": rms_error(res["trapezoidal"], ref, ("roll", "pitch", "yaw")),
                      "max difference": diff})
     return pd.DataFrame(rows).set_index("fs")
-
-
-def plot_attitude(axes, out, ref=None, *, angles=("roll", "pitch", "yaw"), acc=True, t_range=None):
-    """Gyro (and accelerometer) attitude against a reference on one axes per angle, in degrees."""
-    from . import plots as ip
-
-    t = np.asarray(out.index, float)
-    sel = slice(None) if t_range is None else (t >= t_range[0]) & (t <= t_range[1])
-    for ax, a in zip(np.atleast_1d(axes), angles):
-        if acc and "acc_" + a in out.columns:
-            ax.plot(t[sel], ip.DEG * out["acc_" + a].to_numpy()[sel], color=ip.COLORS["accel"], lw=0.6,
-                    alpha=0.7, label="accelerometers")
-        ax.plot(t[sel], ip.DEG * out[a].to_numpy()[sel], color=ip.COLORS["gyro"], label="gyroscopes")
-        if ref is not None:
-            ax.plot(t[sel], ip.DEG * ref[a].to_numpy()[sel], color=ip.COLORS["reference"], lw=0.9, ls="--",
-                    label="reference")
-        ip.label(ax, "time [s]", f"{a} [°]")
-    np.atleast_1d(axes)[0].legend(loc="best")
-
-
-def plot_runs(axes, runs, ref=None, *, angles=("roll", "pitch"), colors=None, max_points=20000):
-    """Several attitude estimates (and a reference) on one axes per angle, in degrees.
-
-    ``runs``: label → frame with the ``angles`` columns [rad] on a common time index (e.g. :func:`mechanize`
-    or :func:`standard_filter` results); ``ref``: a frame with the same columns, drawn black dashed; ``colors``:
-    label → colour (default the matplotlib cycle). Long runs are thinned for display to at most ``max_points``
-    samples per line (every k-th sample; the scores are computed on all of them elsewhere).
-    """
-    from . import plots as ip
-
-    axes = np.atleast_1d(axes)
-    frames = list(runs.values()) + ([ref] if ref is not None else [])
-    if not frames:
-        raise ValueError("nothing to plot: runs is empty and there is no reference")
-    n = len(frames[0])
-    if any(len(f) != n for f in frames):
-        raise ValueError("runs and ref must share one time index (equal lengths)")
-    k = max(1, int(np.ceil(n / max_points)))
-    t = np.asarray(frames[0].index, float)[::k]
-    colors = colors or {}
-    for ax, a in zip(axes, angles):
-        if ref is not None:
-            ax.plot(t, ip.DEG * ref[a].to_numpy(float)[::k], color=ip.COLORS["reference"], lw=0.9, ls="--",
-                    label="reference")
-        for i, (name, out) in enumerate(runs.items()):
-            ax.plot(t, ip.DEG * out[a].to_numpy(float)[::k], color=colors.get(name, f"C{i}"), lw=0.8, label=name)
-        ip.label(ax, "time [s]", f"{a} [°]")
-    axes[0].legend(loc="best", fontsize=8)
 
 
 def compare_methods(logs, methods, *, score=None) -> pd.DataFrame:

@@ -15,7 +15,8 @@ import numpy as np
 
 from .conventions import G0, MG_PER_MPS2, RAD2DEG  # noqa: F401 - G0 re-exported for the notebooks
 
-__all__ = ["DEG", "MG", "COLORS", "AXIS_COLORS", "STYLE", "use_style", "subplots", "label", "plot_log"]
+__all__ = ["DEG", "MG", "COLORS", "AXIS_COLORS", "STYLE", "use_style", "subplots", "label", "plot_log", "plot_attitude",
+           "plot_runs"]
 
 #: Display conversions (multiply an SI value by these): rad → ° and m/s² → mg (from :mod:`imuvib.conventions`).
 DEG = RAD2DEG
@@ -129,3 +130,47 @@ def plot_log(log, *, title: str | None = None, max_points: int = 20000, t0: floa
             ax.legend(ncol=3, loc="upper right", frameon=True, framealpha=0.85)
     axes[-1].set_xlabel("time [s]" + (f"  (every {k}th sample drawn)" if k > 1 else ""))
     return fig, axes
+
+
+def plot_attitude(axes, out, ref=None, *, angles=("roll", "pitch", "yaw"), acc=True, t_range=None):
+    """Gyro (and accelerometer) attitude against a reference on one axes per angle, in degrees."""
+    t = np.asarray(out.index, float)
+    sel = slice(None) if t_range is None else (t >= t_range[0]) & (t <= t_range[1])
+    for ax, a in zip(np.atleast_1d(axes), angles):
+        if acc and "acc_" + a in out.columns:
+            ax.plot(t[sel], DEG * out["acc_" + a].to_numpy()[sel], color=COLORS["accel"], lw=0.6,
+                    alpha=0.7, label="accelerometers")
+        ax.plot(t[sel], DEG * out[a].to_numpy()[sel], color=COLORS["gyro"], label="gyroscopes")
+        if ref is not None:
+            ax.plot(t[sel], DEG * ref[a].to_numpy()[sel], color=COLORS["reference"], lw=0.9, ls="--",
+                    label="reference")
+        label(ax, "time [s]", f"{a} [°]")
+    np.atleast_1d(axes)[0].legend(loc="best")
+
+
+def plot_runs(axes, runs, ref=None, *, angles=("roll", "pitch"), colors=None, max_points=20000):
+    """Several attitude estimates (and a reference) on one axes per angle, in degrees.
+
+    ``runs``: label → frame with the ``angles`` columns [rad] on a common time index (e.g. :func:`imuvib.attitude.mechanize`
+    or :func:`imuvib.evaluate.standard_filter` results); ``ref``: a frame with the same columns, drawn black dashed; ``colors``:
+    label → colour (default the matplotlib cycle). Long runs are thinned for display to at most ``max_points``
+    samples per line (every k-th sample; the scores are computed on all of them elsewhere).
+    """
+    axes = np.atleast_1d(axes)
+    frames = list(runs.values()) + ([ref] if ref is not None else [])
+    if not frames:
+        raise ValueError("nothing to plot: runs is empty and there is no reference")
+    n = len(frames[0])
+    if any(len(f) != n for f in frames):
+        raise ValueError("runs and ref must share one time index (equal lengths)")
+    k = max(1, int(np.ceil(n / max_points)))
+    t = np.asarray(frames[0].index, float)[::k]
+    colors = colors or {}
+    for ax, a in zip(axes, angles):
+        if ref is not None:
+            ax.plot(t, DEG * ref[a].to_numpy(float)[::k], color=COLORS["reference"], lw=0.9, ls="--",
+                    label="reference")
+        for i, (name, out) in enumerate(runs.items()):
+            ax.plot(t, DEG * out[a].to_numpy(float)[::k], color=colors.get(name, f"C{i}"), lw=0.8, label=name)
+        label(ax, "time [s]", f"{a} [°]")
+    axes[0].legend(loc="best", fontsize=8)

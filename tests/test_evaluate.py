@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from imuvib import attitude as att
 from imuvib import evaluate as ev
+from imuvib import plots as ip
 from imuvib.rotations import euler_to_dcm
 
 DEG = math.pi / 180
@@ -215,7 +216,7 @@ def test_plot_runs_thins_long_runs_and_checks_lengths():
     a = pd.DataFrame({"roll": np.sin(t), "pitch": np.cos(t)}, index=pd.Index(t, name="t"))
     b = a * 0.5
     fig, axes = plt.subplots(2, 1)
-    ev.plot_runs(axes, {"a": a, "b": b}, ref=a, colors={"b": "red"}, max_points=1000)
+    ip.plot_runs(axes, {"a": a, "b": b}, ref=a, colors={"b": "red"}, max_points=1000)
     lines = axes[0].get_lines()
     assert [ln.get_label() for ln in lines] == ["reference", "a", "b"]
     assert all(len(ln.get_xdata()) <= 1000 for ln in lines)
@@ -225,5 +226,5 @@ def test_plot_runs_thins_long_runs_and_checks_lengths():
     assert lines[2].get_color() == "red"
     assert axes[1].get_ylabel() == "pitch [°]"
     with pytest.raises(ValueError, match="length"):
-        ev.plot_runs(axes, {"a": a, "short": b.iloc[:10]})
+        ip.plot_runs(axes, {"a": a, "short": b.iloc[:10]})
     plt.close(fig)

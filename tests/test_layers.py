@@ -27,16 +27,6 @@ ALLOWED = {
 }
 LAYER_OF = {m: layer for layer, mods in LAYERS.items() for m in mods}
 MODULES = sorted(p for p in PKG.rglob("*.py"))
-#: Known violations being removed by the work in progress (issue 12); strict, so a fixed one must leave the list.
-PENDING_LAYER = {"evaluate.py": "chapter-only plots, moving to the chapter module"}
-PENDING_PRIVATE: dict[str, str] = {}
-
-
-def _params(paths, pending):
-    return [pytest.param(p, marks=pytest.mark.xfail(reason=pending[p.name], strict=True))
-            if str(p.relative_to(PKG)) in pending else p for p in paths]
-
-
 def _top(path: Path) -> str:
     rel = path.relative_to(PKG).with_suffix("")
     return rel.parts[0]
@@ -73,7 +63,7 @@ def test_every_module_has_a_layer():
     assert not missing, f"modules without a layer (add them to LAYERS in {__file__}): {missing}"
 
 
-@pytest.mark.parametrize("path", _params(MODULES, PENDING_LAYER), ids=lambda p: str(p.relative_to(PKG)))
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PKG)))
 def test_imports_follow_the_layers(path):
     own = _top(path)
     layer = LAYER_OF.get(own)
@@ -89,7 +79,7 @@ def test_imports_follow_the_layers(path):
     assert not bad, "\n".join(bad)
 
 
-@pytest.mark.parametrize("path", _params(MODULES, PENDING_PRIVATE), ids=lambda p: str(p.relative_to(PKG)))
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PKG)))
 def test_no_private_imports_across_modules(path):
     own = path.relative_to(PKG).with_suffix("")
     bad = []

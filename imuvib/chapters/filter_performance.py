@@ -401,7 +401,7 @@ def mechanization_figure(out: pd.DataFrame, ref: pd.DataFrame, title: str, *, an
         t_range = (t0, float(out.index[-1]))
     fig, axes = ip.subplots(len(angles), 1, title=title, height=2.3 * len(angles) + 1, sharex=True)
     axes = np.atleast_1d(axes)
-    ev.plot_attitude(axes, out, ref, angles=angles, t_range=t_range)
+    ip.plot_attitude(axes, out, ref, angles=angles, t_range=t_range)
     if axes[0].get_legend() is not None:  # above the first axes, where it covers no data
         axes[0].get_legend().remove()
         axes[0].legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=3, frameon=False)
