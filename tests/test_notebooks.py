@@ -128,14 +128,7 @@ def test_parameters_cell_is_never_bundled(path):
 
 #: Longest code cell allowed [lines]: a cell is a call, a figure or a table; logic lives in imuvib.chapters.
 MAX_CELL_LINES = 15
-#: Notebooks still being thinned (issue 12), one per line; strict, so a thinned one must leave the list.
-SHAPE_PENDING = {
-    "06_acquisition.ipynb",
-}
-
-
-@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.xfail(reason="being thinned", strict=True))
-                                  if p.name in SHAPE_PENDING else p for p in NOTEBOOKS], ids=lambda p: p.name)
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_notebook_cells_are_short_and_define_nothing(path):
     nb = json.loads(path.read_text())
     problems = []
