@@ -11,8 +11,14 @@ import numpy as np
 import pandas as pd
 
 from . import quaternion as quat
-from .attitude import ACC, GYRO, _check_log, initial_heading, mechanize, reference_angles, rms_error
+from .attitude import ACC, FILTER_PAD, GYRO, initial_heading, mechanize, reference_angles, rms_error
+from .attitude import adaptive_weight  # noqa: F401  (re-exported: the weight of Feedback(adaptive=True))
+from .attitude.prepare import log_arrays
 from .rotations import wrap_angle as wrap
+
+__all__ = ["NO_FILTER", "STANDARD", "AUTO_SHIFT", "AUTO_UPDATE_HZ", "performance_table", "best_filters",
+           "standard_filter", "rpm_notch", "decimate", "integration_comparison",
+           "compare_methods", "adaptive_weight"]
 
 NO_FILTER = "no filter"
 
@@ -114,7 +120,7 @@ def standard_filter(log, method: str) -> pd.DataFrame:
     The body-frame signals are turned into the libraries' z-up sensor frame and the result back into body/NED:
     returns ``roll pitch yaw`` [rad] on the log's index (yaw relative to an arbitrary initial heading).
     """
-    t, gyro, acc = _check_log(log)
+    t, gyro, acc = log_arrays(log)
     fs = float(log.attrs.get("fs") or 1.0 / np.median(np.diff(t)))
     gs = np.ascontiguousarray(gyro @ _C_SB.T)
     as_ = np.ascontiguousarray(acc @ _C_SB.T)
@@ -157,7 +163,6 @@ def rpm_notch(log, **kwargs):
     :data:`AUTO_UPDATE_HZ`. A slowly varying engine speed then costs far fewer filter blocks on a long log than the
     default 64 Hz updates (the filter's cost grows with the number of blocks).
     """
-    from .attitude import FILTER_PAD
     from .filters import harmonic_notch
 
     if "rpm" not in log.columns:
@@ -225,54 +230,6 @@ def integration_comparison(log, factors=(1, 2, 4, 8, 16, 32), *, antialias=True,
     return pd.DataFrame(rows).set_index("fs")
 
 
-def plot_attitude(axes, out, ref=None, *, angles=("roll", "pitch", "yaw"), acc=True, t_range=None):
-    """Gyro (and accelerometer) attitude against a reference on one axes per angle, in degrees."""
-    from . import plots as ip
-
-    t = np.asarray(out.index, float)
-    sel = slice(None) if t_range is None else (t >= t_range[0]) & (t <= t_range[1])
-    for ax, a in zip(np.atleast_1d(axes), angles):
-        if acc and "acc_" + a in out.columns:
-            ax.plot(t[sel], ip.DEG * out["acc_" + a].to_numpy()[sel], color=ip.COLORS["accel"], lw=0.6,
-                    alpha=0.7, label="accelerometers")
-        ax.plot(t[sel], ip.DEG * out[a].to_numpy()[sel], color=ip.COLORS["gyro"], label="gyroscopes")
-        if ref is not None:
-            ax.plot(t[sel], ip.DEG * ref[a].to_numpy()[sel], color=ip.COLORS["reference"], lw=0.9, ls="--",
-                    label="reference")
-        ip.label(ax, "time [s]", f"{a} [°]")
-    np.atleast_1d(axes)[0].legend(loc="best")
-
-
-def plot_runs(axes, runs, ref=None, *, angles=("roll", "pitch"), colors=None, max_points=20000):
-    """Several attitude estimates (and a reference) on one axes per angle, in degrees.
-
-    ``runs``: label → frame with the ``angles`` columns [rad] on a common time index (e.g. :func:`mechanize`
-    or :func:`standard_filter` results); ``ref``: a frame with the same columns, drawn black dashed; ``colors``:
-    label → colour (default the matplotlib cycle). Long runs are thinned for display to at most ``max_points``
-    samples per line (every k-th sample; the scores are computed on all of them elsewhere).
-    """
-    from . import plots as ip
-
-    axes = np.atleast_1d(axes)
-    frames = list(runs.values()) + ([ref] if ref is not None else [])
-    if not frames:
-        raise ValueError("nothing to plot: runs is empty and there is no reference")
-    n = len(frames[0])
-    if any(len(f) != n for f in frames):
-        raise ValueError("runs and ref must share one time index (equal lengths)")
-    k = max(1, int(np.ceil(n / max_points)))
-    t = np.asarray(frames[0].index, float)[::k]
-    colors = colors or {}
-    for ax, a in zip(axes, angles):
-        if ref is not None:
-            ax.plot(t, ip.DEG * ref[a].to_numpy(float)[::k], color=ip.COLORS["reference"], lw=0.9, ls="--",
-                    label="reference")
-        for i, (name, out) in enumerate(runs.items()):
-            ax.plot(t, ip.DEG * out[a].to_numpy(float)[::k], color=colors.get(name, f"C{i}"), lw=0.8, label=name)
-        ip.label(ax, "time [s]", f"{a} [°]")
-    axes[0].legend(loc="best", fontsize=8)
-
-
 def compare_methods(logs, methods, *, score=None) -> pd.DataFrame:
     """Run every method on every log; tabulate the score and the run time.
 
@@ -301,7 +258,7 @@ def step_response(feedback, *, fs=100.0, duration=120.0, angle=0.0174533, integr
     """Closed-loop response to a step error: a level, motionless, noise-free sensor whose gyro attitude is kicked
     by ``angle`` [rad] in roll at t = 1 s (a one-sample rate impulse). Returns the roll error [rad] as a Series on
     the time since the kick [s]."""
-    from .attitude import ACC as _A, GYRO as _G, earth_rate_ned, normal_gravity
+    from .earth import earth_rate_ned, normal_gravity
 
     n = int(round((duration + 1.0) * fs))
     t = np.arange(n) / fs
@@ -309,21 +266,7 @@ def step_response(feedback, *, fs=100.0, duration=120.0, angle=0.0174533, integr
     i = int(round(1.0 * fs))
     gyro[i, 0] += angle * fs
     acc = np.tile([0.0, 0.0, -normal_gravity(50.08)], (n, 1))
-    log = pd.DataFrame(np.column_stack([gyro, acc]), index=pd.Index(t, name="t"), columns=_G + _A)
+    log = pd.DataFrame(np.column_stack([gyro, acc]), index=pd.Index(t, name="t"), columns=GYRO + ACC)
     log.attrs["fs"] = fs
     out = mechanize(log, feedback=feedback, integration=integration)
     return pd.Series(out["roll"].to_numpy()[i:], index=pd.Index(t[i:] - t[i], name="t"), name="roll error")
-
-
-def adaptive_weight(log, *, gyro_filter=None, acc_filter=None, calibration=None, latitude_deg=50.08, height_m=0.0):
-    """The weight [0, 1] that ``Feedback(adaptive=True)`` puts on the loop gain at each sample of ``log``.
-
-    The same computation as inside :func:`imuvib.attitude.mechanize` (after the same filters and calibration):
-    the product of two ramps, in the low-passed specific-force-norm deviation ``|‖f‖ − g|/g`` over
-    :data:`imuvib.attitude.ADAPT_ACC` and in the low-passed rate ``‖ω‖`` over :data:`imuvib.attitude.ADAPT_RATE`
-    [rad/s]. Returns a Series named ``weight`` on the log's index.
-    """
-    from .attitude import _adaptive_weight, _prepare
-
-    pre = _prepare(log, "trapezoidal", latitude_deg, height_m, 0.0, gyro_filter, acc_filter, calibration)
-    return pd.Series(_adaptive_weight(pre), index=log.index.copy(), name="weight")

@@ -11,7 +11,9 @@ File formats read by :func:`load_log` (one module each in :mod:`imuvib.formats`,
 (b) **a CSV written by the ADIS16405 evaluation software**, :mod:`imuvib.formats.adis_eval_csv` (no time column:
     pass ``fs=`` or ``duration=``);
 (c) **the acquisition script's CSV**, :mod:`imuvib.formats.acquisition_csv`;
-(d) **PX4 ULog** (:mod:`~imuvib.formats.px4_ulog`), **ArduPilot DataFlash** (:mod:`~imuvib.formats.ardupilot_dataflash`),
+(d) **the project's Parquet log** (written by :func:`save_log` for a ``.parquet`` path, and by the acquisition
+    script with ``--format parquet``), :mod:`imuvib.formats.parquet`, readable in row groups;
+(e) **PX4 ULog** (:mod:`~imuvib.formats.px4_ulog`), **ArduPilot DataFlash** (:mod:`~imuvib.formats.ardupilot_dataflash`),
     **ROS 1 / ROS 2 bags and MCAP** (:mod:`~imuvib.formats.ros_bags`), **Betaflight blackbox**
     (:mod:`~imuvib.formats.betaflight_blackbox`, optional extra), **EuRoC CSV** (:mod:`~imuvib.formats.euroc_csv`)
     and **any CSV given a column mapping** (:mod:`~imuvib.formats.generic_csv`).
@@ -46,10 +48,11 @@ __all__ = ["load_log", "save_log", "list_streams", "check_rate", "rotate_log", "
 
 
 def save_log(df: pd.DataFrame, path) -> Path:
-    """Write ``df`` as the project's CSV and return the path.
+    """Write ``df`` as the project's CSV, or as Parquet when ``path`` ends in ``.parquet``; return the path.
 
-    Values are written in their shortest exact representation, so ``load_log(save_log(df, p))`` gives back the
-    same values and attrs. The output is deterministic (same frame → same bytes).
+    CSV values are written in their shortest exact representation and Parquet stores the doubles themselves, so
+    ``load_log(save_log(df, p))`` gives back the same values and attrs either way (Parquet keeps the attrs in the
+    file's metadata). The output is deterministic (same frame → same bytes).
 
     Parameters
     ----------
@@ -68,6 +71,8 @@ def save_log(df: pd.DataFrame, path) -> Path:
     LogFormatError
         If ``df`` is not a valid log.
     """
+    if Path(path).suffix.lower() == ".parquet":
+        return formats.parquet.write(df, path)
     return formats.project_csv.write(df, path)
 
 

@@ -7,7 +7,8 @@
   (the filters designed at the log's rate, its residual vibration in ``filters.vibration_band`` of that rate, and
   the tuning panel's default view on it) and the filter-performance and
   feedback chapters (error tables against the log's ``ref_*`` attitude, or
-  against the initial accelerometer alignment held constant when it has none).
+  against the initial accelerometer alignment held constant when it has none), and the flight-controller chapter
+  (the PX4, ArduPilot and Betaflight gyro chains replayed on the log, and the parameters recommended for it).
 * ``--static`` — a static log: runs the noise-analysis chapter on it. At least one of the two is needed.
 * ``--out`` — output folder (default ``report/``): the executed notebooks in ``DIR/notebooks/`` and the book in
   ``DIR/_build/html/``.
@@ -41,6 +42,7 @@ import yaml
 
 from .filters import THESIS_EDGES
 from .io import check_rate, load_log
+from .progress import NullBar, progress
 from .resources import book_root
 
 __all__ = ["Chapter", "CHAPTERS", "BUNDLED_TAG", "report_notebook", "ReportError", "applicable", "run", "main"]
@@ -72,6 +74,8 @@ CHAPTERS = (
     Chapter("04_filter_performance", "motion", min_fs=2 * max(f for _, f in THESIS_EDGES)),
     # the thesis's filter pair (IIR#3 stops at 24 Hz)
     Chapter("05_feedback_tuning", "motion", min_fs=2 * THESIS_EDGES[2][1]),
+    # the firmware chains and the recommendation for the log (imuvib.advise)
+    Chapter("07_flight_controller_filters", "motion"),
 )
 
 
@@ -189,9 +193,19 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
     nb_dir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(out / "_build", ignore_errors=True)
     times = []
+    bar = progress(total=len(chapters), desc="report", unit="chapter")  # on a terminal only
+    if not isinstance(bar, NullBar) and echo is print:
+        parts: list[str] = []
+
+        def echo(*args, end="\n", flush=False, **kw):  # noqa: F811 - whole lines printed above the bar
+            parts.append(" ".join(map(str, args)) + ("" if end == "\n" else end))
+            if end == "\n":
+                bar.write("".join(parts))
+                parts.clear()
     for k, (ch, log) in enumerate(chapters, start=1):
         src = root / "notebooks" / f"{ch.notebook}.ipynb"
         dst = nb_dir / src.name
+        bar.set_postfix_str(ch.notebook)
         echo(f"[{k}/{len(chapters)}] {ch.notebook} on {log.name} ...", end="", flush=True)
         t0 = time.perf_counter()
         nbformat.write(report_notebook(nbformat.read(src, as_version=4), full=full), dst)
@@ -206,6 +220,8 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
         dt = time.perf_counter() - t0
         times.append((ch.notebook, dt))
         echo(f" {dt:.1f} s")
+        bar.update()
+    bar.close()
     _write_book_files(out, chapters, logs)
     if not build:
         return nb_dir

@@ -599,6 +599,8 @@ def generate(name: str, seed: int | None = None):
     if name not in DATASETS:
         raise KeyError(f"unknown data set {name!r}; known: {', '.join(DATASETS)}")
     log = DATASETS[name](seed)
+    if "rpm" in log.columns:  # the engine is motor 1 of the per-motor convention (chapter 07 reads rpm_1)
+        log.insert(log.columns.get_loc("rpm") + 1, "rpm_1", log["rpm"].to_numpy())
     log.attrs.update(dataset=name, simulator_version=VERSION)
     return log
 

@@ -1,5 +1,5 @@
 """Analyses that take a log respect its gaps: Welch segments within runs, Allan deviation on a gap-free run,
-mechanization re-aligned at a gap. Truth: closed forms (Parseval for a sine, integrated constant rate)."""
+mechanization not integrating through a gap (the attitude package's own gap handling). Truth: closed forms (Parseval for a sine, integrated constant rate)."""
 
 from __future__ import annotations
 
@@ -56,7 +56,7 @@ def test_allan_uses_the_longest_run_only():
     assert an.duration == pytest.approx(70.0)
 
 
-def test_mechanization_realigns_at_a_gap_instead_of_integrating_through():
+def test_mechanization_does_not_integrate_through_a_gap():
     fs, rate = 100.0, 0.1
     t = np.r_[np.arange(1000), 2000 + np.arange(1000)] / fs           # 10 s, a 10 s gap, 10 s
     gyro = np.zeros((2000, 3))
@@ -64,9 +64,7 @@ def test_mechanization_realigns_at_a_gap_instead_of_integrating_through():
     gyro[:100, 2] = 0.0                                                  # 1 s at rest to align
     acc = np.tile([0.0, 0.0, -G0], (2000, 1))
     log = _log(t, gyro, acc, fs)
-    with pytest.warns(UserWarning, match="re-aligned at 1 gap"):
-        out = attitude.mechanize(log)
-    assert out.attrs["realigned_at"] == [pytest.approx(20.0)]
+    out = attitude.mechanize(log)            # the attitude package takes the rotation over a gap as unknown (zero)
     # yaw grows only while samples exist: 9 s + 10 s at 0.1 rad/s (not 29 s through the gap); Earth rate is small
     assert out["yaw"].iloc[-1] == pytest.approx(rate * (9.0 + 9.99), abs=0.01)
     assert len(out) == len(log) and np.isfinite(out["roll"]).all()
