@@ -24,7 +24,7 @@ def main(argv):
     n = len(fl)
     h0 = float(fl["ref_yaw"].iloc[0])
     att.mechanize(fl.iloc[:1000])  # compile the integration first (cached on disk afterwards)
-    t_mech, out = best_of(lambda: att.mechanize(fl, heading0=h0))
+    t_mech, out = best_of(lambda: att.mechanize(fl, heading_rad=h0))
     print(f"flight: {n} samples at {fl.attrs['fs']:.0f} Hz")
     print(f"imuvib.attitude.mechanize (open loop)     {t_mech:8.3f} s  ({t_mech / n * 1e6:.2f} µs/sample)"
           f"   roll/pitch RMS {np.rad2deg(att.rms_error(out, fl)):.2f}°")
@@ -32,7 +32,7 @@ def main(argv):
     print(f"vqf.offlineVQF                            {t_vqf:8.3f} s  ({t_vqf / n * 1e6:.2f} µs/sample)"
           f"   ratio vqf/imuvib = {t_vqf / t_mech:.2f}")
     att.mechanize(fl.iloc[:1000], feedback=att.Feedback.recommended())  # compile first
-    t_fb, _ = best_of(lambda: att.mechanize(fl, heading0=h0, feedback=att.Feedback.recommended()), repeat=3)
+    t_fb, _ = best_of(lambda: att.mechanize(fl, heading_rad=h0, feedback=att.Feedback.recommended()), repeat=3)
     print(f"imuvib.attitude.mechanize (with feedback) {t_fb:8.3f} s  ({t_fb / n * 1e6:.2f} µs/sample, compiled loop)")
     if "--skip-ahrs" not in argv:
         t_mad, _ = best_of(lambda: ev.standard_filter(fl, "Madgwick"), repeat=1)
@@ -53,7 +53,7 @@ def main(argv):
         notch = ev.rpm_notch(log)
         if notch is not None:
             fl_k["notch bank"] = notch
-        kw = {"heading0": float(log["ref_yaw"].iloc[0])} if "ref_yaw" in log else {}
+        kw = {"heading_rad": float(log["ref_yaw"].iloc[0])} if "ref_yaw" in log else {}
         tab = ev.performance_table({k: log}, fl_k, **kw)
         cells += len(tab)
     t_grid = time.perf_counter() - t0

@@ -7,13 +7,14 @@ a message naming the argument.
 from __future__ import annotations
 
 import math
+import warnings
 from numbers import Real
 
 import numpy as np
 
 from .conventions import IMU
 
-__all__ = ["check_fs", "check_positive", "check_signal", "check_log"]
+__all__ = ["check_fs", "check_positive", "check_signal", "check_log", "renamed"]
 
 
 def check_positive(value, name: str) -> float:
@@ -97,3 +98,33 @@ def check_log(log, columns=IMU, name: str = "log"):
         raise ValueError(f"{name} has no sample rate: attrs['fs'] is missing")
     check_fs(log.attrs["fs"], f"{name}.attrs['fs']")
     return log
+
+
+def renamed(old_name: str, old_value, new_name: str, new_value, *, default=None, where: str = ""):
+    """The value of a renamed keyword argument, accepting the old name with a :class:`DeprecationWarning`.
+
+    Parameters
+    ----------
+    old_name, new_name : str
+        The old and the new argument names.
+    old_value : object
+        What the caller passed under the old name (None: not passed).
+    new_value : object
+        What the caller passed under the new name.
+    default : object
+        The new argument's default, to tell whether both names were given.
+    where : str
+        The function's name, for messages.
+
+    Raises
+    ------
+    TypeError
+        If both names were given.
+    """
+    if old_value is None:
+        return new_value
+    if new_value != default:
+        raise TypeError(f"{where}: give {new_name}= or {old_name}=, not both")
+    warnings.warn(f"{where}: {old_name}= is deprecated; use {new_name}= (the same value, its unit in the name)",
+                  DeprecationWarning, stacklevel=3)
+    return old_value

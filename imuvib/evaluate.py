@@ -37,13 +37,13 @@ def performance_table(datasets, filters, *, reference="auto", **mechanize_kwargs
         See :func:`imuvib.attitude.reference_angles`: the log's ``ref_*`` columns when present, otherwise the initial
         accelerometer alignment held constant (the thesis's choice for the RC model).
     **mechanize_kwargs
-        Passed to :func:`imuvib.attitude.mechanize` (e.g. ``integration``, ``latitude_deg``); ``heading0`` defaults
+        Passed to :func:`imuvib.attitude.mechanize` (e.g. ``integration``, ``latitude_deg``); ``heading_rad`` defaults
         to the reference's initial yaw when the log has one.
 
     Returns
     -------
     DataFrame indexed by ``(dataset, filter)`` with columns ``gyro`` (RMS over roll, pitch and yaw; without a reference
-    yaw is scored against ``heading0`` held constant), ``acc`` (roll and pitch; the accelerometers cannot see yaw) and
+    yaw is scored against ``heading_rad`` held constant), ``acc`` (roll and pitch; the accelerometers cannot see yaw) and
     ``mean`` (their mean) [rad], plus ``reference`` ("log" or "initial").
     """
     if not isinstance(datasets, dict) or not datasets:
@@ -57,8 +57,8 @@ def performance_table(datasets, filters, *, reference="auto", **mechanize_kwargs
     rows = []
     for dname, log in datasets.items():
         kw = dict(mechanize_kwargs)
-        if "heading0" not in kw and reference != "initial" and "ref_yaw" in getattr(log, "columns", []):
-            kw["heading0"] = initial_heading(log)
+        if "heading_rad" not in kw and reference != "initial" and "ref_yaw" in getattr(log, "columns", []):
+            kw["heading_rad"] = initial_heading(log)
         for fname, filt in allf.items():
             out = mechanize(log, gyro_filter=filt, acc_filter=filt, **kw)
             ref = reference_angles(log, out, reference)
@@ -218,7 +218,7 @@ def integration_comparison(log, factors=(1, 2, 4, 8, 16, 32), *, antialias=True,
         lg = decimate(log, m, antialias=antialias)
         kw = dict(mechanize_kwargs)
         if "ref_yaw" in lg.columns:
-            kw.setdefault("heading0", initial_heading(lg))
+            kw.setdefault("heading_rad", initial_heading(lg))
         res = {r: mechanize(lg, integration=r, **kw) for r in ("rectangular", "trapezoidal")}
         ref = reference_angles(lg, res["trapezoidal"])
         diff = max(float(np.max(np.abs(wrap(res["rectangular"][a] - res["trapezoidal"][a])))) for a in

@@ -99,7 +99,7 @@ def test_constant_rate_about_each_axis(axis):
     c0 = euler_to_dcm(3 * DEG, -2 * DEG, 10 * DEG)
     c = c0 @ Rotation.from_rotvec(t[:, None] * w).as_matrix()
     for rule in ("trapezoidal", "rectangular"):
-        out = att.mechanize(make_log(t, c, np.tile(w, (len(t), 1))), integration=rule, heading0=10 * DEG)
+        out = att.mechanize(make_log(t, c, np.tile(w, (len(t), 1))), integration=rule, heading_rad=10 * DEG)
         assert max_angle_deg(est_dcm(out), c) < 0.01, rule
 
 
@@ -215,7 +215,7 @@ def test_static_log_sensing_the_earth_rate_stays_put():
     fs = 10.0
     t = np.arange(int(3600 * fs)) / fs
     c = np.repeat(euler_to_dcm(5 * DEG, 2 * DEG, 30 * DEG)[None], len(t), axis=0)
-    out = att.mechanize(make_log(t, c, np.zeros((len(t), 3))), heading0=30 * DEG, latitude_deg=LAT)
+    out = att.mechanize(make_log(t, c, np.zeros((len(t), 3))), heading_rad=30 * DEG, latitude_deg=LAT)
     assert max_angle_deg(est_dcm(out), c) < 1e-6
 
 
@@ -320,7 +320,7 @@ def test_rms_error_pools_wraps_and_skips_nan():
 
 def test_reference_angles_auto_falls_back_to_initial_alignment():
     log = _static()
-    out = att.mechanize(log, heading0=0.3)
+    out = att.mechanize(log, heading_rad=0.3)
     ref = att.reference_angles(log, out)
     assert ref.attrs["kind"] == "initial"
     np.testing.assert_allclose(ref["yaw"], 0.3)
@@ -334,3 +334,16 @@ def test_initial_heading_from_reference_or_zero():
     assert att.initial_heading(log) == 0.5
     assert att.initial_heading(pd.DataFrame({"gyro_x": np.zeros(5)}, index=t)) == 0.0
     assert att.initial_heading(pd.DataFrame({"ref_yaw": np.full(5, np.nan)}, index=t)) == 0.0
+
+
+def test_heading0_is_the_deprecated_name_of_heading_rad():
+    t = np.arange(0, 5, 0.01)
+    log = make_log(t, np.tile(np.eye(3), (len(t), 1, 1)), np.zeros((len(t), 3)))
+    new = att.mechanize(log, heading_rad=0.3)
+    with pytest.warns(DeprecationWarning, match="heading_rad"):
+        old = att.mechanize(log, heading0=0.3)
+    assert np.array_equal(new["yaw"].to_numpy(), old["yaw"].to_numpy())
+    with pytest.raises(TypeError, match="not both"):
+        att.mechanize(log, heading0=0.3, heading_rad=0.2)
+    with pytest.raises(TypeError, match="Feedback"):
+        att.mechanize(log, feedback="recommended")

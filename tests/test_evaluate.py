@@ -70,7 +70,7 @@ def test_performance_table_structure_and_values():
                                tab.loc[("with ref", "no filter"), ["gyro", "acc"]].to_numpy(float), rtol=1e-9)
     # the same numbers from mechanize + rms_error directly
     log = logs["with ref"]
-    out = att.mechanize(log, heading0=float(log["ref_yaw"].iloc[0]))
+    out = att.mechanize(log, heading_rad=float(log["ref_yaw"].iloc[0]))
     assert tab.loc[("with ref", "no filter"), "gyro"] == pytest.approx(att.rms_error(out, log, ("roll", "pitch", "yaw")))
     assert tab.loc[("with ref", "no filter"), "acc"] == pytest.approx(att.rms_error(out, log, source="acc"))
     # with no reference, the score is the departure from the initial attitude: the 0.3 rad roll swing

@@ -58,7 +58,7 @@ def test_invalid_parameters_raise():
         att.loop_poles(0.7, 0.0, 100.0)
     with pytest.raises(ValueError, match="gain"):
         att.loop_poles(-1.0, 10.0, 100.0)
-    with pytest.raises(ValueError, match="feedback"):
+    with pytest.raises(TypeError, match="feedback"):
         att.mechanize(static_log(2, 50), feedback=0.7)
     with pytest.raises(ValueError, match="angles"):
         att.tune_feedback(static_log(2, 50), gains=[0.1], rise_times=[1.0], angles=("yaw",))

@@ -10,7 +10,7 @@ The mechanization (:func:`mechanize`)
    the initial rest: the signal is prefixed with :data:`FILTER_PAD` s of its initial mean, which is then dropped).
 2. Initial rest: the prefix in which the gyro, low-passed with τ = :data:`ALIGN_TAU` s, stays below
    :data:`ALIGN_RATE` (at most :data:`ALIGN_MAX` s, at least one sample). Coarse alignment of its mean specific
-   force gives roll and pitch; yaw is ``heading0``.
+   force gives roll and pitch; yaw is ``heading_rad``.
 3. Gyro mechanization: the increment of sample k is ``ω_k Δt_k`` (rectangular rule) or
    ``(ω_{k−1} + ω_k) Δt_k / 2`` (trapezoidal rule; the default unless the feedback names a rule); its
    rotation-vector quaternion updates the attitude, ``q_k = q_ie,k* ⊗ q_{k−1} ⊗ q(Δθ_k)``, where ``q_ie,k`` turns

@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 
 from .. import quaternion as quat
+from ..checks import renamed
 from .adaptive import gain_weight
 from .feedback import Feedback
 from .loop import loop_inputs, run_reference
@@ -121,8 +122,8 @@ def _closed_loop(pre: Prepared, feedback: Feedback, engine: str):
     return quat.multiply(p, G), bias, None, (zero if scale is None else scale)
 
 
-def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42, height_m=0.0, heading0=0.0,
-              gyro_filter=None, acc_filter=None, feedback=None, calibration=None) -> pd.DataFrame:
+def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42, height_m=0.0, heading_rad=0.0,
+              gyro_filter=None, acc_filter=None, feedback=None, calibration=None, heading0=None) -> pd.DataFrame:
     """Attitude mechanization of a log (thesis chapter 3; see :mod:`imuvib.attitude` for the algorithm).
 
     Parameters
@@ -135,7 +136,7 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
     latitude_deg, longitude_deg, height_m : float
         Site [°, °, m]: latitude sets the Earth-rate vector and, with height, the normal gravity; longitude does not
         enter the attitude equations (kept for the record).
-    heading0 : float
+    heading_rad : float
         Initial yaw [rad] (the accelerometers cannot observe it).
     gyro_filter, acc_filter : object with ``apply(x, axis=0)``, optional
         Filters applied to the gyro and accelerometer signals (e.g. from :func:`imuvib.filters.thesis_filters`).
@@ -145,6 +146,8 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
     calibration : dict, optional
         ``{"gyro": M_g, "acc": M_a}`` 3×3 misalignment/scale matrices (and optional ``"gyro_bias"``, ``"acc_bias"``
         3-vectors): ``x ← M (x − b)``.
+    heading0 : float, optional
+        The old name of ``heading_rad`` (deprecated: it warns).
 
     Returns
     -------
@@ -159,11 +162,12 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
     ValueError
         For a bad log or argument (the message names it).
     """
+    heading_rad = renamed("heading0", heading0, "heading_rad", heading_rad, default=0.0, where="mechanize")
     if feedback is not None and not isinstance(feedback, Feedback):
-        raise ValueError(f"feedback must be a Feedback or None, got {type(feedback).__name__}")
+        raise TypeError(f"feedback must be a Feedback or None, got {type(feedback).__name__}")
     if integration is None:
         integration = (feedback.integration if feedback is not None else None) or "trapezoidal"
-    pre = prepare(log, integration, latitude_deg, height_m, heading0, gyro_filter, acc_filter, calibration)
+    pre = prepare(log, integration, latitude_deg, height_m, heading_rad, gyro_filter, acc_filter, calibration)
     if feedback is None:
         q, bias, euler, scale = _open(pre, pre.gyro, "fast"), None, None, None
     else:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ..checks import renamed
 from ..rotations import wrap_angle
 from .adaptive import gain_weight
 from .feedback import Feedback
@@ -26,8 +27,8 @@ PRESET_SCALE_GAINS = (0.0, 0.03)
 
 def tune_feedback(log, *, gains, rise_times, angles=("roll", "pitch"), reference="auto", bias_gain=0.0,
                   adaptive=False, error="euler", rest_bias=False, integration="trapezoidal", latitude_deg=50.08,
-                  longitude_deg=14.42, height_m=0.0, heading0=0.0, gyro_filter=None, acc_filter=None,
-                  calibration=None, batch=400) -> pd.DataFrame:
+                  longitude_deg=14.42, height_m=0.0, heading_rad=0.0, gyro_filter=None, acc_filter=None,
+                  calibration=None, batch=400, heading0=None) -> pd.DataFrame:
     """RMS attitude error of the closed loop over a grid of gains × rise times, and the best pair.
 
     The log is prepared and rest-debiased once; the compiled loop (:func:`imuvib.attitude.fast.mechanize_fast`)
@@ -47,8 +48,8 @@ def tune_feedback(log, *, gains, rise_times, angles=("roll", "pitch"), reference
         See :func:`~imuvib.attitude.reference_angles`.
     bias_gain, adaptive, error, rest_bias
         As in :class:`~imuvib.attitude.Feedback`.
-    integration, latitude_deg, longitude_deg, height_m, heading0, gyro_filter, acc_filter, calibration
-        As in :func:`~imuvib.attitude.mechanize`.
+    integration, latitude_deg, longitude_deg, height_m, heading_rad, gyro_filter, acc_filter, calibration
+        As in :func:`~imuvib.attitude.mechanize` (``heading0``: the deprecated name of ``heading_rad``).
     batch : int
         Unused (the earlier engine ran the grid in batches of this size); kept so that old calls still work.
 
@@ -65,6 +66,7 @@ def tune_feedback(log, *, gains, rise_times, angles=("roll", "pitch"), reference
     """
     from .fast import mechanize_fast
 
+    heading_rad = renamed("heading0", heading0, "heading_rad", heading_rad, default=0.0, where="tune_feedback")
     gains = np.atleast_1d(np.asarray(gains, float))
     rise_times = np.atleast_1d(np.asarray(rise_times, float))
     if isinstance(angles, str):
@@ -73,7 +75,7 @@ def tune_feedback(log, *, gains, rise_times, angles=("roll", "pitch"), reference
         raise ValueError(f"angles must be a non-empty subset of ('roll', 'pitch'), got {angles!r}")
     grid = [Feedback(float(g), float(r), bias_gain=bias_gain, adaptive=adaptive, error=error, rest_bias=rest_bias)
             for g in gains for r in rise_times]  # validates every point
-    pre = prepare(log, integration, latitude_deg, height_m, heading0, gyro_filter, acc_filter, calibration)
+    pre = prepare(log, integration, latitude_deg, height_m, heading_rad, gyro_filter, acc_filter, calibration)
     gyro = pre.gyro - bias_from_rest(pre, engine="fast") if rest_bias else pre.gyro
     ref = _reference(log, pre, reference)
     weight = gain_weight(pre) if adaptive else np.ones(len(gyro))

@@ -207,7 +207,7 @@ def table_4_4(logs: dict, feedback: att.Feedback = THESIS_LOOP, heading: float =
     """
     rows, runs = [], {}
     for label, log in logs.items():
-        kw = dict(heading0=heading) if label == "flight" else {}
+        kw = dict(heading_rad=heading) if label == "flight" else {}
         gf, af = filters.thesis_recommended(log.attrs["fs"])
         open_ = att.mechanize(log, **kw)
         closed = att.mechanize(log, feedback=feedback, gyro_filter=gf, acc_filter=af, **kw)
@@ -456,9 +456,9 @@ def flight_maps(fl_span: pd.DataFrame, heading: float, gains, rise_times) -> tup
     """
     t0 = time.perf_counter()
     maps = {"thesis loop (Euler-angle error)": att.tune_feedback(fl_span, gains=gains, rise_times=rise_times,
-                                                                 heading0=heading),
+                                                                 heading_rad=heading),
             "navigation-frame error + rest bias": att.tune_feedback(fl_span, gains=gains, rise_times=rise_times,
-                                                                    heading0=heading, error="navigation",
+                                                                    heading_rad=heading, error="navigation",
                                                                     rest_bias=True)}
     return maps, time.perf_counter() - t0
 
@@ -523,7 +523,7 @@ def variants_table(bundled: dict, broad_logs: dict, variants: dict) -> tuple[pd.
     variants : dict
         Name → Feedback (:func:`variant_loops`).
     """
-    methods = {name: (lambda lg, f=f: att.mechanize(lg, feedback=f, heading0=att.initial_heading(lg)))
+    methods = {name: (lambda lg, f=f: att.mechanize(lg, feedback=f, heading_rad=att.initial_heading(lg)))
                for name, f in variants.items()}
     tab = ev.compare_methods(bundled, methods)["rms"].unstack("log") * RAD2DEG
     broad_var = None
@@ -640,7 +640,7 @@ def adaptive_table(fl, ref_fl, logs: dict, heading: float, *, closed_fl=None):
                 out = closed_fl
             else:
                 out = att.mechanize(fl, feedback=att.Feedback(0.7, tr, adaptive=adaptive), gyro_filter=gf,
-                                    acc_filter=af, heading0=heading)
+                                    acc_filter=af, heading_rad=heading)
             runs[(tr, adaptive)] = out
             err = np.abs(wrap_angle(out["roll"].to_numpy() - ref_fl["roll"].to_numpy()))
             rows.append({"log": "flight", "T_r [s]": tr, "adaptive": adaptive,
@@ -1074,7 +1074,7 @@ def one_log_runs(one: pd.DataFrame, rec: att.Feedback) -> dict:
              "thesis loop + adaptive gain + filtering": dict(feedback=replace(THESIS_LOOP, adaptive=True),
                                                              gyro_filter=g, acc_filter=a),
              "recommended": dict(feedback=rec), "recommended + adaptive gain": dict(feedback=replace(rec, adaptive=True))}
-    runs = {name: att.mechanize(one, heading0=h, **kw) for name, kw in loops.items()}
+    runs = {name: att.mechanize(one, heading_rad=h, **kw) for name, kw in loops.items()}
     runs["VQF"] = ev.standard_filter(one, "VQF")
     runs["offline VQF (non-causal)"] = ev.standard_filter(one, "offline VQF")
     return runs
@@ -1185,7 +1185,7 @@ def one_log_map(one: pd.DataFrame, span: float):
     part.attrs = dict(one.attrs)
     g8 = np.sort(np.append(np.logspace(-2.5, 0.5, 7), 0.7))
     r8 = np.sort(np.append(np.logspace(0.0, 2.5, 7), 20.0))
-    return att.tune_feedback(part, gains=g8, rise_times=r8, heading0=att.initial_heading(one)), span
+    return att.tune_feedback(part, gains=g8, rise_times=r8, heading_rad=att.initial_heading(one)), span
 
 
 def one_log_map_facts(tab: pd.DataFrame, span: float) -> dict:

@@ -102,7 +102,7 @@ def performance_tables(logs: dict, *, unit_dc: bool = True, notch_kw: dict | Non
         raise ValueError("logs must be a non-empty dict label -> log")
     tables = []
     for label, log in logs.items():
-        kw = {"heading0": att.initial_heading(log)} if "ref_yaw" in log else {}
+        kw = {"heading_rad": att.initial_heading(log)} if "ref_yaw" in log else {}
         tables.append(ev.performance_table({label: log}, run_filters(log, unit_dc=unit_dc, notch_kw=notch_kw), **kw))
     return pd.concat(tables)
 
@@ -373,8 +373,8 @@ def calibration_table(logs: dict, calibration: dict) -> pd.DataFrame:
     largest difference between the two solutions [°]."""
     rows = []
     for label, log in logs.items():
-        a = att.mechanize(log, heading0=att.initial_heading(log))
-        b = att.mechanize(log, heading0=att.initial_heading(log), calibration=calibration)
+        a = att.mechanize(log, heading_rad=att.initial_heading(log))
+        b = att.mechanize(log, heading_rad=att.initial_heading(log), calibration=calibration)
         ref = att.reference_angles(log, a)
         cols = ("roll", "pitch", "yaw", "acc_roll", "acc_pitch")
         rows.append({"data set": label,
@@ -450,7 +450,7 @@ def one_log_mechanization(log: pd.DataFrame, name: str):
     facts and sentences the section glues (``name``, ``len``, ``fs``, ``gyro_roll`` …, glued as ``one_*``).
     Returns ``(fig, facts)``."""
     fs = float(log.attrs["fs"])
-    out = att.mechanize(log, heading0=att.initial_heading(log))
+    out = att.mechanize(log, heading_rad=att.initial_heading(log))
     ref = att.reference_angles(log, out)
     has_ref = ref.attrs["kind"] == "log"
     angles = ("roll", "pitch", "yaw") if has_ref else ("roll", "pitch")
