@@ -18,4 +18,5 @@ chapters:
   - file: book/acquisition
     sections:
       - file: notebooks/06_acquisition
+  - file: book/api
   - file: book/references

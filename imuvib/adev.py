@@ -330,7 +330,7 @@ def sums_fft(th: np.ndarray, ms: np.ndarray, col: np.ndarray | None = None) -> n
 
     θ (mean and a linear trend of x removed, so θ[0] = θ[N] = 0) is padded with zeros to a fast FFT length
     M ≥ N + 2m for every m and treated as periodic with period M. The circular sum of squared second differences
-    is exact by Parseval, Σ_k |Θ_k|² 16 sin⁴(πkm/M)/M: the lowest :data:`FFT_LOW_BINS` bins (most of θ's power)
+    is exact by Parseval, ``Σ_k |Θ_k|² 16 sin⁴(πkm/M)/M``: the lowest :data:`FFT_LOW_BINS` bins (most of θ's power)
     are summed as sin⁴ terms, the rest through the circular autocorrelation (6R(0) − 8R(m) + 2R(2m)). The 2m
     terms that run into the padding are then subtracted; they only involve θ within 2m samples of either end
     (prefix sums of squares and the head products of θ and of the reversed θ; the zeros keep head and tail apart).

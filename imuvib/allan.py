@@ -605,7 +605,7 @@ class NoiseTerms:
     p_value : float
         Probability of a χ² at least this large if the model were right.
     adequate : bool
-        ``p_value`` ≥ :data:`ADEQUATE_P` and every |residual| within the Bonferroni limit at that level.
+        ``p_value`` ≥ :data:`ADEQUATE_P` and every ``|residual|`` within the Bonferroni limit at that level.
     residuals, residual_tau : ndarray
         Standardised residuals (ln σ̂² − ln σ²_model)/sd per τ of the window, and those τ [s].
     floor : NoiseTerm
@@ -613,7 +613,7 @@ class NoiseTerms:
     floor_ieee : float
         floor / 0.664 [x] (IEEE Std 952 reading of B).
     plateau : bool
-        Whether the curve is flat (|slope| < 0.1 over a 0.5-decade stretch that contains the floor); without a plateau
+        Whether the curve is flat (``|slope| < 0.1`` over a 0.5-decade stretch that contains the floor); without a plateau
         ``floor_ieee`` is only the upper end of B.
     extra : tuple of dict
         Extra processes fitted (``{"kind": "gauss_markov", "sigma": [x], "tau_c": [s]}``,
@@ -1061,7 +1061,7 @@ def fit_noise_terms(adev: AllanDeviation, *, axis: int = 0, tau_min: float | Non
        (positive by construction). Overshoot and undershoot cost the same.
     3. **Goodness of fit.** q = Σ r²; an effective dof from the correlation of neighbouring overlapping ADEV
        points (Satterthwaite, minus the parameters); p-value; ``adequate`` = p ≥ :data:`ADEQUATE_P` and no
-       standardised residual beyond the n-point Bonferroni limit at the same level (|r| ≤ Φ⁻¹(1 − 0.01/2n),
+       standardised residual beyond the n-point Bonferroni limit at the same level (``|r|`` ≤ Φ⁻¹(1 − 0.01/2n),
        ≈ 3.9 for 100 points): the correlated curve carries few independent pieces of information, so a
        localised misfit at one end (the on-chip filter's roll-off) barely moves the p-value.
     4. **Intervals.** Sandwich covariance of the log coefficients with that correlation, times the Birge factor

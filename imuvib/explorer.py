@@ -398,10 +398,10 @@ def evaluate(ex: Excerpt, filt: flt.Filter, *, n_freq: int = 401, skip_s: float 
     Returns
     -------
     dict
-        ``f`` [Hz] (``n_freq`` points, 0 … fs/2), ``mag`` (|H|), ``gd`` [s]; ``y`` the filtered excerpt (SI);
+        ``f`` [Hz] (``n_freq`` points, 0 … fs/2), ``mag`` (``|H|``), ``gd`` [s]; ``y`` the filtered excerpt (SI);
         ``psd_f`` [Hz], ``psd_raw``, ``psd_filt`` [unit²/Hz] (Welch, 256-sample Hann segments, after ``skip_s``
         seconds); ``band`` [Hz] (:func:`imuvib.filters.vibration_band`), ``band_raw``, ``band_filt`` [unit²] and
-        ``residual_db``; ``delays`` [s] and ``gains`` (|H|) at 2 and 10 Hz.
+        ``residual_db``; ``delays`` [s] and ``gains`` (``|H|``) at 2 and 10 Hz.
     """
     fs = ex.fs
     f = np.linspace(0.0, fs / 2, n_freq)

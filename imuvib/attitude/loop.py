@@ -1,7 +1,7 @@
 """The closed loop, per sample, in plain Python floats: the reference engine the compiled one is tested against.
 
-The attitude is written ``q_k = p_k ⊗ G_k`` with ``G`` the open-loop attitude (:func:`imuvib.attitude.openloop.
-open_loop`) and ``p`` the accumulated N-frame correction. Per sample k:
+The attitude is written ``q_k = p_k ⊗ G_k`` with ``G`` the open-loop attitude
+(:func:`imuvib.attitude.openloop.open_loop`) and ``p`` the accumulated N-frame correction. Per sample k:
 
 1. **turn** ``p`` with the N-frame (Earth-rate conjugation over ``Δt``; ``G`` already holds the Earth rate);
 2. **correct**: ``p ← q(h) ⊗ p`` with the half rotation vector ``h = ½ Δt (w k x − C b)`` from the state after

@@ -249,7 +249,7 @@ def table_4_4_facts(t44: pd.DataFrame, logs: dict) -> dict:
 
 
 def turns(ref: pd.DataFrame, threshold_deg: float = 10.0):
-    """Turns in a reference attitude: |roll| above ``threshold_deg``.
+    """Turns in a reference attitude: ``|roll|`` above ``threshold_deg``.
 
     Returns
     -------
@@ -314,7 +314,7 @@ def poles_table(gains, rise_time: float, fs: float) -> pd.DataFrame:
     Returns
     -------
     DataFrame
-        Per gain: ζ, the largest |z| and the poles s [1/s].
+        Per gain: ζ, the largest ``|z|`` and the poles s [1/s].
     """
     rows = []
     for k in gains:
@@ -326,7 +326,7 @@ def poles_table(gains, rise_time: float, fs: float) -> pd.DataFrame:
 
 
 def unstable_gain(rise_time: float, fs: float, lo: float = 1.0, hi: float = 1e9) -> float:
-    """The gain [1/s] at which the discretised loop becomes unstable (largest |z| = 1), by bisection on
+    """The gain [1/s] at which the discretised loop becomes unstable (largest ``|z|`` = 1), by bisection on
     :func:`imuvib.attitude.loop_poles` (geometric, between ``lo`` and ``hi``).
 
     Parameters
