@@ -60,13 +60,13 @@ def grid(fl, h0):
     rts = np.logspace(0.0, 2.5, 20)
     for kw in (dict(error="euler"), dict(error="navigation", rest_bias=True)):
         t0 = time.perf_counter()
-        tab = att.tune_feedback(fl, gains=gains, rise_times=rts, heading0=h0, **kw)
+        tab = att.tune_feedback(fl, gains=gains, rise_times=rts, heading_rad=h0, **kw)
         t_grid = time.perf_counter() - t0
         # naive: one mechanize per point, timed on 3 points
         pts = [(gains[0], rts[0]), (gains[10], rts[10]), (gains[-1], rts[-1])]
         t0 = time.perf_counter()
         for g, r in pts:
-            att.mechanize(fl, heading0=h0, feedback=att.Feedback(g, r, **kw))
+            att.mechanize(fl, heading_rad=h0, feedback=att.Feedback(g, r, **kw))
         t_one = (time.perf_counter() - t0) / len(pts)
         b = tab.attrs["best"]
         print(f"tune_feedback 20×20 ({kw}): {t_grid:6.1f} s   naive 400 × mechanize ≈ {400 * t_one:6.1f} s "

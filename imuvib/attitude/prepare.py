@@ -171,7 +171,7 @@ class Prepared:
 
 
 def prepare(log, integration: str = "trapezoidal", latitude_deg: float = 50.08, height_m: float = 0.0,
-            heading0: float = 0.0, gyro_filter=None, acc_filter=None, calibration=None) -> Prepared:
+            heading_rad: float = 0.0, gyro_filter=None, acc_filter=None, calibration=None) -> Prepared:
     """Steps 1, 2 and 4 of :func:`imuvib.attitude.mechanize`: checks, calibration, filters, coarse alignment and
     the accelerometer attitude.
 
@@ -183,7 +183,7 @@ def prepare(log, integration: str = "trapezoidal", latitude_deg: float = 50.08, 
         Gyro increment rule (kept in the record).
     latitude_deg, height_m : float
         Site latitude [°] and height [m] (Earth rate, normal gravity).
-    heading0 : float
+    heading_rad : float
         Initial yaw [rad].
     gyro_filter, acc_filter : object with ``apply(x, axis=0)``, optional
         Filters (see :func:`apply_filter`).
@@ -201,8 +201,8 @@ def prepare(log, integration: str = "trapezoidal", latitude_deg: float = 50.08, 
     """
     if integration not in INTEGRATIONS:
         raise ValueError(f"integration must be 'rectangular' or 'trapezoidal', got {integration!r}")
-    if not np.isfinite(heading0):
-        raise ValueError(f"heading0 must be finite, got {heading0!r}")
+    if not np.isfinite(heading_rad):
+        raise ValueError(f"heading_rad must be finite, got {heading_rad!r}")
     t, gyro, acc = log_arrays(log)
     dt = np.diff(t)
     fs = float(log.attrs.get("fs") or 1.0 / np.median(dt))
@@ -215,13 +215,13 @@ def prepare(log, integration: str = "trapezoidal", latitude_deg: float = 50.08, 
     if np.linalg.norm(f0) < 1e-6 * g:
         raise ValueError("the initial specific force is zero: cannot align (is the accelerometer in m/s²?)")
     roll0, pitch0 = coarse_alignment(f0)
-    q0 = quat.from_euler(roll0, pitch0, float(heading0))
+    q0 = quat.from_euler(roll0, pitch0, float(heading_rad))
     acc = acc - _initial_offset(f0, g)
     facc = moving_average(acc, max(1, int(round(ACC_AVERAGE * fs))))
     acc_roll, acc_pitch = coarse_alignment(facc)
     return Prepared(t=t, dt=dt, fs=fs, gyro=gyro, acc=acc, acc_angles=np.column_stack([acc_roll, acc_pitch]),
                     q0=q0, n_align=n_align, g=g, w_ie=earth_rate_ned(latitude_deg), integration=integration,
-                    extra=dict(roll0=roll0, pitch0=pitch0, yaw0=float(heading0)))
+                    extra=dict(roll0=roll0, pitch0=pitch0, yaw0=float(heading_rad)))
 
 
 def _initial_offset(f0: np.ndarray, g: float) -> np.ndarray:
