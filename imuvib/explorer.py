@@ -19,7 +19,8 @@ in the browser from their formulas, while Plotly's offline interactivity is prec
 * Moving averages, notch banks and the firmware low-pass + notch chains are computed in the browser by
   :data:`ENGINE_JS`, from the formulas the package uses: the notch of :func:`imuvib.filters.harmonic_notch`
   (``scipy.signal.iirnotch``, PX4's ``NotchFilter``), the biquad low-pass of PX4 and ArduPilot
-  (``LowPassFilter2p``, :func:`biquad_lowpass`) and Betaflight's PT1 (:func:`pt1_lowpass`).
+  (``LowPassFilter2p``, :func:`biquad_lowpass`) and Betaflight's PT1 (:func:`pt1_lowpass`); in Python these two
+  are the firmware modules' own sections (:func:`imuvib.firmware.biquad.butter2`, :func:`imuvib.firmware.biquad.pt1`).
 * The same engine evaluates every design: its response and group delay, the filtered excerpt, Welch spectra and
   the band power. :func:`evaluate` computes the same quantities with :mod:`imuvib.filters` and
   :mod:`imuvib.spectra`; the tests run the engine under node and require agreement to 1e-6.
@@ -43,6 +44,7 @@ from scipy import signal
 from . import data
 from . import filters as flt
 from . import spectra
+from .firmware import biquad as fwb
 from .plots import DEG
 
 __all__ = ["DATASETS", "FAMILIES", "SHORT", "GRID_EDGES", "FIR_ORDERS", "IIR_ORDERS", "BOKEH_FILES", "ENGINE_JS",
@@ -294,8 +296,18 @@ def _check_cutoff(fs, fc):
     return fs, fc
 
 
+def _section(fs, fc, design, name, order, **info) -> flt.Filter:
+    """One firmware section ``design(fs, fc) -> (b, a)`` (:mod:`imuvib.firmware.biquad`) as a steady-started Filter."""
+    fs, fc = _check_cutoff(fs, fc)
+    b, a = design(fs, fc)
+    sos = np.concatenate([b, a])[None, :]
+    return flt.Filter(name=f"{name} {fc:g} Hz", fs=fs, order=order, kind="iir", sos=sos, info=dict(fc=fc, **info),
+                      apply_fn=_steady_apply(sos))
+
+
 def biquad_lowpass(fs, fc) -> flt.Filter:
-    """The two-pole low-pass of PX4 and ArduPilot (``LowPassFilter2p``): ``scipy.signal.butter(2, fc, fs=fs)``.
+    """The two-pole low-pass of PX4 and ArduPilot (``LowPassFilter2p``), by the firmware module's formula
+    :func:`imuvib.firmware.biquad.butter2` (equal to ``scipy.signal.butter(2, fc, fs=fs)``).
 
     Parameters
     ----------
@@ -306,16 +318,18 @@ def biquad_lowpass(fs, fc) -> flt.Filter:
     -------
     Filter
         One second-order section, started in the steady state of the first sample (the firmware's ``reset(x)``).
+
+    Raises
+    ------
+    ValueError
+        If ``fs`` is not positive or ``fc`` is outside ``(0, fs/2)``.
     """
-    fs, fc = _check_cutoff(fs, fc)
-    sos = signal.butter(2, fc, fs=fs, output="sos")
-    return flt.Filter(name=f"biquad LPF {fc:g} Hz", fs=fs, order=2, kind="iir", sos=sos, info=dict(fc=fc),
-                      apply_fn=_steady_apply(sos))
+    return _section(fs, fc, fwb.butter2, "biquad LPF", 2)
 
 
 def pt1_lowpass(fs, fc) -> flt.Filter:
-    """Betaflight's first-order low-pass (``pt1FilterGain``): ``y += k (x − y)``, ``k = ω/(ω + 1)``,
-    ``ω = 2π fc/fs``.
+    """Betaflight's first-order low-pass (``pt1FilterGain``), by the firmware module's formula
+    :func:`imuvib.firmware.biquad.pt1`: ``y += k (x − y)``, ``k = ω/(ω + 1)``, ``ω = 2π fc/fs``.
 
     Parameters
     ----------
@@ -326,13 +340,15 @@ def pt1_lowpass(fs, fc) -> flt.Filter:
     -------
     Filter
         ``b = (k, 0, 0)``, ``a = (1, k − 1, 0)`` as one section, started in the steady state of the first sample.
+
+    Raises
+    ------
+    ValueError
+        If ``fs`` is not positive or ``fc`` is outside ``(0, fs/2)``.
     """
-    fs, fc = _check_cutoff(fs, fc)
-    w = 2 * np.pi * fc / fs
-    k = w / (w + 1)
-    sos = np.array([[k, 0.0, 0.0, 1.0, k - 1.0, 0.0]])
-    return flt.Filter(name=f"PT1 {fc:g} Hz", fs=fs, order=1, kind="iir", sos=sos, info=dict(fc=fc, k=k),
-                      apply_fn=_steady_apply(sos))
+    f = _section(fs, fc, fwb.pt1, "PT1", 1)
+    f.info["k"] = float(f.sos[0, 0])
+    return f
 
 
 def _nearest(values, v):
@@ -773,7 +789,8 @@ ENGINE_JS = r"""const IMUVIB_EXPLORER = (() => {
     if (!c.length) return [[1, 0, 0, 1, 0, 0]];
     return c.map((fc) => notch(fc, bw, fs));
   }
-  // PX4 math::LowPassFilter2p / ArduPilot LowPassFilter2p (= scipy.signal.butter(2, fc, fs=fs)); off at fc >= fs/2
+  // PX4 math::LowPassFilter2p / ArduPilot LowPassFilter2p, imuvib.firmware.biquad.butter2
+  // (= scipy.signal.butter(2, fc, fs=fs)); off at fc >= fs/2
   function biquadLowpass(fc, fs) {
     if (!(fc > 0) || fc >= fs / 2) return [1, 0, 0, 1, 0, 0];
     fc = Math.max(fc, 0.001 * fs);
@@ -781,7 +798,7 @@ ENGINE_JS = r"""const IMUVIB_EXPLORER = (() => {
     const c = 1 + r + om * om, b0 = om * om / c;
     return [b0, 2 * b0, b0, 1, 2 * (om * om - 1) / c, (1 - r + om * om) / c];
   }
-  // Betaflight pt1FilterGain: k = w/(w+1), w = 2 pi fc dt; y += k (x - y)
+  // Betaflight pt1FilterGain, imuvib.firmware.biquad.pt1: k = w/(w+1), w = 2 pi fc dt; y += k (x - y)
   function pt1Lowpass(fc, fs) {
     const w = TWO_PI * fc / fs, k = w / (w + 1);
     return [k, 0, 0, 1, k - 1, 0];
