@@ -48,7 +48,8 @@ from .firmware import biquad as fwb
 from .plots import DEG
 
 __all__ = ["DATASETS", "FAMILIES", "SHORT", "GRID_EDGES", "FIR_ORDERS", "IIR_ORDERS", "BOKEH_FILES", "ENGINE_JS",
-           "Excerpt", "State", "excerpt", "excerpts", "design_grid", "biquad_lowpass", "pt1_lowpass",
+           "FIRMWARE_FAMILIES", "MIN_FS",
+           "Excerpt", "State", "excerpt", "unusable", "excerpts", "design_grid", "biquad_lowpass", "pt1_lowpass",
            "reference_filter", "evaluate", "spec", "build", "html", "show", "overview", "plot_overview", "cheapest",
            "cheapest_sentence", "page_size"]
 
@@ -64,6 +65,9 @@ FAMILIES = {
     "chain_biquad": "firmware chain: notches + biquad low-pass (PX4, ArduPilot)",
     "chain_pt1": "firmware chain: notches + PT1 low-pass (Betaflight)",
 }
+
+#: The firmware low-pass + notch chains (chapter 07 offers only these).
+FIRMWARE_FAMILIES = ("chain_biquad", "chain_pt1")
 
 #: Short names of the families, for prose.
 SHORT = {"fir": "equiripple FIR", "iir": "elliptic IIR", "ma": "moving average", "notch": "notch bank",
@@ -90,6 +94,9 @@ _ORDER_TITLES = {"fir": "FIR order (grid)", "iir": "IIR order (grid)", "ma": "mo
 NPERSEG = 256
 NOTCH_FMIN = 10.0
 DELAY_FREQS = (2.0, 10.0)
+#: Lowest sample rate [Hz] the explorer takes: below it the vibration band (:func:`imuvib.filters.vibration_band`,
+#: lower edge fs/4) starts under the lowest notch centre the banks place (:data:`NOTCH_FMIN`).
+MIN_FS = 4 * NOTCH_FMIN
 
 
 @dataclass(frozen=True)
@@ -228,6 +235,30 @@ def excerpts(log, *, channel: str = "gyro_y", seconds: float = 8.0, others=DATAS
         ex = excerpt(item, channel=channel, seconds=seconds)
         out.setdefault(ex.name, ex)
     return out
+
+
+def unusable(ex: Excerpt, *, skip_s: float = 2.0) -> str | None:
+    """Why the explorer cannot show ``ex``, or None when it can.
+
+    Parameters
+    ----------
+    ex : Excerpt
+    skip_s : float
+        Start-up left out of the spectra [s].
+
+    Returns
+    -------
+    str or None
+        The reason, with the numbers: a rate below :data:`MIN_FS`, or fewer samples than ``skip_s`` seconds plus
+        one 256-sample Welch segment.
+    """
+    if ex.fs < MIN_FS:
+        lo = flt.vibration_band(ex.fs)[0]
+        return (f"its rate, {ex.fs:g} Hz, is below {MIN_FS:g} Hz: the vibration band would start at {lo:g} Hz, under "
+                f"the lowest notch centre ({NOTCH_FMIN:g} Hz)")
+    if ex.x.size < round(skip_s * ex.fs) + NPERSEG:
+        return f"{ex.x.size} samples is too short (needs {skip_s:g} s + {NPERSEG} samples)"
+    return None
 
 
 def design_grid(fs, *, edges=GRID_EDGES, fir_orders=FIR_ORDERS, iir_orders=IIR_ORDERS) -> dict:
@@ -435,7 +466,17 @@ def evaluate(ex: Excerpt, filt: flt.Filter, *, n_freq: int = 401, skip_s: float 
                 gains=np.abs(filt.response(np.array(DELAY_FREQS))))
 
 
-def spec(sets: dict[str, Excerpt], *, skip_s: float = 2.0, n_freq: int = 401) -> dict:
+def _check_families(families) -> tuple[str, ...]:
+    if isinstance(families, str):
+        raise TypeError(f"families must be a sequence of family keys, got the string {families!r}")
+    fams = tuple(families)
+    bad = [f for f in fams if f not in FAMILIES]
+    if not fams or bad:
+        raise ValueError(f"families must be a non-empty subset of {', '.join(FAMILIES)}, got {fams}")
+    return fams
+
+
+def spec(sets: dict[str, Excerpt], *, skip_s: float = 2.0, n_freq: int = 401, families=tuple(FAMILIES)) -> dict:
     """Everything the page's JavaScript needs.
 
     Parameters
@@ -446,33 +487,39 @@ def spec(sets: dict[str, Excerpt], *, skip_s: float = 2.0, n_freq: int = 401) ->
         Start-up left out of the spectra and band power [s].
     n_freq : int
         Points of the plotted response.
+    families : sequence of str
+        Keys of :data:`FAMILIES` the page offers (default all); the FIR/IIR grids are designed only when offered.
 
     Returns
     -------
     dict
         JSON-serialisable: the excerpts (samples in SI units, display scale and unit), one :func:`design_grid` per
-        sample rate, the families' controls and the analysis settings (``nperseg``, ``skip_s`` [s], ``n_freq``,
+        sample rate (when FIR or IIR is offered), the offered families' controls and the analysis settings (``nperseg``, ``skip_s`` [s], ``n_freq``,
         ``delay_freqs`` [Hz], ``notch_fmin`` [Hz]).
 
     Raises
     ------
     ValueError
-        If ``sets`` is empty or an excerpt is shorter than ``skip_s`` plus one 256-sample segment.
+        If ``sets`` is empty, an excerpt is :func:`unusable`, or ``families`` names an unknown family.
+    TypeError
+        If ``families`` is a string.
     """
+    fams_on = _check_families(families)
     if not sets:
         raise ValueError("the explorer needs at least one excerpt")
     grids, datasets = {}, {}
     for key, ex in sets.items():
-        if ex.x.size < round(skip_s * ex.fs) + NPERSEG:
-            raise ValueError(f"{key}: {ex.x.size} samples is too short (needs {skip_s:g} s + {NPERSEG} samples)")
+        why = unusable(ex, skip_s=skip_s)
+        if why:
+            raise ValueError(f"{key}: {why}")
         g = f"{ex.fs:g}"
-        if g not in grids:
+        if g not in grids and {"fir", "iir"} & set(fams_on):
             grids[g] = design_grid(ex.fs)
         scale, unit = _unit(ex.channel)
         datasets[key] = dict(fs=ex.fs, t0=ex.t0, x=ex.x.tolist(), f0=ex.f0, channel=ex.channel, grid=g,
                              band=list(flt.vibration_band(ex.fs)), scale=scale, unit=unit)
     fams = {k: dict(label=v, controls=list(_CONTROLS[k]), order=list(_ORDER_RANGES.get(k, ())),
-                    order_title=_ORDER_TITLES.get(k, "")) for k, v in FAMILIES.items()}
+                    order_title=_ORDER_TITLES.get(k, "")) for k, v in FAMILIES.items() if k in fams_on}
     return dict(datasets=datasets, grids=grids, families=fams, nperseg=NPERSEG, skip_s=skip_s, n_freq=n_freq,
                 delay_freqs=list(DELAY_FREQS), notch_fmin=NOTCH_FMIN)
 
@@ -653,7 +700,8 @@ def _figures(first: Excerpt):
     return (mag, gd, sig, psd), srcs, band
 
 
-def build(sets: dict[str, Excerpt], *, state: State | None = None, skip_s: float = 2.0):
+def build(sets: dict[str, Excerpt], *, state: State | None = None, skip_s: float = 2.0,
+          families=tuple(FAMILIES)):
     """The explorer as a Bokeh document: controls, four plots and the numbers, driven by client-side callbacks.
 
     Parameters
@@ -662,29 +710,38 @@ def build(sets: dict[str, Excerpt], *, state: State | None = None, skip_s: float
         Label → :class:`Excerpt` (from :func:`excerpts`); the first is shown first.
     state : State, optional
         Initial position of the controls; default the first data set with the elliptic IIR 16/24 Hz of order 7
-        (the thesis's recommended IIR#3) and notches at the data set's fundamental.
+        (the thesis's recommended IIR#3) — or, when IIR is not offered, the first of ``families`` — and notches at
+        the data set's fundamental.
     skip_s : float
         Start-up excluded from the spectra and the band power [s].
+    families : sequence of str
+        Keys of :data:`FAMILIES` the family control offers (default all), e.g. :data:`FIRMWARE_FAMILIES`.
 
     Returns
     -------
     bokeh.document.Document
         One root (the layout); its ``document_ready`` callback draws the initial state in the browser.
+
+    Raises
+    ------
+    ValueError
+        If ``state`` names a data set not in ``sets`` or a family not in ``families``.
     """
     from bokeh.document import Document
     from bokeh.events import DocumentReady
     from bokeh.layouts import column, gridplot, row
     from bokeh.models import CustomJS, Div, Select, Slider
 
-    page = spec(sets, skip_s=skip_s)
+    families = _check_families(families)
+    page = spec(sets, skip_s=skip_s, families=families)
     first_key = next(iter(sets))
     first = sets[first_key]
-    state = state or State(dataset=first_key, f0=first.f0)
-    if state.dataset not in sets or state.family not in FAMILIES:
-        raise ValueError(f"state names an unknown data set or family: {state}")
+    state = state or State(dataset=first_key, family="iir" if "iir" in families else families[0], f0=first.f0)
+    if state.dataset not in sets or state.family not in families:
+        raise ValueError(f"state names a data set or family the explorer does not offer: {state}")
     fs = sets[state.dataset].fs
     dataset = Select(title="data set", value=state.dataset, options=list(sets), name="explorer-dataset", width=215)
-    family = Select(title="filter family", value=state.family, options=list(FAMILIES.items()),
+    family = Select(title="filter family", value=state.family, options=[(k, FAMILIES[k]) for k in families],
                     name="explorer-family", width=215)
     lo, hi, step, _ = _ORDER_RANGES.get(state.family, _ORDER_RANGES["iir"])
     sliders = dict(
@@ -714,12 +771,12 @@ def build(sets: dict[str, Excerpt], *, state: State | None = None, skip_s: float
 
 
 def html(sets: dict[str, Excerpt], *, state: State | None = None, js_root: str = "../_static/vendor/bokeh",
-         skip_s: float = 2.0) -> str:
+         skip_s: float = 2.0, families=tuple(FAMILIES)) -> str:
     """The explorer as an HTML fragment for a book page.
 
     Parameters
     ----------
-    sets, state, skip_s
+    sets, state, skip_s, families
         As :func:`build`.
     js_root : str
         URL of the folder holding :data:`BOKEH_FILES`, relative to the page; the default is where Jupyter Book
@@ -733,7 +790,7 @@ def html(sets: dict[str, Excerpt], *, state: State | None = None, js_root: str =
     """
     from bokeh.embed import components
 
-    doc = build(sets, state=state, skip_s=skip_s)
+    doc = build(sets, state=state, skip_s=skip_s, families=families)
     script, div = components(doc.roots[0])
     tags = "".join(f'<script type="text/javascript" src="{js_root}/{f}"></script>' for f in BOKEH_FILES)
     return f'<div class="imuvib-explorer">{tags}{div}{script}</div>'

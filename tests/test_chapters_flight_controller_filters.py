@@ -126,3 +126,23 @@ def test_params_table_lists_what_each_recommendation_sets(rc):
     for fw, r in recs.items():
         name = {"px4": "PX4", "ardupilot": "ArduPilot", "betaflight": "Betaflight"}[fw]
         assert dict(t.loc[name]["recommended"]) == r.params
+
+
+def test_firmware_explorer_offers_the_chains_on_the_log_first():
+    fx = ch.firmware_explorer("bellanca_high_rpm", others=("motor_pad",))
+    assert fx["datasets"] == ["bellanca_high_rpm", "motor_pad"] and fx["log_shown"]
+    assert 'src="../_static/vendor/bokeh/bokeh.min.js"' in fx["html"] and "https://" not in fx["html"]
+    assert '"chain_pt1"' in fx["html"] and '"fir"' not in fx["html"]  # only the firmware families reach the page
+    assert fx["sentence"].startswith("The explorer below runs in the browser")
+    assert "on 2 excerpts of 8 s (bellanca_high_rpm, motor_pad)" in fx["sentence"]
+    assert 0 < fx["page_mb"] < 5
+
+
+def test_firmware_explorer_leaves_out_a_log_whose_rate_does_not_allow_it():
+    log = data.load("bellanca_high_rpm").iloc[::10].copy()  # 32 Hz: the band would start at 8 Hz
+    log.attrs = dict(data.load("bellanca_high_rpm").attrs, fs=32.0)
+    fx = ch.firmware_explorer(log, name="slow", others=("motor_pad",))
+    assert fx["datasets"] == ["motor_pad"] and not fx["log_shown"]
+    assert "The chapter's log, slow, is not among them: its rate, 32 Hz, is below 40 Hz" in fx["sentence"]
+    with pytest.raises(ValueError, match="none of the logs"):
+        ch.firmware_explorer(log, name="slow", others=())

@@ -298,3 +298,49 @@ def test_overview_covers_every_family(ex):
     assert (tab["family"] == "fir").sum() == len(X.GRID_EDGES) * len(X.FIR_ORDERS)
     row = tab[tab["setting"] == "MA 100"].iloc[0]  # 100 samples at 320 Hz: delay (100 − 1)/2 samples
     assert row["delay 2 Hz [ms]"] == pytest.approx(1e3 * 99 / 2 / FS, rel=1e-9)
+
+
+# ------------------------------------------------------------------- the firmware chains (chapter 07's explorer)
+
+
+@needs_node
+def test_biquad_chain_is_the_px4_chain_built_by_imuvib_firmware(ex, page):
+    """The explorer's notches + biquad chain at f0 with two harmonics is PX4's IMU_GYRO_NF0/NF1 + IMU_GYRO_CUTOFF
+    chain (imuvib.firmware.firmware_chain, dynamic notches off): the engine's response and group delay agree with
+    the firmware chain's to 1e-6."""
+    from imuvib.firmware import firmware_chain
+
+    f0, width, fc = 60.0, 8.0, 40.0  # both harmonics below fs/2 (PX4's static notches do not fold)
+    chain = firmware_chain({"IMU_GYRO_NF0_FRQ": f0, "IMU_GYRO_NF0_BW": width, "IMU_GYRO_NF1_FRQ": 2 * f0,
+                            "IMU_GYRO_NF1_BW": width, "IMU_GYRO_CUTOFF": fc}, "px4", FS)
+    f = np.linspace(0.0, FS / 2, 161)
+    state = X.State(dataset=ex.name, family="chain_biquad", cutoff=fc, f0=f0, width=width, harmonics=2)
+    (d,) = run_js(["design", [page, vars(state)]])
+    (r,) = run_js(["response", [{"sos": d["sos"]}, f.tolist(), FS]])
+    h = chain.response(f)
+    np.testing.assert_allclose(arr(r["re"]) + 1j * arr(r["im"]), h, rtol=0, atol=1e-6)
+    live = np.abs(h) > 1e-3
+    np.testing.assert_allclose(arr(r["gd"])[live], chain.group_delay(f)[live], rtol=1e-6, atol=1e-9)
+
+
+def test_families_restrict_the_page(ex):
+    """Only the offered families reach the page; without FIR/IIR no grid is designed (a 30 s grid saved)."""
+    p = X.spec({ex.name: ex}, families=X.FIRMWARE_FAMILIES)
+    assert list(p["families"]) == ["chain_biquad", "chain_pt1"] and p["grids"] == {}
+    doc = X.build({ex.name: ex}, families=X.FIRMWARE_FAMILIES)
+    fam = doc.select_one({"name": "explorer-family"})
+    assert fam.value == "chain_biquad" and [k for k, _ in fam.options] == ["chain_biquad", "chain_pt1"]
+    with pytest.raises(ValueError, match="does not offer"):
+        X.build({ex.name: ex}, state=X.State(ex.name, "iir"), families=X.FIRMWARE_FAMILIES)
+    with pytest.raises(ValueError, match="subset"):
+        X.spec({ex.name: ex}, families=("chain_biquad", "kalman"))
+    with pytest.raises(TypeError):
+        X.spec({ex.name: ex}, families="chain_pt1")
+
+
+def test_unusable_names_the_rate_and_the_length():
+    slow = synthetic(seconds=30.0, f0=12.0, fs=30.0)
+    assert "30 Hz, is below 40 Hz" in X.unusable(slow)
+    assert X.unusable(synthetic(seconds=20.0, f0=12.0, fs=40.0)) is None
+    assert "too short" in X.unusable(synthetic(seconds=2.5))
+    assert X.unusable(synthetic()) is None

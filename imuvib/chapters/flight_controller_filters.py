@@ -7,10 +7,12 @@ states.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
-from .. import filters, plots, spectra
+from .. import data, explorer, filters, plots, spectra
 from ..advise import DELAY_FREQS, RESIDUAL_TARGET, recommend
 from ..advise.rules import GOALS, LOWPASS
 from ..advise.cli import render
@@ -20,12 +22,14 @@ from ..firmware import FIRMWARES, firmware_chain, firmware_of
 
 __all__ = ["THESIS_MAX_DELAY_S", "THESIS_SET", "resolve_firmware", "recommendations", "thesis_vs_firmware",
            "plot_thesis_vs_firmware", "thesis_facts", "line_table", "plot_prepost", "goal_table", "plot_tradeoff",
-           "facts", "params_table", "param_text", "report_text"]
+           "facts", "params_table", "param_text", "report_text", "firmware_explorer"]
 
 #: The thesis's largest delay of its filter set at ~320 Hz (section 4.2: "maximum delay of 0.5 second") [s].
 THESIS_MAX_DELAY_S = 0.5
 #: The thesis filters set beside the firmwares (Table 4.3; the wavelet is block-based and has no delay to compare).
 THESIS_SET = ("FIR#1", "FIR#3", "FIR#5", "IIR#1", "IIR#3", "IIR#5", "MA#1", "MA#3", "MA#5")
+#: Which firmwares run each chain family of the explorer.
+_CHAIN_OWNERS = {"chain_biquad": "PX4 and ArduPilot", "chain_pt1": "Betaflight"}
 _NAMES = {"px4": "PX4", "ardupilot": "ArduPilot", "betaflight": "Betaflight"}
 
 
@@ -347,3 +351,62 @@ def param_text(rec) -> str:
 def report_text(rec) -> str:
     """What ``python -m imuvib advise`` prints for ``rec``."""
     return render(rec)
+
+
+def firmware_explorer(log, *, name: str | None = None, channel: str = "gyro_y", seconds: float = 8.0,
+                      others=explorer.DATASETS) -> dict:
+    """The in-browser explorer (:mod:`imuvib.explorer`) restricted to the firmware chains
+    (:data:`imuvib.explorer.FIRMWARE_FAMILIES`): ``log`` first when its rate and length allow, then the bundled
+    data sets ``others``.
+
+    Parameters
+    ----------
+    log : str, Path or DataFrame
+        The chapter's log (see :func:`imuvib.explorer.excerpt`).
+    name : str, optional
+        Its label; default :func:`imuvib.data.display_name` of a name or path, the log's ``source`` of a DataFrame.
+    channel : str
+        Column of every excerpt.
+    seconds : float
+        Length of each excerpt [s].
+    others : sequence of str
+        Bundled data sets offered besides ``log``.
+
+    Returns
+    -------
+    dict
+        ``html`` (the page fragment, :func:`imuvib.explorer.html`), ``datasets`` (labels offered, in order),
+        ``log_shown`` (bool), ``page_mb`` (:func:`imuvib.explorer.page_size`) and ``sentence`` (what the explorer
+        offers, and why the log is left out when it is).
+
+    Raises
+    ------
+    ValueError
+        If none of the logs can be shown.
+    """
+    if name is None and isinstance(log, (str, Path)):
+        name = data.display_name(log)
+    try:
+        first = explorer.excerpt(log, channel=channel, seconds=seconds, name=name)
+        why = explorer.unusable(first)
+    except ValueError as err:
+        first, why = None, str(err)
+    sets = {} if why else {first.name: first}
+    for other in others:
+        ex = explorer.excerpt(other, channel=channel, seconds=seconds)
+        if ex.name not in sets and not explorer.unusable(ex):
+            sets[ex.name] = ex
+    if not sets:
+        raise ValueError(f"the explorer can show none of the logs: {why}")
+    fragment = explorer.html(sets, families=explorer.FIRMWARE_FAMILIES)
+    labels = list(sets)
+    lengths = sorted({round(ex.x.size / ex.fs, 1) for ex in sets.values()})
+    span = f"{lengths[0]:g} s" if len(lengths) == 1 else f"{lengths[0]:g}–{lengths[-1]:g} s"
+    fams = " and ".join(f"the {explorer.SHORT[f]} of {_CHAIN_OWNERS[f]}" for f in explorer.FIRMWARE_FAMILIES)
+    sentence = (f"The explorer below runs in the browser, on the page alone — no Python kernel, no server, no "
+                f"network: it offers {fams}, on {len(labels)} excerpts of {span} "
+                f"({', '.join(labels)}).")
+    if why:
+        sentence += f" The chapter's log, {name or 'the log'}, is not among them: {why}."
+    return dict(html=fragment, datasets=labels, log_shown=not why, page_mb=explorer.page_size(fragment),
+                sentence=sentence)
