@@ -115,9 +115,17 @@ def test_book_has_every_chapter(chromium):
 
 
 EXPLORER = HTML / "notebooks" / "03a_filter_explorer.html"
+FC_EXPLORER = HTML / "notebooks" / "07_flight_controller_filters.html"
 
-#: Injected first into a copy of the explorer page: records script errors and console errors, waits for the
-#: document_ready callback to draw, then moves controls the way a reader does and records what the plots hold.
+#: Control moves of each explorer page: (what, control, value); "@second" takes the control's second option.
+STEPS_03A = [("cutoff 36 Hz", "cutoff", 36), ("notch bank", "family", "notch"), ("notch 20 Hz wide", "width", 20),
+             ("second data set", "dataset", "@second")]
+STEPS_07 = [("cutoff 60 Hz", "cutoff", 60), ("PT1 chain", "family", "chain_pt1"), ("notches at 70 Hz", "f0", 70),
+            ("second data set", "dataset", "@second")]
+
+#: Injected first into a copy of an explorer page (after ``window.__steps``, a JSON list of :data:`STEPS_03A`-like
+#: moves): records script errors and console errors, waits for the document_ready callback to draw, then moves the
+#: controls the way a reader does and records what the plots hold after each move.
 EXPLORER_PROBE = """<script>
 // a stored theme mode, as after a first visit: with none, pydata-sphinx-theme logs "Got invalid theme mode" itself
 try { localStorage.setItem("mode", "auto"); } catch (e) {}
@@ -141,10 +149,12 @@ async function __probe() {
       raw: Array.from(m("signal").data.raw).slice(0, 50), numbers: m("numbers").text,
       order_visible: m("order").visible});
     snap("initial");
-    m("cutoff").value = 36; await __wait(600); snap("cutoff 36 Hz");
-    m("family").value = "notch"; await __wait(600); snap("notch bank");
-    m("width").value = 20; await __wait(600); snap("notch 20 Hz wide");
-    m("dataset").value = m("dataset").options[1]; await __wait(600); snap("second data set");
+    for (const [what, name, value] of window.__steps) {
+      const c = m(name);
+      c.value = value === "@second" ? c.options[1] : value;
+      await __wait(600);
+      snap(what);
+    }
   }
   out.errors = window.__errs;
   const pre = document.createElement("pre");
@@ -156,30 +166,43 @@ window.addEventListener("load", () => __probe());
 </script>"""
 
 
-def test_filter_explorer_responds_offline(chromium, tmp_path):
-    """The explorer page, offline: moving a control changes the plotted response, and no error appears."""
+def _probe(chromium, page, tmp_path, steps):
+    """Run :data:`EXPLORER_PROBE` with ``steps`` on a copy of ``page``: the probe's record and the net log."""
     import html as _html
 
-    assert EXPLORER.exists(), "the explorer page (notebooks/03a_filter_explorer) was not rendered"
+    # a copy with <base> pointing into the build, so every relative URL (vendored BokehJS, CSS) resolves as there
+    copy = tmp_path / f"probe_{page.stem}.html"
+    head = f'<base href="{page.parent.as_uri()}/"><script>window.__steps = {json.dumps(steps)};</script>'
+    copy.write_text(re.sub(r"<head[^>]*>", lambda m: m.group(0) + head + EXPLORER_PROBE, page.read_text(), count=1))
+    proc, netlog = _run(chromium, copy, tmp_path, "--dump-dom")
+    m = re.search(r'<pre id="explorer-probe">(.*?)</pre>', proc.stdout, re.S)
+    assert m, f"{page.name}: the probe did not finish: {proc.stderr[-1500:]}"
+    return json.loads(_html.unescape(m.group(1))), netlog
 
-    def probe(page):
-        # a copy with <base> pointing into the build, so every relative URL (vendored BokehJS, CSS) resolves as there
-        copy = tmp_path / f"probe_{page.stem}.html"
-        base = f'<base href="{page.parent.as_uri()}/">'
-        copy.write_text(re.sub(r"<head[^>]*>", lambda m: m.group(0) + base + EXPLORER_PROBE, page.read_text(), count=1))
-        proc, netlog = _run(chromium, copy, tmp_path, "--dump-dom")
-        m = re.search(r'<pre id="explorer-probe">(.*?)</pre>', proc.stdout, re.S)
-        assert m, f"{page.name}: the probe did not finish: {proc.stderr[-1500:]}"
-        return json.loads(_html.unescape(m.group(1))), netlog
 
-    res, netlog = probe(EXPLORER)
+def _explorer_run(chromium, page, tmp_path, steps):
+    """The probe's steps by name, after checking that the page raised no error of its own and stayed offline."""
+    res, netlog = _probe(chromium, page, tmp_path, steps)
     # errors the book's theme raises on every page (a page without the explorer) are not the explorer's
-    theirs = set(probe(HTML / "book" / "intro.html")[0]["errors"])
+    theirs = set(_probe(chromium, HTML / "book" / "intro.html", tmp_path, [])[0]["errors"])
     ours = [e for e in res["errors"] if e not in theirs]
     assert ours == [], ours
-    steps = {s["what"]: s for s in res["steps"]}
-    assert list(steps) == ["initial", "cutoff 36 Hz", "notch bank", "notch 20 Hz wide", "second data set"], res
-    changed = lambda a, b: max(abs(x - y) for x, y in zip(steps[a]["mag"], steps[b]["mag"])) > 1.0  # noqa: E731
+    off = _requests_off_machine(netlog)
+    assert not off, f"requests left the machine: {off[:5]}"
+    by_name = {s["what"]: s for s in res["steps"]}
+    assert list(by_name) == ["initial"] + [s[0] for s in steps], res
+    return by_name
+
+
+def _changed(steps, a, b):
+    return max(abs(x - y) for x, y in zip(steps[a]["mag"], steps[b]["mag"])) > 1.0
+
+
+def test_filter_explorer_responds_offline(chromium, tmp_path):
+    """The explorer page, offline: moving a control changes the plotted response, and no error appears."""
+    assert EXPLORER.exists(), "the explorer page (notebooks/03a_filter_explorer) was not rendered"
+    steps = _explorer_run(chromium, EXPLORER, tmp_path, STEPS_03A)
+    changed = lambda a, b: _changed(steps, a, b)  # noqa: E731
     assert "elliptic IIR 16/24 Hz" in steps["initial"]["numbers"]
     assert changed("initial", "cutoff 36 Hz") and "36/44 Hz" in steps["cutoff 36 Hz"]["numbers"]
     assert changed("cutoff 36 Hz", "notch bank") and "notch" in steps["notch bank"]["numbers"]
@@ -187,5 +210,18 @@ def test_filter_explorer_responds_offline(chromium, tmp_path):
     assert changed("notch bank", "notch 20 Hz wide") and "20 Hz wide" in steps["notch 20 Hz wide"]["numbers"]
     assert steps["second data set"]["raw"] != steps["notch 20 Hz wide"]["raw"]
     assert "ms</b>" in steps["second data set"]["numbers"] and " dB</b>" in steps["second data set"]["numbers"]
-    off = _requests_off_machine(netlog)
-    assert not off, f"requests left the machine: {off[:5]}"
+
+
+def test_firmware_chain_explorer_responds_offline(chromium, tmp_path):
+    """Chapter 07's explorer (the firmware chains only), offline: the cutoff, the family and the notch fundamental
+    each change the plotted response, the data set changes the signal, and no error appears."""
+    assert FC_EXPLORER.exists(), "chapter 07 (notebooks/07_flight_controller_filters) was not rendered"
+    steps = _explorer_run(chromium, FC_EXPLORER, tmp_path, STEPS_07)
+    first = steps["initial"]["numbers"]
+    assert "biquad (2nd-order Butterworth) low-pass" in first and "equiripple" not in first
+    assert _changed(steps, "initial", "cutoff 60 Hz") and "low-pass at 60 Hz" in steps["cutoff 60 Hz"]["numbers"]
+    assert _changed(steps, "cutoff 60 Hz", "PT1 chain") and "PT1 low-pass at 60 Hz" in steps["PT1 chain"]["numbers"]
+    assert _changed(steps, "PT1 chain", "notches at 70 Hz")
+    assert "harmonics of 70 Hz" in steps["notches at 70 Hz"]["numbers"]
+    assert not steps["initial"]["order_visible"]
+    assert steps["second data set"]["raw"] != steps["notches at 70 Hz"]["raw"]
