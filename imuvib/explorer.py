@@ -494,8 +494,8 @@ def spec(sets: dict[str, Excerpt], *, skip_s: float = 2.0, n_freq: int = 401, fa
     -------
     dict
         JSON-serialisable: the excerpts (samples in SI units, display scale and unit), one :func:`design_grid` per
-        sample rate (when FIR or IIR is offered), the offered families' controls and the analysis settings (``nperseg``, ``skip_s`` [s], ``n_freq``,
-        ``delay_freqs`` [Hz], ``notch_fmin`` [Hz]).
+        sample rate (when FIR or IIR is offered), the offered families' controls and the analysis settings
+        (``nperseg``, ``skip_s`` [s], ``n_freq``, ``delay_freqs`` [Hz], ``notch_fmin`` [Hz]).
 
     Raises
     ------
