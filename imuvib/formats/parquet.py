@@ -143,16 +143,9 @@ def iter_chunks(path, columns=None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     values : ndarray, shape (n, k)
         The columns, in the order asked, in their SI units.
     """
-    path = Path(path)
-    pf = _open(path)
-    names = _check_columns(path, pf)
-    cols = names[1:] if columns is None else list(columns)
-    missing = [c for c in cols if c not in names[1:]]
-    if missing:
-        raise LogFormatError(f"{path}: no column(s) {', '.join(missing)} (has {', '.join(names[1:])})")
-    for t, columns in iter_columns(path, cols):
-        vals = np.empty((len(t), len(cols)))
-        for j, c in enumerate(columns):
+    for t, arrays in iter_columns(path, columns):
+        vals = np.empty((len(t), len(arrays)))
+        for j, c in enumerate(arrays):
             vals[:, j] = c
         yield t, vals
 
