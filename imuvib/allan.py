@@ -62,6 +62,7 @@ import scipy.special
 import scipy.stats
 
 from . import adev
+from .conventions import DISPLAY_UNITS  # re-exported: allan.DISPLAY_UNITS is conventions.DISPLAY_UNITS
 
 #: Largest cluster size of the built-in grids, as a fraction of the record: m ≤ N / STOP_RATIO. At m = N/4 the
 #: overlapping estimator still averages N/2 + 1 terms but has only ~2–4 degrees of freedom (thesis eq. 4.1 error
@@ -1164,16 +1165,6 @@ def _assemble(res, sel, fit, wdata, passing, conf, extra_terms) -> NoiseTerms:
 
 # --------------------------------------------------------------------------------------------- logs, tables
 
-#: Display units of the thesis's Tables 4.1/4.2 and the factor from SI (multiply the SI value).
-_H = 3600.0
-_DEG = 180.0 / math.pi
-DISPLAY_UNITS = {
-    "gyro": {"quantization": ("°", _DEG), "random_walk": ("°/√h", _DEG * 60.0),
-             "bias_instability": ("°/h", _DEG * _H), "rate_random_walk": ("°/h/√h", _DEG * _H * 60.0),
-             "rate_ramp": ("°/h²", _DEG * _H**2)},
-    "acc": {"quantization": ("m/s", 1.0), "random_walk": ("m/s/√h", 60.0), "bias_instability": ("m/s/h", _H),
-            "rate_random_walk": ("m/s/h/√h", _H * 60.0), "rate_ramp": ("m/s/h²", _H**2)},
-}
 _SHORT = {"quantization": "Q", "random_walk": "N", "bias_instability": "B", "rate_random_walk": "K",
           "rate_ramp": "R"}
 _AXES = ("gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z")
