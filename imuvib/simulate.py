@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from . import datasheet as adis
-from .conventions import DEG2RAD, G0
+from .conventions import DEG2RAD, G0, HOUR
 from .earth import EARTH_RATE, normal_gravity
 from .io import save_log
 from .schema import make_log
@@ -59,8 +59,6 @@ VERSION = 9
 #: The thesis's site (CTU Prague) [deg, deg, m].
 SITE = (50.08, 14.42, 250.0)
 
-DEG = DEG2RAD  # deg → rad (multiply a value in degrees)
-_H = 3600.0
 
 # Thesis Table 4.1 (accelerometers) in display units: Q [m/s], VRW [m/s/√h], BI [m/s/h], RRW [m/s/h/√h],
 # ramp [m/s/h²]; and Table 4.2 (gyroscopes): Q [°], ARW [°/√h], BI [°/h], RRW [°/h/√h], ramp [°/h²].
@@ -77,10 +75,10 @@ THESIS_TABLE_4_2 = {
 }
 #: Display-unit → SI factors per term, for accelerometers and gyroscopes.
 TO_SI = {
-    "acc": dict(quantization=1.0, random_walk=1 / 60.0, bias_instability=1 / _H, rate_random_walk=1 / _H / 60.0,
-                rate_ramp=1 / _H**2),
-    "gyro": dict(quantization=DEG, random_walk=DEG / 60.0, bias_instability=DEG / _H,
-                 rate_random_walk=DEG / _H / 60.0, rate_ramp=DEG / _H**2),
+    "acc": dict(quantization=1.0, random_walk=1 / 60.0, bias_instability=1 / HOUR, rate_random_walk=1 / HOUR / 60.0,
+                rate_ramp=1 / HOUR**2),
+    "gyro": dict(quantization=DEG2RAD, random_walk=DEG2RAD / 60.0, bias_instability=DEG2RAD / HOUR,
+                 rate_random_walk=DEG2RAD / HOUR / 60.0, rate_ramp=DEG2RAD / HOUR**2),
 }
 
 
@@ -276,7 +274,7 @@ def static(seed: int | None = None):
     rng = _rng("static", seed)
     fs = FS_STATIC
     n = int(round(1.3 * 3600 * fs))
-    roll0, pitch0, yaw0 = 0.3 * DEG, -0.5 * DEG, 30 * DEG
+    roll0, pitch0, yaw0 = 0.3 * DEG2RAD, -0.5 * DEG2RAD, 30 * DEG2RAD
     t, gyro, acc, _ = kinematics(n, fs, lambda tt: (np.full_like(tt, roll0), np.full_like(tt, pitch0),
                                                     np.full_like(tt, yaw0)), oversample=1)
     noise, terms, bias = _adis_noise(n, fs, rng)
@@ -371,7 +369,7 @@ def _rotip_profile():
         t += rest
     times.append(t)
     knots.append(knots[-1])
-    return np.array(times), np.array(knots) * DEG, acc_t, t
+    return np.array(times), np.array(knots) * DEG2RAD, acc_t, t
 
 
 def _rotip(name: str, vibration: bool, seed):
@@ -425,9 +423,9 @@ def rotip_vibration(seed: int | None = None):
 
 #: MVVS 58S: 6700 RPM maximum (thesis §4.2); two-stroke, one firing per revolution.
 MAX_RPM = 6700.0
-PITCH_BELLANCA = 8.0 * DEG  # tail-dragger on its wheels, nose up (aircraft pitch)
-ROLL_BELLANCA = 0.4 * DEG  # the engine torque's slight roll (aircraft roll)
-HEADING_BELLANCA = 90.0 * DEG  # nose east, so that the sensor's x axis points north
+PITCH_BELLANCA = 8.0 * DEG2RAD  # tail-dragger on its wheels, nose up (aircraft pitch)
+ROLL_BELLANCA = 0.4 * DEG2RAD  # the engine torque's slight roll (aircraft roll)
+HEADING_BELLANCA = 90.0 * DEG2RAD  # nose east, so that the sensor's x axis points north
 ROCK_HZ = 16.0
 #: Sensor axes in the aircraft frame (columns x_s, y_s, z_s): y along the fuselage (forward), x to the left, z down
 #: (thesis section 4.2: the fuselage's roll "captured ... in the gyroscope y signal").
@@ -450,7 +448,7 @@ def _bellanca(name: str, duration: float, rpm_times, rpm_values, seed):
     rng = _rng(name, seed)
     fs = FS_ADIS
     n = int(round(duration * fs))
-    rock_amp = 0.05 * DEG
+    rock_amp = 0.05 * DEG2RAD
 
     def euler(tt):
         # the wingless fuselage rocks in roll near 16 Hz (thesis Fig. 4.19), the engine torque rolls it slightly;
@@ -531,8 +529,8 @@ def flight(seed: int | None = None):
 
     def sched(tt):
         v = _smooth_steps(tt, tv, vv, 4.0) if len(tt) > 2 else np.interp(tt, tv, vv)
-        gam = np.interp(tt, tg, gg) * DEG
-        phi = np.interp(tt, tb, bb) * DEG
+        gam = np.interp(tt, tg, gg) * DEG2RAD
+        phi = np.interp(tt, tb, bb) * DEG2RAD
         return v, gam, phi
 
     k = _OVERSAMPLE
@@ -541,12 +539,12 @@ def flight(seed: int | None = None):
     air = airborne(tf)
     smooth = lambda y: _smooth_steps(tf, tf, y, 2.0)  # noqa: E731
     gam, phi = smooth(gam) * air, smooth(phi) * air
-    alpha = 2.5 * DEG * air
-    ground_rate = np.interp(tf, ty, yy) * DEG
+    alpha = 2.5 * DEG2RAD * air
+    ground_rate = np.interp(tf, ty, yy) * DEG2RAD
     yaw_rate = np.where(air > 0, G0 * np.tan(phi) / np.maximum(v, 5.0), 0.0) * air + ground_rate * (1 - air)
-    yaw = np.cumsum(yaw_rate) / (fs * k) + 40 * DEG
+    yaw = np.cumsum(yaw_rate) / (fs * k) + 40 * DEG2RAD
     tsec = np.arange(len(turb[0]))
-    turb_a = [np.interp(tf, tsec, tr) * a * DEG * air for tr, a in zip(turb, (1.2, 0.8, 0.5))]
+    turb_a = [np.interp(tf, tsec, tr) * a * DEG2RAD * air for tr, a in zip(turb, (1.2, 0.8, 0.5))]
     roll = phi + turb_a[0]
     pitch = gam + alpha + turb_a[1]
     yaw = yaw + turb_a[2]
@@ -566,8 +564,8 @@ def flight(seed: int | None = None):
     vib_acc = harmonic_vibration(t, rpm / 60.0, [[0.3, 0.2, 0.6], [0.4, 0.3, 0.8]], rng)
     vib_gyro = harmonic_vibration(t, rpm / 60.0, [[0.01, 0.008, 0.006], [0.012, 0.01, 0.008]], rng)
     gyro_bias = np.deg2rad([0.08, 0.025, -0.03])
-    gyro_noise = np.column_stack([sensor_noise(n, fs, rng, random_walk=np.deg2rad(3.0) / 60, bias_instability=np.deg2rad(20) / _H,
-                                               rate_random_walk=np.deg2rad(30) / _H / 60) for _ in range(3)])
+    gyro_noise = np.column_stack([sensor_noise(n, fs, rng, random_walk=np.deg2rad(3.0) / 60, bias_instability=np.deg2rad(20) / HOUR,
+                                               rate_random_walk=np.deg2rad(30) / HOUR / 60) for _ in range(3)])
     acc_bias = np.array([0.03, -0.02, 0.05])
     acc_noise = np.column_stack([sensor_noise(n, fs, rng, random_walk=0.05 / 60, bias_instability=5e-3)
                                  for _ in range(3)]) + acc_bias
