@@ -182,22 +182,6 @@ def run_cli(*args, timeout=30):
                           timeout=timeout)
 
 
-@pytest.fixture
-def emulator_link(tmp_path):
-    """The emulator as a separate process on --pty-link (its own fault log)."""
-    procs = []
-
-    def start(*args):
-        link = tmp_path / f"tty{len(procs)}"
-        procs.append(E.spawn(link, "--fault-log", tmp_path / f"faults{len(procs)}.json", *args))
-        return link
-
-    yield start
-    for p in procs:
-        p.terminate()
-        p.wait(10)
-
-
 def test_sigint_leaves_loadable_log(tmp_path, emulator_link):
     link = emulator_link("--rate", "4096")
     out = tmp_path / "int.csv"

@@ -40,21 +40,6 @@ def test_clean_run_into_parquet(tmp_path, monkeypatch):
     assert summary["samples"] == len(df)
 
 
-@pytest.fixture
-def emulator_link(tmp_path):
-    procs = []
-
-    def start(*args):
-        link = tmp_path / f"tty{len(procs)}"
-        procs.append(E.spawn(link, "--fault-log", tmp_path / f"faults{len(procs)}.json", *args))
-        return link
-
-    yield start
-    for p in procs:
-        p.terminate()
-        p.wait(10)
-
-
 def test_hard_kill_leaves_loadable_parquet(tmp_path, emulator_link):
     link = emulator_link("--rate", "4096")
     out = tmp_path / "kill.parquet"
