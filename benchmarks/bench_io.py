@@ -32,6 +32,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+from pandas_csv import write_pandas_csv  # noqa: E402  (the writer before issue 18)
 
 FS = 819.2
 COLS = ["gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z"]
@@ -82,7 +84,7 @@ def bench_csv(tmp: Path, hours: float):
     save_log(log, p_new)
     t_new = time.perf_counter() - t0
     t0 = time.perf_counter()
-    _pandas_writer(log, p_old)
+    write_pandas_csv(log, p_old)  # the named peer: pandas to_csv
     t_old = time.perf_counter() - t0
     same = _same_bytes(p_new, p_old)
     size = p_new.stat().st_size
@@ -108,25 +110,6 @@ def bench_csv(tmp: Path, hours: float):
     print(f"  save_log Parquet                      : {t_spq:8.1f} s  ({p_pq.stat().st_size / 1e9:.2f} GB)")
     print(f"  load_log Parquet                      : {t_lpq:8.1f} s   (exact round trip: {exact})")
     p_pq.unlink()
-
-
-def _pandas_writer(df, path):
-    """The project CSV writer before issue 18 (pandas' to_csv): the named peer."""
-    import pandas as pd
-
-    from imuvib.conventions import COLUMNS, UNITS
-    from imuvib.formats.project_csv import MAGIC
-    from imuvib.schema import jsonable
-
-    cols = [c for c in COLUMNS if c in df.columns]
-    attrs = {k: v for k, v in df.attrs.items() if k != "gaps"}
-    header = f"{MAGIC}\n# attrs: {json.dumps(jsonable(attrs), sort_keys=True)}\n"
-    names = ["t [s]"] + [f"{c} [{UNITS[c]}]" for c in cols]
-    body = pd.DataFrame(df[cols].to_numpy(float), columns=names[1:])
-    body.insert(0, names[0], np.asarray(df.index, float))
-    with open(path, "w", newline="") as fh:
-        fh.write(header)
-        body.to_csv(fh, index=False, lineterminator="\n")
 
 
 def _same_bytes(a: Path, b: Path) -> bool:

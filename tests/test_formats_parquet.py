@@ -20,6 +20,8 @@ from imuvib.formats import project_csv
 from imuvib.io import LogFormatError, load_log, make_log, save_log
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+from pandas_csv import write_pandas_csv  # noqa: E402  (the pandas writer: the oracle)
 
 
 def _log(n=3000, fs=819.2, seed=0):
@@ -124,25 +126,6 @@ def test_appender_survives_a_kill(tmp_path):
 # --------------------------------------------------------------------------------------------- fast CSV writer
 
 
-def _pandas_csv(df, path):
-    """The writer as it was: pandas' to_csv (the oracle for byte identity)."""
-    import json
-
-    from imuvib.conventions import COLUMNS, UNITS
-    from imuvib.schema import jsonable
-
-    cols = [c for c in COLUMNS if c in df.columns]
-    attrs = {k: v for k, v in df.attrs.items() if k != "gaps"}
-    header = f"{project_csv.MAGIC}\n# attrs: {json.dumps(jsonable(attrs), sort_keys=True)}\n"
-    names = ["t [s]"] + [f"{c} [{UNITS[c]}]" for c in cols]
-    body = pd.DataFrame(df[cols].to_numpy(float), columns=names[1:])
-    body.insert(0, names[0], np.asarray(df.index, float))
-    with open(path, "w", newline="") as fh:
-        fh.write(header)
-        body.to_csv(fh, index=False, lineterminator="\n")
-    return path
-
-
 def test_csv_writer_bytes_equal_pandas(tmp_path, monkeypatch):
     monkeypatch.setattr(project_csv, "WRITE_CHUNK", 1000)  # several chunks
     log = _log(4321)
@@ -152,7 +135,7 @@ def test_csv_writer_bytes_equal_pandas(tmp_path, monkeypatch):
     log.iloc[:12, 1] = [0.0, -0.0, 1e-4, 9.99999e-5, 1e16, 9999999999999998.0, 1e10, 9999999999.5, 5e-324,
                         1.7976931348623157e308, 3.0, -7.0]
     ours = project_csv.write(log, tmp_path / "new.csv").read_bytes()
-    theirs = _pandas_csv(log, tmp_path / "old.csv").read_bytes()
+    theirs = write_pandas_csv(log, tmp_path / "old.csv").read_bytes()
     assert ours == theirs
     pd.testing.assert_frame_equal(load_log(tmp_path / "new.csv"), log, check_exact=True)
 
