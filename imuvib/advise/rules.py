@@ -86,8 +86,8 @@ def _width(goal, low, mid, high):
     return {"low_delay": low, "balanced": mid, "max_attenuation": high}[goal]
 
 
-def notches_px4(lines, info, fs, goal, current):
-    """PX4 notch parameters for the lines (see the module docstring).
+#: The docstring the three ``notches_<firmware>`` rules share (one interface), after their own first line.
+_NOTCHES_DOC = """ (see the module docstring).
 
     Parameters
     ----------
@@ -108,6 +108,18 @@ def notches_px4(lines, info, fs, goal, current):
     notes : list of str
         What the user should know (reboots, limits of the firmware).
     """
+
+
+def _notches_doc(summary: str):
+    """Give a ``notches_<firmware>`` rule the shared docstring, starting with ``summary``."""
+    def set_doc(rule):
+        rule.__doc__ = summary + _NOTCHES_DOC
+        return rule
+    return set_doc
+
+
+@_notches_doc("PX4 notch parameters for the lines")
+def notches_px4(lines, info, fs, goal, current):
     p, notes = {}, []
     rpm, steady, moving = _split(lines)
     limit = fs / 2
@@ -140,28 +152,8 @@ def notches_px4(lines, info, fs, goal, current):
     return p, notes
 
 
+@_notches_doc("ArduPilot harmonic-notch parameters for the lines")
 def notches_ardupilot(lines, info, fs, goal, current):
-    """ArduPilot harmonic-notch parameters for the lines (see the module docstring).
-
-    Parameters
-    ----------
-    lines : DataFrame
-        From :func:`imuvib.advise.lines.find_lines`.
-    info : dict
-        Its second result (pole count, RPM jitter, hover throttle, ...).
-    fs : float
-        Rate the filters run at [Hz].
-    goal : {"low_delay", "balanced", "max_attenuation"}
-    current : dict
-        The parameters in effect now (defaults filled in).
-
-    Returns
-    -------
-    params : dict
-        Parameter name → value for the notches.
-    notes : list of str
-        What the user should know (reboots, limits of the firmware).
-    """
     p, notes = {}, []
     rpm, steady, moving = _split(lines)
     limit = 0.48 * fs
@@ -254,28 +246,8 @@ def _ap_cover(p, prefix, f, goal, fs):
     return best or {}
 
 
+@_notches_doc("Betaflight RPM-filter, static- and dynamic-notch settings for the lines")
 def notches_betaflight(lines, info, fs, goal, current):
-    """Betaflight RPM-filter, static- and dynamic-notch settings for the lines (see the module docstring).
-
-    Parameters
-    ----------
-    lines : DataFrame
-        From :func:`imuvib.advise.lines.find_lines`.
-    info : dict
-        Its second result (pole count, RPM jitter, hover throttle, ...).
-    fs : float
-        Rate the filters run at [Hz].
-    goal : {"low_delay", "balanced", "max_attenuation"}
-    current : dict
-        The parameters in effect now (defaults filled in).
-
-    Returns
-    -------
-    params : dict
-        Parameter name → value for the notches.
-    notes : list of str
-        What the user should know (reboots, limits of the firmware).
-    """
     p, notes = {}, []
     rpm, steady, moving = _split(lines)
     limit = 0.48 * fs
