@@ -15,6 +15,7 @@ import pandas as pd
 
 from .. import allan, simulate
 from .. import plots as ip
+from ..conventions import MG_PER_MPS2, RAD2DEG
 
 __all__ = [
     "THESIS_PM", "DATASHEET", "NOT_ADEQUATE", "MISSING", "SHORT_TAU_EXTRAS",
@@ -46,7 +47,7 @@ NOT_ADEQUATE = " †"
 MISSING = "–"
 #: Extra processes tried when the five terms do not describe the data from two samples on.
 SHORT_TAU_EXTRAS = ("gauss_markov", "gauss_markov", "sinusoid")
-_PER_SAMPLE_SCALE = {"gyro": 180.0 / math.pi, "acc": 1000.0 / 9.80665}  # SI → °/s, mg
+_PER_SAMPLE_SCALE = {"gyro": RAD2DEG, "acc": MG_PER_MPS2}  # SI → °/s, mg
 
 
 def kind_of(axis: str) -> str:
