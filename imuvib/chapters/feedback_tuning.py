@@ -852,6 +852,8 @@ def loo_facts(scores: pd.DataFrame, loo: pd.DataFrame, vqf: pd.Series) -> dict:
     same = int((loo["choice"] == chosen).sum())
     return dict(
         loo_mean=mean_loo, loo_in=mean_in, loo_vqf=v, loo_worst=float(worst), loo_chosen=chosen,
+        loo_summary=(f"leave-one-out, the search behind it scores {mean_loo:.3f}° ({v:.3f}° for VQF) on the BROAD "
+                     "data"),
         loo_text=(f"Scored honestly — each trial with the loop chosen on the other three — the search reaches "
                   f"{mean_loo:.3f}° mean inclination RMSE, "
                   + (f"at or below VQF's {v:.3f}°" if mean_loo <= v else f"{mean_loo - v:.3f}° above VQF's {v:.3f}°")
@@ -1323,7 +1325,9 @@ def broad_preset_section(broad_logs: dict, *, madgwick: bool = False):
     """
     if not broad_logs:
         return pd.DataFrame(), pd.DataFrame(), dict(loo_text="The leave-one-out choice is " + NO_BROAD + ".",
-                                                    steps_text="The steps' effect is " + NO_BROAD + ".")
+                                                    steps_text="The steps' effect is " + NO_BROAD + ".",
+                                                    loo_summary="its leave-one-out score on the BROAD data is "
+                                                                + NO_BROAD)
     scores, loo = preset_loo(broad_logs)
     extra = {"VQF": lambda lg: ev.standard_filter(lg, "VQF"),
              "offline VQF (non-causal)": lambda lg: ev.standard_filter(lg, "offline VQF")}
