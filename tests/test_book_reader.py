@@ -67,9 +67,11 @@ BAD_TEXT = {"m/s²²": re.compile(r"m/s²²"), "°/s²/Hz": re.compile(r"°/s²/
             "log10 of a unit": re.compile(r"log10 [^\s]+ \[[^\]]+\]"), "−0.00": re.compile(r"[−-]0\.0+(?![0-9])")}
 
 
-def _problems(html: str) -> list[str]:
+def _problems(html: str, *, text_checks: bool = True) -> list[str]:
     p = _parse(html)
     out = [f"table cell {c!r}" for c in p.cells if MISSING.match(c)]
+    if not text_checks:
+        return out
     text = " ".join(p.text)
     out += [f"text shows {name}: …{text[max(0, m.start() - 40):m.end() + 20]}…"
             for name, rx in BAD_TEXT.items() for m in rx.finditer(text)]
@@ -89,7 +91,9 @@ def test_reader_checks_catch_the_known_problems():
 
 @pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(HTML)))
 def test_no_missing_values_or_broken_units(page):
-    problems = _problems(page.read_text(errors="replace"))
+    # the API reference shows no computed numbers; its docstrings name the forms the tables avoid ("never -0.00")
+    api = page.relative_to(HTML) == Path("book/api.html")
+    problems = _problems(page.read_text(errors="replace"), text_checks=not api)
     assert not problems, f"{page.relative_to(HTML)}: {problems[:8]}"
 
 
