@@ -46,7 +46,7 @@ UNITS = {
 }
 #: All allowed columns, canonical order.
 COLUMNS = list(UNITS)
-#: Columns where a missing value (NaN) is allowed: a reference or a telemetry value may drop out; a sensor sample
+#: Columns where a missing value (NaN) is allowed, since a reference or a telemetry value may drop out; a sensor sample
 #: may not.
 NULLABLE = frozenset(REF) | {"rpm", "throttle", *RPM}
 
@@ -61,7 +61,7 @@ MG_PER_MPS2 = 1000.0 / G0
 #: One hour [s].
 HOUR = 3600.0
 
-#: Display units of the Allan-deviation noise terms (Tables 4.1/4.2 of the thesis): ``DISPLAY_UNITS[kind][term]``
+#: Display units of the Allan-deviation noise terms (Tables 4.1/4.2 of the thesis). ``DISPLAY_UNITS[kind][term]``
 #: is ``(unit, factor)``; multiply the SI value by ``factor``.
 DISPLAY_UNITS = {
     "gyro": {"quantization": ("°", RAD2DEG), "random_walk": ("°/√h", RAD2DEG * 60.0),

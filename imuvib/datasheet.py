@@ -37,7 +37,7 @@ PRODUCT_ID = 0x4015
 #: PRODUCT_ID of the ADIS16400 (same register map, no magnetometer); accepted with a warning.
 PRODUCT_ID_ADIS16400 = 0x4010
 
-#: Datasheet noise figures (Table 1) in SI: angle random walk [rad/s/√Hz] (2.0 °/√h), velocity random walk
+#: Datasheet noise figures (Table 1) in SI. Angle random walk [rad/s/√Hz] (2.0 °/√h), velocity random walk
 #: [m/s²/√Hz] (0.2 m/s/√h), magnetometer output noise [µT rms] (1.25 mgauss, no filtering).
 ARW = np.deg2rad(2.0) / 60.0
 VRW = 0.2 / 60.0

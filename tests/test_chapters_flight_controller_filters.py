@@ -146,3 +146,13 @@ def test_firmware_explorer_leaves_out_a_log_whose_rate_does_not_allow_it():
     assert "The chapter's log, slow, is not among them: its rate, 32 Hz, is below 40 Hz" in fx["sentence"]
     with pytest.raises(ValueError, match="none of the logs"):
         ch.firmware_explorer(log, name="slow", others=())
+
+
+def test_the_displayed_table_labels_units_and_shows_no_nan():
+    table = pd.DataFrame({"family": ["thesis (2011)", "PX4"], "delay_2hz_ms": [51.04, float("nan")],
+                          "delay_10hz_ms": [65.188, 5.673], "gain_10hz_db": [-0.757, -0.014],
+                          "residual_pct": [0.008, 13.874]}, index=pd.Index(["IIR#3", "PX4 default"], name="filter"))
+    shown = ch.thesis_vs_firmware_display(table)
+    assert list(shown.columns) == ["family", "delay at 2 Hz [ms]", "delay at 10 Hz [ms]", "gain at 10 Hz [dB]",
+                                   "vibration left [%]"]
+    assert shown.loc["IIR#3", "delay at 2 Hz [ms]"] == "51.04" and shown.loc["PX4 default", "delay at 2 Hz [ms]"] != "nan"

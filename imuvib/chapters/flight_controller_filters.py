@@ -21,6 +21,7 @@ from ..conventions import GYRO
 from ..firmware import FIRMWARES, firmware_chain, firmware_of
 
 __all__ = ["THESIS_MAX_DELAY_S", "THESIS_SET", "resolve_firmware", "recommendations", "thesis_vs_firmware",
+           "thesis_vs_firmware_display", "DISPLAY_COLUMNS",
            "plot_thesis_vs_firmware", "thesis_facts", "line_table", "plot_prepost", "goal_table", "plot_tradeoff",
            "facts", "params_table", "param_text", "report_text", "firmware_explorer"]
 
@@ -113,6 +114,30 @@ def thesis_vs_firmware(log: pd.DataFrame, recs: dict, *, skip_s: float = 2.0) ->
     out = pd.DataFrame(rows).set_index("filter")
     out.attrs["band_hz"] = band
     return out
+
+
+#: Column labels of :func:`thesis_vs_firmware` for display, with their units.
+DISPLAY_COLUMNS = {"family": "family", "delay_2hz_ms": "delay at 2 Hz [ms]", "delay_10hz_ms": "delay at 10 Hz [ms]",
+                   "gain_10hz_db": "gain at 10 Hz [dB]", "residual_pct": "vibration left [%]"}
+
+
+def thesis_vs_firmware_display(table: pd.DataFrame) -> pd.DataFrame:
+    """:func:`thesis_vs_firmware`'s table for the page: labelled columns with units, two decimals, no nan.
+
+    Parameters
+    ----------
+    table : DataFrame
+        The result of :func:`thesis_vs_firmware`.
+
+    Returns
+    -------
+    DataFrame
+        Strings, the same rows, the columns of :data:`DISPLAY_COLUMNS` that the table has.
+    """
+    from ..book import display_table
+
+    cols = [c for c in DISPLAY_COLUMNS if c in table.columns]
+    return display_table(table[cols].rename(columns=DISPLAY_COLUMNS), 2)
 
 
 def plot_thesis_vs_firmware(table: pd.DataFrame):

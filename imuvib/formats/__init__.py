@@ -19,7 +19,7 @@ __all__ = ["READERS", "HEAD_BYTES", "reader_for", "by_name"]
 #: Bytes of the file's head given to each ``sniff``.
 HEAD_BYTES = 64 * 1024
 
-#: The format modules, in the order they are tried: magic lines and binary signatures first (the project's CSV,
+#: The format modules, in the order they are tried. Magic lines and binary signatures first (the project's CSV,
 #: Parquet, the acquisition CSV, flight-controller and robot logs), then the CSVs recognised by their column header
 #: (EuRoC, the evaluation software), and last any other delimited text (:mod:`generic_csv`, which needs the
 #: caller's column mapping).
