@@ -38,7 +38,7 @@ except ImportError:  # pragma: no cover - numba is a pinned dependency
     numba = None
 
 __all__ = ["integrate", "BlockMean", "sums_direct", "sums_fft", "lag1_alpha", "LogColumns", "HAVE_NUMBA", "MEAN_BLOCK",
-           "DIRECT_BLOCK", "TILE", "FFT_RTOL", "FFT_LOW_BINS", "FFT_BOUND_SAFETY", "FFT_DIRECT_BELOW"]
+           "DIRECT_BLOCK", "TILE", "FFT_RTOL", "FFT_LOW_BINS", "FFT_LOW_LEVELS", "FFT_BOUND_SAFETY", "FFT_DIRECT_BELOW"]
 
 #: Whether the compiled kernel is available.
 HAVE_NUMBA = numba is not None
@@ -52,8 +52,10 @@ TILE = 65536
 TILE_ABOVE = 4_000_000
 #: Rounding-error bound (relative to the sum of squares) above which an FFT-route value is recomputed directly.
 FFT_RTOL = 1e-11
-#: Lowest frequency bins of θ summed exactly (as sin⁴ terms) in the FFT route.
+#: Lowest frequency bins of θ summed exactly (as sin⁴ terms) in the FFT route: at most this many.
 FFT_LOW_BINS = 2048
+#: The numbers of low bins tried in turn for the m whose rounding bound fails (each costs one inverse FFT).
+FFT_LOW_LEVELS = (16, FFT_LOW_BINS)
 #: Safety factor on the FFT route's rounding-error bound.
 FFT_BOUND_SAFETY = 1.0
 #: Cluster sizes always computed directly in the FFT route.
@@ -325,12 +327,26 @@ def _head_products(th: np.ndarray, m_top: int) -> np.ndarray:
     return H
 
 
+def _low_bins(ms: np.ndarray, w: np.ndarray, M: int) -> np.ndarray:
+    """Σ_k w[k−1]·sin⁴(πkm/M) over the bins k = 1 … len(w), per m (in blocks of about 2²⁰ terms)."""
+    K = len(w)
+    kk = np.arange(1, K + 1, dtype=float) * (np.pi / M)
+    out = np.empty(len(ms))
+    step = max(1, 2**20 // K)
+    for s in range(0, len(ms), step):
+        a = np.sin(np.outer(ms[s:s + step].astype(float), kk))
+        np.multiply(a, a, out=a)
+        np.multiply(a, a, out=a)
+        out[s:s + step] = a @ w
+    return out
+
+
 def sums_fft(th: np.ndarray, ms: np.ndarray, col: np.ndarray | None = None) -> np.ndarray:
     """Same sums as :func:`sums_direct` for many m at once (FFT route, see the module notes).
 
     θ (mean and a linear trend of x removed, so θ[0] = θ[N] = 0) is padded with zeros to a fast FFT length
     M ≥ N + 2m for every m and treated as periodic with period M. The circular sum of squared second differences
-    is exact by Parseval, ``Σ_k |Θ_k|² 16 sin⁴(πkm/M)/M``: the lowest :data:`FFT_LOW_BINS` bins (most of θ's power)
+    is exact by Parseval, ``Σ_k |Θ_k|² 16 sin⁴(πkm/M)/M``: where needed, the lowest bins (most of θ's power)
     are summed as sin⁴ terms, the rest through the circular autocorrelation (6R(0) − 8R(m) + 2R(2m)). The 2m
     terms that run into the padding are then subtracted; they only involve θ within 2m samples of either end
     (prefix sums of squares and the head products of θ and of the reversed θ; the zeros keep head and tail apart).
@@ -361,22 +377,21 @@ def sums_fft(th: np.ndarray, ms: np.ndarray, col: np.ndarray | None = None) -> n
     Sc = 6.0 * R[0] - 8.0 * R[ms] + 2.0 * R[2 * ms]
     lg = 4.0 + math.log2(M)
     r0 = np.full(len(ms), abs(R[0]))
-    # where the expansion over all bins cancels too much, sum the lowest bins exactly as sin⁴ terms
-    fine = np.flatnonzero(_EPS * lg * 16.0 * abs(R[0]) * FFT_BOUND_SAFETY > FFT_RTOL * np.abs(Sc))
-    if fine.size:
-        K = min(FFT_LOW_BINS, len(pw) - 1)
-        low_w = wk[1:K + 1] * pw[1:K + 1] * (16.0 / M)
-        kk = np.arange(1, K + 1, dtype=float) * (np.pi / M)
+    # where the expansion over all bins cancels too much, sum the lowest K bins exactly as sin⁴ terms, with the
+    # smallest K of FFT_LOW_LEVELS that passes the bound (few m need many bins: the costly sin⁴ sums stay small)
+    todo = np.flatnonzero(_EPS * lg * 16.0 * r0 * FFT_BOUND_SAFETY > FFT_RTOL * np.abs(Sc))
+    for K in FFT_LOW_LEVELS:
+        if not todo.size:
+            break
+        K = min(K, len(pw) - 1)
         pw_hi = pw.copy()
         pw_hi[:K + 1] = 0.0
         Rh = scipy.fft.irfft(pw_hi, n=M)
-        mf = ms[fine]
-        low = np.empty(len(fine))
-        step = max(1, 2**20 // K)
-        for s in range(0, len(fine), step):
-            low[s:s + step] = (np.sin(np.outer(mf[s:s + step].astype(float), kk)) ** 4) @ low_w
-        Sc[fine] = low + 6.0 * Rh[0] - 8.0 * Rh[mf] + 2.0 * Rh[2 * mf]
-        r0[fine] = abs(Rh[0])
+        mf = ms[todo]
+        Sc[todo] = _low_bins(mf, wk[1:K + 1] * pw[1:K + 1] * (16.0 / M), M) \
+            + 6.0 * Rh[0] - 8.0 * Rh[mf] + 2.0 * Rh[2 * mf]
+        r0[todo] = abs(Rh[0])
+        todo = todo[_EPS * lg * 16.0 * r0[todo] * FFT_BOUND_SAFETY > FFT_RTOL * np.abs(Sc[todo])]
     # the terms that run into the padding: tail Σ_{j<2m}(r[j] − 2r[j−m])², head Σ_{u<2m}(θ[u] − 2θ[u−m])²
     hth = thr[:2 * m_top + 1]
     hph = thr[::-1][:2 * m_top + 1]
