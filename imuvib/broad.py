@@ -102,13 +102,21 @@ def load_trial(path) -> pd.DataFrame:
 
 def inclination_error(est, log) -> np.ndarray:
     """Inclination error [rad] per sample between ``est`` (``roll pitch yaw``) and the log's reference (NaN where
-    the reference is missing)."""
-    qe = quat.from_euler(est["roll"].to_numpy(float), est["pitch"].to_numpy(float), est["yaw"].to_numpy(float))
-    qr = quat.from_euler(log["ref_roll"].to_numpy(float), log["ref_pitch"].to_numpy(float),
-                         log["ref_yaw"].to_numpy(float))
-    qerr = quat.multiply(qe, quat.conjugate(qr))
-    c = np.sqrt(qerr[:, 0] ** 2 + qerr[:, 3] ** 2)
-    return 2.0 * np.arccos(np.clip(c, 0.0, 1.0))
+    the reference is missing).
+
+    The BROAD definition, 2·arccos√(w² + z²) of the error quaternion q_est ⊗ q_ref*, is the angle between the two
+    attitudes' vertical axes, i.e. between the directions of gravity in the body frame, (−sin θ, sin φ cos θ,
+    cos φ cos θ): it needs roll and pitch only, and is computed here as atan2(|a × b|, a · b), accurate near zero.
+    """
+    a = _down_in_body(est["roll"].to_numpy(float), est["pitch"].to_numpy(float))
+    b = _down_in_body(log["ref_roll"].to_numpy(float), log["ref_pitch"].to_numpy(float))
+    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
+
+
+def _down_in_body(roll, pitch) -> np.ndarray:
+    """The navigation frame's down axis in body coordinates, (N, 3) (the last row of C_b^n)."""
+    cp = np.cos(pitch)
+    return np.column_stack([-np.sin(pitch), np.sin(roll) * cp, np.cos(roll) * cp])
 
 
 def inclination_rmse(est, log) -> float:

@@ -40,6 +40,7 @@ import pandas as pd
 from scipy import signal
 
 from . import wavelet as _wv
+from .kernels import biquad_df1
 from .spectra import Harmonics, alias_frequency
 
 __all__ = ["FAMILIES", "THESIS_EDGES", "THESIS_MA_ORDERS", "THESIS_FS", "THESIS_WAVELET", "Filter", "measure_lowpass",
@@ -495,37 +496,6 @@ def _notch_coefficients(fc, bw, fs):
     return b, a
 
 
-def _tv_biquad(x, b, a):
-    """Direct-form-I biquad along axis 0 of ``x`` (n, m) with per-sample coefficients ``b``, ``a`` (n, 3), a₀ = 1,
-    started in the steady state of the first sample (x[−1] = x[−2] = y[−1] = y[−2] = x[0]).
-
-    The recursion s[k] = M[k] s[k−1] + (u[k], 0) on the state s = (y[k], y[k−1]), with u the feed-forward part and
-    M = [[−a₁, −a₂], [1, 0]], is a chain of affine maps; their composition is an associative scan, done here in
-    ⌈log₂ n⌉ vectorised doubling steps (Hillis–Steele) instead of a Python loop over the samples. The products of
-    M decay with the notch poles (|z| < 1), so the doubling is stable; its rounding error grows roughly like
-    1/(1 − |z|): about 1e-14 of the signal for an 8 Hz-wide notch at 100–320 Hz, about 1e-9 for a 1 Hz-wide one
-    at 8 kHz."""
-    n = x.shape[0]
-    xp = np.concatenate([np.repeat(x[:1], 2, axis=0), x])
-    v0 = b[:, 0:1] * xp[2:] + b[:, 1:2] * xp[1:-1] + b[:, 2:3] * xp[:-2]
-    v1 = np.zeros_like(v0)
-    m00, m01 = -a[:, 1].copy(), -a[:, 2].copy()
-    m10, m11 = np.ones(n), np.zeros(n)
-    v0[0] += m00[0] * x[0] + m01[0] * x[0]  # the initial state, folded into the first map ...
-    v1[0] += x[0]
-    m00[0] = m01[0] = m10[0] = 0.0  # ... which is then constant
-    d = 1
-    while d < n:
-        p0, p1 = v0[:-d], v1[:-d]
-        q00, q01, q10, q11 = m00[d:, None], m01[d:, None], m10[d:, None], m11[d:, None]
-        v0[d:], v1[d:] = v0[d:] + q00 * p0 + q01 * p1, v1[d:] + q10 * p0 + q11 * p1
-        a00, a01, a10, a11 = m00[:-d], m01[:-d], m10[:-d], m11[:-d]
-        m00[d:], m01[d:], m10[d:], m11[d:] = (q00[:, 0] * a00 + q01[:, 0] * a10, q00[:, 0] * a01 + q01[:, 0] * a11,
-                                              q10[:, 0] * a00 + q11[:, 0] * a10, q10[:, 0] * a01 + q11[:, 0] * a11)
-        d *= 2
-    return v0
-
-
 def _tv_notch(x, track, harmonics, bw, fs, fold, f_min, block):
     """Time-varying notch cascade along axis 0, coefficients updated every ``block`` samples (DF1 semantics)."""
     shape = x.shape
@@ -536,7 +506,7 @@ def _tv_notch(x, track, harmonics, bw, fs, fold, f_min, block):
     centres = _centres(track[mids], harmonics, fs, fold, f_min)  # (nb, K)
     for kk in range(len(harmonics)):
         b, a = _notch_coefficients(np.repeat(centres[:, kk], block)[:n], bw, fs)
-        y = _tv_biquad(y, b, a)
+        y = biquad_df1(y, b, a, reset=np.arange(n) == 0)  # from the steady state of the first sample
     return y.reshape(shape)
 
 

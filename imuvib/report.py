@@ -13,6 +13,7 @@
 * ``--out`` — output folder (default ``report/``): the executed notebooks in ``DIR/notebooks/`` and the book in
   ``DIR/_build/html/``.
 * ``--timeout`` — the per-cell execution limit [s] (default 600).
+* ``--jobs`` — chapters executed at a time, each in its own kernel (default 2, or 1 on a one-core machine).
 * ``--full`` — also re-run each chapter's sections on the bundled data (the thesis reproduction). By default a
   report leaves out the cells tagged ``bundled``, which do not depend on the given log, so it shows the chapter's
   introduction and its analysis of the given log only (the thesis comparison is the same in every report and is in
@@ -31,10 +32,12 @@ executed notebooks with Jupyter Book (execution off), offline, with the same con
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -163,10 +166,11 @@ def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dic
 
 
 def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool = True, full: bool = False,
-        echo=print) -> Path:
+        echo=print, jobs: int | None = None) -> Path:
     """Execute the applicable chapters on ``logs`` (``{"motion": path, "static": path}``) into ``out``.
 
-    Without ``full`` the cells tagged ``bundled`` are left out (:func:`report_notebook`).
+    Without ``full`` the cells tagged ``bundled`` are left out (:func:`report_notebook`). ``jobs`` chapters run at
+    a time, each in its own kernel (default: 2, or 1 on a one-core machine).
 
     Returns the path of the rendered ``index.html`` (or of the notebooks folder when ``build`` is false).
     Raises :class:`imuvib.io.LogFormatError` for an unreadable log, :class:`ReportError` for a failing cell.
@@ -192,21 +196,16 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
     nb_dir = out / "notebooks"
     nb_dir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(out / "_build", ignore_errors=True)
-    times = []
+    jobs = max(1, min(len(chapters), jobs or min(2, os.cpu_count() or 1)))
     bar = progress(total=len(chapters), desc="report", unit="chapter")  # on a terminal only
     if not isinstance(bar, NullBar) and echo is print:
-        parts: list[str] = []
-
         def echo(*args, end="\n", flush=False, **kw):  # noqa: F811 - whole lines printed above the bar
-            parts.append(" ".join(map(str, args)) + ("" if end == "\n" else end))
-            if end == "\n":
-                bar.write("".join(parts))
-                parts.clear()
-    for k, (ch, log) in enumerate(chapters, start=1):
+            bar.write(" ".join(map(str, args)))
+    echo(f"running {len(chapters)} chapter(s), {jobs} at a time ...", flush=True)
+
+    def execute(k, ch, log):
         src = root / "notebooks" / f"{ch.notebook}.ipynb"
         dst = nb_dir / src.name
-        bar.set_postfix_str(ch.notebook)
-        echo(f"[{k}/{len(chapters)}] {ch.notebook} on {log.name} ...", end="", flush=True)
         t0 = time.perf_counter()
         nbformat.write(report_notebook(nbformat.read(src, as_version=4), full=full), dst)
         try:
@@ -214,13 +213,23 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
                                 kernel_name="python3", execution_timeout=timeout, progress_bar=False,
                                 report_mode=False, log_output=False)
         except pm.PapermillExecutionError as e:
-            echo(" failed")
+            echo(f"[{k}/{len(chapters)}] {ch.notebook} on {log.name}: failed")
             raise ReportError(f"{dst.relative_to(out)}: cell {e.cell_index} (execution count {e.exec_count}) raised "
                               f"{e.ename}: {e.evalue} — the partial notebook is at {dst}") from None
         dt = time.perf_counter() - t0
-        times.append((ch.notebook, dt))
-        echo(f" {dt:.1f} s")
+        echo(f"[{k}/{len(chapters)}] {ch.notebook} on {log.name}: {dt:.1f} s", flush=True)
         bar.update()
+        return ch.notebook, dt
+
+    # chapters run in parallel kernels (each is a separate process); the first failure, in book order, is reported
+    with ThreadPoolExecutor(jobs) as pool:
+        futures = [pool.submit(execute, k, ch, log) for k, (ch, log) in enumerate(chapters, start=1)]
+        try:
+            times = [f.result() for f in futures]
+        except ReportError:
+            for f in futures:
+                f.cancel()
+            raise
     bar.close()
     _write_book_files(out, chapters, logs)
     if not build:
@@ -246,6 +255,8 @@ def main(argv=None) -> int:
     p.add_argument("--static", help="a static log: the noise-analysis chapter")
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.add_argument("--timeout", type=float, default=600.0, help="per-cell execution limit in seconds (default 600)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="chapters executed at a time, each in its own kernel (default: 2, or 1 on one core)")
     p.add_argument("--full", action="store_true",
                    help="also re-run the chapters' sections on the bundled data (the thesis reproduction)")
     args = p.parse_args(argv)
@@ -255,7 +266,7 @@ def main(argv=None) -> int:
 
     try:
         index = run({"motion": args.log, "static": args.static}, Path(args.out), timeout=args.timeout,
-                    full=args.full)
+                    full=args.full, jobs=args.jobs)
     except (LogFormatError, FileNotFoundError) as e:
         print(f"report: cannot read the log: {e}", file=sys.stderr)
         return 2

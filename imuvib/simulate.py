@@ -43,6 +43,7 @@ import zlib
 from pathlib import Path
 
 import numpy as np
+import scipy.fft
 
 from . import datasheet as adis
 from .conventions import DEG2RAD, G0, HOUR
@@ -54,7 +55,9 @@ from .rotations import euler_rates_to_body, euler_to_dcm, wrap_angle
 #: Bumped whenever a data set changes, so cached files are regenerated.
 #: 8: ADIS16405 noise through the on-chip SENS_AVG filter at 819.2 Hz, no thesis quantization term (issue 14).
 #: 9: the RoTiP mount one decade weaker than the pad, the Bellanca's rocking as roll (issue 14); rpm_1 (issue 16).
-VERSION = 9
+#: 10: flicker noise shaped on a fast FFT length (at least four times the record; a length with a large prime
+#: factor made the static log's FFTs 20x slower).
+VERSION = 10
 
 #: The thesis's site (CTU Prague) [deg, deg, m].
 SITE = (50.08, 14.42, 250.0)
@@ -102,17 +105,18 @@ def _rng(name: str, seed: int | None) -> np.random.Generator:
 def flicker_noise(n: int, fs: float, b: float, rng: np.random.Generator) -> np.ndarray:
     """Flicker (1/f) noise with one-sided PSD b²/(π f) [units²/Hz]: Allan plateau ≈ 0.664·b.
 
-    Shaped in the frequency domain on a record four times longer than asked, of which the middle is kept: a
-    record of length T alone has no power below 1/T and would flatten the Allan deviation at long τ.
+    Shaped in the frequency domain on a record at least four times longer than asked (a fast FFT length), of which
+    the middle is kept: a record of length T alone has no power below 1/T and would flatten the Allan deviation at
+    long τ.
     """
     if b == 0:
         return np.zeros(n)
-    big = 4 * n
-    w = np.fft.rfft(rng.standard_normal(big))
+    big = scipy.fft.next_fast_len(4 * n, real=True)
+    w = scipy.fft.rfft(rng.standard_normal(big))
     f = np.fft.rfftfreq(big, 1.0 / fs)
     shape = np.zeros_like(f)
     shape[1:] = np.sqrt(b**2 / (np.pi * f[1:]) / (2.0 / fs))
-    x = np.fft.irfft(w * shape, big)
+    x = scipy.fft.irfft(w * shape, big)
     return x[(big - n) // 2:(big - n) // 2 + n]
 
 

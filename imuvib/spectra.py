@@ -13,9 +13,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft
 from scipy import ndimage, signal
 
 from .checks import check_fs
+from .kernels import running_median
 
 __all__ = ["NPERSEG", "SPEC_NPERSEG", "SPEC_OVERLAP", "alias_frequency", "psd", "spectrogram", "Harmonics", "harmonics",
            "line_power", "alias_table", "band_power", "power_ratio_db", "frame_layout", "line_contrast",
@@ -89,9 +91,39 @@ def psd(x, fs, *, nperseg: int | None = None, overlap: float = 0.5, window: str 
         raise ValueError(f"nperseg must be between 2 and the signal length {n}, got {nperseg}")
     if not 0.0 <= overlap < 1.0:
         raise ValueError(f"overlap must be a fraction in [0, 1), got {overlap}")
-    f, P = signal.welch(x, fs=fs, window=window, nperseg=nperseg, noverlap=int(overlap * nperseg),
-                        detrend=detrend, scaling=scaling, axis=axis, **welch)
-    return f, P
+    noverlap = int(overlap * nperseg)
+    if welch or detrend not in ("constant", False) or scaling not in ("density", "spectrum") \
+            or np.iscomplexobj(x):
+        return signal.welch(x, fs=fs, window=window, nperseg=nperseg, noverlap=noverlap, detrend=detrend,
+                            scaling=scaling, axis=axis, **welch)
+    return _welch(x, fs, window, nperseg, noverlap, bool(detrend), scaling, axis)
+
+
+#: Segments transformed at a time by :func:`psd` (bounded memory on long logs).
+WELCH_BLOCK = 512
+
+
+def _welch(x, fs, window, nperseg, noverlap, detrend, scaling, axis):
+    """``scipy.signal.welch``'s arithmetic (one-sided, mean of the segments) with the segments processed in bulk:
+    scipy 1.17 detrends them one by one in Python, which dominates a long log's spectrum."""
+    w = signal.get_window(window, nperseg) if isinstance(window, (str, tuple)) else np.asarray(window, float)
+    if w.shape != (nperseg,):
+        raise ValueError(f"window must have nperseg = {nperseg} values, got shape {w.shape}")
+    xm = np.ascontiguousarray(np.moveaxis(x, axis, -1))
+    step = nperseg - noverlap
+    frames = np.lib.stride_tricks.sliding_window_view(xm, nperseg, axis=-1)[..., ::step, :]
+    nseg = frames.shape[-2]
+    f = np.fft.rfftfreq(nperseg, 1.0 / fs)
+    acc = np.zeros(xm.shape[:-1] + (f.size,))
+    for k in range(0, nseg, WELCH_BLOCK):
+        seg = frames[..., k:k + WELCH_BLOCK, :]
+        seg = (seg - seg.mean(axis=-1, keepdims=True) if detrend else seg) * w
+        X = scipy.fft.rfft(seg, axis=-1)
+        acc += (X.real**2 + X.imag**2).sum(axis=-2)
+    scale = 1.0 / (fs * np.dot(w, w)) if scaling == "density" else 1.0 / np.sum(w) ** 2
+    P = acc * (scale / nseg)
+    P[..., 1:-1 if nperseg % 2 == 0 else None] *= 2.0
+    return f, np.moveaxis(P, -1, axis)
 
 
 def psd_log(log, columns, *, nperseg: int | None = None, overlap: float = 0.5, **psd_kw):
@@ -226,16 +258,6 @@ class Harmonics:
         return self.f0_at(t0 + np.arange(int(n)) / self.fs)
 
 
-def _frame_amplitude(P, df, f, fa, halfwidth_bins=2):
-    """Amplitude of a sinusoid at ``fa`` from a density PSD frame: sqrt(2·Σ P·df) over ±halfwidth bins."""
-    i = np.clip(np.rint(fa / df).astype(int), 0, f.size - 1)
-    out = np.empty(np.shape(fa))
-    for j, ij in np.ndenumerate(i):
-        lo, hi = max(ij - halfwidth_bins, 0), min(ij + halfwidth_bins + 1, f.size)
-        out[j] = np.sqrt(2.0 * np.sum(P[lo:hi]) * df)
-    return out
-
-
 def _refine_peak(logP, i):
     """Parabolic interpolation of a log-power peak at bin ``i``; returns a fractional bin index."""
     if i <= 0 or i >= logP.size - 1:
@@ -360,7 +382,7 @@ def _comb_scores(f, S, fs, cand, orders, alias_floor_hz):
     fa = alias_frequency(np.outer(cand, orders), fs)
     use = fa >= alias_floor_hz
     size = max(15, int(round(30.0 / df))) | 1
-    B = ndimage.median_filter(S + tiny, size=(size, 1, 1), mode="nearest")
+    B = running_median(S + tiny, size)  # the median over ±15 Hz = ndimage.median_filter(mode="nearest") along f
     ratio = (S + tiny) / B  # (nf, nt, m): line-to-background ratio
     contrast = np.maximum(np.log10(ratio), 0.0).sum(axis=-1)  # evidence summed over the channels
     weights = 1.0 / orders
@@ -407,13 +429,18 @@ def _track_f0(f, t, S, fs, orders, f_range, alias_floor_hz, max_slew_hz_s, jump_
     return f0
 
 
-def _line_amplitudes(f, S, alias):
-    """Amplitude of each harmonic line in each frame and channel ``(nt, n_orders, m)``."""
+def _line_amplitudes(f, S, alias, halfwidth_bins: int = 2):
+    """Amplitude of each harmonic line in each frame and channel ``(nt, n_orders, m)``: a sinusoid's amplitude from
+    the density PSD frames ``S`` (nf, nt, m), sqrt(2·Σ S·df) over ±``halfwidth_bins`` bins around its alias."""
     df = f[1] - f[0]
+    i = np.clip(np.rint(alias / df).astype(int), 0, f.size - 1)  # (nt, K)
+    k = i[..., None] + np.arange(-halfwidth_bins, halfwidth_bins + 1)  # (nt, K, w)
+    inside = (k >= 0) & (k < f.size)
+    k = np.clip(k, 0, f.size - 1)
+    frame = np.arange(S.shape[1])[:, None, None]
     amplitude = np.empty(alias.shape + (S.shape[2],))
     for c in range(S.shape[2]):
-        for j in range(S.shape[1]):
-            amplitude[j, :, c] = _frame_amplitude(S[:, j, c], df, f, alias[j])
+        amplitude[..., c] = np.sqrt(2.0 * np.where(inside, S[k, frame, c], 0.0).sum(axis=-1) * df)
     return amplitude
 
 

@@ -10,7 +10,7 @@ PKG = Path(__file__).resolve().parents[1] / "imuvib"
 
 #: Layer of every module (a package's modules take the package's layer). Lowest first.
 LAYERS = {
-    "base": {"__init__", "conventions", "checks", "earth", "datasheet", "rotations", "quaternion", "progress",
+    "base": {"__init__", "conventions", "checks", "earth", "datasheet", "rotations", "quaternion", "progress", "kernels",
              "resources"},
     "data": {"io", "schema", "formats", "ratecheck", "simulate", "data", "broad"},
     "analysis": {"allan", "adev", "spectra", "filters", "wavelet", "attitude", "evaluate", "firmware", "advise"},

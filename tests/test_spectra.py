@@ -8,6 +8,22 @@ from imuvib import spectra as S
 FS = 320.0
 
 
+@pytest.mark.parametrize("shape, axis", [((10_000,), 0), ((9_999, 3), 0), ((3, 7_777), 1)])
+@pytest.mark.parametrize("nperseg, overlap", [(256, 0.5), (255, 0.75), (1024, 0.0), (100, 0.9)])
+@pytest.mark.parametrize("scaling, detrend", [("density", "constant"), ("spectrum", False)])
+def test_psd_equals_scipy_welch(shape, axis, nperseg, overlap, scaling, detrend):
+    # the bulk Welch of imuvib.spectra against scipy.signal.welch itself (the oracle)
+    from scipy import signal
+
+    x = np.random.default_rng(0).standard_normal(shape) + 2.0
+    f, P = S.psd(x, 320.0, nperseg=nperseg, overlap=overlap, scaling=scaling, detrend=detrend, axis=axis)
+    f2, P2 = signal.welch(x, fs=320.0, window="hann", nperseg=nperseg, noverlap=int(overlap * nperseg),
+                          scaling=scaling, detrend=detrend, axis=axis)
+    np.testing.assert_array_equal(f, f2)
+    assert P.shape == P2.shape
+    np.testing.assert_allclose(P, P2, rtol=0, atol=1e-13 * np.max(P2))
+
+
 def test_psd_white_noise_level_and_defaults():
     rng = np.random.default_rng(0)
     sigma = 0.02

@@ -81,21 +81,25 @@ def track_amplitude(f, amp, track):
         NaN where the track is not finite or outside the spectrum.
     """
     df = f[1] - f[0]
-    nt = amp.shape[0]
-    a = np.full(nt, np.nan)
-    snr = np.full(nt, np.nan)
-    for j in range(nt):
-        c = track[j]
-        if not np.isfinite(c) or c <= 2 * df or c >= f[-1] - 2 * df:
-            continue
-        half = max(2 * df, 0.03 * c)
-        near = (f >= c - half) & (f <= c + half)
-        band = (f >= 0.6 * c) & (f <= 1.4 * c) & ~((f >= c - 2 * half) & (f <= c + 2 * half))
-        if not band.any():
-            band = ~near
-        a[j] = amp[j, near].max()
-        snr[j] = 20 * np.log10(a[j] / max(np.median(amp[j, band]), 1e-300))
-    return a, snr
+    track = np.asarray(track, float)
+    ok = np.isfinite(track) & (track > 2 * df) & (track < f[-1] - 2 * df)
+    c = np.where(ok, track, 0.0)[:, None]
+    half = np.maximum(2 * df, 0.03 * c)
+    F = f[None, :]
+    near = (F >= c - half) & (F <= c + half)
+    band = (F >= 0.6 * c) & (F <= 1.4 * c) & ~((F >= c - 2 * half) & (F <= c + 2 * half))
+    empty = ~band.any(axis=1)
+    band[empty] = ~near[empty]
+    # per frame: the largest bin near the track, and the median of the band (the two middle values of its sorted
+    # bins, as np.median takes them), all frames at once
+    a = np.where(near, amp, -np.inf).max(axis=1)
+    srt = np.sort(np.where(band, amp, np.inf), axis=1)
+    k = band.sum(axis=1)
+    rows = np.arange(len(k))
+    med = (srt[rows, np.maximum(k - 1, 0) // 2] + srt[rows, k // 2]) / 2
+    with np.errstate(divide="ignore"):
+        snr = 20 * np.log10(a / np.maximum(med, 1e-300))
+    return np.where(ok, a, np.nan), np.where(ok, snr, np.nan)
 
 
 def pole_ratio(f, amp, track, *, set_poles: int = 14) -> tuple[float, int | None]:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kernels import slew_limit
 from . import biquad
 from .chain import Stage, run_bank, static_stage, update_starts
 
@@ -220,11 +221,7 @@ class _Bank:
         th = None if drive.throttle is None else drive.throttle[upd]
         pk = drive.peaks(**self.fft)[upd] if self.mode == 4 else None
         c, A = self.centres(self.sources(len(upd), mh, th, pk))
-        # the 5 % slew of a running notch, per update
-        for j in range(1, c.shape[0]):
-            prev = c[j - 1]
-            run = np.isfinite(prev) & np.isfinite(c[j])
-            c[j] = np.where(run, np.clip(c[j], 0.95 * prev, prev / 0.95), c[j])
+        c = slew_limit(c, 0.95)  # the 5 % slew of a running notch, per update
         B, Acoef, _ = self.coefficients(c, A)
         B = np.repeat(B, self.update_ticks, axis=0)[:len(starts)]
         Acoef = np.repeat(Acoef, self.update_ticks, axis=0)[:len(starts)]

@@ -25,6 +25,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
+from ..kernels import biquad_df1
+
 __all__ = ["IDENTITY", "PT_SCALE", "butter2", "px4_notch", "rbj_notch", "notch_q", "rbj_lowpass", "pt1",
            "weighted", "dc_gain", "frequency_response", "group_delay", "run_tv", "run_blocks"]
 
@@ -174,11 +176,7 @@ def group_delay(sections, f, fs: float) -> np.ndarray:
 
 def run_tv(x, b, a, *, init: str = "steady", reset=None) -> np.ndarray:
     """Direct-form-I biquad with per-sample coefficients: ``y[k] = b0 x[k] + b1 x[k−1] + b2 x[k−2] − a1 y[k−1] −
-    a2 y[k−2]``, the coefficients of sample k.
-
-    The recursion on the state ``s[k] = (y[k], y[k−1])`` is the affine map ``s[k] = M[k] s[k−1] + (u[k], 0)`` with
-    ``M = [[−a1, −a2], [1, 0]]`` and ``u`` the feed-forward part, so the whole run is the prefix composition of these
-    maps, computed in ⌈log₂ N⌉ vectorised doubling steps instead of a loop over samples.
+    a2 y[k−2]``, the coefficients of sample k (the compiled recursion :func:`imuvib.kernels.biquad_df1`).
 
     Parameters
     ----------
@@ -188,7 +186,8 @@ def run_tv(x, b, a, *, init: str = "steady", reset=None) -> np.ndarray:
     init : {"steady", "zero"}
         History before the first sample: the steady state of ``x[0]`` or zero.
     reset : ndarray of bool, shape (N,), optional
-        Samples at which the history is re-initialised to the steady state of that sample's input.
+        Samples at which the history is re-initialised to the steady state of that sample's input (x-history =
+        that input, y-history = it times the sample's DC gain).
 
     Returns
     -------
@@ -203,40 +202,11 @@ def run_tv(x, b, a, *, init: str = "steady", reset=None) -> np.ndarray:
         rs[0] = True
     elif init != "zero":
         raise ValueError(f"init must be 'steady' or 'zero', got {init!r}")
-    # input history with the resets applied (a reset loads x[k−1] = x[k−2] = x[k])
-    x1 = np.vstack([np.zeros_like(x[:1]), x[:-1]])
-    x2 = np.vstack([np.zeros_like(x[:2]), x[:-2]])[:n]
+    gain = np.ones(n)
     r = np.flatnonzero(rs)
-    x1[r] = x[r]
-    x2[r] = x[r]
-    r2 = r[r + 1 < n] + 1
-    x2[r2] = np.where(rs[r2][:, None], x2[r2], x[r2 - 1])
-    # the maps as M = [[m0, m1], [m2, m3]] (arrays over samples) and offsets (u0, u1) per axis
-    M = np.stack([-a[:, 1], -a[:, 2], np.ones(n), np.zeros(n)])
-    u = np.stack([b[:, 0:1] * x + b[:, 1:2] * x1 + b[:, 2:3] * x2, np.zeros_like(x)])
-    if r.size:  # a reset: the previous outputs are the steady state g·x[k], a constant folded into the offset
-        g = dc_gain(b[r], a[r])[:, None] * x[r]
-        u[0, r] += (M[0, r] + M[1, r])[:, None] * g
-        u[1, r] += g
-        M[:, r] = 0.0
-    step = 1
-    while step < n:  # after this pass, sample k holds the composition of the maps k − 2·step + 1 … k
-        later, earlier = M[:, step:], M[:, :-step]
-        u[:, step:] += _mat_vec(later, u[:, :-step])
-        M[:, step:] = _mat_mat(later, earlier)
-        step *= 2
-    return u[0]
-
-
-def _mat_vec(m, v):
-    """Batched 2×2 matrix (4, n) times vector (2, n, k)."""
-    return np.stack([m[0][:, None] * v[0] + m[1][:, None] * v[1], m[2][:, None] * v[0] + m[3][:, None] * v[1]])
-
-
-def _mat_mat(m, e):
-    """Batched 2×2 product ``m·e`` of (4, n) arrays."""
-    return np.stack([m[0] * e[0] + m[1] * e[2], m[0] * e[1] + m[1] * e[3], m[2] * e[0] + m[3] * e[2],
-                     m[2] * e[1] + m[3] * e[3]])
+    if r.size:
+        gain[r] = dc_gain(b[r], a[r])
+    return biquad_df1(x, b, a, reset=rs, gain=gain)
 
 
 def run_blocks(x, starts, b, a, *, init: str = "steady", reset=None) -> np.ndarray:

@@ -1,0 +1,41 @@
+"""imuvib.broad.inclination_error against the BROAD definition (the error quaternion) and closed forms."""
+
+import numpy as np
+import pandas as pd
+
+from imuvib import broad
+from imuvib import quaternion as quat
+
+
+def _frames(n, seed):
+    rng = np.random.default_rng(seed)
+    ang = lambda: pd.DataFrame({"roll": rng.uniform(-np.pi, np.pi, n), "pitch": rng.uniform(-1.5, 1.5, n),  # noqa: E731
+                                "yaw": rng.uniform(-np.pi, np.pi, n)})
+    est, ref = ang(), ang()
+    log = ref.rename(columns=lambda c: f"ref_{c}")
+    return est, log
+
+
+def test_inclination_error_is_the_error_quaternions_tilt():
+    est, log = _frames(5000, 0)
+    qe = quat.from_euler(est["roll"], est["pitch"], est["yaw"])
+    qr = quat.from_euler(log["ref_roll"], log["ref_pitch"], log["ref_yaw"])
+    qerr = quat.multiply(qe, quat.conjugate(qr))
+    want = 2.0 * np.arccos(np.clip(np.hypot(qerr[:, 0], qerr[:, 3]), 0.0, 1.0))  # Laidig et al.'s definition
+    np.testing.assert_allclose(broad.inclination_error(est, log), want, atol=1e-7)  # arccos near 1: ~1e-8
+
+
+def test_inclination_error_closed_forms():
+    n = 50
+    d = np.linspace(-0.3, 0.3, n)
+    log = pd.DataFrame({"ref_roll": np.zeros(n), "ref_pitch": np.zeros(n), "ref_yaw": np.zeros(n)})
+    # a heading error is no inclination error; a roll (or pitch) error at level attitude is all inclination
+    yaw_only = pd.DataFrame({"roll": np.zeros(n), "pitch": np.zeros(n), "yaw": d * 10})
+    np.testing.assert_allclose(broad.inclination_error(yaw_only, log), 0.0, atol=1e-15)
+    roll_only = pd.DataFrame({"roll": d, "pitch": np.zeros(n), "yaw": np.zeros(n)})
+    np.testing.assert_allclose(broad.inclination_error(roll_only, log), np.abs(d), rtol=1e-12, atol=1e-15)
+    tiny = pd.DataFrame({"roll": np.full(n, 1e-9), "pitch": np.zeros(n), "yaw": np.zeros(n)})
+    np.testing.assert_allclose(broad.inclination_error(tiny, log), 1e-9, rtol=1e-6)  # accurate near zero
+    nan = log.copy()
+    nan.loc[3, "ref_roll"] = np.nan
+    assert np.isnan(broad.inclination_error(roll_only, nan)[3])
