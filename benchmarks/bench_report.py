@@ -1,4 +1,4 @@
-"""``python -m imuvib report`` on a 35-minute 100 Hz flight (issue 8: target under 90 s on 2 cores).
+"""``python -m imuvib report`` on a 35-minute 100 Hz flight (issue 18: target under 30 s on 2 cores; issue 8 asked 90 s).
 
 The bundled flight (2183.54 s at 100 Hz, with reference attitude and rpm) is saved to CSV, so it goes through the
 same path as a user's file, and the report is run through its command line — the default (the chapters' analysis
@@ -39,7 +39,7 @@ def main() -> None:
         log_file = save_log(flight, Path(tmp) / "flight.csv")
         print(f"log: {len(flight)} samples, {flight.index[-1] - flight.index[0]:.1f} s at {flight.attrs['fs']:g} Hz")
         wall, per = run(log_file, Path(tmp) / "rep")
-        print(f"report (default):  {wall:6.1f} s wall   target < 90 s: {'met' if wall < 90 else 'MISSED'}")
+        print(f"report (default):  {wall:6.1f} s wall   target < 30 s: {'met' if wall < 30 else 'MISSED'}")
         for k, v in per.items():
             print(f"    {k:26s} {v:6.1f} s")
         if "--skip-full" not in sys.argv:

@@ -13,7 +13,7 @@
 * ``--out`` — output folder (default ``report/``): the executed notebooks in ``DIR/notebooks/`` and the book in
   ``DIR/_build/html/``.
 * ``--timeout`` — the per-cell execution limit [s] (default 600).
-* ``--jobs`` — chapters executed at a time, each in its own kernel (default 2, or 1 on a one-core machine).
+* ``--jobs`` — chapters executed at a time, each in its own kernel (default one more than the CPU count).
 * ``--full`` — also re-run each chapter's sections on the bundled data (the thesis reproduction). By default a
   report leaves out the cells tagged ``bundled``, which do not depend on the given log, so it shows the chapter's
   introduction and its analysis of the given log only (the thesis comparison is the same in every report and is in
@@ -170,7 +170,7 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
     """Execute the applicable chapters on ``logs`` (``{"motion": path, "static": path}``) into ``out``.
 
     Without ``full`` the cells tagged ``bundled`` are left out (:func:`report_notebook`). ``jobs`` chapters run at
-    a time, each in its own kernel (default: 2, or 1 on a one-core machine).
+    a time, each in its own kernel (default: one more than the CPU count: a kernel waits while it starts).
 
     Returns the path of the rendered ``index.html`` (or of the notebooks folder when ``build`` is false).
     Raises :class:`imuvib.io.LogFormatError` for an unreadable log, :class:`ReportError` for a failing cell.
@@ -196,7 +196,7 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
     nb_dir = out / "notebooks"
     nb_dir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(out / "_build", ignore_errors=True)
-    jobs = max(1, min(len(chapters), jobs or min(2, os.cpu_count() or 1)))
+    jobs = max(1, min(len(chapters), jobs or (os.cpu_count() or 1) + 1))
     bar = progress(total=len(chapters), desc="report", unit="chapter")  # on a terminal only
     if not isinstance(bar, NullBar) and echo is print:
         def echo(*args, end="\n", flush=False, **kw):  # noqa: F811 - whole lines printed above the bar
@@ -256,7 +256,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.add_argument("--timeout", type=float, default=600.0, help="per-cell execution limit in seconds (default 600)")
     p.add_argument("--jobs", type=int, default=None,
-                   help="chapters executed at a time, each in its own kernel (default: 2, or 1 on one core)")
+                   help="chapters executed at a time, each in its own kernel (default: the CPU count + 1)")
     p.add_argument("--full", action="store_true",
                    help="also re-run the chapters' sections on the bundled data (the thesis reproduction)")
     args = p.parse_args(argv)
