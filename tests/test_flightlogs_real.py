@@ -32,7 +32,9 @@ FACTS = {
     "rosbag/robot_localization_test2.bag": ("ros1-bag", "/imu/data", 50.0, 3061, 61.2),
     "blackbox/fcbb_LOG00037.BFL": ("betaflight-blackbox", "log1/debug", 1000.0, None, 17.0),
     "blackbox/fcbb_btfl_001.bbl": ("betaflight-blackbox", "log2/gyroADC", 500.0, None, 50.0),
-    "blackbox/fcbb_btfl_002.bbl": ("betaflight-blackbox", "log1/gyroADC", 500.0, None, 151.3),
+    # the README's 151.3 s "incl. a 17.5 s jump" is orangebox's reading: it skips the log's first bytes (a logging
+    # resume event) and yields 14 frames from nothing at t < 0; the log is 17.433 .. 151.272 s (blackbox_decode)
+    "blackbox/fcbb_btfl_002.bbl": ("betaflight-blackbox", "log1/gyroADC", 500.0, 66640, 133.84),
     "csv/euroc_V1_01_easy_imu0.csv": ("euroc-csv", "euroc_V1_01_easy_imu0.csv", 200.0, 29120, 145.6),
 }
 INSTINCT = "csv/instinct_vn310_static_imu.csv"
@@ -49,8 +51,6 @@ def _load(rel, **kw):
 
 @pytest.mark.parametrize("rel", sorted(FACTS))
 def test_real_log_loads_with_the_readme_facts(rel):
-    if rel.startswith("blackbox/"):
-        pytest.importorskip("orangebox")
     fmt, stream, rate, samples, duration = FACTS[rel]
     log, _ = _load(rel)
     a = log.attrs
@@ -121,13 +121,13 @@ def test_dataflash_facts():
 
 
 def test_blackbox_facts():
-    pytest.importorskip("orangebox")
     st = io.list_streams(FLIGHTLOGS / "blackbox/fcbb_btfl_001.bbl")
     assert st["stream"].tolist() == ["log1/gyroADC", "log2/gyroADC"] and st["samples"].iloc[0] == 98
+    # fcbb_btfl_002 starts with a logging-resume event (iteration 4608, 17.433272 s) and its first I frame: no
+    # jump, no time going back (orangebox's reading of it had both: see tests/test_blackbox_decode.py)
     b2, warns = _load("blackbox/fcbb_btfl_002.bbl")
-    big = max(b2.attrs["gaps"], key=lambda g: g[1] - g[0])
-    assert big[1] - big[0] == pytest.approx(17.47, abs=0.05)
-    assert any("repeats or goes back" in w for w in warns)
+    assert b2.index[0] == pytest.approx(17.433272) and b2.index[-1] == pytest.approx(151.271525)
+    assert not b2.attrs["gaps"] and not any("repeats or goes back" in w for w in warns)
     bf, _ = _load("blackbox/fcbb_LOG00037.BFL")
     assert bf.attrs["kind"] == "raw" and bf.attrs["params"]["debug_mode"] == 6
     assert bf.attrs["params"]["gyro_lowpass_hz"] == 200

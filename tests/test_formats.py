@@ -278,10 +278,9 @@ def test_generic_csv_needs_a_mapping_and_converts_units(tmp_path):
     assert np.allclose(log[["acc_x", "acc_y", "acc_z"]], acc, atol=1e-12)
 
 
-# ------------------------------------------------------------------------------------------- blackbox (optional)
+# ------------------------------------------------------------------------------------------------------ blackbox
 
 def test_blackbox_units_axes_and_erpm(tmp_path):
-    pytest.importorskip("orangebox")
     p = fw.write_blackbox(tmp_path / "f.bbl", erpm_hundreds=(100, 110, 120, 130), poles=14)
     log = io.load_log(p)
     assert log.attrs["format"] == "betaflight-blackbox" and log.attrs["stream"] == "log1/gyroADC"
@@ -298,16 +297,15 @@ def test_blackbox_units_axes_and_erpm(tmp_path):
     assert log.attrs["params"]["gyro_lowpass_hz"] == 200
 
 
-def test_blackbox_without_decoder_says_how_to_install(tmp_path, monkeypatch):
-    p = tmp_path / "x.bbl"
-    p.write_bytes(b"H Product:Blackbox flight data recorder by Nicholas Sherlock\nH Data version:2\n")
+def test_blackbox_reads_without_orangebox(tmp_path, monkeypatch):
+    """imuvib's own decoder: a blackbox log reads with orangebox (GPL, the test oracle) unavailable."""
     monkeypatch.setitem(sys.modules, "orangebox", None)
-    with pytest.raises(io.LogFormatError, match=r"x\.bbl.*imuvib\[blackbox\]"):
-        io.load_log(p)
+    p = fw.write_blackbox(tmp_path / "x.bbl", seconds=0.5)
+    log = io.load_log(p)
+    assert log.attrs["format"] == "betaflight-blackbox" and len(log) == 500
 
 
 def test_blackbox_missing_header_is_a_format_error(tmp_path):
-    pytest.importorskip("orangebox")
     p = tmp_path / "h.bbl"
     p.write_bytes(b"H Product:Blackbox flight data recorder by Nicholas Sherlock\n")
     with pytest.raises(io.LogFormatError, match="header"):

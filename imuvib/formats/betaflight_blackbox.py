@@ -1,10 +1,13 @@
-"""Betaflight / INAV / Cleanflight blackbox logs (``.bbl``, ``.bfl``), decoded by ``orangebox`` — an optional extra.
+"""Betaflight / INAV / Cleanflight blackbox logs (``.bbl``, ``.bfl``), decoded by imuvib's own MIT decoder.
 
-**Why an optional extra.** The blackbox decoder on the package index, ``orangebox``, is GPL-3.0; imuvib is MIT, so
-it is not a dependency: ``pip install imuvib[blackbox]`` adds it, and without it reading a blackbox log raises a
-:class:`LogFormatError` that says so. (Writing our own decoder of the blackbox format — its I/P/S/E frames, the
-eight predictors and seven integer encodings, and the corruption recovery — was weighed and left for later: the
-tested decoder gives correct data now; the format is recognised here from its header line either way.)
+**The decoder** is :mod:`imuvib.formats.blackbox_decode` (stdlib + numpy), written from the format description, so
+blackbox logs read with the core package. It was verified value-for-value against ``orangebox`` 0.4.0 (GPL-3.0, the
+former optional decoder, now only the test oracle) on three real Betaflight 4.2 files, every field of every frame:
+``fcbb_LOG00037.BFL`` and both logs of ``fcbb_btfl_001.bbl`` equal throughout; ``fcbb_btfl_002.bbl`` equal from
+orangebox's first I frame on (66 624 frames) — that log begins with a *logging resume* event, which orangebox takes
+for a header line and skips up to the next 0x0A byte, so it loses the first I frame and yields 14 P frames predicted
+from nothing (loop iterations 1..208, times -131..-89 µs); here the log starts where the data does (iteration 4608,
+17.433 s), 16 frames before orangebox's first I frame (``tests/test_blackbox_decode.py``).
 
 A file may hold several logs (one per arming); each is a stream: ``log<k>/gyroADC`` (the gyro after Betaflight's
 filters, ``filtered``) and, when the header's ``debug_mode`` is ``GYRO_SCALED`` (6), ``log<k>/debug`` (the gyro
@@ -14,13 +17,14 @@ Axes: the flight controller's frame after board alignment, x forward, y left, z 
 +``acc_1G`` on z), turned to x forward, y right, z down. Motor speed: ``eRPM[k]`` (bidirectional DShot, in units of
 100 eRPM) / (``motor_poles`` / 2) → ``rpm_k`` [rev/min]; throttle from ``rcCommand[3]`` (1000–2000 µs → 0–1). The
 header's settings (filters, rates, ``blackbox_*``) are ``attrs["params"]``. Frames whose time repeats or goes back
-(a corrupt start) are left out with a warning that counts them.
+(a corrupt start) are left out with a warning that counts them; a log whose data ends inside a frame (a damaged
+tail) is read up to the damage, with a warning; a log without valid frames is left out of the streams, with a
+warning.
 """
 
 from __future__ import annotations
 
 import functools
-import logging
 import struct
 import warnings
 from pathlib import Path
@@ -29,17 +33,13 @@ import numpy as np
 import pandas as pd
 
 from ..conventions import DEG2RAD, G0
-from ..progress import progress
 from ..schema import LogFormatError
-from .streams import FLU_TO_FRD, build_log, captured_output, frame_attrs, hold_onto, pick_stream, rate_of, \
-    stream_table
+from . import blackbox_decode
+from .streams import FLU_TO_FRD, build_log, frame_attrs, hold_onto, pick_stream, rate_of, stream_table
 
-__all__ = ["FORMAT", "MISSING", "GYRO_SCALED", "sniff", "read", "list_streams"]
+__all__ = ["FORMAT", "GYRO_SCALED", "sniff", "read", "list_streams"]
 
 FORMAT = "betaflight-blackbox"
-#: The message when the optional decoder is not installed.
-MISSING = ("reading a Betaflight blackbox log needs the optional decoder orangebox (GPL-3.0, kept out of imuvib's "
-           "MIT dependencies): pip install 'imuvib[blackbox]' (or pip install orangebox==0.4.0)")
 #: Betaflight's ``debug_mode`` value whose ``debug[0..2]`` hold the unfiltered gyro [°/s].
 GYRO_SCALED = 6
 _HEADER = b"H Product:Blackbox flight data recorder"
@@ -48,19 +48,6 @@ _HEADER = b"H Product:Blackbox flight data recorder"
 def sniff(path: Path, head: bytes) -> bool:
     """Whether the file starts with a blackbox header line."""
     return head.startswith(_HEADER)
-
-
-def _parser(path: Path, index: int = 1):
-    try:
-        from orangebox import Parser
-    except ImportError:
-        raise LogFormatError(f"{path}: {MISSING}") from None
-    logging.getLogger("orangebox").setLevel(logging.ERROR)
-    try:
-        with captured_output():
-            return Parser.load(str(path), index)
-    except Exception as e:
-        raise LogFormatError(f"{path}: the blackbox header cannot be read ({type(e).__name__}: {e})") from None
 
 
 def _params(headers: dict) -> dict:
@@ -76,35 +63,30 @@ def _params(headers: dict) -> dict:
 
 
 @functools.lru_cache(maxsize=4)
-def _decode(path_str: str, mtime: float, index: int) -> dict:
-    """One log of the file as numpy columns (only the fields used), with its header; cached per file version."""
+def _file(path_str: str, mtime: float) -> tuple:
+    """Every log of the file, decoded (cached per file version); a damaged log warns once."""
     path = Path(path_str)
-    parser = _parser(path, index)
-    names = parser.field_names
+    logs = blackbox_decode.parse(path)
+    for lg in logs:
+        if lg.damaged:
+            warnings.warn(f"{path}: log {lg.index} is damaged after {len(lg.frames)} frames ({lg.damaged}); the "
+                          "frames before the damage are read", stacklevel=5)
+    return tuple(logs)
+
+
+def _decode(path_str: str, mtime: float, index: int) -> dict:
+    """One log of the file as numpy columns (only the fields used), with its header."""
+    path = Path(path_str)
+    logs = _file(path_str, mtime)
+    lg = logs[index - 1]
+    names = lg.field_names
     want = [n for n in names if n == "time" or n.startswith(("gyroADC[", "accSmooth[", "debug[", "eRPM[",
                                                              "rcCommand[3]"))]
     if "time" not in want or not any(n.startswith("gyroADC[") for n in want):
         raise LogFormatError(f"{path}: log {index}: the header defines no time/gyroADC fields (fields: "
                              f"{', '.join(names) or 'none'}): the header is missing or incomplete")
-    idx = [names.index(n) for n in want]
-    chunks, buf = [], []
-    with captured_output(), progress(desc=f"decoding {path.name} log {index}", unit="frame") as bar:
-        try:
-            for frame in parser.frames():
-                row = frame.data
-                buf.append([row[i] if isinstance(row[i], (int, float)) else np.nan for i in idx])
-                if len(buf) == 8192:
-                    chunks.append(np.asarray(buf, float))
-                    bar.update(len(buf))
-                    buf = []
-        except (struct.error, IndexError, ValueError, KeyError, EOFError) as e:
-            warnings.warn(f"{path}: log {index} is damaged after {sum(map(len, chunks)) + len(buf)} frames "
-                          f"({type(e).__name__}); the frames before the damage are read", stacklevel=4)
-    if buf:
-        chunks.append(np.asarray(buf, float))
-    data = np.concatenate(chunks) if chunks else np.zeros((0, len(want)))
-    return {"columns": {n: data[:, k] for k, n in enumerate(want)}, "headers": dict(parser.headers),
-            "log_count": int(parser.reader.log_count)}
+    return {"columns": {n: lg.frames[:, names.index(n)].astype(float) for n in want}, "headers": dict(lg.headers),
+            "log_count": len(logs)}
 
 
 def _log(path: Path, index: int) -> dict:
@@ -117,11 +99,16 @@ def _streams(path: Path) -> list[dict]:
     for k in range(1, first["log_count"] + 1):
         d = _log(path, k)
         t = d["columns"]["time"] * 1e-6
+        if not len(t):
+            warnings.warn(f"{path}: log {k} has no valid frames and is left out", stacklevel=4)
+            continue
         rate = rate_of(t)
         dur = float(np.nanmax(t) - np.nanmin(t)) if len(t) else 0.0
         rows.append(dict(stream=f"log{k}/gyroADC", kind="filtered", rate_hz=rate, samples=len(t), duration_s=dur))
         if int(d["headers"].get("debug_mode", 0)) == GYRO_SCALED and "debug[0]" in d["columns"]:
             rows.append(dict(stream=f"log{k}/debug", kind="raw", rate_hz=rate, samples=len(t), duration_s=dur))
+    if not rows:
+        raise LogFormatError(f"{path}: none of its {first['log_count']} log(s) has a valid frame")
     return rows
 
 
@@ -150,7 +137,7 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
     Raises
     ------
     LogFormatError
-        Without the optional decoder, for an unreadable header, or a ``stream`` the file does not have.
+        For an unreadable header, a file without valid frames, or a ``stream`` the file does not have.
     """
     path = Path(path)
     row = pick_stream(stream_table(_streams(path)), stream, path)
