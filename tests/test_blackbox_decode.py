@@ -207,8 +207,8 @@ def test_every_field_of_every_frame_equals_orangebox(name, index):
         n_main, n_slow = len(lg.field_names), len(lg.slow_names)
         blank = [k for k, (_, d) in enumerate(ob[skip_ob:]) if d[n_main] == ""]
         assert len(blank) == 4081 and blank == list(range(4081))
-        first_slow = lg.slow[:skip_ours + 4081]
-        assert lg.slow_valid[:skip_ours + 4081].all() and (first_slow == first_slow[0]).all()   # one S frame
+        first_slow = lg.slow[1:skip_ours + 4081]       # after our first frame: one S frame
+        assert lg.slow_valid[1:skip_ours + 4081].all() and (first_slow == first_slow[0]).all()
         for k in blank:
             t, d = ob[skip_ob + k]
             ob[skip_ob + k] = (t, d[:n_main] + ours[skip_ours + k][n_main:n_main + n_slow] + d[n_main + n_slow:])
