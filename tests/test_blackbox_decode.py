@@ -80,6 +80,16 @@ def test_tag8_4s16_nibble_packing():
     assert bd.read_tag8_4s16(b"\xb5\x1f\x80\x00\x7f", 0) == ((1, -1, -32768, 127), 5)
 
 
+def test_tag8_4s16_fast_readers_equal_the_reference():
+    # the per-selector compiled readers the frame decoders use give read_tag8_4s16's values and end position
+    rng = np.random.default_rng(7)
+    for raw in rng.integers(0, 256, (5000, 10), dtype=np.uint8):
+        raw = raw.tobytes()
+        assert bd._TAG8_4S16[raw[0]](raw, 1) == bd.read_tag8_4s16(raw, 0)
+    with pytest.raises(IndexError):
+        bd._TAG8_4S16[0xFF](b"\xff\x00\x00", 1)
+
+
 def test_tag8_8svb_mask():
     # mask 0b101: fields 0 and 2 follow as signed variable bytes (3 -> -2, 4 -> 2), field 1 is 0
     assert bd.read_tag8_8svb(b"\x05\x03\x04", 0, 3) == ((-2, 0, 2), 3)

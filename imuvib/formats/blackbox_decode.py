@@ -239,6 +239,40 @@ def read_tag8_4s16(buf: bytes, pos: int) -> tuple[tuple[int, int, int, int], int
     return tuple(out), pos
 
 
+def _tag8_4s16_table() -> tuple:
+    """One compiled reader per selector byte of encoding 8: the bytes its nibbles span read as one big-endian
+    integer, the four values cut out of it (the same values as :func:`read_tag8_4s16`, faster)."""
+    readers = []
+    for sel in range(256):
+        kinds = [(sel >> (2 * j)) & 3 for j in range(4)]
+        nibbles = [(0, 1, 2, 4)[k] for k in kinds]
+        total = sum(nibbles)
+        nbytes = (total + 1) // 2
+        lines = [f"def read(buf, pos):"]
+        if nbytes:
+            lines += [f"    end = pos + {nbytes}",
+                      f"    if end > len(buf): raise IndexError('the data ends inside a tag8_4S16 group')",
+                      f"    w = int.from_bytes(buf[pos:end], 'big')"]
+        vals, used = [], 0
+        for j, nib in enumerate(nibbles):
+            if not nib:
+                vals.append("0")
+                continue
+            used += nib
+            shift, bits = 4 * (2 * nbytes - used), 4 * nib
+            lines.append(f"    v{j} = (w >> {shift}) & {(1 << bits) - 1}")
+            lines.append(f"    if v{j} >> {bits - 1}: v{j} -= {1 << bits}")
+            vals.append(f"v{j}")
+        lines.append(f"    return ({', '.join(vals)}), pos + {nbytes}")
+        ns = {}
+        exec("\n".join(lines), ns)
+        readers.append(ns["read"])
+    return tuple(readers)
+
+
+_TAG8_4S16 = _tag8_4s16_table()
+
+
 def read_tag8_8svb(buf: bytes, pos: int, count: int) -> tuple[tuple[int, ...], int]:
     """Encoding 6 for a group of ``count`` (2 to 8) consecutive fields: a bit mask byte (bit k: field k follows as a
     signed variable byte, else it is 0). A group of one field is a plain signed variable byte."""
@@ -340,11 +374,6 @@ def _uvb_tail(buf, pos, first):
     return 0, pos
 
 
-def _avg(a, b):
-    s = a + b
-    return s // 2 if s >= 0 else -((-s) // 2)
-
-
 def _gen_uvb(var: str) -> list[str]:
     return [f"b = buf[pos]; pos += 1",
             f"if b < 128: {var} = b",
@@ -393,8 +422,10 @@ def _gen_frame_decoder(ftype: str, d: dict, headers: dict, main_names: list, whe
                 raise LogFormatError(f"{where}: 'Field {ftype} encoding' ends inside a group of {g} (encoding {e})")
             if e == 8 and version < 2:
                 raise LogFormatError(f"{where}: tag8_4S16 of data version {version} is not supported")
-            fn = "read_tag2_3s32" if e == 7 else "read_tag8_4s16"
-            body += [f"({', '.join(f'r{j}' for j in range(k, k + g))}), pos = {fn}(buf, pos)"]
+            if e == 7:
+                body += [f"({', '.join(f'r{j}' for j in range(k, k + g))}), pos = read_tag2_3s32(buf, pos)"]
+            else:
+                body += [f"({', '.join(f'r{j}' for j in range(k, k + g))}), pos = _TAG8_4S16[buf[pos]](buf, pos + 1)"]
             k += g
         else:
             raise LogFormatError(f"{where}: field encoding {e} ('Field {ftype} encoding') is not supported")
@@ -413,7 +444,9 @@ def _gen_frame_decoder(ftype: str, d: dict, headers: dict, main_names: list, whe
         elif p == 2:
             x = f"r{k} + 2 * prev[{k}] - prev2[{k}]"
         elif p == 3:
-            x = f"r{k} + _avg(prev[{k}], prev2[{k}])"
+            # the average truncated toward zero: (s + (s < 0)) >> 1
+            out.append(f"s = prev[{k}] + prev2[{k}]")
+            x = f"r{k} + ((s + (s < 0)) >> 1)"
         elif p == 4:
             x = f"r{k} + {minthrottle}"
         elif p == 5:
@@ -438,8 +471,8 @@ def _gen_frame_decoder(ftype: str, d: dict, headers: dict, main_names: list, whe
     # predictor 5 reads motor[0] of this frame: the values are computed in field order
     lines += ["    " + s for s in body + out]
     lines.append(f"    return [{', '.join(f'v{k}' for k in range(n))}], pos")
-    ns = {"read_neg14": read_neg14, "read_tag8_8svb": read_tag8_8svb, "read_tag2_3s32": read_tag2_3s32,
-          "read_tag8_4s16": read_tag8_4s16, "_uvb_tail": _uvb_tail, "_avg": _avg}
+    ns = {"_TAG8_4S16": _TAG8_4S16, "read_neg14": read_neg14, "read_tag8_8svb": read_tag8_8svb, "read_tag2_3s32": read_tag2_3s32,
+          "read_tag8_4s16": read_tag8_4s16, "_uvb_tail": _uvb_tail}
     exec(compile("\n".join(lines), f"<blackbox {ftype} frame decoder>", "exec"), ns)
     return ns["decode"]
 
