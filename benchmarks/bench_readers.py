@@ -10,11 +10,18 @@ loop a user writes with the library:
   appended to lists (imuvib decodes the indexed records with numpy instead);
 * ROS 1 — ``AnyReader.messages`` + ``deserialize`` per message, values appended to lists.
 
+Then the blackbox decode rate (frames/s, every field of every I/P frame): imuvib's own decoder
+(``imuvib.formats.blackbox_decode.parse``) against ``orangebox`` 0.4.0 (``Parser.load`` + ``frames()``, the GPL
+decoder it replaces, installed in the dev environment as the test oracle), in the same run, on a written log
+(I frames only) and on the real files of ``../shared/data/flightlogs/blackbox`` when present (``IMUVIB_SHARED``).
+
 Run: ``.venv/bin/python benchmarks/bench_readers.py [seconds_of_log]`` (default 120).
 """
 
 from __future__ import annotations
 
+import logging
+import os
 import sys
 import tempfile
 import warnings
@@ -28,6 +35,9 @@ import flightlog_writers as fw  # noqa: E402
 from _timing import best_of  # noqa: E402
 
 from imuvib import io  # noqa: E402
+from imuvib.formats import blackbox_decode  # noqa: E402
+
+SHARED = Path(os.environ.get("IMUVIB_SHARED", Path(__file__).resolve().parents[2] / "shared"))
 
 
 def _load(path, **kw):
@@ -70,6 +80,37 @@ def peer_ros1(path):
     return len(t)
 
 
+def peer_orangebox(path):
+    from orangebox import Parser
+
+    logging.getLogger("orangebox").setLevel(logging.ERROR)
+    parser = Parser.load(str(path), 1)
+    n = 0
+    for k in range(1, parser.reader.log_count + 1):
+        parser = Parser.load(str(path), k)
+        n += sum(1 for _ in parser.frames())
+    return n
+
+
+def ours_blackbox(path):
+    return sum(len(lg.frames) for lg in blackbox_decode.parse(path))
+
+
+def bench_blackbox(paths):
+    """Frames/s of imuvib's blackbox decoder and orangebox's, in this run, per file."""
+    try:
+        import orangebox  # noqa: F401
+    except ImportError:
+        print("blackbox decode: orangebox not installed, no comparison")
+        return
+    print(f"{'blackbox file':38s} {'frames':>9s} {'imuvib [frames/s]':>19s} {'orangebox [frames/s]':>23s} "
+          f"{'ratio':>6s}")
+    for name, path in paths:
+        t_ours, n = best_of(lambda: ours_blackbox(path))
+        t_peer, n_peer = best_of(lambda: peer_orangebox(path), repeat=2)
+        print(f"{name:38s} {n:9d} {n / t_ours:19.3g} {n_peer / t_peer:23.3g} {(n / t_ours) / (n_peer / t_peer):6.2f}")
+
+
 def main(seconds: float = 120.0):
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -87,6 +128,10 @@ def main(seconds: float = 120.0):
             t_peer, n_peer = best_of(lambda: peer(path))
             n = len(log)
             print(f"{name:38s} {n:9d} {n / t_ours:19.3g} {n_peer / t_peer:23.3g} {(n / t_ours) / (n_peer / t_peer):6.2f}")
+        bb = [(f"written, I frames 1 kHz, {seconds:g} s", fw.write_blackbox(tmp / "b.bbl", seconds=seconds))]
+        real = SHARED / "data" / "flightlogs" / "blackbox"
+        bb += [(p.name, p) for p in sorted(real.glob("fcbb_*")) if p.suffix.lower() in (".bbl", ".bfl")]
+        bench_blackbox(bb)
 
 
 if __name__ == "__main__":
