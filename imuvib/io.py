@@ -15,7 +15,7 @@ File formats read by :func:`load_log` (one module each in :mod:`imuvib.formats`,
     script with ``--format parquet``), :mod:`imuvib.formats.parquet`, readable in row groups;
 (e) **PX4 ULog** (:mod:`~imuvib.formats.px4_ulog`), **ArduPilot DataFlash** (:mod:`~imuvib.formats.ardupilot_dataflash`),
     **ROS 1 / ROS 2 bags and MCAP** (:mod:`~imuvib.formats.ros_bags`), **Betaflight blackbox**
-    (:mod:`~imuvib.formats.betaflight_blackbox`, optional extra), **EuRoC CSV** (:mod:`~imuvib.formats.euroc_csv`)
+    (:mod:`~imuvib.formats.betaflight_blackbox`, own MIT decoder), **EuRoC CSV** (:mod:`~imuvib.formats.euroc_csv`)
     and **any CSV given a column mapping** (:mod:`~imuvib.formats.generic_csv`).
 
 A flight log may hold several IMU streams: :func:`list_streams` lists them and ``load_log(path, stream=...)`` picks

@@ -27,8 +27,16 @@ not advance (and the sum of the two exceeds 5000) is dropped. After a bad byte t
 byte after the last frame start, scanning for the next frame-type byte. The history the P frames are predicted from
 is that of the kept frames. A log that ends inside a frame, or without the ``End of log`` event, is *damaged*: the
 frames before are kept and :attr:`Log.damaged` says where. Event payloads are read for sync beep (0), inflight
-adjustment (13, as orangebox: no payload), logging resume (14, as orangebox: no payload), flight mode (30) and the
-log end (255); other event types count as invalid bytes (see :data:`EVENT_PAYLOAD` for why).
+adjustment (13), logging resume (14: loop iteration and time), disarm (15: reason), flight mode (30: new and old
+flags) and the log end (255, then ``End of log`` and a NUL byte; an ``E 0xff`` without them is an invalid frame);
+other event types are invalid bytes (:data:`EVENT_PAYLOAD`).
+
+**Where it differs from orangebox 0.4.0** (which it otherwise matches, frame for frame): orangebox reads a log whose
+data begins with anything but an I frame (e.g. a logging-resume event) as if that were one more header line, up to
+the next 0x0A byte, and so loses the first frames and predicts the next P frames from nothing; orangebox does not
+read the payloads of the disarm, logging-resume and inflight-adjustment events (it re-scans their bytes for
+frames); an ``E 0xff`` not followed by the end message stops orangebox's parse (an exception), here it is skipped;
+and a tag8_8SVB group that ends the frame is one field short there. Only the first shows in the three real files (see ``tests/test_blackbox_decode.py``).
 
 Values are exact integers (no 32-bit wrap, as orangebox). Not supported: tag8_4S16 of data version 1 and
 tag2_3SVariable (encoding 10) — a header using them raises :class:`~imuvib.schema.LogFormatError`.
@@ -44,7 +52,7 @@ import numpy as np
 
 from ..schema import LogFormatError
 
-__all__ = ["Log", "parse", "read_uvb", "read_svb", "read_neg14", "read_tag2_3s32", "read_tag8_4s16",
+__all__ = ["Log", "parse", "log_starts", "read_uvb", "read_svb", "read_neg14", "read_tag2_3s32", "read_tag8_4s16",
            "read_tag8_8svb", "parse_header_value", "FRAME_TYPES", "EVENT_PAYLOAD"]
 
 #: The frame-type bytes.
