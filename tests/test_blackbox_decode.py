@@ -228,6 +228,28 @@ def test_every_field_of_every_frame_equals_orangebox(name, index):
     assert not bad, f"{len(bad)} frames differ, the first at {bad[0]}"
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_corrupted_copies_keep_and_resynchronise_as_orangebox(tmp_path, seed):
+    # bytes overwritten at random in the frames of a real log (a test-time copy): the frames kept, their history and
+    # the resynchronisation after each bad frame give orangebox's frames, value for value
+    path = _real("fcbb_LOG00037.BFL")
+    data = bytearray(path.read_bytes())
+    first = data.find(b"\nI") + 1
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        data[int(rng.integers(first + 10, len(data) - 20))] = int(rng.integers(0, 256))
+    bad = tmp_path / f"bad{seed}.bfl"
+    bad.write_bytes(bytes(data))
+    try:
+        _, ob = _oracle(bad, 1)
+    except Exception as e:      # orangebox fails on some corruptions (an exception from its decoders)
+        pytest.skip(f"orangebox cannot read this copy ({type(e).__name__})")
+    lg = bd.parse(bad)[0]
+    n_main = len(lg.field_names)
+    assert len(lg.frames) == len(ob) and len(ob) > 16000
+    assert lg.frames.tolist() == [list(d[:n_main]) for _, d in ob]
+
+
 # ---------------------------------------------------------------------------------------- (c) damage and garbage
 
 def test_a_truncated_real_file_decodes_up_to_the_damage_with_a_warning(tmp_path):

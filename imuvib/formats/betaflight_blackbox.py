@@ -50,6 +50,14 @@ def sniff(path: Path, head: bytes) -> bool:
     return head.startswith(_HEADER)
 
 
+def _number(h: dict, key: str, default, where: str):
+    """A numeric header value (``default`` when absent), else a LogFormatError naming the file and log."""
+    v = h.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise LogFormatError(f"{where}: the header's {key} is not a number ({v!r})")
+    return v
+
+
 def _params(headers: dict) -> dict:
     out = {}
     for k, v in headers.items():
@@ -82,7 +90,7 @@ def _decode(path_str: str, mtime: float, index: int) -> dict:
     names = lg.field_names
     want = [n for n in names if n == "time" or n.startswith(("gyroADC[", "accSmooth[", "debug[", "eRPM[",
                                                              "rcCommand[3]"))]
-    if "time" not in want or not any(n.startswith("gyroADC[") for n in want):
+    if "time" not in want or not all(f"gyroADC[{k}]" in want for k in range(3)):
         raise LogFormatError(f"{path}: log {index}: the header defines no time/gyroADC fields (fields: "
                              f"{', '.join(names) or 'none'}): the header is missing or incomplete")
     return {"columns": {n: lg.frames[:, names.index(n)].astype(float) for n in want}, "headers": dict(lg.headers),
@@ -105,7 +113,8 @@ def _streams(path: Path) -> list[dict]:
         rate = rate_of(t)
         dur = float(np.nanmax(t) - np.nanmin(t)) if len(t) else 0.0
         rows.append(dict(stream=f"log{k}/gyroADC", kind="filtered", rate_hz=rate, samples=len(t), duration_s=dur))
-        if int(d["headers"].get("debug_mode", 0)) == GYRO_SCALED and "debug[0]" in d["columns"]:
+        if _number(d["headers"], "debug_mode", 0, f"{path}: log {k}") == GYRO_SCALED and all(f"debug[{j}]" in d["columns"]
+                                                                             for j in range(3)):
             rows.append(dict(stream=f"log{k}/debug", kind="raw", rate_hz=rate, samples=len(t), duration_s=dur))
     if not rows:
         raise LogFormatError(f"{path}: none of its {first['log_count']} log(s) has a valid frame")
@@ -152,10 +161,14 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
         warnings.warn(f"{path}: log {index}: {int((~keep).sum())} of {len(t)} frames have a time that repeats or "
                       "goes back (corrupt frames) and are left out", stacklevel=2)
     src = "debug" if row["stream"].endswith("/debug") else "gyroADC"
-    scale = struct.unpack("<f", struct.pack("<I", int(h.get("gyro_scale", 0x3F800000))))[0]
+    where = f"{path}: log {index}"
+    bits = _number(h, "gyro_scale", 0x3F800000, where)
+    if not isinstance(bits, int) or not 0 <= bits < 2**32:
+        raise LogFormatError(f"{where}: the header's gyro_scale is not the bits of a 32-bit float ({bits!r})")
+    scale = struct.unpack("<f", struct.pack("<I", bits))[0]
     gyro = np.column_stack([c[f"{src}[{k}]"] for k in range(3)]) * scale * DEG2RAD
-    acc_1g = float(h.get("acc_1G", 0) or 0)
-    if not acc_1g or "accSmooth[0]" not in c:
+    acc_1g = float(_number(h, "acc_1G", 0, where) or 0)
+    if not acc_1g or not all(f"accSmooth[{k}]" in c for k in range(3)):
         raise LogFormatError(f"{path}: log {index} has no accelerometer (accSmooth fields, acc_1G header)")
     acc = np.column_stack([c[f"accSmooth[{k}]"] for k in range(3)]) / acc_1g * G0
     bad = keep & ~(np.isfinite(gyro).all(axis=1) & np.isfinite(acc).all(axis=1))
@@ -165,7 +178,7 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
         keep &= ~bad
     t, gyro, acc = t[keep], gyro[keep], acc[keep]
     columns = {}
-    poles = float(h.get("motor_poles", 14) or 14)
+    poles = float(_number(h, "motor_poles", 14, where) or 14)
     for k in range(8):
         key = f"eRPM[{k}]"
         if key in c:

@@ -657,9 +657,14 @@ def _log(data: bytes, start: int, stop: int, index: int, where: str) -> Log:
                              "the header is missing or incomplete")
     if "P" in defs and len(defs["P"]["encoding"]) != len(defs["I"]["encoding"]):
         raise LogFormatError(f"{where}: the header's I and P frames have different field counts")
-    r = _frames(data[body:stop], defs, headers, where)
-    names = list(defs["I"]["name"])
-    frames = np.asarray(r["rows"], dtype=np.int64).reshape(len(r["rows"]), len(names))
+    try:
+        r = _frames(data[body:stop], defs, headers, where)
+        names = list(defs["I"]["name"])
+        frames = np.asarray(r["rows"], dtype=np.int64).reshape(len(r["rows"]), len(names))
+    except (OverflowError, ValueError, TypeError, KeyError) as e:
+        if isinstance(e, LogFormatError):
+            raise
+        raise LogFormatError(f"{where}: the frames cannot be decoded ({type(e).__name__}: {e})") from None
     slow_names = list(defs.get("S", {}).get("name", []))
     gps_names = list(defs.get("G", {}).get("name", []))
     slow, slow_valid = _latest(r["slow_rows"], r["slow_at"], len(slow_names))
