@@ -7,7 +7,10 @@ former optional decoder, now only the test oracle) on three real Betaflight 4.2 
 orangebox's first I frame on (66 624 frames) — that log begins with a *logging resume* event, which orangebox takes
 for a header line and skips up to the next 0x0A byte, so it loses the first I frame and yields 14 P frames predicted
 from nothing (loop iterations 1..208, times -131..-89 µs); here the log starts where the data does (iteration 4608,
-17.433 s), 16 frames before orangebox's first I frame (``tests/test_blackbox_decode.py``).
+17.433 s), 16 frames before orangebox's first I frame (``tests/test_blackbox_decode.py``). This reader's output
+(columns, index, attrs, warnings) is the same as with orangebox for the first two files; for the third it now
+starts at 17.433 s with no jump and no frames going back (orangebox's reading had a 17.5 s jump after 11 frames at
+t < 0 and 3 frames whose time repeated).
 
 A file may hold several logs (one per arming); each is a stream: ``log<k>/gyroADC`` (the gyro after Betaflight's
 filters, ``filtered``) and, when the header's ``debug_mode`` is ``GYRO_SCALED`` (6), ``log<k>/debug`` (the gyro
