@@ -99,7 +99,7 @@ def ours_blackbox(path):
 def bench_blackbox(paths):
     """Frames/s of imuvib's blackbox decoder and orangebox's, in this run, per file."""
     try:
-        import orangebox  # noqa: F401
+        import orangebox  # noqa: F401  (the peer)
     except ImportError:
         print("blackbox decode: orangebox not installed, no comparison")
         return

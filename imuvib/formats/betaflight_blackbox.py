@@ -116,8 +116,8 @@ def _streams(path: Path) -> list[dict]:
         rate = rate_of(t)
         dur = float(np.nanmax(t) - np.nanmin(t)) if len(t) else 0.0
         rows.append(dict(stream=f"log{k}/gyroADC", kind="filtered", rate_hz=rate, samples=len(t), duration_s=dur))
-        if _number(d["headers"], "debug_mode", 0, f"{path}: log {k}") == GYRO_SCALED and all(f"debug[{j}]" in d["columns"]
-                                                                             for j in range(3)):
+        debug = all(f"debug[{j}]" in d["columns"] for j in range(3))
+        if _number(d["headers"], "debug_mode", 0, f"{path}: log {k}") == GYRO_SCALED and debug:
             rows.append(dict(stream=f"log{k}/debug", kind="raw", rate_hz=rate, samples=len(t), duration_s=dur))
     if not rows:
         raise LogFormatError(f"{path}: none of its {first['log_count']} log(s) has a valid frame")

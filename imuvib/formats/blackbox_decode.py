@@ -36,7 +36,8 @@ data begins with anything but an I frame (e.g. a logging-resume event) as if tha
 the next 0x0A byte, and so loses the first frames and predicts the next P frames from nothing; orangebox does not
 read the payloads of the disarm, logging-resume and inflight-adjustment events (it re-scans their bytes for
 frames); an ``E 0xff`` not followed by the end message stops orangebox's parse (an exception), here it is skipped;
-and a tag8_8SVB group that ends the frame is one field short there. Only the first shows in the three real files (see ``tests/test_blackbox_decode.py``).
+and a tag8_8SVB group that ends the frame is one field short there. Only the first shows in the three real files
+(see ``tests/test_blackbox_decode.py``).
 
 Values are exact integers (no 32-bit wrap, as orangebox). Not supported: tag8_4S16 of data version 1 and
 tag2_3SVariable (encoding 10) — a header using them raises :class:`~imuvib.schema.LogFormatError`.
@@ -256,11 +257,11 @@ def _tag8_4s16_table() -> tuple:
         nibbles = [(0, 1, 2, 4)[k] for k in kinds]
         total = sum(nibbles)
         nbytes = (total + 1) // 2
-        lines = [f"def read(buf, pos):"]
+        lines = ["def read(buf, pos):"]
         if nbytes:
             lines += [f"    end = pos + {nbytes}",
-                      f"    if end > len(buf): raise IndexError('the data ends inside a tag8_4S16 group')",
-                      f"    w = int.from_bytes(buf[pos:end], 'big')"]
+                      "    if end > len(buf): raise IndexError('the data ends inside a tag8_4S16 group')",
+                      "    w = int.from_bytes(buf[pos:end], 'big')"]
         vals, used = [], 0
         for j, nib in enumerate(nibbles):
             if not nib:
@@ -383,7 +384,7 @@ def _uvb_tail(buf, pos, first):
 
 
 def _gen_uvb(var: str) -> list[str]:
-    return [f"b = buf[pos]; pos += 1",
+    return ["b = buf[pos]; pos += 1",
             f"if b < 128: {var} = b",
             f"else: {var}, pos = _uvb_tail(buf, pos, b)"]
 
@@ -479,7 +480,8 @@ def _gen_frame_decoder(ftype: str, d: dict, headers: dict, main_names: list, whe
     # predictor 5 reads motor[0] of this frame: the values are computed in field order
     lines += ["    " + s for s in body + out]
     lines.append(f"    return [{', '.join(f'v{k}' for k in range(n))}], pos")
-    ns = {"_TAG8_4S16": _TAG8_4S16, "read_neg14": read_neg14, "read_tag8_8svb": read_tag8_8svb, "read_tag2_3s32": read_tag2_3s32,
+    ns = {"_TAG8_4S16": _TAG8_4S16, "read_neg14": read_neg14, "read_tag8_8svb": read_tag8_8svb,
+          "read_tag2_3s32": read_tag2_3s32,
           "read_tag8_4s16": read_tag8_4s16, "_uvb_tail": _uvb_tail}
     exec(compile("\n".join(lines), f"<blackbox {ftype} frame decoder>", "exec"), ns)
     return ns["decode"]
@@ -541,7 +543,6 @@ def _frames(data: bytes, defs: dict, headers: dict, where: str) -> dict:
     """Decode the frames of one log's data (the bytes after its headers)."""
     main_names = defs["I"]["name"]
     dec = {t: _gen_frame_decoder(t, d, headers, main_names, where) for t, d in defs.items()}
-    dec_i, dec_p = dec.get("I"), dec.get("P")
     it_col = main_names.index("loopIteration") if "loopIteration" in main_names else None
     skipped = _skip_counter(headers)
     n_main = len(main_names)
