@@ -829,6 +829,11 @@ def _process_parts(p, kinds, t, fs):
     return np.concatenate(cols, axis=1)
 
 
+#: Relative step of the forward difference in an extra process's log time constant / log frequency (√ε, as
+#: scipy's "2-point" Jacobian takes).
+_FD_STEP = math.sqrt(np.finfo(float).eps)
+
+
 def _solve(t, ly, sd, fs, kinds, p0, lo, hi, fixed=()):
     """Minimise Σ((ln σ̂² − ln σ²_model)/sd)² over the log parameters, some held at their lower bound."""
     free = np.ones(len(p0), bool)
@@ -840,15 +845,27 @@ def _solve(t, ly, sd, fs, kinds, p0, lo, hi, fixed=()):
         p[free] = pf
         return (ly - np.log(np.maximum(_process_parts(p, kinds, t, fs).sum(axis=1), 1e-300))) / sd
 
-    def jac(pf):  # d r / d ln c_j = −(share of process j)/sd, exact for the five power-law terms
+    def jac(pf):
+        # d r / d ln c = −(share of the process)/sd: exact for the five power-law coefficients and an extra process's
+        # variance; an extra process's time constant or frequency by a forward difference of that process alone
         p = p_fix.copy()
         p[free] = pf
         parts = _process_parts(p, kinds, t, fs)
-        return -(parts / np.maximum(parts.sum(axis=1, keepdims=True), 1e-300))[:, free] / sd[:, None]
+        total = np.maximum(parts.sum(axis=1), 1e-300)
+        d = np.empty((len(t), len(p)))
+        d[:, :5] = parts[:, :5]
+        for j, kind in enumerate(kinds):
+            k = 5 + 2 * j
+            d[:, k] = parts[:, 5 + j]
+            h = _FD_STEP * max(1.0, abs(p[k + 1]))
+            a, b = math.sqrt(math.exp(p[k])), math.exp(p[k + 1] + h)
+            moved = gauss_markov_avar(t, a, b, fs) if kind == "gauss_markov" else sinusoid_avar(t, a, b)
+            d[:, k + 1] = (moved - parts[:, 5 + j]) / h
+        return -(d / total[:, None])[:, free] / sd[:, None]
 
     x0 = np.clip(p0[free], lo[free] + 1e-9, hi[free] - 1e-9)
-    sol = scipy.optimize.least_squares(resid, x0, jac=jac if not kinds else "2-point", bounds=(lo[free], hi[free]),
-                                       method="trf", x_scale=1.0, max_nfev=400 * len(x0))
+    sol = scipy.optimize.least_squares(resid, x0, jac=jac, bounds=(lo[free], hi[free]), method="trf", x_scale=1.0,
+                                       max_nfev=400 * len(x0))
     p = p_fix.copy()
     p[free] = sol.x
     jac = np.zeros((len(t), len(p0)))
