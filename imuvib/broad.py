@@ -106,7 +106,7 @@ def inclination_error(est, log) -> np.ndarray:
 
     The BROAD definition, 2·arccos√(w² + z²) of the error quaternion q_est ⊗ q_ref*, is the angle between the two
     attitudes' vertical axes, i.e. between the directions of gravity in the body frame, (−sin θ, sin φ cos θ,
-    cos φ cos θ): it needs roll and pitch only, and is computed here as atan2(|a × b|, a · b), accurate near zero.
+    cos φ cos θ): it needs roll and pitch only, and is computed here as atan2(‖a × b‖, a · b), accurate near zero.
     """
     a = _down_in_body(est["roll"].to_numpy(float), est["pitch"].to_numpy(float))
     b = _down_in_body(log["ref_roll"].to_numpy(float), log["ref_pitch"].to_numpy(float))
