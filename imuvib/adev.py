@@ -377,9 +377,19 @@ def sums_fft(th: np.ndarray, ms: np.ndarray, col: np.ndarray | None = None) -> n
     Sc = 6.0 * R[0] - 8.0 * R[ms] + 2.0 * R[2 * ms]
     lg = 4.0 + math.log2(M)
     r0 = np.full(len(ms), abs(R[0]))
+    # the energies of θ within 2m of either end (the padding terms below), part of every rounding bound
+    hth = thr[:2 * m_top + 1]
+    hph = thr[::-1][:2 * m_top + 1]
+    Qt = np.concatenate([[0.0], np.cumsum(hth * hth)])
+    Qp = np.concatenate([[0.0], np.cumsum(hph * hph)])
+    q_ends = Qt[2 * ms] + Qp[2 * ms]
+    # the terms that run into the padding: tail Σ_{j<2m}(r[j] − 2r[j−m])², head Σ_{u<2m}(θ[u] − 2θ[u−m])²
+    Ht = _head_products(hth, m_top)
+    Hp = _head_products(hph, m_top)
+    W = Qt[2 * ms] + 4.0 * Qt[ms] + 4.0 * Qp[ms] + Qp[2 * ms] - 4.0 * Ht[ms] - 4.0 * Hp[ms]
     # where the expansion over all bins cancels too much, sum the lowest K bins exactly as sin⁴ terms, with the
     # smallest K of FFT_LOW_LEVELS that passes the bound (few m need many bins: the costly sin⁴ sums stay small)
-    todo = np.flatnonzero(_EPS * lg * 16.0 * r0 * FFT_BOUND_SAFETY > FFT_RTOL * np.abs(Sc))
+    todo = np.flatnonzero(_EPS * lg * 16.0 * (r0 + q_ends) * FFT_BOUND_SAFETY > FFT_RTOL * np.abs(Sc - W))
     for K in FFT_LOW_LEVELS:
         if not todo.size:
             break
@@ -391,15 +401,8 @@ def sums_fft(th: np.ndarray, ms: np.ndarray, col: np.ndarray | None = None) -> n
         Sc[todo] = _low_bins(mf, wk[1:K + 1] * pw[1:K + 1] * (16.0 / M), M) \
             + 6.0 * Rh[0] - 8.0 * Rh[mf] + 2.0 * Rh[2 * mf]
         r0[todo] = abs(Rh[0])
-        todo = todo[_EPS * lg * 16.0 * r0[todo] * FFT_BOUND_SAFETY > FFT_RTOL * np.abs(Sc[todo])]
-    # the terms that run into the padding: tail Σ_{j<2m}(r[j] − 2r[j−m])², head Σ_{u<2m}(θ[u] − 2θ[u−m])²
-    hth = thr[:2 * m_top + 1]
-    hph = thr[::-1][:2 * m_top + 1]
-    Qt = np.concatenate([[0.0], np.cumsum(hth * hth)])
-    Qp = np.concatenate([[0.0], np.cumsum(hph * hph)])
-    Ht = _head_products(hth, m_top)
-    Hp = _head_products(hph, m_top)
-    W = Qt[2 * ms] + 4.0 * Qt[ms] + 4.0 * Qp[ms] + Qp[2 * ms] - 4.0 * Ht[ms] - 4.0 * Hp[ms]
+        todo = todo[_EPS * lg * 16.0 * (r0[todo] + q_ends[todo]) * FFT_BOUND_SAFETY
+                    > FFT_RTOL * np.abs(Sc[todo] - W[todo])]
     S = Sc - W
     # add back the parabola: Σ(d_r + b m²)² = S + 2 b m² Σd_r + n b² m⁴
     n = L - 2 * ms
@@ -408,7 +411,7 @@ def sums_fft(th: np.ndarray, ms: np.ndarray, col: np.ndarray | None = None) -> n
     mf = ms.astype(float)
     S_total = S + 2.0 * b * mf**2 * D + n * b**2 * mf**4
     # a-priori rounding bound of the cancelling parts; recompute the m that fail it directly
-    bound = _EPS * lg * 16.0 * (r0 + Qt[2 * ms] + Qp[2 * ms]) * FFT_BOUND_SAFETY
+    bound = _EPS * lg * 16.0 * (r0 + q_ends) * FFT_BOUND_SAFETY
     redo = np.flatnonzero((bound > FFT_RTOL * np.abs(S)) | (ms <= FFT_DIRECT_BELOW))
     if redo.size:
         S_total[redo] = sums_direct(th, ms[redo])
