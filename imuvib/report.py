@@ -8,7 +8,9 @@
   the tuning panel's default view on it) and the filter-performance and
   feedback chapters (error tables against the log's ``ref_*`` attitude, or
   against the initial accelerometer alignment held constant when it has none), and the flight-controller chapter
-  (the PX4, ArduPilot and Betaflight gyro chains replayed on the log, and the parameters recommended for it).
+  (the PX4, ArduPilot and Betaflight gyro chains replayed on the log, and the parameters recommended for it; it
+  needs 2 s or 1024 samples of log, :func:`imuvib.advise.too_short`). A chapter a log cannot feed is left out, and
+  the command says why.
 * ``--static`` — a static log: runs the noise-analysis chapter on it. At least one of the two is needed.
 * ``--out`` — output folder (default ``report/``): the executed notebooks in ``DIR/notebooks/`` and the book in
   ``DIR/_build/html/``.
@@ -40,9 +42,12 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
+import pandas as pd
 import yaml
 
+from .advise import too_short
 from .filters import THESIS_EDGES
 from .io import check_rate, load_log
 from .progress import NullBar, progress
@@ -62,6 +67,8 @@ class Chapter:
     #: The chapter needs a sample rate [Hz] above this (0: any): the filters it designs need their stop edges below
     #: the Nyquist frequency.
     min_fs: float = 0.0
+    #: Why the chapter cannot run on a log (``check(log) -> reason or None``), for conditions other than the rate.
+    check: Callable[[pd.DataFrame], str | None] | None = None
 
 
 #: The chapters a report can run, in book order. Each has a ``log`` parameter: the noise chapter analyses it
@@ -78,7 +85,7 @@ CHAPTERS = (
     # the thesis's filter pair (IIR#3 stops at 24 Hz)
     Chapter("05_feedback_tuning", "motion", min_fs=2 * THESIS_EDGES[2][1]),
     # the firmware chains and the recommendation for the log (imuvib.advise)
-    Chapter("07_flight_controller_filters", "motion"),
+    Chapter("07_flight_controller_filters", "motion", check=too_short),
 )
 
 
@@ -117,18 +124,21 @@ def applicable(logs: dict[str, Path], root: Path | None = None, skipped: list | 
     so is appended for each. ``root`` is the book's folder (default :func:`imuvib.resources.book_root`)."""
     root = book_root() if root is None else Path(root)
     out = []
-    rates = {}
+    loaded = {}
     for ch in CHAPTERS:
         log = logs.get(ch.kind)
         if log is None or not (root / "notebooks" / f"{ch.notebook}.ipynb").exists():
             continue
-        if ch.min_fs:
-            if log not in rates:
-                rates[log] = load_log(log).attrs["fs"]
-            if rates[log] <= ch.min_fs:
+        if ch.min_fs or ch.check:
+            if log not in loaded:
+                loaded[log] = load_log(log)
+            frame = loaded[log]
+            fs = frame.attrs["fs"]
+            reason = (f"it needs a sample rate above {ch.min_fs:g} Hz ({log.name}: {fs:.6g} Hz)"
+                      if ch.min_fs and fs <= ch.min_fs else ch.check(frame) if ch.check else None)
+            if reason:
                 if skipped is not None:
-                    skipped.append(f"{ch.notebook} left out: it needs a sample rate above {ch.min_fs:g} Hz "
-                                   f"({log.name}: {rates[log]:.6g} Hz)")
+                    skipped.append(f"{ch.notebook} left out: {reason}")
                 continue
         out.append((ch, log))
     return out

@@ -19,7 +19,7 @@ from scipy import ndimage, signal
 from .checks import check_fs
 from .kernels import running_median
 
-__all__ = ["NPERSEG", "SPEC_NPERSEG", "SPEC_OVERLAP", "alias_frequency", "psd", "spectrogram", "Harmonics", "harmonics",
+__all__ = ["NPERSEG", "SPEC_NPERSEG", "SPEC_OVERLAP", "TRACK_F_RANGE", "alias_frequency", "psd", "spectrogram", "Harmonics", "harmonics",
            "line_power", "alias_table", "band_power", "power_ratio_db", "frame_layout", "line_contrast",
            "EngineLines", "engine_lines", "line_table", "pass_band_exposure", "plot_psd", "plot_spectrogram"]
 
@@ -236,7 +236,8 @@ class Harmonics:
     fs : float
         Sample rate [Hz].
     source : str
-        ``"tracked"`` (from the spectrum) or ``"rpm"`` (from a known speed).
+        ``"tracked"`` (from the spectrum), ``"rpm"`` (from a known speed) or ``"none"`` (no search: see
+        :attr:`EngineLines.note`).
     """
 
     t: np.ndarray
@@ -292,7 +293,11 @@ def _best_path(scores, w, jump_penalty):
     return path
 
 
-def harmonics(x, fs, *, orders=(1, 2, 3), f_range=(30.0, None), rpm=None, rpm_ratio: float = 1.0,
+#: Default search range of a tracked fundamental [Hz] (upper limit None: 0.49·fs): motors and engines run above it.
+TRACK_F_RANGE = (30.0, None)
+
+
+def harmonics(x, fs, *, orders=(1, 2, 3), f_range=TRACK_F_RANGE, rpm=None, rpm_ratio: float = 1.0,
               nperseg: int = SPEC_NPERSEG, overlap: float = SPEC_OVERLAP, alias_floor_hz: float = 10.0,
               max_slew_hz_s: float = 25.0, jump_penalty: float = 3.0, smooth: int = 1) -> Harmonics:
     """Track the fundamental of a rotating source over time and locate its harmonics (and their aliases).
@@ -625,9 +630,12 @@ class EngineLines:
     nperseg, overlap
         Spectrogram frames used.
     source : str
-        ``"rpm"`` or ``"tracked"``.
+        ``"rpm"``, ``"tracked"`` or ``"none"`` (no search, see ``note``).
     threshold_db, alias_floor_hz, min_share, persist_s : float
         The decision parameters (``threshold_db`` as used, calibrated or given).
+    note : str
+        Why no line could be looked for ("" when the search ran): e.g. a record whose Nyquist frequency lies below
+        the search range of the fundamental and that has no motor speed.
     """
 
     harmonics: Harmonics
@@ -643,6 +651,7 @@ class EngineLines:
     alias_floor_hz: float
     min_share: float
     persist_s: float
+    note: str = ""
 
     @property
     def running_share(self) -> float:
@@ -742,6 +751,12 @@ def engine_lines(x, fs, *, rpm=None, rpm_ratio: float = 1.0, orders=(1, 2, 3), t
             raise ValueError(f"rpm must have one value per sample ({x.shape[0]}), got shape {rpm.shape}")
         if np.all(np.isfinite(rpm)) and np.any(rpm > 0):
             use_rpm = rpm
+    lo = float(harmonics_kw.get("f_range", TRACK_F_RANGE)[0])
+    if use_rpm is None and lo >= 0.49 * fs:
+        return _no_search(x, fs, orders, nperseg, overlap, alias_floor_hz, min_share, persist_s,
+                          f"the search range of the fundamental starts at {lo:g} Hz, above this record's Nyquist "
+                          f"frequency ({fs / 2:.4g} Hz): motor lines can only appear here as aliases, which a "
+                          "spectrum search cannot attribute without a motor-speed (RPM) record")
     h, c = _smoothed_contrast(x, fs, use_rpm, rpm_ratio, orders, nperseg, overlap, persist_s, harmonics_kw)
     usable = h.alias >= alias_floor_hz
     if threshold_db is None:
@@ -767,6 +782,22 @@ def engine_lines(x, fs, *, rpm=None, rpm_ratio: float = 1.0, orders=(1, 2, 3), t
                        detected=detected, nperseg=nperseg, overlap=overlap,
                        source=h.source, threshold_db=float(threshold_db), alias_floor_hz=float(alias_floor_hz),
                        min_share=float(min_share), persist_s=float(persist_s))
+
+
+def _no_search(x, fs, orders, nperseg, overlap, alias_floor_hz, min_share, persist_s, note) -> EngineLines:
+    """An :class:`EngineLines` with no track (NaN frequencies), nothing running or detected, and ``note``."""
+    cols = x[:, None] if x.ndim == 1 else x
+    orders = np.asarray(orders, dtype=int)
+    _, t, _ = spectrogram(cols[:, 0], fs, nperseg=nperseg, overlap=overlap)
+    nan = np.full((t.size, orders.size), np.nan)
+    amplitude = nan if x.ndim == 1 else np.full(nan.shape + (cols.shape[1],), np.nan)
+    h = Harmonics(t=t, f0=np.full(t.size, np.nan), orders=orders, freq=nan, alias=nan.copy(),
+                  folded=np.zeros(nan.shape, bool), amplitude=amplitude, fs=fs, source="none")
+    return EngineLines(harmonics=h, contrast_db=nan.copy(), running=np.zeros(t.size, bool),
+                       present=np.zeros(orders.size, bool), distinct=np.ones(nan.shape, bool), detected=False,
+                       nperseg=nperseg, overlap=overlap, source="none", threshold_db=float("nan"),
+                       alias_floor_hz=float(alias_floor_hz), min_share=float(min_share), persist_s=float(persist_s),
+                       note=note)
 
 
 def line_table(lines: EngineLines, signals: dict, *, halfwidth_hz: float = 2.0):

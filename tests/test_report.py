@@ -132,6 +132,33 @@ def test_chapters_that_need_a_higher_rate_are_left_out_and_said(tmp_path):
     ran = [ch.notebook for ch, _ in report.applicable({"motion": f}, skipped=skipped)]
     assert ran == ["00_data", "02_vibration_spectra", "05_feedback_tuning", "07_flight_controller_filters"]
     assert len(skipped) == 2 and "03_filter_design left out: it needs a sample rate above 88 Hz" in skipped[0]
+    # the chapters that apply run on it; the spectra chapter says why it looks for no motor line (its 30 Hz search
+    # floor is above the 25 Hz Nyquist frequency) instead of failing
+    out = report.run({"motion": f}, tmp_path / "rep", build=False, echo=lambda *a, **k: None)
+    assert sorted(p.stem for p in out.glob("*.ipynb")) == ran
+    page = (out / "02_vibration_spectra.ipynb").read_text()
+    assert "No engine line is looked for in this log" in page and "Nyquist frequency (25 Hz)" in page
+
+
+def test_a_log_too_short_for_the_flight_controller_chapter_leaves_it_out_and_says_why(tmp_path):
+    from imuvib import advise
+
+    rng = np.random.default_rng(2)
+    n = 600  # 0.3 s at 2 kHz: fewer than 1024 samples and shorter than 2 s
+    log = make_log(np.arange(n) / 2000.0, gyro=rng.normal(0, 1e-3, (n, 3)), acc=rng.normal([0, 0, -9.8], 0.01, (n, 3)),
+                   fs=2000.0, sensor="test", source="test", description="0.3 s")
+    assert "too short (600 samples, 0.30 s)" in advise.too_short(log)
+    assert advise.too_short(make_log(np.arange(1100) / 2000.0, gyro=np.zeros((1100, 3)) + 1e-3,
+                                     acc=np.zeros((1100, 3)) + [0, 0, -9.8], fs=2000.0, sensor="t", source="t",
+                                     description="0.55 s")) is None
+    skipped = []
+    ran = [ch.notebook for ch, _ in report.applicable({"motion": save_log(log, tmp_path / "short.csv")},
+                                                     skipped=skipped)]
+    assert "07_flight_controller_filters" not in ran
+    assert skipped == ["07_flight_controller_filters left out: the log is too short (600 samples, 0.30 s) to find "
+                       "its motor lines: 2 s or 1024 samples are needed"]
+    with pytest.raises(ValueError, match="too short"):
+        advise.recommend(log, firmware="px4")
 
 
 

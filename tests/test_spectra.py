@@ -274,3 +274,19 @@ def test_line_power_takes_the_frames_of_engine_lines():
     assert p == S.line_power(x, fs, lines.harmonics, nperseg=lines.nperseg, overlap=lines.overlap)
     # most of the sinusoid's power (0.02) is within ±2 Hz of its line (1st harmonic; 2nd and 3rd alias elsewhere)
     assert 0.8 * 0.02 < p < 1.3 * 0.02
+
+
+def test_engine_lines_say_why_no_search_runs_below_the_search_floor():
+    # at 50 Hz the fundamental's search range (30 Hz and up) lies above Nyquist: nothing is tracked, and it says so
+    fs = 50.0
+    x = np.random.default_rng(4).standard_normal((3000, 3))
+    lines = S.engine_lines(x, fs)
+    assert not lines.detected and lines.source == "none" and not lines.running.any()
+    assert "Nyquist frequency (25 Hz)" in lines.note and "30 Hz" in lines.note
+    assert np.isnan(lines.harmonics.f0).all() and lines.harmonics.t.size == lines.contrast_db.shape[0]
+    assert lines.visible().orders.size == 0
+    # with a motor speed the lines are placed (as aliases) and judged as usual
+    t = np.arange(3000) / fs
+    y = x + 3.0 * np.sin(2 * np.pi * (fs - 8.0) * t)[:, None]  # a 42 Hz motor line, seen at 8 Hz
+    placed = S.engine_lines(y, fs, rpm=np.full(3000, 60 * (fs - 8.0)))
+    assert placed.note == "" and placed.source == "rpm"

@@ -23,7 +23,7 @@ from .lines import find_lines, frame_spectra, track_amplitude
 from .paramfile import write_params
 from .cli import main
 
-__all__ = ["Recommendation", "recommend", "write_params", "firmware_chain", "guard_violations", "main",
+__all__ = ["Recommendation", "recommend", "too_short", "MIN_SAMPLES", "MIN_SECONDS", "write_params", "firmware_chain", "guard_violations", "main",
            "DELAY_FREQS", "RESIDUAL_TARGET", "DELAY_CAP_MS"]
 
 #: Frequencies [Hz] at which the delay is reported.
@@ -265,6 +265,20 @@ def _warnings(log, fs, fw, lines, info, params_log):
     return w
 
 
+#: A log shorter than both of these is too short to find its motor lines: samples, and seconds.
+MIN_SAMPLES, MIN_SECONDS = 1024, 2.0
+
+
+def too_short(log: pd.DataFrame) -> str | None:
+    """Why ``log`` is too short for :func:`recommend` (fewer than :data:`MIN_SAMPLES` samples *and* less than
+    :data:`MIN_SECONDS` of record), or None when it is long enough."""
+    fs = log_rate(log)
+    if len(log) < MIN_SECONDS * fs and len(log) < MIN_SAMPLES:
+        return (f"the log is too short ({len(log)} samples, {len(log) / fs:.2f} s) to find its motor lines: "
+                f"{MIN_SECONDS:g} s or {MIN_SAMPLES} samples are needed")
+    return None
+
+
 def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "balanced") -> Recommendation:
     """The gyro filter parameters to set on ``firmware`` for the vibration of ``log``.
 
@@ -304,8 +318,9 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
     if fw not in FIRMWARES:
         raise ValueError(f"unknown firmware {fw!r}; known: {', '.join(FIRMWARES)}")
     fs = log_rate(log)
-    if len(log) < 2 * fs and len(log) < 1024:
-        raise ValueError(f"the log is too short ({len(log)} samples) to find its lines")
+    short = too_short(log)
+    if short:
+        raise ValueError(short)
     params_log = dict(log.attrs.get("params") or {})
     current = firmware_chain(params_log, fw, fs, log=log)
     poles_key = {"px4": "MOT_POLE_COUNT", "ardupilot": "SERVO_BLH_POLES", "betaflight": "motor_poles"}[fw]

@@ -244,6 +244,8 @@ def one_log_lines(log: pd.DataFrame, name: str) -> tuple[spectra.EngineLines, di
     lines = spectra.engine_lines(log[GYRO + ACC].to_numpy(), fs, rpm=rpm)
     if lines.source == "rpm":
         source = "placed from the log's rpm column (fundamental = rpm/60)"
+    elif lines.note:
+        source = "not looked for (see below)"
     elif rpm is not None:
         source = "tracked from the spectrum (the log's rpm column is zero or not finite)"
     else:
@@ -252,7 +254,15 @@ def one_log_lines(log: pd.DataFrame, name: str) -> tuple[spectra.EngineLines, di
     duration = float(log.index[-1] - log.index[0] + 1.0 / fs)
     f = {"name": name, "fs": fs, "duration": duration, "nperseg": lines.nperseg, "df": fs / lines.nperseg,
          "source": source, "thr": lines.threshold_db, "nyquist": fs / 2}
-    if lines.detected:
+    f["rule_text"] = "" if lines.note else (
+        "A harmonic counts as a line only where it stands out of the local background by at least "
+        f"{lines.threshold_db:.1f} dB for {lines.persist_s:g} seconds or more (imuvib.spectra.engine_lines; the "
+        "threshold is calibrated by running the same search on white noise of this log's layout, so a track through "
+        "pure noise does not pass).")
+    if lines.note:
+        f["detect_text"] = (f"No engine line is looked for in this log: {lines.note}. The spectra below still show "
+                            "every line the log holds, at the frequencies where sampling put them.")
+    elif lines.detected:
         kinds = ", ".join(f"{k}×f0" for k in h.orders[lines.present])
         seconds = lines.running.sum() * (h.t[1] - h.t[0]) if h.t.size > 1 else 0
         f["detect_text"] = (f"Engine lines stand out in {100 * lines.running_share:.0f} % of the frames of this log "
