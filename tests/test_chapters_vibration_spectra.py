@@ -87,3 +87,19 @@ def test_mount_text_says_when_the_background_caps_the_accelerometer_factor():
     s = vs.mount_text(dict(_mount(5.3, 2.0, 80.0), acc_snr1=1.2, gyro_snr1=1.8))
     assert "only 1.8 (gyroscope) and 1.2 (accelerometer) times above the background" in s
     assert "times above" not in vs.mount_text(dict(_mount(5.3, 2.0), acc_snr1=4.0, gyro_snr1=5.0))
+
+
+def test_one_log_section_at_50_hz_says_no_line_was_looked_for():
+    from imuvib.io import make_log
+
+    rng = np.random.default_rng(5)
+    n = 3000
+    log = make_log(np.arange(n) / 50.0, gyro=rng.normal(0, 1e-3, (n, 3)), acc=rng.normal([0, 0, -9.8], 0.01, (n, 3)),
+                   fs=50.0, sensor="test", source="test", description="50 Hz")
+    lines, facts = vs.one_log_lines(log, "slow.csv")
+    assert facts["source"] == "not looked for (see below)" and facts["rule_text"] == ""
+    assert "No engine line is looked for in this log" in facts["detect_text"] and "(25 Hz)" in facts["detect_text"]
+    table, text = vs.one_log_line_table(log, "slow.csv", lines)
+    assert table.iloc[0, 0] == "not looked for" and "was looked for" in text
+    _, text = vs.one_log_exposure(lines, "slow.csv")
+    assert "cannot be answered" in text

@@ -260,8 +260,9 @@ def one_log_lines(log: pd.DataFrame, name: str) -> tuple[spectra.EngineLines, di
         "threshold is calibrated by running the same search on white noise of this log's layout, so a track through "
         "pure noise does not pass).")
     if lines.note:
-        f["detect_text"] = (f"No engine line is looked for in this log: {lines.note}. The spectra below still show "
-                            "every line the log holds, at the frequencies where sampling put them.")
+        f["detect_text"] = (f"No engine line is looked for in this log: {lines.note}. The spectra above and the "
+                            "spectrogram below still show every line the log holds, at the frequencies where sampling "
+                            "put them.")
     elif lines.detected:
         kinds = ", ".join(f"{k}×f0" for k in h.orders[lines.present])
         seconds = lines.running.sum() * (h.t[1] - h.t[0]) if h.t.size > 1 else 0
@@ -304,6 +305,9 @@ def one_log_spectrogram(log: pd.DataFrame, name: str, lines: spectra.EngineLines
 def one_log_line_table(log: pd.DataFrame, name: str, lines: spectra.EngineLines) -> tuple[pd.DataFrame, str]:
     """The harmonics of one log, strongest first (:func:`imuvib.spectra.line_table`), split to fit the page, and the
     sentence on the strongest; the table has a column per harmonic. Returns ``(table, text)``."""
+    if lines.note:
+        return pd.DataFrame({"engine lines": ["not looked for"]}, index=[name]), \
+            "No engine line was looked for in this log (see above), so there is nothing to list."
     if not lines.detected:
         return pd.DataFrame({"engine lines": ["none detected"]}, index=[name]), \
             "This log has no engine lines, so there is nothing to list."
@@ -322,6 +326,10 @@ def one_log_exposure(lines: spectra.EngineLines, name: str) -> tuple[pd.DataFram
     """How often a present harmonic lands in the pass bands of Table 4.3 (:func:`imuvib.spectra.pass_band_exposure`)
     and the sentence on the 16 Hz band; the table has a column per harmonic. Returns ``(table, text)``."""
     edges = [fp for fp, _ in filters.THESIS_EDGES]
+    if lines.note:
+        return (pd.DataFrame({"engine lines": ["not looked for"]}, index=[name]),
+                "Without a motor-speed record at this rate the question cannot be answered for this log: any motor "
+                "line in it is an alias whose true frequency is unknown.")
     if not lines.detected:
         return (pd.DataFrame({"engine lines": ["none detected"]}, index=[name]),
                 "With no engine lines in this log, no vibration aliases into any pass band.")
