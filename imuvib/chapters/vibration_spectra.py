@@ -296,7 +296,8 @@ def one_log_spectrogram(log: pd.DataFrame, name: str, lines: spectra.EngineLines
     fs = float(log.attrs["fs"])
     g_col = GYRO[int(np.argmax(spectra.band_power(log[GYRO].to_numpy(), fs, lines.alias_floor_hz, fs / 2)))]
     a_col = ACC[int(np.argmax(spectra.band_power(log[ACC].to_numpy(), fs, lines.alias_floor_hz, fs / 2)))]
-    what = "with the engine lines (white; dashed = alias)" if lines.detected else "(no engine lines detected)"
+    what = ("with the engine lines (white; dashed = alias)" if lines.detected
+            else "(engine lines not looked for: see the text)" if lines.note else "(no engine lines detected)")
     h = lines.visible() if lines.detected else None
     return spectrogram_pair(log, name, h, (g_col, a_col), running=lines.running if lines.detected else None,
                             nperseg=lines.nperseg, overlap=lines.overlap, title=f"{name}: spectrogram {what}")
