@@ -134,3 +134,26 @@ def test_blackbox_facts():
     filt, _ = _load("blackbox/fcbb_LOG00037.BFL", stream="log1/gyroADC")
     # the pre-filter gyro is the noisier of the two (the filters remove vibration)
     assert bf["gyro_x"].diff().std() > filt["gyro_x"].diff().std()
+
+
+@pytest.mark.parametrize("rel", ["ulog/pyulog_sample.ulg", "blackbox/fcbb_btfl_001.bbl",
+                                 "rosbag/imu_tools_sparkfun_razor.bag", "rosbag/robot_localization_test2.bag",
+                                 "rosbag/imu_tools_ardrone_imu.bag"])
+def test_gyro_and_accelerometer_agree_on_the_body_axes(rel):
+    # independent truth from the log's own physics: the tilt the gyros integrate (roll from x, pitch from y) must
+    # follow the tilt the accelerometers see of gravity (x forward, y right, z down: φ = atan2(−f_y, −f_z),
+    # θ = atan2(f_x, √(f_y² + f_z²))) in the 0.1–1 Hz band, where these logs move slowly enough. A mirrored or
+    # swapped axis in a reader's frame conversion makes a correlation negative (Betaflight's x/y were assumed)
+    from scipy import signal
+
+    log, _ = _load(rel)
+    fs = log.attrs["fs"]
+    f = log[["acc_x", "acc_y", "acc_z"]].to_numpy()
+    g = log[["gyro_x", "gyro_y", "gyro_z"]].to_numpy()
+    assert np.median(f[:, 2]) < -5.0  # z down: gravity's reaction reads −g on z at rest and in hover
+    sos = signal.butter(2, [0.1, 1.0], btype="band", fs=fs, output="sos")
+    tilt_acc = [np.arctan2(-f[:, 1], -f[:, 2]), np.arctan2(f[:, 0], np.hypot(f[:, 1], f[:, 2]))]
+    tilt_gyro = [np.cumsum(g[:, 0]) / fs, np.cumsum(g[:, 1]) / fs]
+    for name, a, b in zip(("roll", "pitch"), tilt_acc, tilt_gyro):
+        r = np.corrcoef(signal.sosfiltfilt(sos, a), signal.sosfiltfilt(sos, b))[0, 1]
+        assert r > 0.3, f"{rel}: {name} from the gyro and from the accelerometer correlate at {r:+.2f}"
