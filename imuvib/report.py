@@ -117,14 +117,16 @@ class ReportError(RuntimeError):
     """A chapter failed; the message names the notebook and the cell."""
 
 
-def applicable(logs: dict[str, Path], root: Path | None = None, skipped: list | None = None) -> list[tuple[Chapter, Path]]:
+def applicable(logs: dict[str, Path], root: Path | None = None, skipped: list | None = None,
+               frames: dict | None = None) -> list[tuple[Chapter, Path]]:
     """Chapters that exist in the book and apply to the given logs: ``[(chapter, log_path)]``.
 
     A chapter whose ``min_fs`` the log's rate does not exceed is left out; with ``skipped`` (a list) a line saying
-    so is appended for each. ``root`` is the book's folder (default :func:`imuvib.resources.book_root`)."""
+    so is appended for each. ``root`` is the book's folder (default :func:`imuvib.resources.book_root`); ``frames``
+    holds logs already read, by path (the others are read here)."""
     root = book_root() if root is None else Path(root)
     out = []
-    loaded = {}
+    loaded = {} if frames is None else frames
     for ch in CHAPTERS:
         log = logs.get(ch.kind)
         if log is None or not (root / "notebooks" / f"{ch.notebook}.ipynb").exists():
@@ -144,7 +146,7 @@ def applicable(logs: dict[str, Path], root: Path | None = None, skipped: list | 
     return out
 
 
-def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dict[str, Path]) -> None:
+def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dict[str, Path], frames: dict) -> None:
     root = book_root()
     config = yaml.safe_load((root / "_config.yml").read_text())
     config["title"] = "imuvib report: " + ", ".join(p.name for p in logs.values())
@@ -163,7 +165,7 @@ def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dic
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     advice = []
     for kind, path in logs.items():
-        log = load_log(path)
+        log = frames[path]
         lines.append(f"| {kind} | `{path}` | {log.attrs.get('format', '')} | {log.attrs.get('stream', '')} | "
                      f"{len(log)} | {log.attrs['fs']:.6g} | {log.index[-1] - log.index[0]:.2f} | "
                      f"{log.attrs.get('sensor', '')} |")
@@ -191,13 +193,12 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
     logs = {k: Path(v).resolve() for k, v in logs.items() if v is not None}
     if not logs:
         raise ValueError("give a motion log (--log) and/or a static log (--static)")
-    for path in logs.values():
-        load_log(path)  # a broken log fails here, before anything is written
+    frames = {path: load_log(path) for path in logs.values()}  # a broken log fails here, before anything is written
     root = book_root()
     if build and not (root / "_assets" / "vendor" / ".installed").exists():
         raise ReportError("the offline MathJax and widget scripts are missing: run `make assets` (or `make book`) first")
     skipped: list[str] = []
-    chapters = applicable(logs, skipped=skipped)
+    chapters = applicable(logs, skipped=skipped, frames=frames)
     for line in skipped:
         echo(line)
     if not chapters:
@@ -241,7 +242,7 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
                 f.cancel()
             raise
     bar.close()
-    _write_book_files(out, chapters, logs)
+    _write_book_files(out, chapters, logs, frames)
     if not build:
         return nb_dir
     echo("rendering the book ...", flush=True)
