@@ -1,8 +1,8 @@
 """Replay speed of the firmware chains (imuvib.firmware) on a synthetic 20 s quadcopter flight at 2 kHz (4 motors,
 RPM telemetry, throttle), against peers measured in the same run:
 
-* the moving-notch runner ``biquad.run_blocks`` (coefficients per update block, run as a per-sample DF1 scan)
-  against the same blocks through ``scipy.signal.lfilter`` one block at a time (state carried between calls), on
+* the moving-notch runner ``biquad.run_blocks`` (coefficients per update block, run by the compiled DF1
+  recursion ``imuvib.kernels.biquad_df1``) against the same blocks through ``scipy.signal.lfilter`` one block at a time (state carried between calls), on
   one slot of Betaflight's RPM filter (1 ms updates), and against ``lfilter`` of the fixed section (the floor);
 * each firmware's whole recommended chain (``Chain.apply``) against ``scipy.signal.sosfilt`` of the same number of
   fixed biquads.
@@ -62,10 +62,10 @@ def main() -> None:
     t_floor, _ = best_of(lambda: signal.lfilter(b[0], a[0], x, axis=0), repeat=3)
     err = float(np.max(np.abs(y_scan - y_peer)))
     print(f"one moving notch, {len(x)} samples × 3, {len(starts)} coefficient updates:")
-    print(f"  run_blocks (scan):        {t_scan * 1e3:8.1f} ms")
-    print(f"  lfilter per block (peer): {t_peer * 1e3:8.1f} ms   ratio peer/scan = {t_peer / t_scan:.1f}   "
+    print(f"  run_blocks (compiled):    {t_scan * 1e3:8.1f} ms")
+    print(f"  lfilter per block (peer): {t_peer * 1e3:8.1f} ms   ratio peer/ours = {t_peer / t_scan:.1f}   "
           f"(max |difference| {err:.1e})")
-    print(f"  lfilter, fixed (floor):   {t_floor * 1e3:8.1f} ms   ratio scan/floor = {t_scan / t_floor:.1f}")
+    print(f"  lfilter, fixed (floor):   {t_floor * 1e3:8.1f} ms   ratio ours/floor = {t_scan / t_floor:.1f}")
     params = {"px4": {"IMU_GYRO_DNF_EN": 1, "IMU_GYRO_CUTOFF": 120.0},
               "ardupilot": {"INS_HNTCH_ENABLE": 1, "INS_HNTCH_MODE": 3, "INS_HNTCH_REF": 1.0, "INS_HNTCH_FREQ": 80.0,
                             "INS_HNTCH_BW": 40.0, "INS_HNTCH_HMNCS": 7, "INS_HNTCH_OPTS": 2, "INS_GYRO_FILTER": 120.0},

@@ -790,7 +790,7 @@ def _no_search(x, fs, orders, nperseg, overlap, alias_floor_hz, min_share, persi
     orders = np.asarray(orders, dtype=int)
     _, t, _ = spectrogram(cols[:, 0], fs, nperseg=nperseg, overlap=overlap)
     nan = np.full((t.size, orders.size), np.nan)
-    amplitude = nan if x.ndim == 1 else np.full(nan.shape + (cols.shape[1],), np.nan)
+    amplitude = nan.copy() if x.ndim == 1 else np.full(nan.shape + (cols.shape[1],), np.nan)
     h = Harmonics(t=t, f0=np.full(t.size, np.nan), orders=orders, freq=nan, alias=nan.copy(),
                   folded=np.zeros(nan.shape, bool), amplitude=amplitude, fs=fs, source="none")
     return EngineLines(harmonics=h, contrast_db=nan.copy(), running=np.zeros(t.size, bool),
