@@ -2,8 +2,9 @@
 RPM telemetry, throttle), against peers measured in the same run:
 
 * the moving-notch runner ``biquad.run_blocks`` (coefficients per update block, run by the compiled DF1
-  recursion ``imuvib.kernels.biquad_df1``) against the same blocks through ``scipy.signal.lfilter`` one block at a time (state carried between calls), on
-  one slot of Betaflight's RPM filter (1 ms updates), and against ``lfilter`` of the fixed section (the floor);
+  recursion ``imuvib.kernels.biquad_df1``) against the same blocks through ``scipy.signal.lfilter`` one block at
+  a time (state carried between calls), on one slot of Betaflight's RPM filter (1 ms updates), and against
+  ``lfilter`` of the fixed section (the floor);
 * each firmware's whole recommended chain (``Chain.apply``) against ``scipy.signal.sosfilt`` of the same number of
   fixed biquads.
 
