@@ -103,3 +103,15 @@ def test_one_log_section_at_50_hz_says_no_line_was_looked_for():
     assert table.iloc[0, 0] == "not looked for" and "was looked for" in text
     _, text = vs.one_log_exposure(lines, "slow.csv")
     assert "cannot be answered" in text
+
+
+def test_one_log_source_names_per_motor_speeds_when_there_is_no_single_rpm():
+    from imuvib.io import make_log
+
+    rng = np.random.default_rng(6)
+    n = 4000
+    log = make_log(np.arange(n) / 200.0, gyro=rng.normal(0, 1e-3, (n, 3)), acc=rng.normal([0, 0, -9.8], 0.01, (n, 3)),
+                   fs=200.0, sensor="test", source="test", description="4 motors", rpm_1=np.full(n, 9000.0),
+                   rpm_2=np.full(n, 9100.0))
+    _, facts = vs.one_log_lines(log, "quad.ulg")
+    assert "per-motor speeds (rpm_1, rpm_2)" in facts["source"] and "motor by motor" in facts["source"]

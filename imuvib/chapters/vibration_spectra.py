@@ -10,7 +10,7 @@ from .. import filters
 from .. import plots as ip
 from .. import spectra
 from ..book import display_table
-from ..conventions import ACC, GYRO
+from ..conventions import ACC, GYRO, RPM
 
 __all__ = ["SHOWN", "KEYS", "RUNNING_HZ", "spectrum_pair", "spectrogram_pair", "track_check", "tracker_misses",
            "line_facts", "mount_facts", "mount_text", "rocking_text", "alias_summary", "alias_tables", "line_glue", "one_log_lines",
@@ -248,6 +248,10 @@ def one_log_lines(log: pd.DataFrame, name: str) -> tuple[spectra.EngineLines, di
         source = "not looked for (see below)"
     elif rpm is not None:
         source = "tracked from the spectrum (the log's rpm column is zero or not finite)"
+    elif motors := [c for c in RPM if c in log]:
+        source = (f"tracked from the spectrum: the log has per-motor speeds ({', '.join(motors)}) but no single "
+                  "engine rpm; this chapter's tracker follows one rotating source, and the flight-controller chapter "
+                  "places the lines motor by motor")
     else:
         source = "tracked from the spectrum (the log has no rpm column)"
     h = lines.harmonics
