@@ -11,12 +11,18 @@ RPM telemetry, throttle), against peers measured in the same run:
 Run: ``.venv/bin/python benchmarks/bench_firmware.py``.
 """
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 from scipy import signal
 
 from _timing import best_of
 from imuvib.firmware import biquad, firmware_chain
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from lfilter_peer import lfilter_blocks  # noqa: E402  (the peer, shared with tests/test_kernels.py)
 
 
 def flight(fs=2000.0, T=20.0, seed=0):
@@ -34,21 +40,6 @@ def flight(fs=2000.0, T=20.0, seed=0):
                       index=pd.Index(t, name="t"))
     df.attrs["fs"] = fs
     return df
-
-
-def lfilter_blocks(x, starts, b, a):
-    """The peer: one ``lfilter`` call per block, the DF1 history mapped onto each block's state."""
-    n = len(x)
-    ends = np.append(starts[1:], n)
-    y = np.empty_like(x)
-    x1 = x2 = y1 = y2 = np.zeros(x.shape[1:])
-    for i, (s, e) in enumerate(zip(starts, ends)):
-        bb, aa = b[i], a[i]
-        zi = np.stack([bb[1] * x1 + bb[2] * x2 - aa[1] * y1 - aa[2] * y2, bb[2] * x1 - aa[2] * y1])
-        y[s:e] = signal.lfilter(bb, aa, x[s:e], axis=0, zi=zi)[0]
-        x1, x2 = x[e - 1], x[e - 2] if e - s >= 2 else x1
-        y1, y2 = y[e - 1], y[e - 2] if e - s >= 2 else y1
-    return y
 
 
 def main() -> None:

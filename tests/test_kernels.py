@@ -6,23 +6,9 @@ from scipy import signal
 
 from imuvib.firmware import biquad
 from imuvib.kernels import biquad_df1, running_median, slew_limit
+from lfilter_peer import lfilter_blocks
 
 FS = 1000.0
-
-
-def _lfilter_blocks(x, starts, b, a):
-    """The peer: lfilter per block, the DF1 history (two inputs, two outputs) carried into each block's zi."""
-    n = len(x)
-    ends = np.append(starts[1:], n)
-    y = np.empty_like(x)
-    x1 = x2 = y1 = y2 = np.zeros(x.shape[1:])
-    for i, (s, e) in enumerate(zip(starts, ends)):
-        bb, aa = b[i], a[i]
-        zi = np.stack([bb[1] * x1 + bb[2] * x2 - aa[1] * y1 - aa[2] * y2, bb[2] * x1 - aa[2] * y1])
-        y[s:e] = signal.lfilter(bb, aa, x[s:e], axis=0, zi=zi)[0]
-        x1, x2 = x[e - 1], x[e - 2]
-        y1, y2 = y[e - 1], y[e - 2]
-    return y
 
 
 def test_fixed_coefficients_equal_lfilter():
@@ -41,7 +27,7 @@ def test_moving_notch_equals_lfilter_block_by_block():
     b, a = biquad.rbj_notch(FS, f, 5.0)
     lengths = np.diff(np.append(starts, len(x)))
     y = biquad_df1(x, np.repeat(b, lengths, axis=0), np.repeat(a, lengths, axis=0))
-    np.testing.assert_allclose(y, _lfilter_blocks(x, starts, b, a), rtol=0, atol=1e-11)
+    np.testing.assert_allclose(y, lfilter_blocks(x, starts, b, a), rtol=0, atol=1e-11)
     np.testing.assert_allclose(biquad.run_blocks(x, starts, b, a, init="zero"), y, rtol=0, atol=1e-12)
 
 

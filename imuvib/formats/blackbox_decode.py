@@ -152,15 +152,8 @@ def read_uvb(buf: bytes, pos: int) -> tuple[int, int]:
     tuple of int
         The value and the position after it. ``IndexError`` when the data ends inside it.
     """
-    result = shift = 0
-    for _ in range(5):
-        b = buf[pos]
-        pos += 1
-        result |= (b & 0x7F) << shift
-        if b < 0x80:
-            return result, pos
-        shift += 7
-    return 0, pos
+    b = buf[pos]
+    return (b, pos + 1) if b < 0x80 else _uvb_tail(buf, pos + 1, b)
 
 
 def read_svb(buf: bytes, pos: int) -> tuple[int, int]:
