@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import copy
 import inspect
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,7 @@ import pandas as pd
 from . import formats
 from .conventions import ACC, BODY_FRAME, COLUMNS, GYRO, MAG, NULLABLE, REF, REQUIRED, UNITS
 from .formats.streams import stream_table
+from .mounting import REST_WINDOW_S, levelling_rotation, mounting
 from .ratecheck import check_rate
 from .formats.project_csv import MAGIC
 from .schema import GAP_FACTOR, LogFormatError, find_gaps, make_log, validate_log
@@ -91,9 +93,13 @@ def load_log(path, *, stream: str | None = None, fs: float | None = None, durati
         Sample rate [Hz]: for files without a time column, or the nominal rate to record in ``attrs["fs"]``.
     duration : float, optional
         Length [s] of a file without a time column (instead of ``fs``).
-    to_body : array_like, shape (3, 3), optional
+    to_body : array_like, shape (3, 3), or ``"gravity"``, optional
         Rotation applied to the vector columns after reading, ``v_body = to_body @ v_file`` (e.g. the EuRoC sensor
-        frame to a body frame); ``attrs["frame"]`` records it.
+        frame to a body frame); ``"gravity"``: level the frame from the log's first rest (roll and pitch only, the
+        heading of x kept; :func:`imuvib.mounting.levelling_rotation`). ``attrs["frame"]`` records the rotation.
+        Without it, a log whose specific force at its first rest is more than 30° from body −z (an IMU upside down,
+        on its side, in a sensor frame) loads with a warning naming ``to_body=``; ``attrs["mounting"]`` holds what
+        was found at rest (:func:`imuvib.mounting.mounting`, None when the log never rests).
     **options
         Passed to the format's reader: e.g. ``fs`` [Hz] and ``duration`` [s] for files without a time column (the
         evaluation software's CSV; for the project's CSV ``fs``, if given, must agree with the file), ``keep_stale``
@@ -123,7 +129,38 @@ def load_log(path, *, stream: str | None = None, fs: float | None = None, durati
             raise TypeError(f"load_log: option(s) {', '.join(unknown)} do not apply to {reader.FORMAT} files "
                             f"({path})")
     log = reader.read(path, **options)
-    return log if to_body is None else rotate_log(log, to_body)
+    return _to_body(log, to_body, path)
+
+
+def _to_body(log: pd.DataFrame, to_body, path: Path) -> pd.DataFrame:
+    """Apply ``to_body`` (a rotation, ``"gravity"`` or None), record the mounting found at rest, warn if odd."""
+    if isinstance(to_body, str):
+        if to_body != "gravity":
+            raise ValueError(f"to_body must be a 3x3 rotation matrix or 'gravity', got {to_body!r}")
+        found = mounting(log)
+        if found is None:
+            raise LogFormatError(f"{path}: to_body='gravity' needs a rest (a {REST_WINDOW_S:g} s window with the "
+                                 "angular rate and the specific force steady) to level from, and the log never "
+                                 "rests; pass to_body=R (3x3) instead")
+        log = rotate_log(log, levelling_rotation(found["specific_force"]))
+        log.attrs["frame"]["levelled"] = {"from": "gravity at the first rest", "rest_s": found["rest_s"],
+                                          "specific_force_before": found["specific_force"],
+                                          "angle_from_down_deg_before": found["angle_from_down_deg"]}
+    elif to_body is not None:
+        log = rotate_log(log, to_body)
+    found = mounting(log)
+    log.attrs["mounting"] = found
+    if found is not None and found["odd"]:
+        f = found["specific_force"]
+        axis = "xyz"[int(np.argmax(np.abs(f)))]
+        sign = "-" if f["xyz".index(axis)] < 0 else "+"
+        warnings.warn(f"{path}: at rest (t = {found['rest_s'][0]:.3g}–{found['rest_s'][1]:.3g} s) the specific "
+                      f"force is ({f[0]:.2f}, {f[1]:.2f}, {f[2]:.2f}) m/s², {found['angle_from_down_deg']:.0f}° from "
+                      f"body -z (it points along {sign}{axis}; level and upright it points along -z): the IMU is mounted upside down, "
+                      "on its side or logged in another frame than x forward, y right, z down; pass "
+                      "to_body='gravity' to level it from this rest, or to_body=R (a 3x3 rotation) for a known "
+                      "mounting", stacklevel=3)
+    return log
 
 
 def _reader(path: Path):

@@ -12,7 +12,7 @@ PKG = Path(__file__).resolve().parents[1] / "imuvib"
 LAYERS = {
     "base": {"__init__", "conventions", "checks", "earth", "datasheet", "rotations", "quaternion", "progress", "kernels",
              "resources"},
-    "data": {"io", "schema", "formats", "ratecheck", "simulate", "data", "broad"},
+    "data": {"io", "schema", "formats", "ratecheck", "mounting", "simulate", "data", "broad"},
     "analysis": {"allan", "adev", "spectra", "filters", "wavelet", "attitude", "evaluate", "firmware", "advise"},
     "hardware": {"adis16405", "protocol", "acquire", "emulator"},
     "book": {"plots", "book", "tuning", "report", "chapters", "explorer", "scan", "cli", "__main__"},
