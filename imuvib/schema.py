@@ -22,10 +22,17 @@ import pandas as pd
 
 from .conventions import ACC, COLUMNS, GYRO, MAG, NULLABLE, REF, REQUIRED, UNITS
 
-__all__ = ["LogFormatError", "validate_log", "find_gaps", "contiguous_runs", "make_log", "jsonable", "GAP_FACTOR"]
+__all__ = ["LogFormatError", "validate_log", "find_gaps", "contiguous_runs", "make_log", "jsonable", "fill_dropouts",
+           "GAP_FACTOR", "DROPOUT_MAX", "FILL_RULE"]
 
 #: A step in time larger than this many nominal periods is reported as a gap.
 GAP_FACTOR = 1.5
+#: A step of at most this many missing samples is a dropout, filled (:func:`fill_dropouts`), not a gap.
+DROPOUT_MAX = 3
+#: How :func:`fill_dropouts` fills a dropout (recorded in ``attrs["filled"]``).
+FILL_RULE = (f"a step of 1.5 to {DROPOUT_MAX + 0.5:g} sample periods (1 to {DROPOUT_MAX} samples missing) is filled "
+             "with the missing samples, evenly spaced across the step, every column linearly interpolated between "
+             "the samples on either side; longer steps are gaps")
 
 
 class LogFormatError(ValueError):
@@ -83,6 +90,56 @@ def find_gaps(t: np.ndarray, fs: float) -> list[list[float]]:
     dt = np.diff(t)
     idx = np.flatnonzero(dt > GAP_FACTOR / fs)
     return [[float(t[i]), float(t[i + 1])] for i in idx]
+
+
+def fill_dropouts(t, arrays, fs: float) -> tuple[np.ndarray, list[np.ndarray], dict]:
+    """Fill the dropouts of a time base: steps of 1 to :data:`DROPOUT_MAX` missing samples (see :data:`FILL_RULE`).
+
+    A flight controller whose loop overruns skips a frame now and then; cut at each such step, no analysis would
+    have a run long enough for a spectrum. A few missing samples are therefore put back, linearly interpolated (a
+    spectrum sees a short straight segment, not a phase jump), and only longer steps stay gaps.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Time [s], strictly increasing.
+    arrays : list of array_like
+        Columns on ``t``, each of shape (N,) or (N, K) (NaN stays NaN where a neighbour is NaN).
+    fs : float
+        Nominal rate [Hz].
+
+    Returns
+    -------
+    t_new : numpy.ndarray
+        ``t`` with the filled sample times inserted.
+    arrays_new : list of numpy.ndarray
+        The columns on ``t_new`` (the original samples unchanged).
+    filled : dict
+        ``dropouts`` (steps filled), ``samples`` (samples added), ``max_missing`` (:data:`DROPOUT_MAX`) and
+        ``rule`` (:data:`FILL_RULE`): the record for ``attrs["filled"]``.
+    """
+    t = np.asarray(t, float)
+    arrays = [np.asarray(a, float) for a in arrays]
+    info = {"dropouts": 0, "samples": 0, "max_missing": DROPOUT_MAX, "rule": FILL_RULE}
+    if len(t) < 2:
+        return t, arrays, info
+    dt = np.diff(t)
+    missing = np.rint(dt * fs).astype(np.int64) - 1
+    sel = np.flatnonzero((dt > GAP_FACTOR / fs) & (missing >= 1) & (missing <= DROPOUT_MAX))
+    if sel.size == 0:
+        return t, arrays, info
+    k = missing[sel]
+    rep = np.repeat(sel, k)
+    j = np.concatenate([np.arange(1, n + 1) for n in k])
+    extra = t[rep] + j * dt[rep] / np.repeat(k + 1, k)
+    t_new = np.sort(np.concatenate([t, extra]))
+    out = []
+    for a in arrays:
+        flat = a.reshape(len(t), -1)
+        cols = np.column_stack([np.interp(t_new, t, flat[:, c]) for c in range(flat.shape[1])])
+        out.append(cols.reshape((len(t_new),) + a.shape[1:]))
+    info.update(dropouts=int(sel.size), samples=int(k.sum()))
+    return t_new, out, info
 
 
 def contiguous_runs(log, *, min_samples: int = 1) -> list[slice]:

@@ -281,10 +281,11 @@ def _svb(v: int) -> bytes:
 
 
 def write_blackbox(path: Path, *, fs=1000.0, seconds=2.0, erpm_hundreds=(100, 110, 120, 130), poles=14,
-                   acc_1g=2048, debug_mode=0) -> Path:
+                   acc_1g=2048, debug_mode=0, skip=()) -> Path:
     """A Betaflight log of I-frames only (predictor 0, variable-byte encodings), in the flight controller's FLU
     frame: gyroADC [°/s] = the FRD signal of :func:`signal` turned to FLU (integer °/s), accSmooth in counts of
-    ``acc_1g`` per g, eRPM[k] in hundreds of eRPM, rcCommand[3] = 1500 (half throttle)."""
+    ``acc_1g`` per g, eRPM[k] in hundreds of eRPM, rcCommand[3] = 1500 (half throttle). The frames numbered in
+    ``skip`` are left out (an overloaded loop skipping frames)."""
     names = ["loopIteration", "time", "gyroADC[0]", "gyroADC[1]", "gyroADC[2]", "accSmooth[0]", "accSmooth[1]",
              "accSmooth[2]", "rcCommand[3]"] + [f"eRPM[{k}]" for k in range(len(erpm_hundreds))]
     signed = [0, 0, 1, 1, 1, 1, 1, 1, 0] + [0] * len(erpm_hundreds)
@@ -302,7 +303,10 @@ def write_blackbox(path: Path, *, fs=1000.0, seconds=2.0, erpm_hundreds=(100, 11
     flu = np.diag([1.0, -1.0, -1.0])
     g_deg = np.round(np.degrees(gyro @ flu.T)).astype(int)
     a_cnt = np.round(acc @ flu.T / G0 * acc_1g).astype(int)
+    skip = set(int(k) for k in skip)
     for k in range(len(t)):
+        if k in skip:
+            continue
         vals = [k, 1_000_000 + int(round(t[k] * 1e6)), *g_deg[k], *a_cnt[k], 1500, *erpm_hundreds]
         out += b"I" + b"".join((_svb if s else _uvb)(int(v)) for v, s in zip(vals, signed))
     out += b"E\xffEnd of log\x00"

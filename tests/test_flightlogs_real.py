@@ -56,8 +56,8 @@ def test_real_log_loads_with_the_readme_facts(rel):
     a = log.attrs
     assert (a["format"], a["stream"]) == (fmt, stream)
     assert a["fs"] == pytest.approx(rate, rel=2e-3)
-    if samples is not None:
-        assert len(log) == samples
+    if samples is not None:     # the README counts messages; the reader adds the dropouts it fills
+        assert len(log) == samples + a.get("filled", {}).get("samples", 0)
     t = np.asarray(log.index)
     if duration is not None:
         assert t[-1] - t[0] == pytest.approx(duration, abs=0.6)

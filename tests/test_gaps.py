@@ -3,13 +3,19 @@ mechanization not integrating through a gap (the attitude package's own gap hand
 
 from __future__ import annotations
 
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from imuvib import allan, attitude, io, spectra
-from imuvib.conventions import G0
+sys.path.insert(0, str(Path(__file__).parent))
+import flightlog_writers as fw  # noqa: E402
+
+from imuvib import allan, attitude, io, spectra  # noqa: E402
+from imuvib.conventions import G0  # noqa: E402
+from imuvib.schema import DROPOUT_MAX, contiguous_runs  # noqa: E402
 
 
 def _log(t, gyro, acc, fs):
@@ -68,3 +74,35 @@ def test_mechanization_does_not_integrate_through_a_gap():
     # yaw grows only while samples exist: 9 s + 10 s at 0.1 rad/s (not 29 s through the gap); Earth rate is small
     assert out["yaw"].iloc[-1] == pytest.approx(rate * (9.0 + 9.99), abs=0.01)
     assert len(out) == len(log) and np.isfinite(out["roll"]).all()
+
+
+def test_skipped_frames_are_filled_not_gaps(tmp_path):
+    """A 2 kHz Betaflight log whose loop skips single frames (57 per second, as the 4.4 log of issue 23 that got 833
+    "gaps" in 14.6 s) and once loses 40 frames: the single skips are filled (counted in attrs["filled"]), only the
+    long loss is a gap, and the filled samples lie on the signal written (linear interpolation of a 2 Hz sine)."""
+    fs, seconds = 2000.0, 3.0
+    rng = np.random.default_rng(4)
+    n = int(fs * seconds)
+    singles = np.unique(rng.choice(np.arange(10, n - 10, 3), size=170, replace=False))
+    long_loss = np.arange(4000, 4040)
+    singles = singles[(singles < 3990) | (singles > 4050)]
+    doubles = np.array([1001, 1002, 2001, 2002, 2003])            # 2 and 3 missing: still dropouts
+    singles = singles[~np.isin(singles, np.r_[doubles, doubles - 1, doubles + 1, 1000, 1003, 2000, 2004])]
+    p = fw.write_blackbox(tmp_path / "skip.bbl", fs=fs, seconds=seconds, skip=np.r_[singles, long_loss, doubles])
+    with pytest.warns(UserWarning, match="dropout"):
+        log = io.load_log(p)
+    assert log.attrs["fs"] == pytest.approx(fs, rel=1e-6)
+    assert len(log.attrs["gaps"]) == 1
+    a, b = log.attrs["gaps"][0]
+    assert (b - a) * fs == pytest.approx(41.0, abs=1e-3)
+    filled = log.attrs["filled"]
+    assert filled["dropouts"] == len(singles) + 2 and filled["samples"] == len(singles) + len(doubles)
+    assert filled["max_missing"] == DROPOUT_MAX >= 3
+    assert len(log) == n - len(long_loss)
+    runs = contiguous_runs(log)
+    assert [r.stop - r.start for r in runs] == [4000, n - 4040]
+    t = np.asarray(log.index) - 1.0
+    assert np.allclose(np.diff(t[runs[0]]), 1 / fs, atol=1e-6)
+    expected, _ = fw.signal(t, 0.0)
+    # °/s integer quantisation of the writer, plus the interpolation error of a 2 Hz, 0.5 rad/s sine over 2 ms
+    assert np.max(np.abs(log["gyro_x"].to_numpy() - expected[:, 0])) < np.radians(0.5) + 1e-4

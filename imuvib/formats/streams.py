@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ..conventions import BODY_FRAME
-from ..schema import GAP_FACTOR, LogFormatError, make_log
+from ..schema import GAP_FACTOR, LogFormatError, fill_dropouts, make_log
 
 __all__ = ["STREAM_COLUMNS", "FLU_TO_FRD", "stream_table", "pick_stream", "rate_of", "hold_onto", "fill_onto",
            "jitter_of", "build_log", "frame_attrs", "captured_output", "ProgressFile"]
@@ -248,6 +248,8 @@ def build_log(t, gyro, acc, *, fs: float | None, path, fmt: str, stream: str, ki
     Returns
     -------
     pandas.DataFrame
+        ``attrs["filled"]`` counts the dropouts filled (:func:`imuvib.schema.fill_dropouts`: 1 to 3 missing
+        samples, linearly interpolated); longer steps are gaps (``attrs["gaps"]``).
     """
     t = np.asarray(t, float)
     if len(t) == 0:
@@ -258,10 +260,18 @@ def build_log(t, gyro, acc, *, fs: float | None, path, fmt: str, stream: str, ki
         raise LogFormatError(f"{path}: stream {stream!r}: time does not increase at sample {i} "
                              f"(t={t[i]!r} after {t[i - 1]!r})")
     fs = float(fs) if fs else rate_of(t)
+    jitter = jitter_of(t, fs)
+    names = list(columns)
+    t, arrays, filled = fill_dropouts(t, [gyro, acc, *(columns[n] for n in names)], fs)
+    gyro, acc, columns = arrays[0], arrays[1], dict(zip(names, arrays[2:]))
+    if filled["dropouts"]:
+        warnings.warn(f"{path}: stream {stream!r}: {filled['dropouts']} dropout(s) of 1 to {filled['max_missing']} "
+                      f"samples ({filled['samples']} samples in all) filled by linear interpolation, not cut as gaps "
+                      "(attrs['filled'])", stacklevel=3)
     df = make_log(t, gyro=gyro, acc=acc, fs=fs, sensor=sensor, source=str(path), description=description,
                   **columns)
     df.attrs.update(format=fmt, stream=stream, kind=kind, params=dict(params or {}),
-                    frame=frame or frame_attrs(BODY_FRAME, np.eye(3)), jitter=jitter_of(t, fs))
+                    frame=frame or frame_attrs(BODY_FRAME, np.eye(3)), jitter=jitter, filled=filled)
     return df
 
 
