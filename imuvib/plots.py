@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .conventions import G0, MG_PER_MPS2, RAD2DEG  # noqa: F401 - G0 re-exported for the notebooks
+from .schema import break_at_gaps
 
 __all__ = ["DEG", "MG", "COLORS", "AXIS_COLORS", "STYLE", "use_style", "subplots", "label", "plot_log", "plot_attitude",
            "plot_runs"]
@@ -121,12 +122,12 @@ def plot_log(log, *, title: str | None = None, max_points: int = 20000, t0: floa
                          title=title or log.attrs.get("dataset", log.attrs.get("source", "")),
                          height=2.0 * len(panels) + 0.8)
     axes = axes[:, 0]
-    t = part.index.to_numpy()
+    gaps = log.attrs.get("gaps") or []
     for ax, (cols, scale, ylabel) in zip(axes, panels):
         colors = AXIS_COLORS if len(cols) == 3 else ("k",) if len(cols) == 1 else (None,) * len(cols)
         for c, color in zip(cols, colors):
-            ax.plot(t, part[c].to_numpy() * scale, color=color, lw=0.5, alpha=0.75 if len(cols) == 3 else 1.0,
-                    label=c.split("_")[-1])
+            t, y = break_at_gaps(part.index.to_numpy(), part[c].to_numpy() * scale, gaps)  # lines break at gaps
+            ax.plot(t, y, color=color, lw=0.5, alpha=0.75 if len(cols) == 3 else 1.0, label=c.split("_")[-1])
         label(ax, "", ylabel)
         if len(cols) == 3:
             ax.legend(ncol=3, loc="upper right", frameon=True, framealpha=0.85)

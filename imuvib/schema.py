@@ -23,7 +23,7 @@ import pandas as pd
 from .conventions import ACC, COLUMNS, GYRO, MAG, NULLABLE, REF, REQUIRED, UNITS
 
 __all__ = ["LogFormatError", "validate_log", "find_gaps", "contiguous_runs", "make_log", "jsonable", "fill_dropouts",
-           "GAP_FACTOR", "DROPOUT_MAX", "FILL_RULE"]
+           "break_at_gaps", "GAP_FACTOR", "DROPOUT_MAX", "FILL_RULE"]
 
 #: A step in time larger than this many nominal periods is reported as a gap.
 GAP_FACTOR = 1.5
@@ -140,6 +140,33 @@ def fill_dropouts(t, arrays, fs: float) -> tuple[np.ndarray, list[np.ndarray], d
         out.append(cols.reshape((len(t_new),) + a.shape[1:]))
     info.update(dropouts=int(sel.size), samples=int(k.sum()))
     return t_new, out, info
+
+
+def break_at_gaps(t, values, gaps) -> tuple[np.ndarray, np.ndarray]:
+    """A series ready to draw: a NaN row inserted in the middle of each gap, so a plotted line breaks there instead
+    of bridging it.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Time [s], increasing (e.g. a log's index, possibly thinned).
+    values : array_like, shape (N,) or (N, K)
+        The series.
+    gaps : list of [float, float]
+        Gap intervals [s] (``attrs["gaps"]``); those outside ``t`` are ignored.
+
+    Returns
+    -------
+    (t, values) : numpy.ndarray
+        With one more row per gap inside ``t``.
+    """
+    t = np.asarray(t, float)
+    v = np.asarray(values, float)
+    mids = sorted(0.5 * (a + b) for a, b in (gaps or []) if len(t) and t[0] < 0.5 * (a + b) < t[-1])
+    if not mids:
+        return t, v
+    at = np.searchsorted(t, mids)
+    return np.insert(t, at, mids), np.insert(v, at, np.nan, axis=0)
 
 
 def contiguous_runs(log, *, min_samples: int = 1) -> list[slice]:

@@ -19,7 +19,8 @@ from scipy import ndimage, signal
 from .checks import check_fs
 from .kernels import running_median
 
-__all__ = ["NPERSEG", "SPEC_NPERSEG", "SPEC_OVERLAP", "TRACK_F_RANGE", "alias_frequency", "psd", "spectrogram", "Harmonics", "harmonics",
+__all__ = ["NPERSEG", "SPEC_NPERSEG", "SPEC_OVERLAP", "TRACK_F_RANGE", "alias_frequency", "psd", "psd_log", "own_rate",
+           "sensor_runs", "log_runs", "spectrogram", "Harmonics", "harmonics",
            "line_power", "alias_table", "band_power", "power_ratio_db", "frame_layout", "line_contrast",
            "EngineLines", "engine_lines", "line_table", "pass_band_exposure", "plot_psd", "plot_spectrogram"]
 
@@ -126,16 +127,80 @@ def _welch(x, fs, window, nperseg, noverlap, detrend, scaling, axis):
     return f, np.moveaxis(P, -1, axis)
 
 
-def psd_log(log, columns, *, nperseg: int | None = None, overlap: float = 0.5, **psd_kw):
-    """Welch PSD of log columns that never lets a segment span a gap: segments are taken within each contiguous
-    run (:func:`imuvib.schema.contiguous_runs`) and averaged over all runs, weighted by their segment count.
+def own_rate(log, columns) -> float:
+    """The rate [Hz] the columns were logged at: ``attrs["rates"]`` of the sensor (``gyro_*``, ``acc_*``), else
+    ``attrs["fs"]``.
+
+    Raises
+    ------
+    ValueError
+        When the columns come from sensors logged at different rates (analyse them one sensor at a time).
+    """
+    columns = [columns] if isinstance(columns, str) else list(columns)
+    fs = float(log.attrs["fs"])
+    rates = log.attrs.get("rates") or {}
+    own = {float(rates.get(c.split("_")[0], fs)) if c.startswith(("gyro_", "acc_")) else fs for c in columns}
+    if len(own) > 1:
+        raise ValueError(f"columns {', '.join(columns)} were logged at different rates ({sorted(own)} Hz): "
+                         "analyse each sensor on its own")
+    return own.pop()
+
+
+def sensor_runs(log, columns, *, min_samples: int = 2) -> tuple[list[np.ndarray], list[float], float]:
+    """The contiguous runs of log columns, each at the columns' own logged rate — the one way the spectra of a log
+    see its data: never across a gap (:func:`imuvib.schema.contiguous_runs`: bursts, logging dropouts, gaps of
+    either sensor), and a sensor logged slower than the log (an accelerometer put onto a faster gyro's time base,
+    ``attrs["rates"]``) at its own rate, resampled onto a grid at that rate within each run (linear
+    interpolation), so a held or interpolated signal is never analysed as a faster one.
 
     Parameters
     ----------
     log : pandas.DataFrame
-        A log (``attrs["fs"]`` [Hz], ``attrs["gaps"]``).
+        A log.
     columns : str or list of str
-        Column(s) to analyse.
+        Columns of one sensor.
+    min_samples : int
+        Leave out runs shorter than this (at the own rate).
+
+    Returns
+    -------
+    runs : list of ndarray
+        One array (n, m) (or (n,) for one column name given as a string) per run.
+    starts : list of float
+        Time [s] of each run's first sample.
+    fs : float
+        The rate of the arrays [Hz].
+    """
+    from .schema import contiguous_runs
+
+    fs_log = _check_fs(float(log.attrs["fs"]))
+    fs = own_rate(log, columns)
+    x = log[columns].to_numpy(dtype=float)
+    t = np.asarray(log.index, float)
+    runs, starts = [], []
+    for r in contiguous_runs(log, min_samples=2):
+        xr, tr = x[r], t[r]
+        if fs < fs_log:
+            grid = tr[0] + np.arange(int(np.floor((tr[-1] - tr[0]) * fs)) + 1) / fs
+            xr = np.interp(grid, tr, xr) if xr.ndim == 1 else \
+                np.column_stack([np.interp(grid, tr, xr[:, k]) for k in range(xr.shape[1])])
+        if len(xr) >= max(1, min_samples):
+            runs.append(xr)
+            starts.append(float(tr[0]))
+    return runs, starts, fs
+
+
+def psd_log(log, columns, *, nperseg: int | None = None, overlap: float = 0.5, **psd_kw):
+    """Welch PSD of log columns that never lets a segment span a gap: segments are taken within each contiguous
+    run, at the sensor's own rate (:func:`sensor_runs`), and averaged over all runs, weighted by their segment
+    count (the Welch average over every segment of every run).
+
+    Parameters
+    ----------
+    log : pandas.DataFrame
+        A log (``attrs["fs"]`` [Hz], ``attrs["gaps"]``, ``attrs["rates"]``).
+    columns : str or list of str
+        Column(s) of one sensor to analyse.
     nperseg : int, optional
         Segment length; default ``min(1024, longest run)``. Runs shorter than it are left out.
     overlap : float
@@ -146,38 +211,73 @@ def psd_log(log, columns, *, nperseg: int | None = None, overlap: float = 0.5, *
     Returns
     -------
     f : ndarray
-        Frequencies [Hz].
+        Frequencies [Hz], up to half the sensor's own rate.
     P : ndarray
         PSD [unit²/Hz], shape (nf,) or (nf, m).
 
     Raises
     ------
     ValueError
-        If no run is as long as ``nperseg``.
+        If no run is as long as ``nperseg``, or the columns come from sensors logged at different rates.
     """
-    from .schema import contiguous_runs
-
-    fs = _check_fs(float(log.attrs["fs"]))
-    x = log[columns].to_numpy(dtype=float)
-    runs = contiguous_runs(log, min_samples=2)
-    longest = max(r.stop - r.start for r in runs)
+    runs, _, fs = sensor_runs(log, columns)
+    if not runs:
+        raise ValueError("the log has no contiguous run of 2 samples or more")
+    longest = max(len(r) for r in runs)
     nperseg = min(NPERSEG, longest) if nperseg is None else int(nperseg)
     total, count, f = 0.0, 0, None
-    for r in runs:
-        n = r.stop - r.start
+    for xr in runs:
+        n = len(xr)
         if n < nperseg:
             continue
         segs = 1 + (n - nperseg) // max(1, nperseg - int(overlap * nperseg))
-        f, P = psd(x[r], fs, nperseg=nperseg, overlap=overlap, **psd_kw)
+        f, P = psd(xr, fs, nperseg=nperseg, overlap=overlap, **psd_kw)
         total, count = total + segs * P, count + segs
     if f is None:
         raise ValueError(f"no contiguous run of the log is {nperseg} samples long (longest {longest})")
     return f, total / count
 
 
+def log_runs(log, min_samples: int = 8) -> list[tuple[int, int, float]]:
+    """The contiguous runs of a log as ``(start, stop, t0)``: row positions and the time of the first sample [s]
+    from the log's first sample — the ``runs`` argument of :func:`spectrogram`, :func:`harmonics` and
+    :func:`engine_lines`, so their frames never span a gap (a burst, a dropout too long to fill)."""
+    from .schema import contiguous_runs
+
+    t = np.asarray(log.index, float)
+    return [(r.start, r.stop, float(t[r.start] - t[0])) for r in contiguous_runs(log, min_samples=min_samples)]
+
+
+def _check_runs(runs, n: int):
+    """``runs`` as a list of (start, stop, t0) within ``n`` samples, or None."""
+    if runs is None:
+        return None
+    runs = [(int(a), int(b), float(t0)) for a, b, t0 in runs]
+    if not runs or any(not 0 <= a < b <= n for a, b, _ in runs):
+        raise ValueError(f"runs must be non-empty (start, stop, t0) row ranges within the {n} samples")
+    return runs
+
+
+def _longest(n: int, runs) -> int:
+    return n if runs is None else max(b - a for a, b, _ in runs)
+
+
+def _sample_times(n: int, fs: float, runs) -> np.ndarray:
+    """Time [s] of each sample from the first: ``i/fs``, or per run ``t0 + (i − start)/fs``."""
+    if runs is None:
+        return np.arange(n) / fs
+    t = np.full(n, np.nan)
+    for a, b, t0 in runs:
+        t[a:b] = t0 + np.arange(b - a) / fs
+    return t
+
+
 def spectrogram(x, fs, *, nperseg: int = SPEC_NPERSEG, overlap: float = SPEC_OVERLAP, window: str = "hann",
-                detrend: str = "constant"):
+                detrend: str = "constant", runs=None):
     """Short-time PSD of a 1-D signal (``scipy.signal.spectrogram``, density scaling).
+
+    With ``runs`` (``(start, stop, t0)`` row ranges, :func:`log_runs`) the frames are taken within each run only,
+    never across the gap between two (a run shorter than a frame gives none), at the times ``t0`` + their centre.
 
     Parameters
     ----------
@@ -203,13 +303,21 @@ def spectrogram(x, fs, *, nperseg: int = SPEC_NPERSEG, overlap: float = SPEC_OVE
         raise ValueError(f"spectrogram takes one signal of shape (N,), got {x.shape}")
     fs = _check_fs(fs)
     nperseg = int(nperseg)
-    if not 8 <= nperseg <= x.size:
-        raise ValueError(f"nperseg must be between 8 and the signal length {x.size}, got {nperseg}")
+    runs = _check_runs(runs, x.size)
+    if not 8 <= nperseg <= _longest(x.size, runs):
+        raise ValueError(f"nperseg must be between 8 and the signal length {_longest(x.size, runs)} (the longest "
+                         f"run), got {nperseg}")
     if not 0.0 <= overlap < 1.0:
         raise ValueError(f"overlap must be a fraction in [0, 1), got {overlap}")
-    f, t, S = signal.spectrogram(x, fs=fs, window=window, nperseg=nperseg, noverlap=int(overlap * nperseg),
-                                 detrend=detrend, scaling="density", mode="psd")
-    return f, t, S
+    kw = dict(fs=fs, window=window, nperseg=nperseg, noverlap=int(overlap * nperseg), detrend=detrend,
+              scaling="density", mode="psd")
+    if runs is None:
+        return signal.spectrogram(x, **kw)
+    parts = [signal.spectrogram(x[a:b], **kw) + (t0,) for a, b, t0 in runs if b - a >= nperseg]
+    if not parts:
+        raise ValueError(f"no run is {nperseg} samples long")
+    return (parts[0][0], np.concatenate([t0 + t for _, t, _, t0 in parts]),
+            np.concatenate([S for _, _, S, _ in parts], axis=1))
 
 
 @dataclass(frozen=True)
@@ -299,7 +407,7 @@ TRACK_F_RANGE = (30.0, None)
 
 def harmonics(x, fs, *, orders=(1, 2, 3), f_range=TRACK_F_RANGE, rpm=None, rpm_ratio: float = 1.0,
               nperseg: int = SPEC_NPERSEG, overlap: float = SPEC_OVERLAP, alias_floor_hz: float = 10.0,
-              max_slew_hz_s: float = 25.0, jump_penalty: float = 3.0, smooth: int = 1) -> Harmonics:
+              max_slew_hz_s: float = 25.0, jump_penalty: float = 3.0, smooth: int = 1, runs=None) -> Harmonics:
     """Track the fundamental of a rotating source over time and locate its harmonics (and their aliases).
 
     Tracking (when ``rpm`` is not given): for each spectrogram frame, every candidate fundamental ``fc`` in
@@ -338,6 +446,8 @@ def harmonics(x, fs, *, orders=(1, 2, 3), f_range=TRACK_F_RANGE, rpm=None, rpm_r
         Score cost of a larger jump (a strong harmonic line scores about 1–5 per frame).
     smooth : int
         Median-filter length of the track [frames]; 1 (default) disables.
+    runs : list of (int, int, float), optional
+        Contiguous runs of ``x`` (:func:`log_runs`): frames within runs only, see :func:`spectrogram`.
 
     Returns
     -------
@@ -349,9 +459,9 @@ def harmonics(x, fs, *, orders=(1, 2, 3), f_range=TRACK_F_RANGE, rpm=None, rpm_r
     orders = np.asarray(orders, dtype=int)
     if orders.size == 0 or np.any(orders < 1):
         raise ValueError(f"orders must be positive integers, got {orders.tolist()}")
-    f, t, S = _channel_spectrograms(cols, fs, nperseg, overlap)
+    f, t, S = _channel_spectrograms(cols, fs, nperseg, overlap, runs)
     if rpm is not None:
-        f0, source = _f0_from_rpm(rpm, rpm_ratio, cols.shape[0], fs, t, nperseg), "rpm"
+        f0, source = _f0_from_rpm(rpm, rpm_ratio, cols.shape[0], fs, t, nperseg, runs), "rpm"
     else:
         f0 = _track_f0(f, t, S, fs, orders, f_range, alias_floor_hz, max_slew_hz_s, jump_penalty, smooth)
         source = "tracked"
@@ -364,19 +474,24 @@ def harmonics(x, fs, *, orders=(1, 2, 3), f_range=TRACK_F_RANGE, rpm=None, rpm_r
                      amplitude=amplitude, fs=fs, source=source)
 
 
-def _channel_spectrograms(cols, fs, nperseg, overlap):
+def _channel_spectrograms(cols, fs, nperseg, overlap, runs=None):
     """Frequencies, frame times and the stacked spectrograms ``(nf, nt, m)`` of the ``m`` channels."""
-    specs = [spectrogram(cols[:, c], fs, nperseg=nperseg, overlap=overlap) for c in range(cols.shape[1])]
+    specs = [spectrogram(cols[:, c], fs, nperseg=nperseg, overlap=overlap, runs=runs) for c in range(cols.shape[1])]
     return specs[0][0], specs[0][1], np.stack([sp[2] for sp in specs], axis=-1)
 
 
-def _f0_from_rpm(rpm, rpm_ratio, n, fs, t, nperseg):
-    """The fundamental per frame from a per-sample speed [rev/min], averaged over the frame length."""
+def _f0_from_rpm(rpm, rpm_ratio, n, fs, t, nperseg, runs=None):
+    """The fundamental per frame from a per-sample speed [rev/min], averaged over the frame length (within runs)."""
     rpm = np.asarray(rpm, dtype=float)
     if rpm.shape != (n,):
         raise ValueError(f"rpm must have one value per sample ({n}), got shape {rpm.shape}")
-    f_smooth = np.convolve(rpm_ratio * rpm / 60.0, np.ones(nperseg) / nperseg, mode="same")
-    return np.interp(t, np.arange(n) / fs, f_smooth)
+    f_smooth = np.full(n, np.nan)
+    for a, b, _ in runs or [(0, n, 0.0)]:
+        f_smooth[a:b] = np.convolve(rpm_ratio * rpm[a:b] / 60.0, np.ones(min(nperseg, b - a)) / min(nperseg, b - a),
+                                    mode="same")
+    ts = _sample_times(n, fs, runs)
+    ok = np.isfinite(ts)
+    return np.interp(t, ts[ok], f_smooth[ok])
 
 
 def _comb_scores(f, S, fs, cand, orders, alias_floor_hz):
@@ -426,7 +541,7 @@ def _track_f0(f, t, S, fs, orders, f_range, alias_floor_hz, max_slew_hz_s, jump_
     step = (f[1] - f[0]) / 5.0
     cand = np.arange(lo, hi, step)
     scores, R = _comb_scores(f, S, fs, cand, orders, alias_floor_hz)
-    w = max(1, int(np.ceil(max_slew_hz_s * (t[1] - t[0] if t.size > 1 else 1.0) / step)))
+    w = max(1, int(np.ceil(max_slew_hz_s * (float(np.median(np.diff(t))) if t.size > 1 else 1.0) / step)))
     path = _best_path(scores, w, jump_penalty)
     f0 = np.array([_refine_f0(cand[path[j]], R[:, j], f, fs, orders, alias_floor_hz) for j in range(t.size)])
     if smooth > 1 and t.size >= smooth:
@@ -458,13 +573,14 @@ def line_power(x, fs, h, *, halfwidth_hz: float = 2.0, nperseg: int = SPEC_NPERS
     (``nperseg``, ``overlap``) must be those ``h`` was found on — the spectrogram defaults of :func:`harmonics`
     unless given; the ratio of this for a filtered and a raw signal is the tracked-order attenuation.
     """
+    runs = None
     if isinstance(h, EngineLines):
-        h, nperseg, overlap = h.harmonics, h.nperseg, h.overlap
+        h, nperseg, overlap, runs = h.harmonics, h.nperseg, h.overlap, h.runs
     x = _as_signal(x)
     cols = x[:, None] if x.ndim == 1 else x
     total = 0.0
     for c in range(cols.shape[1]):
-        f, t, Sx = spectrogram(cols[:, c], fs, nperseg=nperseg, overlap=overlap)
+        f, t, Sx = spectrogram(cols[:, c], fs, nperseg=nperseg, overlap=overlap, runs=runs)
         if t.size != h.t.size:
             raise ValueError(f"the signal gives {t.size} frames but the harmonics have {h.t.size}")
         df = f[1] - f[0]
@@ -554,9 +670,9 @@ def frame_layout(n: int, fs, *, frame_s: float = 0.8, max_frames: int = 4000) ->
     return nperseg, 1.0 - hop / nperseg
 
 
-def _pooled_ratio(cols, fs, nperseg, overlap, background_hz):
+def _pooled_ratio(cols, fs, nperseg, overlap, background_hz, runs=None):
     """Spectrogram of every channel over its running median (±background_hz/2), averaged over channels."""
-    specs = [spectrogram(cols[:, c], fs, nperseg=nperseg, overlap=overlap) for c in range(cols.shape[1])]
+    specs = [spectrogram(cols[:, c], fs, nperseg=nperseg, overlap=overlap, runs=runs) for c in range(cols.shape[1])]
     f, t = specs[0][0], specs[0][1]
     df = f[1] - f[0]
     size = max(15, int(round(background_hz / df))) | 1
@@ -580,7 +696,7 @@ def _pooled_ratio(cols, fs, nperseg, overlap, background_hz):
 
 
 def line_contrast(x, fs, h: Harmonics, *, nperseg: int = SPEC_NPERSEG, overlap: float = SPEC_OVERLAP,
-                  halfwidth_hz: float = 1.0, background_hz: float = 30.0) -> np.ndarray:
+                  halfwidth_hz: float = 1.0, background_hz: float = 30.0, runs=None) -> np.ndarray:
     """How far each harmonic's line stands above the local background, per frame [dB], shape ``(nt, K)``.
 
     For every channel the spectrogram is divided by its running median over ``background_hz`` (the broadband
@@ -588,12 +704,12 @@ def line_contrast(x, fs, h: Harmonics, *, nperseg: int = SPEC_NPERSEG, overlap: 
     the channels, and the largest within ±``halfwidth_hz`` (at least one bin) of each harmonic's alias is taken.
     In white noise a single frame gives about 3–4 dB (at a position fixed in advance, or along a track searched in
     the same noise, which picks slightly larger values), the weak lines of the motor on the RoTiP table about 11 dB,
-    clear engine lines 20–45 dB. The frames must be those of ``h`` (same ``nperseg``/``overlap``).
+    clear engine lines 20–45 dB. The frames must be those of ``h`` (same ``nperseg``/``overlap``/``runs``).
     """
     x = _as_signal(x)
     cols = x[:, None] if x.ndim == 1 else x
     fs = _check_fs(fs)
-    f, t, R, _ = _pooled_ratio(cols, fs, nperseg, overlap, background_hz)
+    f, t, R, _ = _pooled_ratio(cols, fs, nperseg, overlap, background_hz, runs)
     if t.size != h.t.size:
         raise ValueError(f"the signal gives {t.size} frames but the harmonics have {h.t.size}: use the same "
                          "nperseg and overlap")
@@ -636,6 +752,8 @@ class EngineLines:
     note : str
         Why no line could be looked for ("" when the search ran): e.g. a record whose Nyquist frequency lies below
         the search range of the fundamental and that has no motor speed.
+    runs : list of (int, int, float) or None
+        The contiguous runs the frames were taken within (None: the record is one run).
     """
 
     harmonics: Harmonics
@@ -652,6 +770,7 @@ class EngineLines:
     min_share: float
     persist_s: float
     note: str = ""
+    runs: list | None = None
 
     @property
     def running_share(self) -> float:
@@ -686,11 +805,11 @@ def _distinct(h: Harmonics, nperseg: int) -> np.ndarray:
     return np.all((d >= sep) | ~lower[None], axis=2)
 
 
-def _smoothed_contrast(x, fs, rpm, rpm_ratio, orders, nperseg, overlap, persist_s, harmonics_kw):
-    h = harmonics(x, fs, orders=orders, rpm=rpm, rpm_ratio=rpm_ratio, nperseg=nperseg, overlap=overlap,
+def _smoothed_contrast(x, fs, rpm, rpm_ratio, orders, nperseg, overlap, persist_s, harmonics_kw, runs=None):
+    h = harmonics(x, fs, orders=orders, rpm=rpm, rpm_ratio=rpm_ratio, nperseg=nperseg, overlap=overlap, runs=runs,
                   **harmonics_kw)
-    c = line_contrast(x, fs, h, nperseg=nperseg, overlap=overlap)
-    hop = (h.t[1] - h.t[0]) if h.t.size > 1 else 1.0
+    c = line_contrast(x, fs, h, nperseg=nperseg, overlap=overlap, runs=runs)
+    hop = float(np.median(np.diff(h.t))) if h.t.size > 1 else 1.0
     size = max(1, int(round(persist_s / hop))) | 1
     if size > 1 and c.shape[0] > 1:
         c = ndimage.median_filter(c, size=(size, 1), mode="nearest")
@@ -699,7 +818,7 @@ def _smoothed_contrast(x, fs, rpm, rpm_ratio, orders, nperseg, overlap, persist_
 
 def engine_lines(x, fs, *, rpm=None, rpm_ratio: float = 1.0, orders=(1, 2, 3), threshold_db: float | None = None,
                  alias_floor_hz: float = 10.0, min_share: float = 0.05, persist_s: float = 2.0,
-                 null_frames: int = 1000, max_frames: int = 4000, frame_s: float = 0.8,
+                 null_frames: int = 1000, max_frames: int = 4000, frame_s: float = 0.8, runs=None,
                  **harmonics_kw) -> EngineLines:
     """Find, place and judge the engine lines of one record (any length, any sample rate).
 
@@ -733,7 +852,10 @@ def engine_lines(x, fs, *, rpm=None, rpm_ratio: float = 1.0, orders=(1, 2, 3), t
     null_frames : int
         Frames of the white-noise calibration record.
     max_frames, frame_s
-        Passed to :func:`frame_layout`.
+        Passed to :func:`frame_layout` (for the longest run when ``runs`` are given).
+    runs : list of (int, int, float), optional
+        The record's contiguous runs (:func:`log_runs`): every frame lies within one (bursts, gaps), see
+        :func:`spectrogram`.
 
     Returns
     -------
@@ -743,7 +865,8 @@ def engine_lines(x, fs, *, rpm=None, rpm_ratio: float = 1.0, orders=(1, 2, 3), t
     fs = _check_fs(fs)
     if not 0.0 < min_share <= 1.0:
         raise ValueError(f"min_share must be a fraction in (0, 1], got {min_share}")
-    nperseg, overlap = frame_layout(x.shape[0], fs, frame_s=frame_s, max_frames=max_frames)
+    runs = _check_runs(runs, x.shape[0])
+    nperseg, overlap = frame_layout(_longest(x.shape[0], runs), fs, frame_s=frame_s, max_frames=max_frames)
     use_rpm = None
     if rpm is not None:
         rpm = np.asarray(rpm, dtype=float)
@@ -753,18 +876,22 @@ def engine_lines(x, fs, *, rpm=None, rpm_ratio: float = 1.0, orders=(1, 2, 3), t
             use_rpm = rpm
     lo = float(harmonics_kw.get("f_range", TRACK_F_RANGE)[0])
     if use_rpm is None and lo >= 0.49 * fs:
-        return _no_search(x, fs, orders, nperseg, overlap, alias_floor_hz, min_share, persist_s,
+        return _no_search(x, fs, orders, nperseg, overlap, alias_floor_hz, min_share, persist_s, runs,
                           f"the search range of the fundamental starts at {lo:g} Hz, above this record's Nyquist "
                           f"frequency ({fs / 2:.4g} Hz): motor lines can only appear here as aliases, which a "
                           "spectrum search cannot attribute without a motor-speed (RPM) record")
-    h, c = _smoothed_contrast(x, fs, use_rpm, rpm_ratio, orders, nperseg, overlap, persist_s, harmonics_kw)
+    h, c = _smoothed_contrast(x, fs, use_rpm, rpm_ratio, orders, nperseg, overlap, persist_s, harmonics_kw, runs)
     usable = h.alias >= alias_floor_hz
     if threshold_db is None:
         hop = nperseg - int(overlap * nperseg)
         n0 = min(x.shape[0], nperseg + hop * (int(null_frames) - 1))
+        runs0 = None if runs is None else [(a, min(b, n0), t0) for a, b, t0 in runs if a < n0]
+        if runs0 is not None and not any(b - a >= nperseg for a, b, _ in runs0):
+            n0, runs0 = x.shape[0], runs
         noise = np.random.default_rng(0).standard_normal((n0,) + x.shape[1:])
         r0 = None if use_rpm is None else use_rpm[:n0]
-        h0, c0 = _smoothed_contrast(noise, fs, r0, rpm_ratio, orders, nperseg, overlap, persist_s, harmonics_kw)
+        h0, c0 = _smoothed_contrast(noise, fs, r0, rpm_ratio, orders, nperseg, overlap, persist_s, harmonics_kw,
+                                    runs0)
         best0 = np.max(np.where(h0.alias >= alias_floor_hz, c0, -np.inf), axis=1)
         best0 = best0[np.isfinite(best0)]
         null = float(np.percentile(best0, 99.5)) if best0.size else 0.0
@@ -781,14 +908,14 @@ def engine_lines(x, fs, *, rpm=None, rpm_ratio: float = 1.0, orders=(1, 2, 3), t
     return EngineLines(harmonics=h, contrast_db=c, running=running, present=present, distinct=distinct,
                        detected=detected, nperseg=nperseg, overlap=overlap,
                        source=h.source, threshold_db=float(threshold_db), alias_floor_hz=float(alias_floor_hz),
-                       min_share=float(min_share), persist_s=float(persist_s))
+                       min_share=float(min_share), persist_s=float(persist_s), runs=runs)
 
 
-def _no_search(x, fs, orders, nperseg, overlap, alias_floor_hz, min_share, persist_s, note) -> EngineLines:
+def _no_search(x, fs, orders, nperseg, overlap, alias_floor_hz, min_share, persist_s, runs, note) -> EngineLines:
     """An :class:`EngineLines` with no track (NaN frequencies), nothing running or detected, and ``note``."""
     cols = x[:, None] if x.ndim == 1 else x
     orders = np.asarray(orders, dtype=int)
-    _, t, _ = spectrogram(cols[:, 0], fs, nperseg=nperseg, overlap=overlap)
+    _, t, _ = spectrogram(cols[:, 0], fs, nperseg=nperseg, overlap=overlap, runs=runs)
     nan = np.full((t.size, orders.size), np.nan)
     amplitude = nan.copy() if x.ndim == 1 else np.full(nan.shape + (cols.shape[1],), np.nan)
     h = Harmonics(t=t, f0=np.full(t.size, np.nan), orders=orders, freq=nan, alias=nan.copy(),
@@ -797,7 +924,7 @@ def _no_search(x, fs, orders, nperseg, overlap, alias_floor_hz, min_share, persi
                        present=np.zeros(orders.size, bool), distinct=np.ones(nan.shape, bool), detected=False,
                        nperseg=nperseg, overlap=overlap, source="none", threshold_db=float("nan"),
                        alias_floor_hz=float(alias_floor_hz), min_share=float(min_share), persist_s=float(persist_s),
-                       note=note)
+                       note=note, runs=runs)
 
 
 def line_table(lines: EngineLines, signals: dict, *, halfwidth_hz: float = 2.0):
@@ -846,7 +973,7 @@ def line_table(lines: EngineLines, signals: dict, *, halfwidth_hz: float = 2.0):
         cols = x[:, None] if x.ndim == 1 else x
         power = np.zeros(h.orders.size)
         for c in range(cols.shape[1]):
-            f, t, Sx = spectrogram(cols[:, c], h.fs, nperseg=lines.nperseg, overlap=lines.overlap)
+            f, t, Sx = spectrogram(cols[:, c], h.fs, nperseg=lines.nperseg, overlap=lines.overlap, runs=lines.runs)
             if t.size != h.t.size:
                 raise ValueError(f"{name} gives {t.size} frames but the lines have {h.t.size}")
             df = f[1] - f[0]
@@ -899,6 +1026,22 @@ def _squared(unit: str) -> str:
     return f"{unit}²" if unit.isalnum() else f"({unit})²"
 
 
+def _blank_gaps(t: np.ndarray, Z: np.ndarray):
+    """Frame times and a (nf, nt) image with blank (NaN) columns where frames are over 1.5 median hops apart (the
+    frames of :func:`spectrogram` with ``runs``): one just after the last frame before the gap and one just before
+    the first after it, so the image and the tracks show the gap instead of stretching frames across it."""
+    if t.size < 3:
+        return t, Z
+    hop = float(np.median(np.diff(t)))
+    at = np.flatnonzero(np.diff(t) > 1.5 * hop)
+    if at.size == 0:
+        return t, Z
+    new_t = np.concatenate([t[at] + hop, t[at + 1] - hop])
+    pos = np.concatenate([at + 1, at + 1])
+    order = np.argsort(new_t, kind="stable")
+    return np.insert(t, pos[order], new_t[order]), np.insert(Z.astype(float), pos[order], np.nan, axis=1)
+
+
 def plot_spectrogram(ax, f, t, S, *, scale: float = 1.0, unit: str = "unit", harmonics: Harmonics | None = None,
                      dynamic_range_db: float = 60.0, running=None):
     """Spectrogram image in dB re 1 unit²/Hz, with tracked harmonic aliases overlaid (dashed where folded).
@@ -926,6 +1069,7 @@ def plot_spectrogram(ax, f, t, S, *, scale: float = 1.0, unit: str = "unit", har
     """
     db = 10.0 * np.log10(S * scale**2 + np.finfo(float).tiny)
     vmax = np.max(db)
+    t, db = _blank_gaps(np.asarray(t, float), db)
     im = ax.pcolormesh(t, f, db, shading="nearest", vmin=vmax - dynamic_range_db, vmax=vmax, rasterized=True)
     if harmonics is not None:
         on = np.ones(harmonics.t.size, bool) if running is None else np.asarray(running, bool)
@@ -934,8 +1078,9 @@ def plot_spectrogram(ax, f, t, S, *, scale: float = 1.0, unit: str = "unit", har
         for i, k in enumerate(harmonics.orders):
             a = np.where(harmonics.folded[:, i] | ~on, np.nan, harmonics.alias[:, i])
             b = np.where(harmonics.folded[:, i] & on, harmonics.alias[:, i], np.nan)
-            ax.plot(harmonics.t, a, color="w", lw=0.6, alpha=0.55, label=f"{k}·f0" if i == 0 else None)
-            ax.plot(harmonics.t, b, color="w", lw=0.6, alpha=0.55, ls="--", label="alias" if i == 0 else None)
+            ht, ab = _blank_gaps(harmonics.t, np.column_stack([a, b]).T)   # tracks break at gaps
+            ax.plot(ht, ab[0], color="w", lw=0.6, alpha=0.55, label=f"{k}·f0" if i == 0 else None)
+            ax.plot(ht, ab[1], color="w", lw=0.6, alpha=0.55, ls="--", label="alias" if i == 0 else None)
             last = np.flatnonzero(np.isfinite(harmonics.alias[:, i]) & on)
             if last.size:  # label the line where it was last seen
                 j = last[-1]

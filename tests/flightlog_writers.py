@@ -77,10 +77,12 @@ FIFO = "{}:uint64_t timestamp;uint64_t timestamp_sample;uint32_t device_id;float
 
 
 def write_ulog(path: Path, *, fs=250.0, seconds=4.0, rpm=6000.0, gap=(1.0, 1.2), fifo_fs=None, esc=True,
-               truncate_at=None) -> Path:
+               truncate_at=None, fifo_acc_fs=None, fifo_drop=None) -> Path:
     """A ULog with sensor_combined at ``fs`` (one gap: no samples in ``gap`` [s]), esc_status at 10 Hz with
     4 motors at ``rpm``, k+1 times 100 rpm apart, vehicle_thrust_setpoint 0.4; optionally the gyro/accel FIFO
-    at ``fifo_fs`` (32 samples per message, scale 1e-3 rad/s and 1e-2 m/s² per count)."""
+    at ``fifo_fs`` (the accelerometer at ``fifo_acc_fs``, default the same; 32 samples per message, scale 1e-3
+    rad/s and 1e-2 m/s² per count). ``fifo_drop = {"gyro": [...], "accel": [...]}`` lists FIFO messages (by
+    number) not written: logging dropouts at different places in the two topics."""
     w = ULogWriter(params={"IMU_GYRO_RATEMAX": 400.0, "SDLOG_PROFILE": 1.0})
     w.format(SENSOR_COMBINED)
     w.format("esc_report:uint64_t timestamp;int32_t esc_rpm;")
@@ -107,14 +109,18 @@ def write_ulog(path: Path, *, fs=250.0, seconds=4.0, rpm=6000.0, gap=(1.0, 1.2),
         rows.append((tk, th, struct.pack("<Q3f", int(tk * 1e6), 0.0, 0.0, -0.4)))
     if fifo_fs:
         gf, af = w.add("sensor_gyro_fifo"), w.add("sensor_accel_fifo")
-        tf = t0 + np.arange(int(seconds * fifo_fs)) / fifo_fs
-        gg, aa = signal(tf - t0, rpm)
-        for s in range(0, len(tf) - 31, 32):
-            for msg_id, v, scale in ((gf, gg, 1e-3), (af, aa, 1e-2)):
+        drop = fifo_drop or {}
+        for msg_id, rate, which, scale in ((gf, fifo_fs, 0, 1e-3), (af, fifo_acc_fs or fifo_fs, 1, 1e-2)):
+            tf = t0 + np.arange(int(seconds * rate)) / rate
+            v = signal(tf - t0, rpm)[which]
+            skip = set(drop.get("gyro" if which == 0 else "accel", ()))
+            for m, s in enumerate(range(0, len(tf) - 31, 32)):
+                if m in skip:
+                    continue
                 counts = np.round(v[s:s + 32] / scale).astype("<i2")
                 t_last = int(round(tf[s + 31] * 1e6))           # timestamp_sample: the newest sample
                 rows.append((tf[s + 31], msg_id, struct.pack("<QQIffB", t_last + 50, t_last, 1,
-                                                             1e6 / fifo_fs, scale, 32)
+                                                             1e6 / rate, scale, 32)
                              + counts[:, 0].tobytes() + counts[:, 1].tobytes() + counts[:, 2].tobytes()))
     rows.sort(key=lambda r: r[0])
     for _, msg_id, payload in rows:

@@ -13,7 +13,7 @@ from ..book import display_table
 from ..conventions import ACC, GYRO, RPM
 
 __all__ = ["SHOWN", "KEYS", "RUNNING_HZ", "spectrum_pair", "spectrogram_pair", "track_check", "tracker_misses",
-           "line_facts", "mount_facts", "mount_text", "rocking_text", "alias_summary", "alias_tables", "line_glue", "one_log_lines",
+           "line_facts", "line_columns", "mount_facts", "mount_text", "rocking_text", "alias_summary", "alias_tables", "line_glue", "one_log_lines",
            "one_log_spectra", "one_log_spectrogram", "one_log_line_table", "one_log_exposure"]
 
 #: The axes the thesis plotted for each experiment (accelerometer, gyroscope).
@@ -46,10 +46,12 @@ def spectrum_pair(log: pd.DataFrame, label: str, name: str, cols=None):
 
 
 def spectrogram_pair(log: pd.DataFrame, label: str, h: spectra.Harmonics, cols=None, *, running=None, nperseg=None,
-                     overlap=None, title: str | None = None):
+                     overlap=None, title: str | None = None, runs=None):
     """Spectrograms of two axes (default those of :data:`SHOWN`) with the harmonics ``h`` (placed from ``rpm`` or
     tracked; the title says which) drawn where ``running`` (per frame; default: where ``h.f0`` exceeds
-    :data:`RUNNING_HZ`). Returns the figure."""
+    :data:`RUNNING_HZ`); frames within ``runs`` only (:func:`imuvib.spectra.log_runs`). An axis logged at a lower
+    rate than the log (``attrs["rates"]``) is shown at its own rate (:func:`imuvib.spectra.sensor_runs`), without
+    the harmonics (they were found at the log's rate). Returns the figure."""
     cols = cols or SHOWN[label]
     fs = float(log.attrs["fs"])
     running = (h.f0 > RUNNING_HZ) if (running is None and h is not None) else running
@@ -59,10 +61,28 @@ def spectrogram_pair(log: pd.DataFrame, label: str, h: spectra.Harmonics, cols=N
                             height=3.8, width=10)
     for ax, col in zip(axes, cols):
         scale, unit = _unit(col)
-        f, t, S = spectra.spectrogram(log[col].to_numpy(), fs, **kw)
+        own = spectra.own_rate(log, col)
+        if own < fs:
+            parts, starts, _ = spectra.sensor_runs(log, col, min_samples=8)
+            x, at, t_first = np.concatenate(parts), np.cumsum([0] + [len(p) for p in parts]), float(log.index[0])
+            own_runs = [(int(a), int(b), t0 - t_first) for a, b, t0 in zip(at[:-1], at[1:], starts)]
+            n = min(int(kw.get("nperseg", spectra.SPEC_NPERSEG)), max(len(p) for p in parts))
+            f, t, S = spectra.spectrogram(x, own, nperseg=n, overlap=kw.get("overlap", spectra.SPEC_OVERLAP),
+                                          runs=own_runs)
+            spectra.plot_spectrogram(ax, f, t, S, scale=scale, unit=unit)
+            ip.label(ax, "time [s]", "frequency [Hz]", f"{col} (logged at {own:.3g} Hz)")
+            continue
+        f, t, S = spectra.spectrogram(log[col].to_numpy(), fs, runs=runs, **kw)
         spectra.plot_spectrogram(ax, f, t, S, scale=scale, unit=unit, harmonics=h, running=running)
         ip.label(ax, "time [s]", "frequency [Hz]", col)
     return fig
+
+
+def line_columns(log: pd.DataFrame) -> list[str]:
+    """The gyro and accelerometer columns logged at the log's rate: the ones the line search runs on (a sensor put
+    onto the log's time base from a lower rate, ``attrs["rates"]``, would show its own sampling as lines)."""
+    fs = float(log.attrs["fs"])
+    return [c for c in GYRO + ACC if spectra.own_rate(log, c) >= fs]
 
 
 def track_check(logs: dict) -> tuple[dict, dict, pd.DataFrame]:
@@ -241,7 +261,9 @@ def one_log_lines(log: pd.DataFrame, name: str) -> tuple[spectra.EngineLines, di
     facts the section glues (keys without the ``one_`` prefix). Returns ``(lines, facts)``."""
     fs = float(log.attrs["fs"])
     rpm = log["rpm"].to_numpy() if "rpm" in log else None
-    lines = spectra.engine_lines(log[GYRO + ACC].to_numpy(), fs, rpm=rpm)
+    cols = line_columns(log)
+    # frames within the log's contiguous runs: never across a gap or between two bursts
+    lines = spectra.engine_lines(log[cols].to_numpy(), fs, rpm=rpm, runs=spectra.log_runs(log))
     if lines.source == "rpm":
         source = "placed from the log's rpm column (fundamental = rpm/60)"
     elif lines.note:
@@ -257,7 +279,21 @@ def one_log_lines(log: pd.DataFrame, name: str) -> tuple[spectra.EngineLines, di
     h = lines.harmonics
     duration = float(log.index[-1] - log.index[0] + 1.0 / fs)
     f = {"name": name, "fs": fs, "duration": duration, "nperseg": lines.nperseg, "df": fs / lines.nperseg,
-         "source": source, "thr": lines.threshold_db, "nyquist": fs / 2}
+         "source": source, "thr": lines.threshold_db, "nyquist": fs / 2, "runs": len(log.attrs.get("gaps") or []) + 1,
+         "filled": int((log.attrs.get("filled") or {}).get("dropouts", 0))}
+    slow = [c for c in GYRO + ACC if c not in cols]
+    fill = (f"{f['filled']} dropouts of 1 to {log.attrs['filled']['max_missing']} samples were filled by linear "
+            "interpolation when it was read (longer ones are gaps)") if f["filled"] else ""
+    if f["runs"] > 1:
+        f["runs_text"] = (f"The log has {f['runs']} contiguous runs (bursts, or stretches between gaps); every "
+                          "spectrum and spectrogram frame here lies within one of them, never across a gap"
+                          + (f", and {fill}." if fill else "."))
+    else:
+        f["runs_text"] = f"The log is one contiguous run: {fill}." if fill else ""
+    f["rates_text"] = "" if not slow else (
+        f"The {'accelerometer' if slow[0] in ACC else 'gyro'} of this log was logged at "
+        f"{spectra.own_rate(log, slow[0]):.3g} Hz and put onto the {fs:.4g} Hz time base: its spectra are shown at "
+        "its own rate, and the line search uses the other sensor only.")
     f["rule_text"] = "" if lines.note else (
         "A harmonic counts as a line only where it stands out of the local background by at least "
         f"{lines.threshold_db:.1f} dB for {lines.persist_s:g} seconds or more (imuvib.spectra.engine_lines; the "
@@ -285,7 +321,7 @@ def one_log_spectra(log: pd.DataFrame, name: str):
     fig, axes = ip.subplots(1, 2, title=f"{name}: amplitude spectral density", height=3.6, width=10)
     for ax, cols, what in ((axes[0], GYRO, "gyroscopes"), (axes[1], ACC, "accelerometers")):
         scale, unit = _unit(cols[0])
-        f, P = spectra.psd_log(log, cols)  # Welch segments within contiguous runs, never across a gap
+        f, P = spectra.psd_log(log, cols)  # Welch within contiguous runs (never across a gap), at the sensor's rate
         for c, col in enumerate(cols):
             spectra.plot_psd(ax, f, P[:, c], scale=scale, unit=unit, label=col, color=ip.AXIS_COLORS[c])
         ax.axvspan(0.0, 16.0, color=ip.COLORS["limit"], alpha=0.08, label="pass band of FIR/IIR #3 (< 16 Hz)")
@@ -297,14 +333,22 @@ def one_log_spectra(log: pd.DataFrame, name: str):
 def one_log_spectrogram(log: pd.DataFrame, name: str, lines: spectra.EngineLines):
     """Spectrograms of the gyro and accelerometer axis with the most power above the alias floor, the engine lines
     drawn where they stand out."""
-    fs = float(log.attrs["fs"])
-    g_col = GYRO[int(np.argmax(spectra.band_power(log[GYRO].to_numpy(), fs, lines.alias_floor_hz, fs / 2)))]
-    a_col = ACC[int(np.argmax(spectra.band_power(log[ACC].to_numpy(), fs, lines.alias_floor_hz, fs / 2)))]
+    g_col = GYRO[_strongest(log, GYRO, lines.alias_floor_hz)]
+    a_col = ACC[_strongest(log, ACC, lines.alias_floor_hz)]
     what = ("with the engine lines (white; dashed = alias)" if lines.detected
             else "(engine lines not looked for: see the text)" if lines.note else "(no engine lines detected)")
     h = lines.visible() if lines.detected else None
     return spectrogram_pair(log, name, h, (g_col, a_col), running=lines.running if lines.detected else None,
-                            nperseg=lines.nperseg, overlap=lines.overlap, title=f"{name}: spectrogram {what}")
+                            nperseg=lines.nperseg, overlap=lines.overlap, title=f"{name}: spectrogram {what}",
+                            runs=lines.runs)
+
+
+def _strongest(log: pd.DataFrame, cols, floor_hz: float) -> int:
+    """Index of the axis of ``cols`` with the most power above ``floor_hz`` (Welch within runs, own rate; the
+    whole band when the floor is above its Nyquist frequency)."""
+    f, P = spectra.psd_log(log, cols)
+    sel = f >= floor_hz if np.any(f >= floor_hz) else np.ones(f.size, bool)
+    return int(np.argmax(P[sel].sum(axis=0)))
 
 
 def one_log_line_table(log: pd.DataFrame, name: str, lines: spectra.EngineLines) -> tuple[pd.DataFrame, str]:
@@ -316,13 +360,16 @@ def one_log_line_table(log: pd.DataFrame, name: str, lines: spectra.EngineLines)
     if not lines.detected:
         return pd.DataFrame({"engine lines": ["none detected"]}, index=[name]), \
             "This log has no engine lines, so there is nothing to list."
-    lt = spectra.line_table(lines, {"gyro [(°/s)²]": log[GYRO].to_numpy() * ip.DEG, "acc [(m/s²)²]": log[ACC].to_numpy()})
+    cols = line_columns(log)
+    signals = {"gyro [(°/s)²]": log[GYRO].to_numpy() * ip.DEG, "acc [(m/s²)²]": log[ACC].to_numpy()}
+    signals = {k: v for k, v in signals.items() if all(c in cols for c in (GYRO if "gyro" in k else ACC))}
+    lt = spectra.line_table(lines, signals)
     top = lt[lt["present"]].iloc[0] if lt["present"].any() else lt.iloc[0]
     text = (f"In this log the strongest line is the {top.name} harmonic, true frequency {top['true [Hz]']:.1f} Hz, "
             f"seen at {top['seen at [Hz]']:.1f} Hz ({top['seen as']}), {top['contrast [dB]']:.0f} dB above the "
             "background.")
     cols = ["true [Hz]", "seen at [Hz]", "seen min [Hz]", "seen max [Hz]", "seen as", "distinct [%]",
-            "contrast [dB]", "present", "band power gyro [(°/s)²]", "band power acc [(m/s²)²]"]
+            "contrast [dB]", "present"] + [f"band power {k}" for k in signals]
     # one column per harmonic (a few), one row per property: fits the page
     return display_table(lt[cols], {"band power gyro [(°/s)²]": 4, "band power acc [(m/s²)²]": 4}).T, text
 

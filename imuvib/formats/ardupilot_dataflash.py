@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from ..progress import progress
-from ..schema import LogFormatError
+from ..schema import GAP_FACTOR, LogFormatError
 from .streams import build_log, captured_output, fill_onto, hold_onto, pick_stream, rate_of, stream_table
 
 __all__ = ["FORMAT", "sniff", "read", "list_streams", "records"]
@@ -298,6 +298,7 @@ def _read(log: _Log, path: Path, stream, fs) -> pd.DataFrame:
         gyro = gyro[idx]
         acc, keep = fill_onto(t, ta, av, what="accelerometer", path=path)
         t, gyro = t[keep], gyro[keep]
+        rates = {"acc": rate_of(ta)}
     else:
         kind, t, values, inst, sensor, info = batches[name]
         fs = fs or info["smp_rate_hz"]
@@ -307,18 +308,24 @@ def _read(log: _Log, path: Path, stream, fs) -> pd.DataFrame:
                                  f"{'accelerometer' if sensor == 'gyro' else 'gyro'} from")
         t, idx = _unique_times(t, path, name)
         values = values[idx]
-        companion = other[3][1] if sensor == "gyro" else other[2]
-        held = hold_onto(t, other[1], companion, fs=fs, max_age=np.inf)
-        held = np.where(np.isnan(held), np.nanmean(companion, axis=0), held)
-        gyro, acc = (values, held) if sensor == "gyro" else (held, values)
-        extra = {"companion": f"{'acc' if sensor == 'gyro' else 'gyro'}_* held from IMU[{inst}] "
-                              f"({rate_of(other[1]):.3g} Hz): the batch sampler logs gyro and accelerometer "
+        t_other, companion = other[3] if sensor == "gyro" else (other[1], other[2])
+        t_other, first = np.unique(t_other, return_index=True)
+        other_what = "accelerometer" if sensor == "gyro" else "gyro"
+        # the companion is analysed at its own (IMU) rate: a burst edge within 1.5 of its periods holds its end value
+        filled, keep = fill_onto(t, t_other, companion[first], what=f"IMU[{inst}] {other_what}", path=path,
+                                 margin_periods=GAP_FACTOR)
+        t, values = t[keep], values[keep]
+        gyro, acc = (values, filled) if sensor == "gyro" else (filled, values)
+        other_rate = rate_of(t_other)
+        rates = {"acc" if sensor == "gyro" else "gyro": other_rate}
+        extra = {"companion": f"{'acc' if sensor == 'gyro' else 'gyro'}_* interpolated from IMU[{inst}] at its own "
+                              f"{other_rate:.3g} Hz (attrs['rates']): the batch sampler logs gyro and accelerometer "
                               "bursts at different times", "bursts": info["bursts"]}
     columns = _aux_columns(log, t)
     params = log.params()
     log_df = build_log(t, gyro, acc, fs=fs, path=path, fmt=FORMAT, stream=name, kind=kind,
                        sensor=_sensor(log), description=f"ArduPilot DataFlash {path.name}, {name} ({kind})",
-                       params=params, **columns)
+                       params=params, rates=rates, **columns)
     log_df.attrs.update(extra)
     if log.lost:
         log_df.attrs["lost_bytes"] = int(log.lost)

@@ -217,7 +217,8 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
     info = ulog.msg_info_dict
     sensor = " ".join(str(info[k]) for k in ("ver_hw", "sys_name") if k in info) or "PX4"
     log = build_log(t, gyro, acc, fs=fs, path=path, fmt=FORMAT, stream=row["stream"], kind=kind, sensor=sensor,
-                    description=f"PX4 ULog {path.name}, {row['stream']} ({kind})", params=params, **columns)
+                    description=f"PX4 ULog {path.name}, {row['stream']} ({kind})", params=params,
+                    rates={"acc": rate_of(ta)}, **columns)
     log.attrs["dropouts"] = {"count": len(ulog.dropouts),
                              "total_s": float(sum(d.duration for d in ulog.dropouts)) * 1e-3}
     fft = [d for (name, _), d in topics.items() if name == "sensor_gyro_fft"]

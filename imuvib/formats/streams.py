@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ..conventions import BODY_FRAME
-from ..schema import GAP_FACTOR, LogFormatError, fill_dropouts, make_log
+from ..schema import DROPOUT_MAX, GAP_FACTOR, LogFormatError, fill_dropouts, make_log
 
 __all__ = ["STREAM_COLUMNS", "FLU_TO_FRD", "stream_table", "pick_stream", "rate_of", "hold_onto", "fill_onto",
            "jitter_of", "build_log", "frame_attrs", "captured_output", "ProgressFile"]
@@ -141,12 +141,16 @@ def hold_onto(t, t_src, values, *, fs: float | None = None, max_age: float | Non
     return out
 
 
-def fill_onto(t, t_src, values, *, what: str, path, fs: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def fill_onto(t, t_src, values, *, what: str, path, fs: float | None = None,
+              margin_periods: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """A companion sensor (e.g. the accelerometer of a gyro stream) on the IMU time base ``t``, never NaN.
 
-    Linear interpolation from the source's own timestamps within each contiguous run of the source; IMU samples
-    before the first or after the last source sample are cut (returned as a mask), and samples inside a source gap
-    take the last value before it. Both are reported by a warning with the count.
+    Linear interpolation from the source's own timestamps. Across a dropout of the source (at most
+    :data:`imuvib.schema.DROPOUT_MAX` samples missing) the interpolation goes on; IMU samples inside a longer gap of
+    the source are cut, so each gap of either sensor is a gap of the log (``attrs["gaps"]``), and no value is made
+    up there — except within half a source period of the gap's edge, which take the nearest source sample; IMU samples before the first or after the last
+    source sample (by more than ``margin_periods`` source periods; within them the end value is held) are cut too.
+    Both cuts are reported by a warning with the count.
 
     Returns
     -------
@@ -158,26 +162,30 @@ def fill_onto(t, t_src, values, *, what: str, path, fs: float | None = None) -> 
     values = np.asarray(values, float).reshape(len(t_src), -1)
     if len(t_src) == 0:
         raise LogFormatError(f"{path}: no {what} samples to go with the stream")
-    keep = (t >= t_src[0]) & (t <= t_src[-1])
+    src_fs = rate_of(t_src) if len(t_src) > 1 else np.inf
+    margin = margin_periods / src_fs if np.isfinite(src_fs) else 0.0
+    keep = (t >= t_src[0] - margin) & (t <= t_src[-1] + margin)
     if not keep.any():
         raise LogFormatError(f"{path}: the {what} samples do not overlap the stream in time")
     cut = int((~keep).sum())
     if cut:
         warnings.warn(f"{path}: {cut} of {len(t)} samples cut at the ends of the stream: no {what} sample there",
                       stacklevel=3)
+    j = np.searchsorted(t_src, t, side="right") - 1
+    jp = np.clip(j, 0, len(t_src) - 1)
+    jn = np.clip(j + 1, 0, len(t_src) - 1)
+    across = keep & ((t_src[jn] - t_src[jp]) > (DROPOUT_MAX + GAP_FACTOR) / src_fs) & (t > t_src[jp]) & \
+        (t < t_src[jn])
+    near = np.where(t - t_src[jp] <= t_src[jn] - t, jp, jn)
+    edge = across & (np.abs(t - t_src[near]) <= 0.5 / src_fs)
+    in_gap = across & ~edge
+    if in_gap.any():
+        keep &= ~in_gap
+        warnings.warn(f"{path}: {int(in_gap.sum())} of {len(t)} samples cut: they fall in gaps of the {what} "
+                      f"(so the log has a gap there too)", stacklevel=3)
     tk = t[keep]
     out = np.column_stack([np.interp(tk, t_src, values[:, k]) for k in range(values.shape[1])])
-    held = hold_onto(tk, t_src, values, max_age=np.inf)
-    j = np.searchsorted(t_src, tk, side="right") - 1
-    jn = np.clip(j + 1, 0, len(t_src) - 1)
-    src_fs = rate_of(t_src)
-    jp = np.clip(j, 0, None)
-    in_gap = ((t_src[jn] - t_src[jp]) > GAP_FACTOR / src_fs) & \
-        (np.minimum(tk - t_src[jp], t_src[jn] - tk) > 0.5 / src_fs)
-    if in_gap.any():
-        out[in_gap] = held[in_gap]
-        warnings.warn(f"{path}: {int(in_gap.sum())} samples fall in gaps of the {what}: the last {what} value "
-                      "before each gap is held", stacklevel=3)
+    out[edge[keep]] = values[near[keep & edge]]     # at a gap's edge: the nearest sample, not a line across the gap
     return out, keep
 
 
@@ -225,7 +233,8 @@ def frame_attrs(source: str, rotation) -> dict:
 
 
 def build_log(t, gyro, acc, *, fs: float | None, path, fmt: str, stream: str, kind: str, sensor: str,
-              description: str, params: dict | None = None, frame: dict | None = None, **columns) -> pd.DataFrame:
+              description: str, params: dict | None = None, frame: dict | None = None, rates: dict | None = None,
+              **columns) -> pd.DataFrame:
     """The log of one stream, with the attrs every flight-log reader sets.
 
     Parameters
@@ -242,6 +251,11 @@ def build_log(t, gyro, acc, *, fs: float | None, path, fmt: str, stream: str, ki
         The parameters logged in the file.
     frame : dict, optional
         See :func:`frame_attrs` (default: logged in the body frame, identity).
+    rates : dict, optional
+        The sensors' own logged rates [Hz], ``{"gyro": ..., "acc": ...}``, when one was put onto the other's time
+        base from a slower rate (a missing key, or a rate within 1.5× of ``fs``: the log's rate).
+        ``attrs["rates"]`` records both, and the spectra analyse each sensor at its own rate
+        (:func:`imuvib.spectra.sensor_runs`).
     **columns
         Extra log columns (``rpm_1`` …, ``throttle``, ``mag``).
 
@@ -271,7 +285,9 @@ def build_log(t, gyro, acc, *, fs: float | None, path, fmt: str, stream: str, ki
     df = make_log(t, gyro=gyro, acc=acc, fs=fs, sensor=sensor, source=str(path), description=description,
                   **columns)
     df.attrs.update(format=fmt, stream=stream, kind=kind, params=dict(params or {}),
-                    frame=frame or frame_attrs(BODY_FRAME, np.eye(3)), jitter=jitter, filled=filled)
+                    frame=frame or frame_attrs(BODY_FRAME, np.eye(3)), jitter=jitter, filled=filled,
+                    rates={k: float(r) if r and r < fs / GAP_FACTOR else fs
+                           for k, r in (("gyro", (rates or {}).get("gyro")), ("acc", (rates or {}).get("acc")))})
     return df
 
 
