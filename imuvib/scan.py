@@ -2,20 +2,28 @@
 
 ``python -m imuvib scan DIR --out FILE [--jobs N] [--scheduler ADDRESS]``
 
-Every file under ``DIR`` that :func:`imuvib.io.load_log` recognises (and every ``.csv``/``.parquet`` file, which
-gives an error row when it is not a log) is summarised by :func:`summarize` into one row of ``FILE`` (Parquet or
-CSV, by its suffix) and one JSON file in the folder ``FILE``'s stem names beside it (``summary/<log path>.json``).
+Every file under ``DIR`` with a log suffix (:data:`LOG_SUFFIXES`; an empty or unreadable one gives an error row),
+and every other file whose content a flight-log or project format recognises by its signature (not a loose text
+match: a README or a YAML gets no row), is summarised by :func:`summarize_file` into rows of ``FILE`` (Parquet or
+CSV, by its suffix) and one JSON file per row in the folder ``FILE``'s stem names beside it
+(``summary/<log path>.json``; ``summary/<log path>#log2.json`` for the second flight of a blackbox file). A
+blackbox file holding several flights gives a row per flight (``flight``).
 Logs run in parallel on a local process pool (``--jobs``, default the CPU count) or, with ``--scheduler
 ADDRESS``, on a Dask distributed cluster, through the same ``concurrent.futures`` executor interface. A log that
 fails to read gives a row whose ``error`` says why; the scan goes on.
 
 A row holds (units in the names):
 
-* ``path``, ``format``, ``n_samples``, ``duration_s``, ``fs_hz``, ``n_gaps``, ``gap_s`` (total time in gaps);
+* ``path``, ``flight`` (``log1``, ``log2`` … in a multi-flight blackbox file, else empty), ``stream``, ``format``,
+  ``n_samples``, ``duration_s``, ``fs_hz``, ``n_gaps``, ``gap_s`` (total time in gaps), ``n_filled`` (dropouts of
+  a few samples filled when read);
 * per axis and band (:data:`BANDS`: the attitude-control band and :func:`imuvib.filters.vibration_band` of the
   log's rate), the band-passed signal's RMS over 1 s windows: mean, 95th and 99th percentile
   (``vib_<band>_<axis>_{mean,p95,p99}``, rad/s or m/s²), so that a short bad stretch is not averaged away;
-* ``clip_gyro``, ``clip_acc``: samples within one LSB of the ADIS16405's range;
+* ``clip_gyro``, ``clip_acc``: samples within one LSB of the range the log states (``attrs["range"]``: Betaflight's
+  ``acc_1G`` and gyro full scale, ArduPilot's batch-sampler scale), or of the part's datasheet range when the
+  sensor is known (the ADIS16405); NaN when neither says, and ``clip_range_gyro``/``clip_range_acc`` say which
+  range was used or ``"unknown"``;
 * ``line{1,2,3}_hz`` and ``line{1,2,3}_source``: the strongest lines of the accelerometer spectrum above
   :data:`LINE_MIN_HZ`, and whether each is a (possibly aliased) harmonic of the logged RPM (``"rpm×k"``) or found
   in the spectrum only (``"spectrum"``);
@@ -50,7 +58,8 @@ from .progress import progress
 from .schema import jsonable
 from .spectra import alias_frequency
 
-__all__ = ["summarize", "scan", "find_logs", "main", "BANDS", "THRESHOLDS", "LINE_MIN_HZ", "WINDOW_S"]
+__all__ = ["summarize", "summarize_file", "scan", "find_logs", "main", "BANDS", "THRESHOLDS", "LINE_MIN_HZ",
+           "WINDOW_S", "LOG_SUFFIXES"]
 
 #: Bands [Hz] of the vibration levels: what reaches an attitude controller, and the engine-vibration band at the
 #: log's rate (``None``: :func:`imuvib.filters.vibration_band`).
@@ -63,16 +72,20 @@ LINE_MIN_HZ = 2.0
 #: [rad/s RMS] in the vibration band, and the share of time in gaps.
 THRESHOLDS = {"clip_max": 0, "acc_vib_p99_max": 0.5 * 9.80665, "gyro_vib_p99_max": math.radians(5.0),
               "gap_share_max": 0.001}
-_SUFFIXES = {".csv", ".parquet"}
+#: File suffixes that make a file a log for the scan (a row each, an error row when it does not read).
+LOG_SUFFIXES = {".ulg", ".bin", ".bag", ".db3", ".mcap", ".bbl", ".bfl", ".csv", ".parquet"}
+#: Formats whose recognition is a loose text match (any delimited text, a register name in a header): a file
+#: without a log suffix is not taken for a log on their word.
+_LOOSE = {"csv", "adis16405-eval-csv"}
 
 
 def find_logs(root) -> list[Path]:
-    """Files under ``root`` that a format of :mod:`imuvib.formats` recognises, plus ``.csv``/``.parquet`` files.
+    """Files under ``root`` that are logs by suffix (:data:`LOG_SUFFIXES`) or by a format's signature.
 
     Parameters
     ----------
     root : str or Path
-        The folder.
+        The folder (hidden files and folders are skipped).
 
     Returns
     -------
@@ -86,7 +99,7 @@ def find_logs(root) -> list[Path]:
     for p in sorted(root.rglob("*")):
         if not p.is_file() or any(part.startswith(".") for part in p.relative_to(root).parts):
             continue
-        if p.suffix.lower() in _SUFFIXES:
+        if p.suffix.lower() in LOG_SUFFIXES:
             out.append(p)
             continue
         try:
@@ -94,7 +107,8 @@ def find_logs(root) -> list[Path]:
                 head = fh.read(formats.HEAD_BYTES)
         except OSError:
             continue
-        if head.strip() and formats.reader_for(p, head) is not None:
+        reader = formats.reader_for(p, head) if head.strip() else None
+        if reader is not None and reader.FORMAT not in _LOOSE:
             out.append(p)
     return out
 
@@ -165,7 +179,7 @@ def _noise(x: np.ndarray, fs: float, names: list[str]) -> dict:
 
 def _verdict(row: dict) -> str:
     why = []
-    clipped = row.get("clip_gyro", 0) + row.get("clip_acc", 0)
+    clipped = int(np.nansum([row.get("clip_gyro", 0), row.get("clip_acc", 0)]))
     if clipped > THRESHOLDS["clip_max"]:
         why.append(f"{clipped} clipped samples")
     acc99 = max((v for k, v in row.items() if k.startswith("vib_vibration_acc") and k.endswith("_p99")), default=0)
@@ -179,8 +193,63 @@ def _verdict(row: dict) -> str:
     return "ok" if not why else "warn: " + "; ".join(why)
 
 
-def summarize(path, root=None) -> dict:
-    """The summary row of one log (see the module notes); never raises: a failure gives ``error`` and ``verdict``.
+def _clip_ranges(log) -> dict:
+    """Per sensor ``(range, lsb, source)``: what the log states (``attrs["range"]``), else the ADIS16405's
+    datasheet when the log names it, else None."""
+    stated = log.attrs.get("range") or {}
+    datasheet = "ADIS16405" in str(log.attrs.get("sensor", ""))
+    out = {}
+    for key, rng, lsb in (("gyro", GYRO_RANGE, GYRO_LSB), ("acc", ACC_RANGE, ACC_LSB)):
+        if stated.get(key):
+            out[key] = (float(stated[key]), float((stated.get("lsb") or {}).get(key) or 1e-3 * stated[key]),
+                        str((stated.get("source") or {}).get(key, "stated by the log")))
+        elif datasheet:
+            out[key] = (float(rng), float(lsb), "ADIS16405 datasheet")
+        else:
+            out[key] = None
+    return out
+
+
+def _clipping(log) -> tuple[dict, list[str]]:
+    """The clip columns and, when a range is unknown, a note saying so."""
+    row, notes = {}, []
+    for key, cols, (unit, scale) in (("gyro", GYRO, ("°/s", math.degrees(1.0))), ("acc", ACC, ("m/s²", 1.0))):
+        found = _clip_ranges(log)[key]
+        if found is None:
+            row[f"clip_{key}"], row[f"clip_range_{key}"] = float("nan"), "unknown"
+            notes.append(f"clipping of the {'gyro' if key == 'gyro' else 'accelerometer'} not counted: the log "
+                         "states no range and the sensor's datasheet is not known")
+            continue
+        rng, lsb, source = found
+        x = log[list(cols)].to_numpy(float)
+        row[f"clip_{key}"] = int((np.abs(x) >= rng - lsb).sum())
+        row[f"clip_range_{key}"] = f"±{rng * scale:.4g} {unit} ({source})"
+    return row, notes
+
+
+def _flights(path: Path) -> list[tuple[str, str | None]]:
+    """``(flight, stream)`` per flight of a file: one ``("", None)`` (the default stream) unless the file holds
+    several flights (``logN/`` streams of a blackbox file), then each flight's stream of the default's kind."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        table = imuio.list_streams(path)
+    names = [str(s) for s in table["stream"]]
+    flights = sorted({n.split("/")[0] for n in names if "/" in n and n.split("/")[0].startswith("log")},
+                     key=lambda f: int(f[3:]) if f[3:].isdigit() else 0)
+    if len(flights) <= 1:
+        return [("", None)]
+    default = table[table["default"]].iloc[0]
+    suffix = str(default["stream"]).split("/", 1)[1]
+    out = []
+    for f in flights:
+        mine = table[table["stream"].str.startswith(f + "/")]
+        same = mine[mine["stream"] == f"{f}/{suffix}"]
+        out.append((f, str((same if len(same) else mine).iloc[0]["stream"])))
+    return out
+
+
+def summarize_file(path, root=None) -> list[dict]:
+    """The summary rows of one file: one per flight (a multi-flight blackbox file), else one; never raises.
 
     Parameters
     ----------
@@ -191,16 +260,43 @@ def summarize(path, root=None) -> dict:
 
     Returns
     -------
+    list of dict
+        Rows of :func:`summarize`.
+    """
+    path = Path(path)
+    try:
+        flights = _flights(path)
+    except Exception:  # the file does not read: summarize gives the error row
+        flights = [("", None)]
+    return [summarize(path, root, stream=stream, flight=flight) for flight, stream in flights]
+
+
+def summarize(path, root=None, *, stream: str | None = None, flight: str = "") -> dict:
+    """The summary row of one log (see the module notes); never raises: a failure gives ``error`` and ``verdict``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file.
+    root : str or Path, optional
+        Folder the ``path`` column is given relative to.
+    stream : str, optional
+        The stream to read (default the file's default stream).
+    flight : str
+        The flight's name for the ``flight`` column (``log2`` …; "" for a file of one flight).
+
+    Returns
+    -------
     dict
         Column name → value.
     """
     path = Path(path)
     rel = str(path.relative_to(root)) if root is not None else str(path)
-    row: dict = {"path": rel, "error": ""}
+    row: dict = {"path": rel, "flight": flight, "error": ""}
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            log = imuio.load_log(path)
+            log = imuio.load_log(path, **({"stream": stream} if stream else {}))
             notes = [str(w.message) for w in caught]
             if hasattr(imuio, "check_rate"):
                 found = imuio.check_rate(log)
@@ -209,17 +305,20 @@ def summarize(path, root=None) -> dict:
         fs = float(log.attrs["fs"])
         t = log.index.to_numpy(float)
         gaps = log.attrs.get("gaps", [])
-        row.update(format=log.attrs.get("format", ""), n_samples=len(log), duration_s=float(t[-1] - t[0] + 1 / fs),
-                   fs_hz=fs, n_gaps=len(gaps), gap_s=float(sum(b - a for a, b in gaps)))
+        row.update(stream=str(log.attrs.get("stream", "")), format=log.attrs.get("format", ""), n_samples=len(log),
+                   duration_s=float(t[-1] - t[0] + 1 / fs), fs_hz=fs, n_gaps=len(gaps),
+                   gap_s=float(sum(b - a for a, b in gaps)),
+                   n_filled=int((log.attrs.get("filled") or {}).get("dropouts", 0)))
         names = [c for c in (*GYRO, *ACC) if c in log.columns]
         x = log[names].to_numpy(float)
         row.update(_levels(x, fs, names))
-        g = log[list(GYRO)].to_numpy(float)
+        clip, clip_notes = _clipping(log)
+        row.update(clip)
+        notes += clip_notes
         a = log[list(ACC)].to_numpy(float)
-        row["clip_gyro"] = int((np.abs(g) >= GYRO_RANGE - GYRO_LSB).sum())
-        row["clip_acc"] = int((np.abs(a) >= ACC_RANGE - ACC_LSB).sum())
         row.update(_lines(a, fs, log["rpm"].to_numpy(float) if "rpm" in log.columns else None))
         row.update(_noise(x, fs, names))
+        # (further per-log counts, e.g. the damage a reader repaired, go here)
         row["warnings"] = " | ".join(notes)
         row["verdict"] = _verdict(row)
     except Exception as e:  # a broken log is a row, not the end of the scan
@@ -235,7 +334,7 @@ BATCH_MAX = 16
 
 
 def _summarize_batch(paths: list, root) -> list[dict]:
-    return [summarize(p, root) for p in paths]
+    return [r for p in paths for r in summarize_file(p, root)]
 
 
 def _executor(jobs: int, scheduler: str | None):
@@ -293,17 +392,17 @@ def scan(root, out, *, jobs: int | None = None, scheduler: str | None = None) ->
             for fut in as_completed(futures):
                 got = fut.result()
                 rows.extend(got)
-                bar.update(len(got))
+                bar.update(len({r["path"] for r in got}))
     finally:
         ex.shutdown(wait=True)
         if client is not None:
             client.close()
     table = pd.DataFrame(rows, columns=_column_order(rows))
-    table = table.sort_values("path", kind="stable").reset_index(drop=True)
+    table = table.sort_values(["path", "flight"], kind="stable").reset_index(drop=True)
     out.parent.mkdir(parents=True, exist_ok=True)
     jdir = out.with_suffix("")
     for r in rows:
-        jp = jdir / (r["path"] + ".json")
+        jp = jdir / (r["path"] + (f"#{r['flight']}" if r.get("flight") else "") + ".json")
         jp.parent.mkdir(parents=True, exist_ok=True)
         jp.write_text(json.dumps(jsonable({k: _json_value(v) for k, v in r.items()}), indent=1, sort_keys=True))
     table = table.drop(columns=["traceback"], errors="ignore")
@@ -324,7 +423,7 @@ def _column_order(rows: list[dict]) -> list[str]:
         for k in r:
             if k not in cols:
                 cols.append(k)
-    first = ["path", "format", "verdict", "error"]
+    first = ["path", "flight", "format", "verdict", "error"]
     return [c for c in first if c in cols] + [c for c in cols if c not in first]
 
 

@@ -28,7 +28,8 @@ def _log(n, *, f_vib=None, amp=0.0, rpm=None, burst=None, seed=0, clip=0):
     if clip:
         gyro[100:100 + clip, 1] = GYRO_RANGE
     extra = {"rpm": np.full(n, rpm)} if rpm else {}
-    return make_log(t, gyro=gyro, acc=acc, fs=FS, sensor="sim", source="test", description="scan test", **extra)
+    return make_log(t, gyro=gyro, acc=acc, fs=FS, sensor="ADIS16405 (simulated)", source="test", description="scan test",
+                    **extra)
 
 
 @pytest.fixture(scope="module")

@@ -211,7 +211,7 @@ def _batches(log: _Log) -> dict:
     chunks = {}
     for j, n in enumerate(np.asarray(d["N"], int)):
         chunks.setdefault(n, []).append(j)
-    seg = {}
+    seg, muls = {}, {}
     incomplete = []
     for k, n in enumerate(np.asarray(h["N"], int)):
         kind_i = int(h["type"][k])
@@ -231,6 +231,7 @@ def _batches(log: _Log) -> dict:
         sensor = "accel" if kind_i == 0 else "gyro"
         post = bool(opt & 2) or (bool(opt & 4) and inst >= n_imu)
         name = f"ISBH/{sensor}[{inst}]"
+        muls.setdefault(name, mul)
         seg.setdefault(name, []).append((t, xyz, "filtered" if post else "raw", rate, inst % n_imu, sensor))
     out = {}
     for name, parts in seg.items():
@@ -238,7 +239,8 @@ def _batches(log: _Log) -> dict:
         v = np.concatenate([p[1] for p in parts])
         order = np.argsort(t, kind="stable")
         out[name] = (parts[0][2], t[order], v[order], parts[0][4], parts[0][5],
-                     {"bursts": len(parts), "smp_rate_hz": float(np.median([p[3] for p in parts]))})
+                     {"bursts": len(parts), "smp_rate_hz": float(np.median([p[3] for p in parts])),
+                      "mul": muls[name]})
     if incomplete:
         lost = sum(c - min(g, c) for _, g, c in incomplete)
         warnings.warn(f"{log.path}: {len(incomplete)} batch-sampler burst(s) incomplete (the log ends or chunks "
@@ -320,7 +322,12 @@ def _read(log: _Log, path: Path, stream, fs) -> pd.DataFrame:
         rates = {"acc" if sensor == "gyro" else "gyro": other_rate}
         extra = {"companion": f"{'acc' if sensor == 'gyro' else 'gyro'}_* interpolated from IMU[{inst}] at its own "
                               f"{other_rate:.3g} Hz (attrs['rates']): the batch sampler logs gyro and accelerometer "
-                              "bursts at different times", "bursts": info["bursts"]}
+                              "bursts at different times", "bursts": info["bursts"],
+                 # the range the log states: the batch's int16 samples are value * mul
+                 "range": {sensor.replace("accel", "acc"): 32767.0 / info["mul"],
+                           "lsb": {sensor.replace("accel", "acc"): 1.0 / info["mul"]},
+                           "source": {sensor.replace("accel", "acc"): f"the batch sampler's int16 scale "
+                                                                      f"(ISBH mul {info['mul']:g})"}}}
     columns = _aux_columns(log, t)
     params = log.params()
     log_df = build_log(t, gyro, acc, fs=fs, path=path, fmt=FORMAT, stream=name, kind=kind,

@@ -195,4 +195,11 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
                     stream=row["stream"], kind=row["kind"], sensor=str(h.get("Firmware revision", "Betaflight")),
                     description=f"blackbox {path.name}, {row['stream']} ({row['kind']})", params=_params(h),
                     frame=frame, **columns)
+    # the range the log states: accSmooth counts acc_1G per g in int16 (±32768 counts); the gyro at the ±2000 °/s
+    # full scale Betaflight's gyro drivers configure (GYRO_SCALE_2000DPS), logged in 1 °/s steps
+    log.attrs["range"] = {"gyro": 2000.0 * DEG2RAD, "acc": 32768.0 / acc_1g * G0,
+                          "lsb": {"gyro": abs(scale) * DEG2RAD, "acc": G0 / acc_1g},
+                          "source": {"gyro": "the full scale Betaflight sets its gyros to",
+                                     "acc": f"±{32768.0 / acc_1g:g} g: 16-bit counts, the header's acc_1G "
+                                            f"{acc_1g:g} per g"}}
     return log
