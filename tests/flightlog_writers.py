@@ -223,11 +223,13 @@ def write_dataflash(path: Path, *, imu_fs=50.0, seconds=4.0, rpm=6000.0, batch_r
 # ---------------------------------------------------------------- ROS (rosbags writers)
 
 def write_ros(path: Path, kind: str, *, fs=100.0, seconds=3.0, topics=("/imu/data",), t0_ns=1_700_000_000_000_000_000,
-              shuffle_stamps=False) -> Path:
+              shuffle_stamps=False, recv_batch=1) -> Path:
     """A bag of sensor_msgs/Imu in REP-103 FLU: the signal of :func:`signal` given in FRD, turned to FLU.
 
     ``kind`` is ``"ros1"`` (a .bag file), ``"ros2"`` (a sqlite3 bag directory) or ``"ros2-mcap"`` (a directory with
-    MCAP storage). Header stamps are ``t0_ns`` + k/fs; the recording time is 1 ms later.
+    MCAP storage). Header stamps are ``t0_ns`` + k/fs; the recording time is 1 ms later, or with ``recv_batch`` > 1
+    the messages arrive in batches of that many, 0.1 ms apart, 1 ms after the last of the batch was stamped (a
+    serial driver that publishes a buffer at once).
     """
     from rosbags.typesys import Stores, get_typestore
 
@@ -263,8 +265,10 @@ def write_ros(path: Path, kind: str, *, fs=100.0, seconds=3.0, topics=("/imu/dat
                       angular_velocity_covariance=cov,
                       linear_acceleration=Vector3(x=acc[k, 0], y=acc[k, 1], z=acc[k, 2]),
                       linear_acceleration_covariance=cov)
+            last = min(len(t) - 1, (k // recv_batch + 1) * recv_batch - 1)
+            recv = t0_ns + t[last] * 1e9 + 1e6 + (k % recv_batch) * 1e5 if recv_batch > 1 else t0_ns + t[k] * 1e9 + 1e6
             for c in conns:
-                writer.write(c, int(t0_ns + t[k] * 1e9 + 1e6), serialize(msg, Imu.__msgtype__))
+                writer.write(c, int(recv), serialize(msg, Imu.__msgtype__))
     return path
 
 

@@ -141,3 +141,16 @@ def test_plots_break_at_gaps():
     assert np.array_equal(yb[~np.isnan(yb)], y)
     tb, yb = break_at_gaps(t, np.column_stack([y, y]), [[0.9, 5.0], [99.0, 100.0]])   # outside: ignored
     assert yb.shape == (21, 2) and np.isnan(yb[10]).all()
+
+
+@pytest.mark.parametrize("kind", ["ros1", "ros2", "ros2-mcap"])
+def test_list_streams_rate_is_the_header_stamp_rate(tmp_path, kind):
+    """A 20 Hz IMU whose driver publishes 10 messages at once (received 0.1 ms apart): the recording times say
+    ~10 kHz, the header stamps 20 Hz; list_streams reports what load_log uses."""
+    p = fw.write_ros(tmp_path / ("b.bag" if kind == "ros1" else "b"), kind, fs=20.0, seconds=10.0, recv_batch=10)
+    st = io.list_streams(p)
+    log = _quiet(io.load_log, p)
+    assert st["rate_hz"].iloc[0] == pytest.approx(20.0, rel=1e-6)
+    assert st["rate_hz"].iloc[0] == pytest.approx(log.attrs["fs"], rel=1e-9)
+    assert st["samples"].iloc[0] == len(log) == 200
+    assert st["duration_s"].iloc[0] == pytest.approx(float(log.index[-1] - log.index[0]), abs=1e-9)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import struct
 import tempfile
 import warnings
 from pathlib import Path
@@ -103,8 +104,45 @@ def _imu_connections(reader) -> dict:
     return topics
 
 
+def _stamp_ns(msg) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _raw_stamp_ns(raw, kind: str) -> int:
+    """``header.stamp`` [ns] straight from a serialised Imu message: ROS 1 starts with the header (uint32 seq,
+    uint32 sec, uint32 nsec); CDR (ROS 2, MCAP) with a 4-byte encapsulation header (byte 1: 1 little-endian), then
+    the header's int32 sec, uint32 nanosec."""
+    b = bytes(raw[:12])
+    if kind == "ros1":
+        sec, nsec = struct.unpack_from("<II", b, 4)
+    else:
+        sec, nsec = struct.unpack_from("<iI" if b[1] & 1 else ">iI", b, 4)
+    return int(sec) * 1_000_000_000 + int(nsec)
+
+
+def _header_stamps(reader, conns, n: int, kind: str) -> np.ndarray:
+    """The ``header.stamp`` [ns] of every message of ``conns``, as :func:`read_bag` uses them (the sensor's time,
+    not the recording time): read from the serialised bytes, checked against the deserialised first and last
+    messages (deserialising every message when they disagree)."""
+    first = last = None
+    stamps = np.empty(n, np.int64)
+    k = 0
+    for conn, _, raw in reader.messages(connections=conns):
+        if first is None:
+            first = (raw, conn.msgtype)
+        last = (raw, conn.msgtype)
+        stamps[k] = _raw_stamp_ns(raw, kind)
+        k += 1
+    stamps = stamps[:k]
+    if k and any(_raw_stamp_ns(r, kind) != _stamp_ns(reader.deserialize(r, m)) for r, m in (first, last)):
+        stamps = np.fromiter((_stamp_ns(reader.deserialize(raw, c.msgtype))
+                              for c, _, raw in reader.messages(connections=conns)), dtype=np.int64, count=k)
+    return stamps
+
+
 def list_bag_streams(path, kind: str) -> pd.DataFrame:
-    """One row per ``sensor_msgs/Imu`` topic (rate and duration from the recording times); see :func:`stream_table`.
+    """One row per ``sensor_msgs/Imu`` topic, rate and duration from the header stamps (the time base
+    :func:`read_bag` gives the log, not the recording times); see :func:`stream_table`.
 
     Raises
     ------
@@ -116,9 +154,10 @@ def list_bag_streams(path, kind: str) -> pd.DataFrame:
     with _reader(path, kind) as reader:
         for topic, conns in _imu_connections(reader).items():
             n = sum(c.msgcount for c in conns)
-            t = np.fromiter((ts for _, ts, _ in reader.messages(connections=conns)), dtype=np.int64, count=n) * 1e-9
-            rows.append(dict(stream=topic, kind="raw", rate_hz=rate_of(t), samples=n,
-                             duration_s=float(t[-1] - t[0]) if n else 0.0))
+            stamps = np.sort(_header_stamps(reader, conns, n, kind))
+            t = (stamps - stamps[0]) * 1e-9 if len(stamps) else np.zeros(0)      # relative, as read_bag does
+            rows.append(dict(stream=topic, kind="raw", rate_hz=rate_of(t), samples=len(t),
+                             duration_s=float(t[-1] - t[0]) if len(t) else 0.0))
     return stream_table(rows)
 
 
@@ -171,7 +210,7 @@ def read_bag(path, kind: str, *, stream: str | None = None, fs: float | None = N
                 msg = reader.deserialize(raw, conn.msgtype)
             except Exception as e:
                 raise LogFormatError(f"{path}: message {k} of {topic} cannot be decoded ({e})") from None
-            stamp[k] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            stamp[k] = _stamp_ns(msg)
             w, f = msg.angular_velocity, msg.linear_acceleration
             g[k] = (w.x, w.y, w.z)
             a[k] = (f.x, f.y, f.z)
