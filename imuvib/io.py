@@ -25,6 +25,13 @@ says whether the logged rate shows the vibration.
 
 Malformed input raises :class:`LogFormatError`, naming the file and the line or column. Rows are never dropped
 silently; gaps in time (a step over 1.5 sample periods) are listed in ``attrs["gaps"]`` and reported by a warning.
+A flight log's dropouts of 1 to 3 samples are filled when it is read (linear interpolation,
+:func:`imuvib.schema.fill_dropouts`, counted in ``attrs["filled"]``), so an overloaded loop that skips a frame now
+and then does not cut the log into pieces; a companion sensor put onto the stream's time base keeps its own rate
+in ``attrs["rates"]`` (the spectra analyse it there, :func:`imuvib.spectra.sensor_runs`) and its gaps are gaps of
+the log; ``attrs["range"]`` holds the measuring range the log states, where it states one. ``attrs["mounting"]``
+says where gravity points at the log's first rest (:mod:`imuvib.mounting`); a log far from z down is reported and
+can be levelled with ``to_body="gravity"``.
 """
 
 from __future__ import annotations

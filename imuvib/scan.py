@@ -56,7 +56,7 @@ from .datasheet import ACC_LSB, ACC_RANGE, GYRO_LSB, GYRO_RANGE
 from .filters import vibration_band
 from .progress import progress
 from .schema import jsonable
-from .spectra import alias_frequency
+from .spectra import alias_frequency, own_rate, psd_log, sensor_runs
 
 __all__ = ["summarize", "summarize_file", "scan", "find_logs", "main", "BANDS", "THRESHOLDS", "LINE_MIN_HZ",
            "WINDOW_S", "LOG_SUFFIXES"]
@@ -120,28 +120,45 @@ def _window_rms(y: np.ndarray, n: int) -> np.ndarray:
     return np.sqrt(np.mean(y[:k * n].reshape(k, n, -1) ** 2, axis=1))
 
 
-def _levels(x: np.ndarray, fs: float, names: list[str]) -> dict:
+def _levels(log, names: list[str]) -> dict:
+    """Band-passed RMS over 1 s windows, each sensor at its own rate, filtered within each contiguous run (a
+    filter run across a gap or a burst join would ring)."""
     row = {}
-    n = max(1, int(round(WINDOW_S * fs)))
+    fs_log = float(log.attrs["fs"])
     for band, edges in BANDS.items():
-        lo, hi = vibration_band(fs) if edges is None else edges
-        hi = min(hi, 0.45 * fs)
-        if not lo < hi:
-            continue
-        sos = scipy.signal.butter(4, [lo, hi], btype="bandpass", fs=fs, output="sos")
-        y = scipy.signal.sosfilt(sos, x - x.mean(axis=0), axis=0)
-        w = _window_rms(y, n)
-        for j, c in enumerate(names):
-            row[f"vib_{band}_{c}_mean"] = float(w[:, j].mean())
-            row[f"vib_{band}_{c}_p95"] = float(np.percentile(w[:, j], 95))
-            row[f"vib_{band}_{c}_p99"] = float(np.percentile(w[:, j], 99))
-        row[f"band_{band}_hz"] = f"{lo:g}-{hi:g}"
+        lo, hi = vibration_band(fs_log) if edges is None else edges
+        for sensor in (GYRO, ACC):
+            cols = [c for c in sensor if c in names]
+            runs, _, fs = sensor_runs(log, cols, min_samples=8)
+            top = min(hi, 0.45 * fs)
+            if not runs or not lo < top:
+                continue
+            sos = scipy.signal.butter(4, [lo, top], btype="bandpass", fs=fs, output="sos")
+            n = max(1, int(round(WINDOW_S * fs)))
+            w = np.vstack([_window_rms(scipy.signal.sosfilt(sos, x - x.mean(axis=0), axis=0), n) for x in runs])
+            for j, c in enumerate(cols):
+                row[f"vib_{band}_{c}_mean"] = float(w[:, j].mean())
+                row[f"vib_{band}_{c}_p95"] = float(np.percentile(w[:, j], 95))
+                row[f"vib_{band}_{c}_p99"] = float(np.percentile(w[:, j], 99))
+        row[f"band_{band}_hz"] = f"{lo:g}-{min(hi, 0.45 * fs_log):g}"
     return row
 
 
-def _lines(acc: np.ndarray, fs: float, rpm: np.ndarray | None) -> dict:
-    nper = int(min(len(acc), 2 ** int(math.log2(max(fs * 4, 16)))))
-    f, P = scipy.signal.welch(acc - acc.mean(axis=0), fs=fs, nperseg=nper, axis=0)
+def _welch(log, cols) -> tuple[np.ndarray, np.ndarray, float]:
+    """Welch PSD of one sensor within runs at its own rate (segments of about 4 s, at most the longest run)."""
+    fs = own_rate(log, cols)
+    runs, _, _ = sensor_runs(log, cols, min_samples=8)
+    longest = max((len(r) for r in runs), default=0)
+    if longest < 8:
+        raise ValueError("no contiguous run of 8 samples")
+    nper = int(min(longest, 2 ** int(math.log2(max(fs * 4, 16)))))
+    f, P = psd_log(log, cols, nperseg=nper)
+    return f, P, fs
+
+
+def _lines(log) -> dict:
+    f, P, fs = _welch(log, list(ACC))
+    rpm = log["rpm"].to_numpy(float) if "rpm" in log.columns else None
     p = P.sum(axis=1)
     keep = f >= LINE_MIN_HZ
     f, p = f[keep], p[keep]
@@ -170,11 +187,16 @@ def _lines(acc: np.ndarray, fs: float, rpm: np.ndarray | None) -> dict:
     return row
 
 
-def _noise(x: np.ndarray, fs: float, names: list[str]) -> dict:
-    nper = int(min(len(x), 2 ** int(math.log2(max(fs * 4, 16)))))
-    f, P = scipy.signal.welch(x, fs=fs, nperseg=nper, axis=0)
-    keep = (f >= 1.0) & (f <= 0.4 * fs)
-    return {f"noise_{c}": float(np.sqrt(np.median(P[keep, j]) / 2.0)) for j, c in enumerate(names)}
+def _noise(log, names: list[str]) -> dict:
+    row = {}
+    for sensor in (GYRO, ACC):
+        cols = [c for c in sensor if c in names]
+        f, P, fs = _welch(log, cols)
+        keep = (f >= 1.0) & (f <= 0.4 * fs)
+        if not keep.any():
+            keep = f > 0
+        row.update({f"noise_{c}": float(np.sqrt(np.median(P[keep, j]) / 2.0)) for j, c in enumerate(cols)})
+    return row
 
 
 def _verdict(row: dict) -> str:
@@ -310,14 +332,13 @@ def summarize(path, root=None, *, stream: str | None = None, flight: str = "") -
                    gap_s=float(sum(b - a for a, b in gaps)),
                    n_filled=int((log.attrs.get("filled") or {}).get("dropouts", 0)))
         names = [c for c in (*GYRO, *ACC) if c in log.columns]
-        x = log[names].to_numpy(float)
-        row.update(_levels(x, fs, names))
+        # levels, lines and noise: within contiguous runs, each sensor at its own rate (imuvib.spectra.sensor_runs)
+        row.update(_levels(log, names))
         clip, clip_notes = _clipping(log)
         row.update(clip)
         notes += clip_notes
-        a = log[list(ACC)].to_numpy(float)
-        row.update(_lines(a, fs, log["rpm"].to_numpy(float) if "rpm" in log.columns else None))
-        row.update(_noise(x, fs, names))
+        row.update(_lines(log))
+        row.update(_noise(log, names))
         # (further per-log counts, e.g. the damage a reader repaired, go here)
         row["warnings"] = " | ".join(notes)
         row["verdict"] = _verdict(row)
