@@ -61,18 +61,27 @@ def first_rest(log) -> tuple[int, int] | None:
         if n < REST_MIN_SAMPLES:
             continue
         width = min(w, n)
-        g = _window_means(gyro[run], width)
-        half = width // 2
-        a1 = _window_means(acc[run], half)
-        a2 = a1[half:]
-        a = _window_means(acc[run], width)
-        m = len(a)
-        ok = ((np.linalg.norm(g, axis=1) < REST_GYRO) & (np.abs(np.linalg.norm(a, axis=1) - G) < REST_G_TOL)
-              & (np.linalg.norm(a1[:m] - a2[:m], axis=1) < REST_G_TOL))
-        if ok.any():
-            k = int(np.flatnonzero(ok)[0])
-            return run.start + k, run.start + k + width
+        step = 64 * width                      # in chunks: the first rest is found without a pass over a long log
+        for a0 in range(run.start, run.stop - width + 1, step):
+            b0 = min(run.stop, a0 + step + width - 1)
+            k = _first_window(gyro[a0:b0], acc[a0:b0], width)
+            if k is not None:
+                return a0 + k, a0 + k + width
     return None
+
+
+def _first_window(gyro: np.ndarray, acc: np.ndarray, width: int) -> int | None:
+    """Offset of the first rest window of ``width`` rows in the arrays, or None."""
+    g = _window_means(gyro, width)
+    half = max(1, width // 2)
+    a1 = _window_means(acc, half)
+    a = _window_means(acc, width)
+    m = min(len(a), len(a1) - half)
+    if m <= 0:
+        return None
+    ok = ((np.linalg.norm(g[:m], axis=1) < REST_GYRO) & (np.abs(np.linalg.norm(a[:m], axis=1) - G) < REST_G_TOL)
+          & (np.linalg.norm(a1[:m] - a1[half:half + m], axis=1) < REST_G_TOL))
+    return int(np.flatnonzero(ok)[0]) if ok.any() else None
 
 
 def _window_means(x: np.ndarray, width: int) -> np.ndarray:

@@ -15,7 +15,8 @@ IMU streams (``list_streams``):
   samples per axis at ``smp_rate``, value = raw / ``mul``, the first at ``SampleUS``; raw unless
   ``INS_LOG_BAT_OPT`` bit 1 (post-filter) is set. The bursts are separate segments, listed in ``attrs["gaps"]``,
   never joined. Gyro and accelerometer bursts alternate in time, so the other sensor comes from ``IMU[i]``
-  (held from its own timestamps); ``attrs["companion"]`` says so.
+  (interpolated from its own timestamps, and analysed at its own rate: ``attrs["rates"]``);
+  ``attrs["companion"]`` says so, and ``attrs["range"]`` gives the burst sensor's int16 range, 32767 / ``mul``.
 
 Time ``TimeUS`` [µs] since boot (``TimeMS`` in old logs). Motor speed from ``ESC`` (``RPM``, ArduPilot converts
 the ESC's eRPM with ``SERVO_BLH_POLES`` / ``SERVO_FTW_POLES`` before logging) or the ``RPM`` sensor; throttle from
