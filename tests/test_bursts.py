@@ -154,3 +154,24 @@ def test_list_streams_rate_is_the_header_stamp_rate(tmp_path, kind):
     assert st["rate_hz"].iloc[0] == pytest.approx(log.attrs["fs"], rel=1e-9)
     assert st["samples"].iloc[0] == len(log) == 200
     assert st["duration_s"].iloc[0] == pytest.approx(float(log.index[-1] - log.index[0]), abs=1e-9)
+
+
+def test_plot_log_lines_break_at_gaps():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from imuvib import plots
+
+    fs = 100.0
+    t = np.r_[np.arange(200) / fs, 10.0 + np.arange(200) / fs]
+    g = np.column_stack([np.sin(t), np.cos(t), t])
+    log = _quiet(make_log, t, gyro=g, acc=np.tile([0, 0, -G0], (len(t), 1)), fs=fs, sensor="", source="gap",
+                 description="")
+    fig, axes = plots.plot_log(log)
+    for ax in axes:
+        for line in ax.get_lines():
+            x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+            assert np.isnan(y).sum() == 1 and 1.99 < x[np.isnan(y)][0] < 10.0     # one break, inside the gap
+    plt.close(fig)
