@@ -78,6 +78,7 @@ def _batch_log(n_bursts=8, n=1024, fs=2000.0, f_line=125.0, imu_fs=25.0, seed=0)
     gyro[:, 0] += 0.2 * np.sin(2 * np.pi * f_line * t + phase)
     ti = np.arange(-1.0, n_bursts * 1.27 + 1.0, 1.0 / imu_fs)
     acc_i = np.column_stack([np.zeros_like(ti), 0.5 * np.sin(2 * np.pi * 3.0 * ti), np.full_like(ti, -G0)])
+    acc_i += 1e-3 * rng.standard_normal(acc_i.shape)
     acc = np.column_stack([np.interp(t, ti, acc_i[:, k]) for k in range(3)])
     return _quiet(build_log, t, gyro, acc, fs=fs, path="batch", fmt="test", stream="ISBH/gyro[0]", kind="raw",
                   sensor="", description="", rates={"acc": imu_fs})
@@ -175,3 +176,28 @@ def test_plot_log_lines_break_at_gaps():
             x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
             assert np.isnan(y).sum() == 1 and 1.99 < x[np.isnan(y)][0] < 10.0     # one break, inside the gap
     plt.close(fig)
+
+
+def test_chapter02_on_bursts_with_a_slow_accelerometer():
+    """Chapter 02's one-log section on batch bursts: line search on the 2 kHz gyro only, frames inside bursts, the
+    accelerometer's spectrum at its 25 Hz, and the sentences say so with the numbers of the log."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from imuvib.chapters import vibration_spectra as vs
+
+    log = _batch_log(n_bursts=10, n=1024)
+    assert vs.line_columns(log) == GYRO
+    lines, facts = vs.one_log_lines(log, "batch")
+    assert lines.runs is not None and len(lines.runs) == 10
+    starts = np.array([t0 for _, _, t0 in lines.runs])
+    inside = [np.any((t >= starts) & (t <= starts + 1024 / 2000.0)) for t in lines.harmonics.t]
+    assert all(inside)                                            # every frame centre lies within a burst
+    assert facts["runs"] == 10 and "10 contiguous runs" in facts["runs_text"]
+    assert "25 Hz" in facts["rates_text"]
+    fig = vs.one_log_spectra(log, "batch")
+    assert fig.axes[1].get_xlim()[1] <= 12.5 * 1.06                  # the accelerometer panel ends at its Nyquist
+    plt.close(fig)
+    plt.close(vs.one_log_spectrogram(log, "batch", lines))

@@ -324,8 +324,11 @@ def one_log_spectra(log: pd.DataFrame, name: str):
         f, P = spectra.psd_log(log, cols)  # Welch within contiguous runs (never across a gap), at the sensor's rate
         for c, col in enumerate(cols):
             spectra.plot_psd(ax, f, P[:, c], scale=scale, unit=unit, label=col, color=ip.AXIS_COLORS[c])
-        ax.axvspan(0.0, 16.0, color=ip.COLORS["limit"], alpha=0.08, label="pass band of FIR/IIR #3 (< 16 Hz)")
-        ip.label(ax, "frequency [Hz]", f"ASD [{unit}/√Hz]", what)
+        ax.axvspan(0.0, min(16.0, float(f[-1])), color=ip.COLORS["limit"], alpha=0.08,
+                   label="pass band of FIR/IIR #3 (< 16 Hz)")
+        own = spectra.own_rate(log, cols)
+        ip.label(ax, "frequency [Hz]", f"ASD [{unit}/√Hz]",
+                 what if own >= float(log.attrs["fs"]) else f"{what} (logged at {own:.3g} Hz)")
         ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
     return fig
 
