@@ -23,7 +23,8 @@ A row holds (units in the names):
 * ``clip_gyro``, ``clip_acc``: samples within one LSB of the range the log states (``attrs["range"]``: Betaflight's
   ``acc_1G`` and gyro full scale, ArduPilot's batch-sampler scale), or of the part's datasheet range when the
   sensor is known (the ADIS16405); NaN when neither says, and ``clip_range_gyro``/``clip_range_acc`` say which
-  range was used or ``"unknown"``;
+  range was used or ``"unknown"``; a log whose firmware counted clipping itself (PX4's ``vehicle_imu_status``,
+  ``attrs["clipping"]``) gives that count;
 * ``line{1,2,3}_hz`` and ``line{1,2,3}_source``: the strongest lines of the accelerometer spectrum above
   :data:`LINE_MIN_HZ`, and whether each is a (possibly aliased) harmonic of the logged RPM (``"rpm×k"``) or found
   in the spectrum only (``"spectrum"``);
@@ -235,8 +236,12 @@ def _clip_ranges(log) -> dict:
 def _clipping(log) -> tuple[dict, list[str]]:
     """The clip columns and, when a range is unknown, a note saying so."""
     row, notes = {}, []
+    counted = log.attrs.get("clipping") or {}
     for key, cols, (unit, scale) in (("gyro", GYRO, ("°/s", math.degrees(1.0))), ("acc", ACC, ("m/s²", 1.0))):
         found = _clip_ranges(log)[key]
+        if counted.get(key) is not None:
+            row[f"clip_{key}"], row[f"clip_range_{key}"] = int(counted[key]), str(counted.get("source", "the log"))
+            continue
         if found is None:
             row[f"clip_{key}"], row[f"clip_range_{key}"] = float("nan"), "unknown"
             notes.append(f"clipping of the {'gyro' if key == 'gyro' else 'accelerometer'} not counted: the log "

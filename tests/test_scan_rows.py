@@ -89,3 +89,29 @@ def test_scan_writes_a_row_and_json_per_flight(folder, tmp_path):
     assert len(table) == 11                                                     # 9 files, 3 flights in one
     assert (tmp_path / "s" / "flights.bbl#log3.json").exists()
     assert not (table["path"] == "README.md").any()
+
+
+def test_px4_clipping_is_the_firmware_count(tmp_path):
+    """A ULog with vehicle_imu_status counters that grow by known amounts: the scan row gives the increase, summed
+    over the axes, for the stream's IMU (instance 0 for sensor_combined), not a count against any assumed range."""
+    import struct
+
+    w = fw.ULogWriter()
+    w.format(fw.SENSOR_COMBINED)
+    w.format("vehicle_imu_status:uint64_t timestamp;uint32_t[3] accel_clipping;uint32_t[3] gyro_clipping;")
+    sc, st0, st1 = w.add("sensor_combined"), w.add("vehicle_imu_status", 0), w.add("vehicle_imu_status", 1)
+    t = 1.0 + np.arange(1000) / 250.0
+    g, a = fw.signal(t - 1.0, 6000.0)
+    rows = [(t[k], sc, struct.pack("<Q3fIi3fI", int(round(t[k] * 1e6)), *g[k], 4000, 0, *a[k], 4000))
+            for k in range(len(t))]
+    for j, tk in enumerate(1.0 + np.arange(0, 4.0, 0.1)):
+        acc0 = (5 + j, 5 + 2 * j, 5 + 3 * j)                # grows by 39, 78, 117 over the 40 messages
+        rows.append((tk, st0, struct.pack("<Q6I", int(tk * 1e6), *acc0, 7, 7, 7 + j)))
+        rows.append((tk, st1, struct.pack("<Q6I", int(tk * 1e6), 1000 * j, 0, 0, 0, 0, 0)))
+    for _, mid, payload in sorted(rows, key=lambda r: r[0]):
+        w.data(mid, payload)
+    p = tmp_path / "clip.ulg"
+    p.write_bytes(w.bytes())
+    row = S.summarize(p, tmp_path)
+    assert row["clip_acc"] == 39 + 78 + 117 and row["clip_gyro"] == 39
+    assert "PX4" in row["clip_range_acc"]

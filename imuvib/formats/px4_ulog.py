@@ -18,7 +18,8 @@ PX4 logs in the body frame FRD, time ``timestamp`` in µs since boot (kept: ``t`
 ``esc_status`` ``esc[k].esc_rpm`` [rev/min] (PX4 converts the ESC's eRPM with ``DSHOT_MOT_POL_CNT`` before it
 logs), ``rpm_1`` …; throttle: ``vehicle_thrust_setpoint`` −z, or ``actuator_controls_0`` control[3]. The
 parameters (initial values, later changes applied) go to ``attrs["params"]``; the onboard FFT peaks of
-``sensor_gyro_fft`` to ``attrs["gyro_fft"]``; logging dropouts to ``attrs["dropouts"]``.
+``sensor_gyro_fft`` to ``attrs["gyro_fft"]``; logging dropouts to ``attrs["dropouts"]``; the clipping PX4 counted
+itself (``vehicle_imu_status``) to ``attrs["clipping"]``.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ FORMAT = "px4-ulog"
 _MAGIC = b"ULog\x01\x12\x35"
 _IMU_TOPICS = ["sensor_combined", "sensor_gyro_fifo", "sensor_accel_fifo", "sensor_gyro", "sensor_accel",
                "vehicle_angular_velocity", "vehicle_acceleration"]
-_AUX_TOPICS = ["esc_status", "vehicle_thrust_setpoint", "actuator_controls_0", "sensor_gyro_fft"]
+_AUX_TOPICS = ["esc_status", "vehicle_thrust_setpoint", "actuator_controls_0", "sensor_gyro_fft", "vehicle_imu_status"]
 
 
 def sniff(path: Path, head: bytes) -> bool:
@@ -224,7 +225,29 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
     fft = [d for (name, _), d in topics.items() if name == "sensor_gyro_fft"]
     if fft:
         log.attrs["gyro_fft"] = _fft_summary(fft[0])
+    clipping = _clipping(topics, row["stream"])
+    if clipping:
+        log.attrs["clipping"] = clipping
     return log
+
+
+def _clipping(topics, stream: str) -> dict:
+    """The clipping PX4 counted itself (``vehicle_imu_status``: per axis, the samples the driver saw at the
+    sensor's range; the counters only grow): the increase over the log, summed over the axes, for the IMU of the
+    stream (instance ``i`` of ``sensor_gyro_fifo[i]`` / ``sensor_gyro[i]``, else 0)."""
+    m = re.fullmatch(r"sensor_gyro(?:_fifo)?\[(\d+)\]", stream)
+    d = topics.get(("vehicle_imu_status", int(m.group(1)) if m else 0))
+    if d is None:
+        return {}
+    out = {}
+    for key, field in (("acc", "accel_clipping"), ("gyro", "gyro_clipping")):
+        cols = [f"{field}[{k}]" for k in range(3) if f"{field}[{k}]" in d]
+        if cols:
+            c = np.column_stack([np.asarray(d[k], float) for k in cols])
+            out[key] = int(np.sum(c.max(axis=0) - c.min(axis=0)))
+    if out:
+        out["source"] = "counted by PX4 against the sensor's range (vehicle_imu_status)"
+    return out
 
 
 def _aux_columns(topics, t) -> dict:
