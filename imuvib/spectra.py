@@ -865,6 +865,10 @@ def engine_lines(x, fs, *, rpm=None, rpm_ratio: float = 1.0, orders=(1, 2, 3), t
     fs = _check_fs(fs)
     if not 0.0 < min_share <= 1.0:
         raise ValueError(f"min_share must be a fraction in (0, 1], got {min_share}")
+    if runs is not None and not any(int(b) - int(a) >= 8 for a, b, _ in runs):
+        return _no_search(x, fs, orders, 8, 0.75, alias_floor_hz, min_share, persist_s, [],
+                          "no contiguous stretch of this record is 8 samples long (gaps cut it into shorter pieces), "
+                          "too short for a spectrogram frame")
     runs = _check_runs(runs, x.shape[0])
     nperseg, overlap = frame_layout(_longest(x.shape[0], runs), fs, frame_s=frame_s, max_frames=max_frames)
     use_rpm = None
@@ -915,7 +919,10 @@ def _no_search(x, fs, orders, nperseg, overlap, alias_floor_hz, min_share, persi
     """An :class:`EngineLines` with no track (NaN frequencies), nothing running or detected, and ``note``."""
     cols = x[:, None] if x.ndim == 1 else x
     orders = np.asarray(orders, dtype=int)
-    _, t, _ = spectrogram(cols[:, 0], fs, nperseg=nperseg, overlap=overlap, runs=runs)
+    if runs is not None and not any(b - a >= nperseg for a, b, _ in runs):
+        t = np.zeros(0)                                   # no run holds a frame
+    else:
+        _, t, _ = spectrogram(cols[:, 0], fs, nperseg=nperseg, overlap=overlap, runs=runs)
     nan = np.full((t.size, orders.size), np.nan)
     amplitude = nan.copy() if x.ndim == 1 else np.full(nan.shape + (cols.shape[1],), np.nan)
     h = Harmonics(t=t, f0=np.full(t.size, np.nan), orders=orders, freq=nan, alias=nan.copy(),

@@ -201,3 +201,29 @@ def test_chapter02_on_bursts_with_a_slow_accelerometer():
     assert fig.axes[1].get_xlim()[1] <= 12.5 * 1.06                  # the accelerometer panel ends at its Nyquist
     plt.close(fig)
     plt.close(vs.one_log_spectrogram(log, "batch", lines))
+
+
+@pytest.mark.parametrize("fs,n_run,n_runs", [(5.0, 5, 6), (5.0, 10, 1), (50.0, 7, 20), (8000.0, 100, 5)])
+def test_chapter02_on_logs_cut_into_short_runs(fs, n_run, n_runs):
+    """Runs shorter than a spectrogram frame (or a whole log of 2 s at 5 Hz): the one-log section says why there is
+    no line search instead of raising."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from imuvib.chapters import vibration_spectra as vs
+
+    rng = np.random.default_rng(0)
+    t = np.concatenate([k * 10.0 + np.arange(n_run) / fs for k in range(n_runs)])
+    log = _quiet(make_log, t, gyro=0.01 * rng.standard_normal((len(t), 3)),
+                 acc=[0, 0, -G0] + 0.01 * rng.standard_normal((len(t), 3)), fs=fs, sensor="", source="e",
+                 description="")
+    lines, facts = _quiet(vs.one_log_lines, log, "e")
+    if n_run < 8:
+        assert lines.note.startswith("no contiguous stretch") and lines.harmonics.t.size == 0
+        assert "8 samples" in facts["detect_text"]
+    for fig in (vs.one_log_spectra(log, "e"), vs.one_log_spectrogram(log, "e", lines)):
+        plt.close(fig)
+    vs.one_log_line_table(log, "e", lines)
+    vs.one_log_exposure(lines, "e")

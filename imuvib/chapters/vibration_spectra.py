@@ -336,6 +336,11 @@ def one_log_spectra(log: pd.DataFrame, name: str):
 def one_log_spectrogram(log: pd.DataFrame, name: str, lines: spectra.EngineLines):
     """Spectrograms of the gyro and accelerometer axis with the most power above the alias floor, the engine lines
     drawn where they stand out."""
+    if lines.harmonics.t.size == 0:
+        fig, ax = ip.subplots(1, 1, title=f"{name}: no spectrogram", height=1.6, width=10)
+        ax.text(0.5, 0.5, f"No spectrogram: {lines.note}.", ha="center", va="center", wrap=True)
+        ax.set_axis_off()
+        return fig
     g_col = GYRO[_strongest(log, GYRO, lines.alias_floor_hz)]
     a_col = ACC[_strongest(log, ACC, lines.alias_floor_hz)]
     what = ("with the engine lines (white; dashed = alias)" if lines.detected
