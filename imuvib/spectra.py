@@ -1004,7 +1004,7 @@ def pass_band_exposure(lines: EngineLines, pass_edges=(4.0, 6.0, 16.0, 26.0, 36.
     h = lines.harmonics
     sel = lines.running
     n = max(int(np.sum(sel)), 1)
-    hop = (h.t[1] - h.t[0]) if h.t.size > 1 else lines.nperseg / h.fs
+    hop = float(np.median(np.diff(h.t))) if h.t.size > 1 else lines.nperseg / h.fs
     rows = []
     for i, k in enumerate(h.orders):
         row = {"harmonic": f"{k}×f0", "present": bool(lines.present[i])}

@@ -305,7 +305,7 @@ def one_log_lines(log: pd.DataFrame, name: str) -> tuple[spectra.EngineLines, di
                             "put them.")
     elif lines.detected:
         kinds = ", ".join(f"{k}×f0" for k in h.orders[lines.present])
-        seconds = lines.running.sum() * (h.t[1] - h.t[0]) if h.t.size > 1 else 0
+        seconds = lines.running.sum() * float(np.median(np.diff(h.t))) if h.t.size > 1 else 0
         f["detect_text"] = (f"Engine lines stand out in {100 * lines.running_share:.0f} % of the frames of this log "
                             f"({seconds:.0f} s); the harmonics seen are {kinds}.")
     else:
