@@ -13,7 +13,7 @@ LAYERS = {
     "base": {"__init__", "conventions", "checks", "earth", "datasheet", "rotations", "quaternion", "progress", "kernels",
              "resources"},
     "data": {"io", "schema", "formats", "ratecheck", "simulate", "data", "broad"},
-    "analysis": {"allan", "adev", "spectra", "filters", "wavelet", "attitude", "evaluate", "firmware", "advise"},
+    "analysis": {"allan", "noise", "adev", "spectra", "filters", "wavelet", "attitude", "evaluate", "firmware", "advise"},
     "hardware": {"adis16405", "protocol", "acquire", "emulator"},
     "book": {"plots", "book", "tuning", "report", "chapters", "explorer", "scan", "cli", "__main__"},
 }
