@@ -202,7 +202,34 @@ def test_real_run_arw_matches_half_slope_fit(real_run):
         n_half = math.exp(np.mean(np.log(rc.adev[sel] * np.sqrt(rc.tau[sel]))))  # σ = N/√τ, slope fixed at −½
         n = fits[j].random_walk
         assert n.resolved
-        assert abs(n.value / n_half - 1) < 0.02, (j, n.value / n_half)
+        assert abs(n.value / n_half - 1) < 0.03, (j, n.value / n_half)  # issue 27: 3 %
+
+
+def test_real_run_n_resolved_on_every_axis_and_accelerometers_at_the_psd_plateau(real_run):
+    # issue 27: the default model selection resolves N on all six axes; on the accelerometers (a 0.53 Hz bench
+    # disturbance and coarse counts) within 7 % of the PSD plateau (median of the Welch PSD over 2-8 Hz, √(S/2))
+    from scipy import signal
+
+    r, fits = real_run
+    d = np.load(REAL)
+    x = d["counts"][:, 3:] * np.asarray(d["scale"], float)[3:] * 9.80665
+    for j, fit in enumerate(fits):
+        assert fit.random_walk.resolved, j
+    for j in range(3):
+        f, s = signal.welch(x[:, j] - x[:, j].mean(), fs=r.fs, nperseg=4096)
+        plateau = math.sqrt(np.median(s[(f >= 2) & (f <= 8)]) / 2)
+        assert abs(fits[3 + j].random_walk.value / plateau - 1) < 0.07, (j, fits[3 + j].random_walk.value / plateau)
+
+
+def test_real_run_no_line_above_the_data_over_the_whole_curve(real_run):
+    # B, K and R (the terms that do not fall with τ) stay below the data's upper limit at every τ of the curve
+    r, fits = real_run
+    for j, fit in enumerate(fits):
+        rc = r.column(j)
+        up = allan.upper_limit(rc, tau_min=fit.window[0])
+        for name in ("bias_instability", "rate_random_walk", "rate_ramp"):
+            if getattr(fit, name).resolved:
+                assert np.all(fit.adev(rc.tau, terms=(name,)) <= up), (j, name)
 
 
 # --------------------------------------------------------------------------------------------- planner

@@ -144,7 +144,7 @@ def fit_extras(an: allan.NoiseAnalysis, *, extra_terms=SHORT_TAU_EXTRAS) -> dict
     out = {}
     for a, r in an.adev.items():
         t0 = 2.0 / an.fs
-        out[a] = (allan.fit_noise_terms(r, tau_min=t0), allan.fit_noise_terms(r, tau_min=t0, extra_terms=extra_terms))
+        out[a] = (allan.fit_noise_terms(r, tau_min=t0, extra_terms=()), allan.fit_noise_terms(r, tau_min=t0, extra_terms=extra_terms))
     return out
 
 

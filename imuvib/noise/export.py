@@ -29,18 +29,29 @@ def _pick_axis(an: NoiseAnalysis, kind: str, term: str, axis) -> str | None:
         if name not in an.terms:
             raise ValueError(f"axis={axis!r}: the log has no column {name!r} (has {', '.join(an.terms)})")
         return name
-    return max(axes, key=lambda a: getattr(an.terms[a], term).quoted)
+    return max(axes, key=lambda a: exported(an.terms[a], term)[0])
+
+
+def exported(nt: NoiseTerms, term: str) -> tuple:
+    """(value, how) that an export writes for ``term``: the fitted value when resolved; for the white noise N
+    the PSD plateau's density when the fit leaves N a bound and the density is known; else the bound."""
+    t = getattr(nt, term)
+    if t.resolved:
+        return t.value, "fitted"
+    if term == "random_walk" and math.isfinite(nt.psd_density):
+        lo, hi = nt.psd_band
+        return nt.psd_density, (f"white-noise density of the PSD plateau {lo:.3g}-{hi:.3g} Hz (the Allan fit leaves "
+                                f"N a bound, <= {t.bound:.3e})")
+    return t.bound, "upper bound (not resolved by this log)"
 
 
 def _export_value(an, kind, term, axis, inflight):
     """(value, comment) of one exported quantity."""
     a = _pick_axis(an, kind, term, axis)
     nt = an.terms[a]
-    t = getattr(nt, term)
-    how = "fitted" if t.resolved else "upper bound (not resolved by this log)"
+    v, how = exported(nt, term)
     if not nt.adequate:
         how += f"; fit not adequate (p = {nt.p_value:.2g})"
-    v = t.quoted
     if inflight is not None and term == "random_walk":
         f = float(inflight.loc[a, "factor"])
         v *= f
@@ -55,7 +66,8 @@ def noise_model(log_or_terms, *, format: str, axis=None, inflight=None, rostopic
 
     Every value is continuous-time (a white-noise density N [rad/s/√Hz, m/s²/√Hz] and a bias random walk
     K [rad/s²/√Hz, m/s³/√Hz]; the tool discretises them itself: σ_d = N·√fs, σ_bd = K/√fs) and carries a comment
-    with its unit, the axis it came from and whether it is fitted or a bound. Formats:
+    with its unit, the axis it came from and whether it is fitted or a bound (:func:`exported`: where the fit
+    leaves N a bound, the white-noise density of the PSD plateau is written, labelled as such). Formats:
 
     * ``"kalibr"`` — Kalibr ``imu.yaml`` (also read by OpenVINS): ``*_noise_density``, ``*_random_walk``,
       ``update_rate``, ``rostopic``;
@@ -140,4 +152,4 @@ def kalibr_yaml(log, *, analysis: NoiseAnalysis | None = None, rostopic: str = "
     return noise_model(_analysis(log, analysis), format="kalibr", rostopic=rostopic)
 
 
-__all__ = ["noise_model", "kalibr_yaml"]
+__all__ = ["noise_model", "kalibr_yaml", "exported"]

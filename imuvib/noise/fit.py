@@ -34,6 +34,27 @@ TAU_MIN_SAMPLES = (1, 2, 5, 10, 20, 50, 100, 200, 500)
 WINDOW_SCATTER_SPAN = 10.0
 #: A fit is adequate when its goodness-of-fit p-value is at least this.
 ADEQUATE_P = 0.01
+#: Candidate models of ``extra_terms="auto"`` (one or two Gauss–Markov processes, one or two sinusoids, and their
+#: combinations): the extra processes of each, added in this order (a model's fit starts
+#: from the fit of the model without its last process).
+AUTO_MODELS = ((), ("sinusoid",), ("gauss_markov",), ("sinusoid", "gauss_markov"), ("gauss_markov", "gauss_markov"),
+               ("sinusoid", "sinusoid"), ("sinusoid", "sinusoid", "gauss_markov"))
+#: The information criterion of a model on a window is IC = q/c + 2k: the Satterthwaite-scaled χ² (q/c ≈ χ²_dof for
+#: a correct model, the part of −2 ln L that depends on the parameters) plus twice the number of parameters k (AIC).
+#: A model with more parameters is chosen only when its IC is lower than that of every simpler passing model by at
+#: least this (≈ a likelihood ratio of e⁵ ≈ 150 beyond the AIC penalty).
+MODEL_MARGIN = 10.0
+#: The parameters of an extra process are bounded so that the τ of its Allan-variance peak (1.89 τ_c for a
+#: Gauss–Markov process, 0.371/f₀ for a sinusoid) lies at least this factor inside the far end of the window and
+#: (Gauss–Markov) this factor inside its start, with τ_c at least :data:`MIN_TAU_C_SAMPLES` sampling intervals, and a
+#: sinusoid's peak inside the start (its sin⁴ ripples show beyond the peak) below 0.4 fs; a model with a parameter at
+#: one of these bounds is not admissible: such a process stands in for white noise, a random walk or the on-chip
+#: filter instead of describing a process.
+EDGE_FACTOR = 2.0
+MIN_TAU_C_SAMPLES = 3
+#: A term counts as resolved only when it dominates over at least RESOLVE_TAU_FACTOR in τ without the last
+#: LAST_POINTS points of the curve (where 2–4 degrees of freedom remain).
+LAST_POINTS = 3
 #: The floor (ADEV minimum) is searched over τ ≤ T / FLOOR_RATIO only (beyond, 2–3 degrees of freedom remain).
 FLOOR_RATIO = 10
 #: The curve counts as a plateau around the floor when some stretch of PLATEAU_DECADES that contains the floor has a
@@ -106,14 +127,26 @@ def _ln_chi2_stats(edf):
     return scipy.special.digamma(h) - np.log(h), np.sqrt(scipy.special.polygamma(1, h))
 
 
-def _process_parts(p, kinds, t, fs):
-    """σ² of every process (columns) at τ = ``t`` for log parameters ``p``."""
-    cols = [_design(t) * np.exp(p[:5])]
+def _gm_avar(t, var, tau_c, fs):
+    """:func:`gauss_markov_avar` (variance ``var``) on the fit's hot path: the exact AR(1) form directly when it
+    applies at every τ (the usual case), else the general function."""
+    u = -math.expm1(-1.0 / (fs * tau_c))
+    m = t * fs
+    if m[0] * u < 1e-4:
+        return gauss_markov_avar(t, math.sqrt(var), tau_c, fs)
+    e = -np.expm1(-m * (1.0 / (fs * tau_c)))
+    phi = 1.0 - u
+    return np.maximum(var / m**2 * (m + (2 * phi * (m * u - e) - phi * e**2) / u**2), 0.0)
+
+
+def _process_parts(p, kinds, t, fs, g=None):
+    """σ² of every process (columns) at τ = ``t`` for log parameters ``p`` (``g``: ``_design(t)`` if known)."""
+    cols = [(_design(t) if g is None else g) * np.exp(p[:5])]
     k = 5
     for kind in kinds:
         a, b = math.exp(p[k]), math.exp(p[k + 1])
         if kind == "gauss_markov":
-            cols.append(gauss_markov_avar(t, math.sqrt(a), b, fs)[:, None])
+            cols.append(_gm_avar(t, a, b, fs)[:, None])
         else:
             cols.append(sinusoid_avar(t, math.sqrt(a), b)[:, None])
         k += 2
@@ -125,23 +158,28 @@ def _process_parts(p, kinds, t, fs):
 _FD_STEP = math.sqrt(np.finfo(float).eps)
 
 
-def _solve(t, ly, sd, fs, kinds, p0, lo, hi, fixed=()):
-    """Minimise Σ((ln σ̂² − ln σ²_model)/sd)² over the log parameters, some held at their lower bound."""
+def _solve(t, ly, sd, fs, kinds, p0, lo, hi, fixed=(), max_iter=None, space="log"):
+    """Minimise Σ((ln σ̂² − ln σ²_model)/sd)² over the log parameters, some held at their lower bound; with
+    ``space="linear"``, Σ((σ̂² − σ²_model)/sd)² (``ly`` then holds σ̂², ``sd`` the standard deviations of σ̂²: the
+    GMWM objective with a diagonal weight matrix, :mod:`imuvib.noise.gmwm`)."""
+    linear = space == "linear"
     free = np.ones(len(p0), bool)
     free[list(fixed)] = False
     p_fix = np.where(free, p0, lo)
+    g = _design(t)
 
     def resid(pf):
         p = p_fix.copy()
         p[free] = pf
-        return (ly - np.log(np.maximum(_process_parts(p, kinds, t, fs).sum(axis=1), 1e-300))) / sd
+        model = _process_parts(p, kinds, t, fs, g).sum(axis=1)
+        return (ly - model) / sd if linear else (ly - np.log(np.maximum(model, 1e-300))) / sd
 
     def jac(pf):
         # d r / d ln c = −(share of the process)/sd: exact for the five power-law coefficients and an extra process's
         # variance; an extra process's time constant or frequency by a forward difference of that process alone
         p = p_fix.copy()
         p[free] = pf
-        parts = _process_parts(p, kinds, t, fs)
+        parts = _process_parts(p, kinds, t, fs, g)
         total = np.maximum(parts.sum(axis=1), 1e-300)
         d = np.empty((len(t), len(p)))
         d[:, :5] = parts[:, :5]
@@ -149,20 +187,68 @@ def _solve(t, ly, sd, fs, kinds, p0, lo, hi, fixed=()):
             k = 5 + 2 * j
             d[:, k] = parts[:, 5 + j]
             h = _FD_STEP * max(1.0, abs(p[k + 1]))
-            a, b = math.sqrt(math.exp(p[k])), math.exp(p[k + 1] + h)
-            moved = gauss_markov_avar(t, a, b, fs) if kind == "gauss_markov" else sinusoid_avar(t, a, b)
+            a, b = math.exp(p[k]), math.exp(p[k + 1] + h)
+            moved = _gm_avar(t, a, b, fs) if kind == "gauss_markov" else sinusoid_avar(t, math.sqrt(a), b)
             d[:, k + 1] = (moved - parts[:, 5 + j]) / h
-        return -(d / total[:, None])[:, free] / sd[:, None]
+        return -(d if linear else d / total[:, None])[:, free] / sd[:, None]
 
-    x0 = np.clip(p0[free], lo[free] + 1e-9, hi[free] - 1e-9)
-    sol = scipy.optimize.least_squares(resid, x0, jac=jac, bounds=(lo[free], hi[free]), method="trf", x_scale=1.0,
-                                       max_nfev=400 * len(x0))
+    x, r, J = _box_lm(resid, jac, np.clip(p0[free], lo[free], hi[free]), lo[free], hi[free],
+                      LM_MAX_ITER if max_iter is None else max_iter)
     p = p_fix.copy()
-    p[free] = sol.x
+    p[free] = x
     jac = np.zeros((len(t), len(p0)))
-    jac[:, free] = sol.jac
-    return _Fit(p=p, q=float(sol.fun @ sol.fun), r=sol.fun, jac=jac, parts=_process_parts(p, kinds, t, fs),
-                kinds=tuple(kinds))
+    jac[:, free] = J
+    return _Fit(p=p, q=float(r @ r), r=r, jac=jac, parts=_process_parts(p, kinds, t, fs, g), kinds=tuple(kinds))
+
+
+#: Iterations each starting point of the model selection gets before the best one is run to convergence.
+SCREEN_ITER = 8
+#: Iteration limit and relative-decrease tolerance of :func:`_box_lm`.
+LM_MAX_ITER = 200
+LM_FTOL = 1e-8
+
+
+def _box_lm(resid, jac, x, lo, hi, max_iter=LM_MAX_ITER):
+    """Levenberg–Marquardt with box bounds by projection and an active set (a parameter at a bound whose gradient
+    points out of the box is held there for the step). The problems here are small (≤ 11 parameters, ~100
+    residuals), where scipy's trust-region-reflective solver spends most of its time in per-iteration overhead;
+    this one needs ~50 µs per iteration. Returns (x, r, J) at the solution."""
+    r = resid(x)
+    cost = float(r @ r)
+    J = jac(x)
+    lam = 1e-3
+    for _ in range(max_iter):
+        g = J.T @ r
+        act = ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0))
+        fr = ~act
+        if not fr.any():
+            break
+        A = J[:, fr].T @ J[:, fr]
+        dA = np.maximum(np.diag(A), 1e-12)
+        improved = False
+        while lam < 1e12:
+            try:
+                step = -np.linalg.solve(A + lam * np.diag(dA), g[fr])
+            except np.linalg.LinAlgError:
+                lam *= 10
+                continue
+            xn = x.copy()
+            xn[fr] = np.clip(x[fr] + step, lo[fr], hi[fr])
+            rn = resid(xn)
+            cn = float(rn @ rn)
+            if cn < cost:
+                improved = True
+                break
+            lam *= 4
+        if not improved:
+            break
+        done = cost - cn <= LM_FTOL * max(cost, 1e-300)
+        x, r, cost = xn, rn, cn
+        J = jac(x)
+        lam = max(lam / 3, 1e-12)
+        if done:
+            break
+    return x, r, J
 
 
 def _limits(t, y, kinds, fs, t_all):
@@ -171,23 +257,31 @@ def _limits(t, y, kinds, fs, t_all):
     cmax = np.min(y[:, None] / g, axis=0)
     lo = list(np.log(cmax * 1e-10))
     hi = list(np.log(np.max(y[:, None] / g, axis=0) * 10))
-    for kind in kinds:
+    for kind in kinds:  # an extra process's peak stays inside the window (EDGE_FACTOR, MIN_TAU_C_SAMPLES)
         if kind == "gauss_markov":
-            lo += [math.log(y.min() * 1e-8), math.log(t.min() / 20)]
-            hi += [math.log(y.max() * 1e4), math.log(t_all.max() * 10)]
+            lo += [math.log(y.min() * 1e-8), math.log(max(EDGE_FACTOR * t.min(), MIN_TAU_C_SAMPLES * 1.89 / fs) / 1.89)]
+            hi += [math.log(y.max() * 1e4), math.log(t.max() / (EDGE_FACTOR * 1.89))]
         else:
-            lo += [math.log(y.min() * 1e-8), math.log(0.1 / t.max())]
-            hi += [math.log(y.max() * 1e2), math.log(min(0.5 * fs, 2.0 / t.min()))]
+            lo += [math.log(y.min() * 1e-8), math.log(0.371 * EDGE_FACTOR / t.max())]
+            hi += [math.log(y.max() * 1e2), math.log(min(0.4 * fs, 0.371 / t.min()))]
     return np.array(lo), np.array(hi)
 
 
-def _extra_starts(fit, kind, t, y):
-    """Starting points (full log-parameter vectors) for one more process: centred at the largest positive residual
-    and at six τ across the window (there carrying the excess of the data over the model, or a fifth of the data);
-    for a Gauss–Markov process also one that takes over the white noise (τ_c at the window start), which is how a
-    short-τ averaging filter shows."""
+def _residual_bumps(r, n):
+    """Indices of the ``n`` largest positive local maxima of the residuals (the bumps a process would fill)."""
+    inner = np.flatnonzero((r[1:-1] > 0) & (r[1:-1] >= r[:-2]) & (r[1:-1] >= r[2:])) + 1
+    cand = np.concatenate([inner, [i for i in (0, len(r) - 1) if r[i] > 0]]).astype(int)
+    return cand[np.argsort(r[cand])[::-1][:n]].tolist()
+
+
+def _extra_starts(fit, kind, t, y, n_spread=6, bumps=1):
+    """Starting points (full log-parameter vectors) for one more process: centred at the ``bumps`` largest residual
+    bumps and at ``n_spread`` τ across the window (there carrying the excess of the data over the model, or a fifth
+    of the data; a sinusoid at f₀ = 0.371/τ, where its Allan deviation peaks); for a Gauss–Markov process also one
+    that takes over the white noise (τ_c at the window start), which is how a short-τ averaging filter shows."""
     model = fit.parts.sum(axis=1)
-    idx = sorted({int(np.argmax(fit.r))} | set(np.linspace(0, len(t) - 1, 6).round().astype(int).tolist()))
+    idx = {int(np.argmax(fit.r))} | set(_residual_bumps(fit.r, bumps))
+    idx = sorted(idx | set(np.linspace(0, len(t) - 1, n_spread).round().astype(int).tolist()))
     starts = []
     for k in idx:
         excess = max(y[k] - model[k], 0.2 * y[k])
@@ -302,18 +396,31 @@ def _dominance(parts, t, j):
     return rng, rng[1] / rng[0]
 
 
+def _supported(j, fit, t, res, upper):
+    """The data side of the resolution rule: term ``j`` dominates over ≥ :data:`RESOLVE_TAU_FACTOR` in τ without the
+    last :data:`LAST_POINTS` points of the curve, and its line stays below the data's upper limit at every τ from
+    the window start on — and, for the terms that fall with τ (B, K, R), over the whole curve."""
+    last = len(res.tau) - LAST_POINTS
+    keep = t < res.tau[max(last, 0)] * (1 - 1e-9)
+    if keep.sum() < 2 or _dominance(fit.parts[keep], t[keep], j)[1] < RESOLVE_TAU_FACTOR:
+        return False
+    over = res.tau >= (t[0] if j < 2 else 0.0)
+    line = _design(res.tau[over])[:, j] * math.exp(fit.p[j])
+    return not np.any(np.sqrt(line) > upper[over])
+
+
+def _delta_q(fit, window_data, fs, drop):
+    """Rise of the misfit-scaled χ² when the parameters ``drop`` are held at their lower bounds and the rest refitted."""
+    t, ly, sd, lo, hi, *space = window_data
+    dropped = _solve(t, ly, sd, fs, fit.kinds, fit.p, lo, hi, fixed=tuple(drop), space=(space or ["log"])[0])
+    return (dropped.q - fit.q) / (fit.scale * _birge(fit))
+
+
 def _is_resolved(j, fit, window_data, res, upper, fs):
     """The resolution rule: needed (Δχ²), dominant over ≥ 2× in τ, line below the data's upper limit."""
-    t, ly, sd, lo, hi = window_data
-    _, extent = _dominance(fit.parts, t, j)
-    if extent < RESOLVE_TAU_FACTOR:
+    if not _supported(j, fit, window_data[0], res, upper):
         return False
-    longer = res.tau >= t[0]
-    line = _design(res.tau[longer])[:, j] * math.exp(fit.p[j])
-    if np.any(np.sqrt(line) > upper[longer]):
-        return False
-    dropped = _solve(t, ly, sd, fs, fit.kinds, fit.p, lo, hi, fixed=(j,))
-    return (dropped.q - fit.q) / (fit.scale * _birge(fit)) > RESOLVE_DELTA_CHI2
+    return _delta_q(fit, window_data, fs, (j,)) > RESOLVE_DELTA_CHI2
 
 
 def _floor(res, confidence):
@@ -355,7 +462,8 @@ def _window_candidates(res, tau_min, tau_max, n_par):
 
 
 def fit_noise_terms(adev: AllanDeviation, *, axis: int = 0, tau_min: float | None = None,
-                    tau_max: float | None = None, extra_terms=(), confidence: float | None = None) -> NoiseTerms:
+                    tau_max: float | None = None, extra_terms="auto", confidence: float | None = None,
+                    method: str = "allan") -> NoiseTerms:
     """Fit the five IEEE Std 952 terms (and optional extra processes) to an Allan deviation, honestly.
 
     The steps:
@@ -415,15 +523,26 @@ def fit_noise_terms(adev: AllanDeviation, *, axis: int = 0, tau_min: float | Non
     """
     if not isinstance(adev, AllanDeviation):
         raise TypeError("fit_noise_terms expects an AllanDeviation (from allan_deviation)")
-    extra_terms = (extra_terms,) if isinstance(extra_terms, str) else tuple(extra_terms)
-    bad = [e for e in extra_terms if e not in EXTRA_KINDS]
-    if bad:
-        raise ValueError(f"extra_terms {bad}: each must be one of {EXTRA_KINDS}")
+    auto = isinstance(extra_terms, str) and extra_terms == "auto"
+    if not auto:
+        extra_terms = (extra_terms,) if isinstance(extra_terms, str) else tuple(extra_terms)
+        bad = [e for e in extra_terms if e not in EXTRA_KINDS]
+        if bad:
+            raise ValueError(f"extra_terms {bad}: each must be 'auto' or one of {EXTRA_KINDS}")
     res = adev.column(axis)
     conf = res.confidence if confidence is None else float(confidence)
     if not 0 < conf < 1:
         raise ValueError(f"confidence must be in (0, 1), got {conf}")
     fs = float(res.fs)
+    if method == "gmwm":
+        from .gmwm import fit_gmwm
+
+        return fit_gmwm(res, extra_terms="auto" if auto else extra_terms, tau_min=tau_min, tau_max=tau_max,
+                        confidence=conf)
+    if method != "allan":
+        raise ValueError(f"method={method!r}: expected 'allan' (the log-space Allan fit) or 'gmwm'")
+    if auto:
+        return _fit_auto(res, tau_min, tau_max, conf, fs)
     fits = [(sel,) + _fit_window(res, sel, extra_terms, fs)
             for sel in _window_candidates(res, tau_min, tau_max, 5 + 2 * len(extra_terms))]
     passing = [f for f in fits if f[1].passed]
@@ -431,12 +550,177 @@ def fit_noise_terms(adev: AllanDeviation, *, axis: int = 0, tau_min: float | Non
     return _assemble(res, sel, fit, wdata, passing, conf, extra_terms)
 
 
-def _assemble(res, sel, fit, wdata, passing, conf, extra_terms) -> NoiseTerms:
+def _fit_models(res, sel, models, fs, prev, have=None):
+    """Fits of every model in ``models`` (and of the models they grow from) on the τ selected by ``sel``: the five
+    terms from two starts, each further process from :func:`_extra_starts` on its parent's fit and from the model's
+    fit on the previous window. Returns {model: (fit, window data)}."""
+    t = res.tau[sel]
+    y = res.adev[sel] ** 2
+    bias, sd = _ln_chi2_stats(_fit_edf(res)[sel])
+    ly = np.log(y) - bias
+    alpha = _smoothed_alpha(res)[sel]
+    need = sorted({m[:k] for m in models for k in range(len(m) + 1)}, key=len)
+    out = dict(have or {})
+    for m in need:
+        if m in out:
+            continue
+        lo, hi = _limits(t, y, m, fs, res.tau)
+        if not m:
+            cmax = np.min(y[:, None] / _design(t), axis=0)
+            starts = [np.log(cmax * frac) for frac in (0.3, 0.03)]
+        else:
+            starts = (_extra_starts(out[m[:-1]][0], m[-1], t, y, n_spread=0, bumps=3) if m[-1] == "sinusoid"
+                      else _extra_starts(out[m[:-1]][0], m[-1], t, y, n_spread=3))
+        if m in prev:
+            starts.append(prev[m][0].p)
+        # every start a few iterations, then the best one to convergence
+        fit = min((_solve(t, ly, sd, fs, m, np.clip(p0, lo, hi), lo, hi, max_iter=SCREEN_ITER) for p0 in starts),
+                  key=lambda f: f.q)
+        fit = _solve(t, ly, sd, fs, m, fit.p, lo, hi)
+        _goodness(fit, t, alpha)
+        out[m] = (fit, (t, ly, sd, lo, hi))
+    return out
+
+
+def _criterion(fit) -> float:
+    """IC = q/c + 2k (see :data:`MODEL_MARGIN`)."""
+    return fit.q / fit.scale + 2 * len(fit.p)
+
+
+def _admissible(fit, wdata, fs) -> bool:
+    """Whether every extra process of ``fit`` describes a process inside the window: no parameter at a bound of
+    :func:`_limits`, which keep the peak of its Allan variance :data:`EDGE_FACTOR` inside the window."""
+    t, _, _, lo, hi = wdata[:5]
+    k = 5
+    for kind in fit.kinds:
+        a, b = fit.p[k], fit.p[k + 1]
+        if min(a - lo[k], hi[k] - a, b - lo[k + 1], hi[k + 1] - b) < 1e-6:
+            return False
+        k += 2
+    return True
+
+
+def _needed(fit, wdata, fs) -> bool:
+    """Whether every extra process of ``fit`` is needed: holding its variance at the lower bound (the rest
+    refitted) raises the misfit-scaled χ² by more than :data:`RESOLVE_DELTA_CHI2`, alone or together with one of the
+    five terms it trades off against (a Gauss–Markov process and B: reported as a trade-off)."""
+    for e in range(len(fit.kinds)):
+        k = 5 + 2 * e
+        if not any(_delta_q(fit, wdata, fs, drop) > RESOLVE_DELTA_CHI2 for drop in [(k,)] + [(j, k) for j in range(5)]):
+            return False
+    return True
+
+
+def _fit_auto(res, tau_min, tau_max, conf, fs) -> NoiseTerms:
+    """Model selection over :data:`AUTO_MODELS` (see :func:`fit_noise_terms`)."""
+    windows = _window_candidates(res, tau_min, tau_max, 5 + 2 * max(len(m) for m in AUTO_MODELS))
+    scan, prev, chosen_at = [], {}, None
+    for i, sel in enumerate(windows):
+        # models in order of their number of parameters k; a model has IC ≥ 2k, so it cannot beat by MODEL_MARGIN
+        # an eligible simpler model whose IC ≤ 2k + MODEL_MARGIN: such models are not fitted on this window
+        fits, ok = {}, []
+        for m in sorted(AUTO_MODELS, key=len):
+            k = 5 + 2 * len(m)
+            if ok and min(_criterion(fits[e][0]) for e in ok) <= 2 * k + MODEL_MARGIN:
+                continue
+            fits = _fit_models(res, sel, (m,), fs, prev, have=fits)
+            f, wd = fits[m]
+            if f.passed and _admissible(f, wd, fs) and (not m or _needed(f, wd, fs)):
+                ok.append(m)
+        prev = {**prev, **fits}
+        scan.append((sel, fits))
+        ok = [m for m in AUTO_MODELS if m in ok]
+        if ok:
+            chosen_at = i
+            break
+    if chosen_at is None:  # nothing adequate: the five terms on the last window, flagged (as with extra_terms=())
+        sel, fits = scan[-1]
+        model, ok = (), []
+    else:
+        sel, fits = scan[chosen_at]
+        ic = {m: _criterion(fits[m][0]) for m in ok}
+        best = min(ic.values())
+        model = min((m for m in ok if ic[m] <= best + MODEL_MARGIN), key=lambda m: (len(m), ic[m]))
+    first_pass = {}
+    for i, (_, f) in enumerate(scan):
+        for m in AUTO_MODELS:
+            if m not in first_pass and m in f and f[m][0].passed:
+                first_pass[m] = float(res.tau[scan[i][0]][0])
+    t = res.tau[sel]
+    rows = []
+    for m in AUTO_MODELS:
+        name = "IEEE" + "".join(f" + {k}" for k in m)
+        if m not in fits:
+            rows.append({"model": name, "extra": m, "parameters": 5 + 2 * len(m), "window min [s]": float(t[0]),
+                         "window max [s]": float(t[-1]), "chi2/dof": float("nan"), "p": float("nan"),
+                         "adequate": False, "admissible": False, "needed": False, "criterion": float("nan"),
+                         "first passing window [s]": first_pass.get(m, float("nan")), "chosen": False,
+                         "fitted": False})
+            continue
+        f, wd = fits[m]
+        rows.append({"model": name, "extra": m, "parameters": len(f.p),
+                     "window min [s]": float(t[0]), "window max [s]": float(t[-1]), "chi2/dof": f.q / f.scale / f.dof,
+                     "p": f.p_value, "adequate": f.passed, "admissible": _admissible(f, wd, fs),
+                     "needed": bool(f.passed and _needed(f, wd, fs)) if m else True,
+                     "criterion": _criterion(f), "first passing window [s]": first_pass.get(m, float("nan")),
+                     "chosen": m == model, "fitted": True})
+    fit, wdata = fits[model]
+    passing = [(sel, fit, wdata)] if fit.passed else []
+    if fit.passed:  # the scatter over the windows that pass and start within WINDOW_SCATTER_SPAN of the chosen one
+        prev_m = {model: (fit, wdata)}
+        for sel2 in windows[(chosen_at or 0) + 1:]:
+            if res.tau[sel2][0] > WINDOW_SCATTER_SPAN * t[0]:
+                break
+            f2 = _fit_models(res, sel2, (model,), fs, prev_m)
+            prev_m = f2
+            if f2[model][0].passed:
+                passing.append((sel2,) + f2[model])
+    return _assemble(res, sel, fit, wdata, passing, conf, "auto", candidates=tuple(rows))
+
+
+def _extra_names(kinds) -> list:
+    """Names of the extra processes of a model ("sinusoid", "gauss_markov", "gauss_markov 2", ...)."""
+    out = []
+    for j, kind in enumerate(kinds):
+        n = kinds[:j + 1].count(kind)
+        out.append(kind if n == 1 else f"{kind} {n}")
+    return out
+
+
+def _trade_off(j, fit, wdata, fs):
+    """For a term the data support but that is not needed on its own: the other term or extra process, itself not
+    needed on its own, without which together with it the misfit rises by more than :data:`RESOLVE_DELTA_CHI2`
+    (the pair is needed, neither alone), and whether this term is the better single explanation of the two (the
+    refit without the partner misfits less than the refit without this term). Returns (name, better, refit without
+    the partner) or ("", False, None)."""
+    names = list(TERMS) + _extra_names(fit.kinds)
+    idx = [k for k in range(5) if k != j] + [5 + 2 * e for e in range(len(fit.kinds))]
+    t, ly, sd, lo, hi, *space = wdata
+    space = (space or ["log"])[0]
+    best = ("", -math.inf, -1)
+    for k in idx:
+        if _delta_q(fit, wdata, fs, (k,)) > RESOLVE_DELTA_CHI2:
+            continue
+        dq = _delta_q(fit, wdata, fs, (j, k))
+        if dq > RESOLVE_DELTA_CHI2 and dq > best[1]:
+            best = (names[k if k < 5 else 5 + (k - 5) // 2], dq, k)
+    if not best[0]:
+        return "", False, None
+    k = best[2]
+    without_partner = _solve(t, ly, sd, fs, fit.kinds, fit.p, lo, hi, fixed=(k,), space=space)
+    without_self = _solve(t, ly, sd, fs, fit.kinds, fit.p, lo, hi, fixed=(j,), space=space)
+    return best[0], without_partner.q < without_self.q, without_partner
+
+
+def _assemble(res, sel, fit, wdata, passing, conf, extra_terms, candidates=()) -> NoiseTerms:
     """Intervals, resolution, floor and goodness of fit of the chosen window's fit, as :class:`NoiseTerms`."""
     t = wdata[0]
     fs = float(res.fs)
     z = scipy.stats.norm.ppf(0.5 + conf / 2)
-    cov = _log_cov(fit, t, _smoothed_alpha(res)[sel])
+    if len(wdata) > 5:  # GMWM: independent weighted moments, (JᵀJ)⁻¹ times the Birge factor
+        cov = np.linalg.pinv(fit.jac.T @ fit.jac) * _birge(fit)
+    else:
+        cov = _log_cov(fit, t, _smoothed_alpha(res)[sel])
     se = np.sqrt(np.maximum(np.diag(cov)[:5], 0.0))
     near = [f for f in passing if f[2][0][0] <= WINDOW_SCATTER_SPAN * t[0]]
     for j in range(5):  # the scatter between windows that pass and measure the term is a systematic error
@@ -449,12 +733,21 @@ def _assemble(res, sel, fit, wdata, passing, conf, extra_terms) -> NoiseTerms:
     terms = {}
     for j, name in enumerate(TERMS):
         rng, _ = _dominance(fit.parts, t, j)
-        if _is_resolved(j, fit, wdata, res, upper, fs):
+        supported = _supported(j, fit, t, res, upper)
+        if supported and _delta_q(fit, wdata, fs, (j,)) > RESOLVE_DELTA_CHI2:
             v = math.exp(fit.p[j] / 2)
             terms[name] = NoiseTerm(v, v * math.exp(-z * se[j] / 2), v * math.exp(z * se[j] / 2), rng, True,
                                     float(bounds[j]))
+            continue
+        partner, better, alone = _trade_off(j, fit, wdata, fs) if supported else ("", False, None)
+        if better and _supported(j, alone, t, res, upper):
+            # the pair is needed and this term is its better single explanation: its value without the partner,
+            # resolved, with the trade-off named
+            v = math.exp(alone.p[j] / 2)
+            terms[name] = NoiseTerm(v, v * math.exp(-z * se[j] / 2), v * math.exp(z * se[j] / 2), rng, True,
+                                    float(bounds[j]), partner)
         else:
-            terms[name] = NoiseTerm(float("nan"), 0.0, float(bounds[j]), rng, False, float(bounds[j]))
+            terms[name] = NoiseTerm(float("nan"), 0.0, float(bounds[j]), rng, False, float(bounds[j]), partner)
     c = np.exp(fit.p[:5])
     extra, k = [], 5
     for kind in fit.kinds:
@@ -463,14 +756,16 @@ def _assemble(res, sel, fit, wdata, passing, conf, extra_terms) -> NoiseTerms:
                      else dict(kind=kind, amplitude=a, frequency=b))
         k += 2
     floor, plateau = _floor(res, conf)
-    return NoiseTerms(**terms, adev_min=floor.value, tau_adev_min=floor.tau_range[0], coefficients=c,
+    model = tuple(n for n in TERMS if terms[n].resolved or terms[n].trade_off) + tuple(_extra_names(fit.kinds))
+    return NoiseTerms(**terms, model=model, candidates=tuple(candidates), adev_min=floor.value, tau_adev_min=floor.tau_range[0], coefficients=c,
                       covariance=cov[:5, :5] * np.outer(c, c), tau_window=(float(t.min()), float(t.max())),
                       confidence=conf, chi2=fit.q / fit.scale, dof=fit.dof, p_value=fit.p_value,
                       adequate=fit.passed, residuals=fit.r, residual_tau=t, floor=floor,
                       floor_ieee=floor.value / BI_FACTOR, plateau=plateau, extra=tuple(extra),
-                      extra_terms=tuple(extra_terms))
+                      extra_terms=(extra_terms,) if isinstance(extra_terms, str) else tuple(extra_terms))
 
 
-__all__ = ["UPPER_LEVEL", "UPPER_BOUND_SIGMAS", "RESOLVE_DELTA_CHI2", "RESOLVE_TAU_FACTOR", "RESOLVE_SIGMAS",
+__all__ = ["AUTO_MODELS", "MODEL_MARGIN", "EDGE_FACTOR", "MIN_TAU_C_SAMPLES", "LAST_POINTS", "SCREEN_ITER",
+           "LM_MAX_ITER", "LM_FTOL", "UPPER_LEVEL", "UPPER_BOUND_SIGMAS", "RESOLVE_DELTA_CHI2", "RESOLVE_TAU_FACTOR", "RESOLVE_SIGMAS",
            "TAU_MIN_SAMPLES", "WINDOW_SCATTER_SPAN", "ADEQUATE_P", "FLOOR_RATIO", "PLATEAU_SLOPE", "PLATEAU_DECADES",
            "fit_noise_terms", "upper_limit"]

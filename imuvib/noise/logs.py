@@ -3,6 +3,7 @@ thesis's display units."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,6 +12,7 @@ from ..conventions import DISPLAY_UNITS
 from .estimator import allan_deviation
 from .fit import fit_noise_terms
 from .intervals import BI_FACTOR
+from .psd import white_noise_density
 from .terms import _SHORT, TERMS
 
 _AXES = ("gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z")
@@ -61,7 +63,9 @@ def _log_axes(log) -> tuple[list, float]:
 
 
 def analyse_log(log, taus=None, **fit_kw) -> NoiseAnalysis:
-    """Allan deviation (all inertial axes at once) and :func:`fit_noise_terms` for each axis of a log.
+    """Allan deviation (all inertial axes at once) and :func:`fit_noise_terms` for each axis of a log, with the
+    white-noise density of the PSD plateau beside each fit (:attr:`NoiseTerms.psd_density`,
+    :func:`imuvib.noise.psd.white_noise_density`).
 
     Parameters
     ----------
@@ -87,7 +91,10 @@ def analyse_log(log, taus=None, **fit_kw) -> NoiseAnalysis:
     log = longest_run(log)
     res = allan_deviation(log[axes].to_numpy(dtype=float), fs, taus)
     cols = {a: res.column(j) for j, a in enumerate(axes)}
-    terms = {a: fit_noise_terms(r, **fit_kw) for a, r in cols.items()}
+    terms = {}
+    for a, r in cols.items():
+        density, band = white_noise_density(log[a].to_numpy(dtype=float), fs)
+        terms[a] = dataclasses.replace(fit_noise_terms(r, **fit_kw), psd_density=density, psd_band=band)
     return NoiseAnalysis(adev=cols, terms=terms, fs=fs, duration=len(log) / fs)
 
 
@@ -154,7 +161,9 @@ def noise_table(log, *, analysis: NoiseAnalysis | None = None):
     grid): ``floor``, ``floor low``, ``floor high``, ``τ floor [s]``, ``floor/0.664``, ``plateau``; the fitted
     ``B`` only when resolved. ``B (ADEV min)``, ``B (min/0.664)``, ``τ at min [s]`` are the same floor under
     their former names. The fit is described by ``window min [s]``, ``window max [s]``, ``chi2/dof``, ``p``
-    and ``adequate``.
+    and ``adequate``, the chosen model (``model``: the resolved and trading terms and the extra processes) and the
+    pairs that trade off (``trade-offs``, e.g. ``K~R``); ``N (PSD)`` is the white-noise density of the PSD plateau
+    ``PSD band [Hz]`` in the same unit as N.
 
     Parameters
     ----------
@@ -187,7 +196,10 @@ def noise_table(log, *, analysis: NoiseAnalysis | None = None):
                     "plateau": nt.plateau, "B (ADEV min)": float(fv), "B (min/0.664)": float(fv) / BI_FACTOR,
                     "τ at min [s]": nt.floor.tau_range[0], "window min [s]": nt.window[0],
                     "window max [s]": nt.window[1], "chi2/dof": nt.chi2 / nt.dof, "p": nt.p_value,
-                    "adequate": nt.adequate})
+                    "adequate": nt.adequate, "N (PSD)": float(to_display(axis, "random_walk", nt.psd_density)[0]),
+                    "PSD band [Hz]": nt.psd_band, "model": " + ".join(_SHORT.get(m, m) for m in nt.model) or "none",
+                    "trade-offs": ", ".join(f"{_SHORT[n]}~{_SHORT.get(t.trade_off, t.trade_off)}"
+                                            for n, t in nt if t.trade_off)})
         row["units"] = ", ".join(f"{_SHORT[t]} [{u}]" for t, u in zip(TERMS, units))
         rows.append(row)
     return pd.DataFrame(rows).set_index("axis")

@@ -36,6 +36,18 @@ def _term_values(terms) -> dict:
     raise TypeError(f"terms must be a NoiseTerms or a dict of SI values, got {type(terms).__name__}")
 
 
+def _samples_for(alpha: int, m: float, nu: float) -> float:
+    """Fewest samples N (with m ≤ N/4) whose overlapping ADEV at cluster size m has ``nu`` EDF for noise type α."""
+    n_lo = max(STOP_RATIO * m, 3 * m + 3)
+    f = lambda n: edf_overlapping(alpha, m, n) - nu  # noqa: E731
+    if f(n_lo) >= 0:
+        return n_lo
+    n_hi = 2 * n_lo
+    while f(n_hi) < 0:
+        n_hi *= 2
+    return scipy.optimize.brentq(f, n_lo, n_hi, xtol=0.5)
+
+
 def required_duration(terms, *, fs: float, rel_error: float = 0.25, confidence: float = 0.68):
     """How long a static log sampled at ``fs`` must be to estimate each term to ±``rel_error``.
 
@@ -43,8 +55,10 @@ def required_duration(terms, *, fs: float, rel_error: float = 0.25, confidence: 
     that term supplies at least half of the model σ² (from the given values), the shortest record T whose
     overlapping-ADEV point at that τ has enough degrees of freedom (NIST SP 1065 Table 5 EDF for the term's noise
     type, with τ ≤ T/4) for a χ² interval of ±``rel_error`` at ``confidence``. ``inf`` where the term never
-    dominates (or has no value). An unresolved term of a :class:`NoiseTerms` is planned with its bound, so its
-    duration is a lower limit.
+    dominates (or has no value) — except the bias instability, which is read at the Allan minimum: where B never
+    supplies half the variance, it is planned at the model's minimum, and the share of σ² it supplies there is in
+    ``result.attrs["share"]`` (with the τ planned in ``result.attrs["tau [s]"]``, for every term). An unresolved
+    term of a :class:`NoiseTerms` is planned with its bound, so its duration is a lower limit.
 
     Parameters
     ----------
@@ -60,7 +74,8 @@ def required_duration(terms, *, fs: float, rel_error: float = 0.25, confidence: 
     Returns
     -------
     pandas.Series
-        Duration [s] per term name.
+        Duration [s] per term name; ``attrs`` ``share`` and ``tau [s]``: the share of σ² of the term at the τ
+        planned, and that τ.
 
     Raises
     ------
@@ -80,24 +95,23 @@ def required_duration(terms, *, fs: float, rel_error: float = 0.25, confidence: 
     c = np.array([vals.get(k, 0.0) or 0.0 for k in TERMS]) ** 2
     parts = _design(tau) * c
     total = parts.sum(axis=1)
-    out = {}
+    out, share_at, tau_at = {}, {}, {}
     for j, name in enumerate(TERMS[1:], start=1):
         dom = np.flatnonzero((parts[:, j] >= 0.5 * total) & (c[j] > 0))
-        best = math.inf
+        if name == "bias_instability" and not len(dom) and c[j] > 0:
+            # B is read at the Allan minimum even where it never supplies half the variance: plan that point
+            dom = np.array([int(np.argmin(total))])
+        best, k_best = math.inf, None
         for k in dom:
-            m = max(1.0, round(tau[k] * fs))
-            n_lo = max(STOP_RATIO * m, 3 * m + 3)
-            f = lambda n: edf_overlapping(TERM_ALPHA[name], m, n) - nu  # noqa: E731
-            if f(n_lo) >= 0:
-                n_req = n_lo
-            else:
-                n_hi = 2 * n_lo
-                while f(n_hi) < 0:
-                    n_hi *= 2
-                n_req = scipy.optimize.brentq(f, n_lo, n_hi, xtol=0.5)
-            best = min(best, n_req / fs)
+            n_req = _samples_for(TERM_ALPHA[name], max(1.0, round(tau[k] * fs)), nu)
+            if n_req / fs < best:
+                best, k_best = n_req / fs, k
         out[name] = best
-    return pd.Series(out, name="duration [s]")
+        share_at[name] = float(parts[k_best, j] / total[k_best]) if k_best is not None else float("nan")
+        tau_at[name] = float(tau[k_best]) if k_best is not None else float("nan")
+    series = pd.Series(out, name="duration [s]")
+    series.attrs = {"share": share_at, "tau [s]": tau_at}
+    return series
 
 
 __all__ = ["required_duration"]

@@ -42,6 +42,11 @@ class NoiseTerm:
     bound : float
         Model-free upper bound from the data's upper confidence limit (:func:`upper_limit`) over the fit window
         and longer τ; given for every term, the number to quote when the term is not resolved.
+    trade_off : str
+        For a term the data support (it dominates and its line stays below the data) but that another term or
+        extra process can take over: that one's name (e.g. K with ``"rate_ramp"``, B with ``"gauss_markov"``); the
+        pair is needed, neither alone. The one of the pair whose refit without the other misfits less is reported
+        resolved (its value from that refit), the other not. ``""`` otherwise.
     """
 
     value: float
@@ -50,6 +55,7 @@ class NoiseTerm:
     tau_range: tuple
     resolved: bool = True
     bound: float = float("nan")
+    trade_off: str = ""
 
     @property
     def upper_bound(self) -> bool:
@@ -109,7 +115,19 @@ class NoiseTerms:
         Extra processes fitted (``{"kind": "gauss_markov", "sigma": [x], "tau_c": [s]}``,
         ``{"kind": "sinusoid", "amplitude": [x], "frequency": [Hz]}``).
     extra_terms : tuple of str
-        What was asked for.
+        What was asked for (``("auto",)`` for the model selection).
+    model : tuple of str
+        The chosen model's terms: the resolved IEEE terms, those that trade off against another, and the extra
+        processes (``"sinusoid"``, ``"gauss_markov"``, ``"gauss_markov 2"``).
+    candidates : tuple of dict
+        With ``extra_terms="auto"``: one row per model tried (``model``, ``extra``, ``parameters``, ``window min [s]``,
+        ``window max [s]``, ``chi2/dof``, ``p``, ``adequate``, ``admissible``, ``criterion``, ``first passing window
+        [s]``, ``chosen``); :attr:`candidate_table` gives it as a DataFrame.
+    psd_density : float
+        White-noise density [x/√Hz] from the PSD plateau, √(S/2) of the median one-sided PSD S over ``psd_band``
+        (set by :func:`imuvib.allan.analyse_log`, which has the samples; NaN otherwise).
+    psd_band : tuple of float
+        The plateau band [Hz] of ``psd_density``.
     """
 
     quantization: NoiseTerm
@@ -134,6 +152,10 @@ class NoiseTerms:
     plateau: bool = False
     extra: tuple = ()
     extra_terms: tuple = ()
+    model: tuple = ()
+    candidates: tuple = ()
+    psd_density: float = float("nan")
+    psd_band: tuple = _NAN2
 
     def __iter__(self):
         return iter((name, getattr(self, name)) for name in TERMS)
@@ -142,6 +164,14 @@ class NoiseTerms:
     def window(self) -> tuple:
         """τ range [s] of the fit (τ_min, τ_max)."""
         return self.tau_window
+
+    @property
+    def candidate_table(self):
+        """:attr:`candidates` as a pandas DataFrame indexed by model (empty without model selection)."""
+        import pandas as pd
+
+        df = pd.DataFrame(list(self.candidates))
+        return df.set_index("model") if len(df) else df
 
     @property
     def bias_instability_ieee(self) -> float:

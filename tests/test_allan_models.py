@@ -1,0 +1,256 @@
+"""Model selection of issue 27 (``fit_noise_terms(..., extra_terms="auto")``), the PSD cross-check of N, the
+planner at the Allan minimum: against simulations with known parameters (fixed seeds) and closed forms."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import yaml
+from scipy import signal
+
+from imuvib import allan
+from imuvib.noise.psd import white_noise_density
+
+FS = 10.0
+N_SAMPLES = 2**19  # 14.6 h at 10 Hz
+
+
+def _gm(n, sigma, tau_c, fs, rng):
+    phi = math.exp(-1 / (fs * tau_c))
+    return signal.lfilter([math.sqrt(1 - phi**2) * sigma], [1, -phi], rng.standard_normal(n + 20_000))[20_000:]
+
+
+def _composite(seed, *, k=0.0):
+    """White noise (N = 0.01 x/√Hz) + Gauss–Markov (σ = 0.004, τc = 150 s) + a sinusoid (A = 0.01 at 0.5 Hz)
+    [+ rate random walk K]: the truth of the issue's composite gyro."""
+    rng = np.random.default_rng(seed)
+    n, fs = N_SAMPLES, FS
+    t = np.arange(n) / fs
+    x = 0.01 * math.sqrt(fs) * rng.standard_normal(n) + _gm(n, 0.004, 150.0, fs, rng)
+    x += 0.01 * np.sin(2 * np.pi * 0.5 * t + rng.uniform(0, 2 * np.pi))
+    if k:
+        x += np.cumsum(k / math.sqrt(fs) * rng.standard_normal(n))
+    return x
+
+
+@pytest.fixture(scope="module")
+def composites():
+    out = {}
+    for name, seed, k in (("no K", 2701, 0.0), ("K", 2702, 1.7e-4)):
+        x = _composite(seed, k=k)
+        r = allan.allan_deviation(x, FS)
+        out[name] = (x, r, allan.fit_noise_terms(r), k)
+    return out
+
+
+def _extra(fit, kind):
+    return [e for e in fit.extra if e["kind"] == kind]
+
+
+@pytest.mark.parametrize("name", ["no K", "K"])
+def test_composite_terms_recovered(composites, name):
+    _, _, fit, k = composites[name]
+    assert fit.adequate
+    n = fit.random_walk
+    assert n.resolved and abs(n.value / 0.01 - 1) < 0.03
+    (gm,) = _extra(fit, "gauss_markov")
+    assert abs(gm["sigma"] / 0.004 - 1) < 0.25
+    assert 1 / 1.5 < gm["tau_c"] / 150.0 < 1.5
+    (sin,) = _extra(fit, "sinusoid")
+    assert abs(sin["frequency"] / 0.5 - 1) < 0.05
+    if k:
+        assert fit.rate_random_walk.resolved and abs(fit.rate_random_walk.value / k - 1) < 0.35
+    else:
+        assert not fit.rate_random_walk.resolved
+    assert "sinusoid" in fit.model and "gauss_markov" in fit.model and "random_walk" in fit.model
+
+
+def test_candidates_table_states_the_choice(composites):
+    _, _, fit, _ = composites["K"]
+    table = fit.candidate_table
+    assert len(table) == len(allan.AUTO_MODELS) and table["chosen"].sum() == 1
+    chosen = table[table["chosen"]].iloc[0]
+    assert chosen["adequate"] and chosen["admissible"] and chosen["needed"]
+    assert tuple(chosen["extra"]) == tuple(e["kind"] for e in fit.extra)
+    # the parsimony rule: no simpler adequate, admissible model within the margin of the chosen one's criterion
+    ok = table[table["adequate"] & table["admissible"] & table["needed"] & table["fitted"]]
+    simpler = ok[ok["parameters"] < chosen["parameters"]]
+    assert (simpler["criterion"] > chosen["criterion"] + allan.MODEL_MARGIN).all()
+    assert chosen["criterion"] <= ok["criterion"].min() + allan.MODEL_MARGIN
+
+
+def test_every_resolved_line_inside_the_upper_limit(composites):
+    for _, r, fit, _ in composites.values():
+        up = allan.upper_limit(r, tau_min=fit.window[0])
+        for name, t in fit:
+            if t.resolved:
+                sel = r.tau >= (fit.window[0] if name in ("quantization", "random_walk") else 0)
+                assert np.all(fit.adev(r.tau[sel], terms=(name,)) <= up[sel]), name
+
+
+def test_white_noise_alone_picks_the_five_terms():
+    rng = np.random.default_rng(2703)
+    r = allan.allan_deviation(0.02 * math.sqrt(100.0) * rng.standard_normal(2**17), 100.0)
+    fit = allan.fit_noise_terms(r)
+    assert fit.extra == () and fit.model == ("random_walk",)
+    assert abs(fit.random_walk.value / 0.02 - 1) < 0.03
+
+
+def test_quantized_counts_with_a_slow_line():
+    """Accelerometer-like counts: 1.2 LSB of white noise per sample, rounded, and a 0.53 Hz disturbance."""
+    rng = np.random.default_rng(2704)
+    fs, n, lsb = 100.0, 2**20, 0.0327
+    t = np.arange(n) / fs
+    counts = np.round(1.2 * rng.standard_normal(n) + 0.9 * np.sin(2 * np.pi * 0.53 * t))
+    x = counts * lsb
+    n_true = math.sqrt((1.2 * lsb) ** 2 + lsb**2 / 12) / math.sqrt(fs)  # quantization error: white, LSB²/12
+    r = allan.allan_deviation(x, fs)
+    fit = allan.fit_noise_terms(r)
+    assert fit.random_walk.resolved and abs(fit.random_walk.value / n_true - 1) < 0.03
+    (sin,) = _extra(fit, "sinusoid")
+    assert abs(sin["frequency"] / 0.53 - 1) < 0.05
+    assert not fit.rate_random_walk.resolved
+    density, band = white_noise_density(x, fs)
+    assert abs(density / n_true - 1) < 0.03 and not band[0] <= 0.53 <= band[1]
+
+
+def test_no_term_resolved_by_the_last_points_alone():
+    # K's line crosses the white noise only beyond the third-last τ: the data cannot resolve it
+    rng = np.random.default_rng(2705)
+    fs, n, nd = 10.0, 2**17, 0.01
+    T = n / fs
+    tau_cross = 0.9 * T / allan.STOP_RATIO  # K²τ/3 = N²/τ at τ = tau_cross
+    k = nd * math.sqrt(3) / tau_cross
+    x = nd * math.sqrt(fs) * rng.standard_normal(n) + np.cumsum(k / math.sqrt(fs) * rng.standard_normal(n))
+    r = allan.allan_deviation(x, fs)
+    assert tau_cross > r.tau[-allan.LAST_POINTS]
+    fit = allan.fit_noise_terms(r)
+    assert not fit.rate_random_walk.resolved and not fit.rate_ramp.resolved
+
+
+@pytest.mark.parametrize("fs", [5.0, 100.0, 8000.0])
+def test_psd_density_on_filtered_noise_with_lines(fs):
+    rng = np.random.default_rng(int(fs))
+    n, nd = 2**18, 0.003
+    x = nd * math.sqrt(fs) * rng.standard_normal(n)
+    b, a = signal.butter(4, 0.42 * fs, fs=fs)  # the roll-off above the plateau
+    t = np.arange(n) / fs
+    x = signal.lfilter(b, a, x) + 0.05 * np.sin(2 * np.pi * 0.11 * fs * t) + 0.02 * np.sin(2 * np.pi * 0.23 * fs * t)
+    density, band = white_noise_density(x, fs)
+    assert abs(density / nd - 1) < 0.03
+    assert band[1] <= 0.45 * fs
+
+
+def test_noise_model_writes_the_psd_density_when_n_is_a_bound():
+    rng = np.random.default_rng(2706)
+    fs = 100.0
+    r = allan.allan_deviation(0.002 * math.sqrt(fs) * rng.standard_normal((2**16, 1)), fs)
+    fit = allan.fit_noise_terms(r, axis=0)
+    bound = dataclasses.replace(fit.random_walk, value=float("nan"), resolved=False)
+    terms = {"gyro_x": dataclasses.replace(fit, random_walk=bound, psd_density=0.00201, psd_band=(2.0, 8.0))}
+    text = allan.noise_model(terms, format="kalibr", fs=fs)
+    line = next(ln for ln in text.splitlines() if ln.startswith("gyroscope_noise_density"))
+    assert yaml.safe_load(text)["gyroscope_noise_density"] == pytest.approx(0.00201)
+    assert "PSD plateau" in line and "bound" in line
+    resolved = allan.noise_model({"gyro_x": fit}, format="kalibr", fs=fs)
+    assert yaml.safe_load(resolved)["gyroscope_noise_density"] == pytest.approx(fit.random_walk.value)
+
+
+def test_planner_reads_b_at_the_allan_minimum():
+    vals = {"random_walk": 5.8e-4, "bias_instability": 1e-5, "rate_random_walk": 1e-5}
+    d = allan.required_duration(vals, fs=100.0)
+    assert np.isfinite(d["bias_instability"])
+    tau = np.geomspace(0.01, 1e6, 20_000)
+    var = vals["random_walk"] ** 2 / tau + allan.BI_FACTOR**2 * vals["bias_instability"] ** 2 \
+        + vals["rate_random_walk"] ** 2 * tau / 3
+    k = int(np.argmin(var))
+    assert d.attrs["tau [s]"]["bias_instability"] == pytest.approx(tau[k], rel=0.05)
+    share = allan.BI_FACTOR**2 * vals["bias_instability"] ** 2 / var[k]
+    assert d.attrs["share"]["bias_instability"] == pytest.approx(share, rel=0.05)
+    assert share < 0.5
+
+
+# --------------------------------------------------------------------------------------------- GMWM
+
+
+def _haar_brute(x, m):
+    """Haar MODWT wavelet variance by explicit loops (independent of the code): W_t = (mean of the last m samples
+    − mean of the m before)/2 for every complete position."""
+    out = 0.0
+    count = 0
+    for t in range(2 * m - 1, len(x)):
+        w = (sum(x[t - m + 1:t + 1]) / m - sum(x[t - 2 * m + 1:t - m + 1]) / m) / 2
+        out += w * w
+        count += 1
+    return out / count
+
+
+def test_haar_wavelet_variance_brute_force_and_half_the_allan_variance():
+    from imuvib.noise.gmwm import haar_wavelet_variance, wavelet_variance
+
+    rng = np.random.default_rng(2707)
+    x = rng.standard_normal(400) + np.cumsum(0.05 * rng.standard_normal(400))
+    ms = [1, 2, 4, 8, 16]
+    brute = [_haar_brute(list(x - x.mean()), m) for m in ms]
+    np.testing.assert_allclose(haar_wavelet_variance(x, 10.0, ms), brute, rtol=1e-9)
+    r = allan.allan_deviation(x, 10.0, np.array(ms) / 10.0)
+    idx, tau, nu2, var = wavelet_variance(r)
+    np.testing.assert_allclose(nu2, brute, rtol=1e-9)
+    np.testing.assert_allclose(tau, np.array(ms) / 10.0)
+
+
+def _ar1_avar(m, sigma2, phi):
+    """AR(1) Allan variance at cluster size m from its autocovariance by direct sums (independent of the code)."""
+    h = np.arange(-(m - 1), m)
+    g = sigma2 * phi ** np.abs(h)
+    w = (m - np.abs(h)) / m**2
+    var_mean = np.sum(w * g)
+    k = np.arange(1, 2 * m)
+    cov = np.sum(np.minimum(k, 2 * m - k) / m**2 * sigma2 * phi**k)
+    return var_mean - cov
+
+
+def test_gmwm_minimum_against_brute_force_on_a_short_series():
+    from scipy.optimize import minimize
+
+    from imuvib.noise.gmwm import wavelet_variance
+
+    rng = np.random.default_rng(2708)
+    fs, n = 10.0, 2**14
+    x = 0.01 * math.sqrt(fs) * rng.standard_normal(n) + _gm(n, 0.01, 20.0, fs, rng)
+    r = allan.allan_deviation(x, fs, "octave")
+    fit = allan.fit_noise_terms(r, method="gmwm", extra_terms=("gauss_markov",))
+    idx, tau, nu2, var = wavelet_variance(r)
+    m = np.round(tau * fs).astype(int)
+
+    def objective(lp):  # N², GM σ², ln τc; the other coefficients at the fit's values (negligible here)
+        n2, s2, tc = math.exp(lp[0]), math.exp(lp[1]), math.exp(lp[2])
+        c = fit.coefficients
+        model = (3 * c[0] / tau**2 + n2 / tau + allan.BI_FACTOR**2 * c[2] + c[3] * tau / 3 + c[4] * tau**2 / 2
+                 + np.array([_ar1_avar(mm, s2, math.exp(-1 / (fs * tc))) for mm in m])) / 2
+        return float(np.sum((nu2 - model) ** 2 / var))
+
+    (gm,) = fit.extra
+    ours = np.log([fit.random_walk.value**2, gm["sigma"] ** 2, gm["tau_c"]])
+    best = min((minimize(objective, ours + d, method="Nelder-Mead", options=dict(xatol=1e-8, fatol=1e-10,
+                                                                               maxiter=4000))
+                for d in (np.zeros(3), np.array([0.3, -0.3, 0.4]))), key=lambda s: s.fun)
+    assert objective(ours) <= best.fun * (1 + 1e-3) + 1e-9
+    np.testing.assert_allclose(np.exp(best.x[:2] / 2), np.exp(ours[:2] / 2), rtol=0.01)
+
+
+@pytest.mark.parametrize("name", ["no K", "K"])
+def test_gmwm_on_the_composites(composites, name):
+    x, r, default, _ = composites[name]
+    fit = allan.fit_noise_terms(r, method="gmwm")
+    assert fit.random_walk.resolved and abs(fit.random_walk.value / 0.01 - 1) < 0.03
+    (gm,) = _extra(fit, "gauss_markov")
+    assert abs(gm["sigma"] / 0.004 - 1) < 0.25 and 1 / 1.5 < gm["tau_c"] / 150.0 < 1.5
+    (sin,) = _extra(fit, "sinusoid")
+    assert abs(sin["frequency"] / 0.5 - 1) < 0.05
+    assert fit.candidate_table["method"].eq("gmwm").all()
+    # the two estimators agree on the white noise within their combined errors
+    assert abs(fit.random_walk.value / default.random_walk.value - 1) < 0.03
