@@ -129,3 +129,39 @@ def test_export_block_has_three_tools(case):
     text = na.export_block(an)
     for key in ("gyroscope_noise_density", "gyr_n", "IMU.NoiseGyro"):
         assert key in text
+
+
+def _flicker(n, fs, b, rng):
+    big = 4 * n
+    spec = np.fft.rfft(rng.standard_normal(big))
+    f = np.fft.rfftfreq(big, 1 / fs)
+    shape = np.zeros_like(f)
+    shape[1:] = np.sqrt(b**2 / (np.pi * f[1:]) / (2 / fs))
+    return np.fft.irfft(spec * shape, big)[(big - n) // 2:(big - n) // 2 + n]
+
+
+def test_bias_sentence_counts_only_axes_where_floor_reads_b():
+    # issue 26 (chapter 01): "floor/0.664 is a bias instability on 6 of 6 axes" was false where the minimum is a
+    # V (white noise meeting a rate random walk): there floor/0.664 overstates B. Simulated truth, per axis:
+    # x flicker (B) + white: a plateau; y white + random walk, no B: a V; z white + B + a strong random walk.
+    rng = np.random.default_rng(2609)
+    fs, n, nd = 20.0, 2**17, 0.01
+    t = np.arange(n) / fs
+    b = {"gyro_x": 2e-3, "gyro_y": 0.0, "gyro_z": 1e-3}
+    k = {"gyro_x": 0.0, "gyro_y": 2e-4, "gyro_z": 2e-4}
+    cols = []
+    for a in ("gyro_x", "gyro_y", "gyro_z"):
+        x = nd * math.sqrt(fs) * rng.standard_normal(n) + np.cumsum(k[a] / math.sqrt(fs) * rng.standard_normal(n))
+        if b[a]:
+            x += _flicker(n, fs, b[a], rng)
+        cols.append(x)
+    acc = 0.003 * math.sqrt(fs) * rng.standard_normal((n, 3)) + [0, 0, -9.81]  # white: no plateau, no B
+    log = make_log(t, gyro=np.column_stack(cols), acc=acc, fs=fs, sensor="test", source="test", description="bias")
+    an = allan.analyse_log(log)
+    facts = na.bias_facts(an)
+    flat = [a for a, nt in an.terms.items() if nt.plateau]
+    assert facts["n_plateau"] == len(flat)
+    assert f"on {len(flat)} of {len(an.terms)} axes" in facts["bias_text"]
+    for a in flat:  # the claim: floor/0.664 is B where the sentence says so
+        assert b[a] > 0 and abs(an.terms[a].floor_ieee / b[a] - 1) < 0.2, a
+    assert "gyro_y" not in flat and "gyro_x" in flat

@@ -61,6 +61,11 @@ FLOOR_RATIO = 10
 #: log-log slope (one straight-line fit over the stretch) below PLATEAU_SLOPE in magnitude.
 PLATEAU_SLOPE = 0.1
 PLATEAU_DECADES = 0.5
+#: ... and each half of that stretch has a slope below this in magnitude, and the fitted B supplies at least
+#: PLATEAU_B_SHARE of the fitted variance at the floor's τ (a minimum where white noise and a random walk meet is
+#: flat too, and there floor/0.664 overstates B; with a share s it overstates B by 1/√s − 1, ≤ 20 % here).
+PLATEAU_HALF_SLOPE = 0.25
+PLATEAU_B_SHARE = 0.7
 # Correlation of overlapping Allan-variance estimates at two cluster sizes with ratio r ≥ 1, per noise type α:
 # ρ = c + (1 − c)·r^(−β). Fitted to Monte-Carlo correlation matrices of 300 realisations of each power-law noise
 # (2^15 samples, the default grid): white PM ≈ 0.47 for any distinct pair, white FM 0.5/0.14 at r = 2/4,
@@ -437,8 +442,12 @@ def _floor(res, confidence):
     plateau = False
     for shift in np.linspace(0.0, PLATEAU_DECADES, 11):  # every 0.5-decade stretch that contains the floor
         w = (lt >= lt[k] - PLATEAU_DECADES + shift - 1e-9) & (lt <= lt[k] + shift + 1e-9)
-        if w.sum() >= 4 and lt[w].max() - lt[w].min() >= PLATEAU_DECADES - 0.05:
-            if abs(np.polyfit(lt[w], la[w], 1)[0]) < PLATEAU_SLOPE:
+        if w.sum() >= 8 and lt[w].max() - lt[w].min() >= PLATEAU_DECADES - 0.05:
+            # flat overall and on each half: a V-shaped minimum (−½ into +½) has a flat straight-line fit too
+            ww = np.flatnonzero(w)
+            halves = (ww[: len(ww) // 2 + 1], ww[len(ww) // 2:])
+            if abs(np.polyfit(lt[w], la[w], 1)[0]) < PLATEAU_SLOPE and all(
+                    abs(np.polyfit(lt[h], la[h], 1)[0]) < PLATEAU_HALF_SLOPE for h in halves):
                 plateau = True
                 break
     return floor, plateau
@@ -625,7 +634,10 @@ def _fit_auto(res, tau_min, tau_max, conf, fs) -> NoiseTerms:
                 continue
             fits = _fit_models(res, sel, (m,), fs, prev, have=fits)
             f, wd = fits[m]
-            if f.passed and _admissible(f, wd, fs) and (not m or _needed(f, wd, fs)):
+            # an extra process must improve on the five terms by the margin on the same window, whether or not
+            # the five terms pass there (otherwise stand-ins for the first samples' shape would widen the window)
+            beats = not m or _criterion(f) < _criterion(fits[()][0]) - MODEL_MARGIN
+            if f.passed and beats and _admissible(f, wd, fs) and (not m or _needed(f, wd, fs)):
                 ok.append(m)
         prev = {**prev, **fits}
         scan.append((sel, fits))
@@ -756,6 +768,10 @@ def _assemble(res, sel, fit, wdata, passing, conf, extra_terms, candidates=()) -
                      else dict(kind=kind, amplitude=a, frequency=b))
         k += 2
     floor, plateau = _floor(res, conf)
+    at = np.array([floor.tau_range[0]])
+    parts_at = _process_parts(fit.p, fit.kinds, at, fs)[0]
+    b_share = float(parts_at[2] / max(parts_at.sum(), 1e-300))
+    plateau = plateau and b_share >= PLATEAU_B_SHARE  # floor/0.664 reads B only where B makes the floor
     model = tuple(n for n in TERMS if terms[n].resolved or terms[n].trade_off) + tuple(_extra_names(fit.kinds))
     return NoiseTerms(**terms, model=model, candidates=tuple(candidates), adev_min=floor.value, tau_adev_min=floor.tau_range[0], coefficients=c,
                       covariance=cov[:5, :5] * np.outer(c, c), tau_window=(float(t.min()), float(t.max())),
@@ -768,4 +784,4 @@ def _assemble(res, sel, fit, wdata, passing, conf, extra_terms, candidates=()) -
 __all__ = ["AUTO_MODELS", "MODEL_MARGIN", "EDGE_FACTOR", "MIN_TAU_C_SAMPLES", "LAST_POINTS", "SCREEN_ITER",
            "LM_MAX_ITER", "LM_FTOL", "UPPER_LEVEL", "UPPER_BOUND_SIGMAS", "RESOLVE_DELTA_CHI2", "RESOLVE_TAU_FACTOR", "RESOLVE_SIGMAS",
            "TAU_MIN_SAMPLES", "WINDOW_SCATTER_SPAN", "ADEQUATE_P", "FLOOR_RATIO", "PLATEAU_SLOPE", "PLATEAU_DECADES",
-           "fit_noise_terms", "upper_limit"]
+           "PLATEAU_HALF_SLOPE", "PLATEAU_B_SHARE", "fit_noise_terms", "upper_limit"]

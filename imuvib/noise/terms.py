@@ -109,8 +109,9 @@ class NoiseTerms:
     floor_ieee : float
         floor / 0.664 [x] (IEEE Std 952 reading of B).
     plateau : bool
-        Whether the curve is flat (``|slope| < 0.1`` over a 0.5-decade stretch that contains the floor); without a plateau
-        ``floor_ieee`` is only the upper end of B.
+        Whether the curve is flat (``|slope| < 0.1`` over a 0.5-decade stretch that contains the floor, and below
+        0.25 on each half of it) and the fitted B supplies at least 70 % of the fitted variance at the floor; without
+        a plateau ``floor_ieee`` is only the upper end of B.
     extra : tuple of dict
         Extra processes fitted (``{"kind": "gauss_markov", "sigma": [x], "tau_c": [s]}``,
         ``{"kind": "sinusoid", "amplitude": [x], "frequency": [Hz]}``).
