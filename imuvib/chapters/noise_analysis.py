@@ -645,8 +645,8 @@ def extras_facts(an: allan.NoiseAnalysis, extras: dict) -> dict:
         desc = ", ".join(f"τ_c = {e['tau_c']:.3g} s" for e in gm)
         if gm and max(e["tau_c"] for e in gm) < 2.0 / an.fs:
             desc += " (shorter than two samples: the correlation of neighbouring samples)"
-        if sn:
-            desc += f"; a sinusoid near {sn[0]['frequency']:.3g} Hz"
+        if sn:  # a sinusoid term describes a shape of the curve; only the spectrum shows whether a line is there
+            desc += f"; a sinusoid term near {sn[0]['frequency']:.3g} Hz (a shape of the curve, not evidence of a line)"
         parts.append(f"{a} ({desc}: p {'= ' if ext.p_value >= 1e-10 else ''}{_p(ext.p_value)})")
     text = (f"From two samples on, the five IEEE terms do not describe {_list(fail)} (the fit fails its test: "
             f"p < {allan.ADEQUATE_P} or a residual beyond the Bonferroni limit). "

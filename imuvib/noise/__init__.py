@@ -26,7 +26,7 @@ from .fit import (ADEQUATE_P, AUTO_MODELS, EDGE_FACTOR, FLOOR_RATIO, LAST_POINTS
                   MIN_TAU_C_SAMPLES, MODEL_MARGIN, PLATEAU_B_SHARE, PLATEAU_DECADES,
                   PLATEAU_HALF_SLOPE, PLATEAU_SLOPE, RESOLVE_DELTA_CHI2, RESOLVE_SIGMAS,
                   RESOLVE_TAU_FACTOR, SCREEN_ITER, TAU_MIN_SAMPLES, UPPER_BOUND_SIGMAS, UPPER_LEVEL,
-                  WINDOW_SCATTER_SPAN, fit_noise_terms, upper_limit)
+                  WHITE_BOUND_SAMPLES, WINDOW_SCATTER_SPAN, fit_noise_terms, upper_limit)
 from .gmwm import fit_gmwm, haar_wavelet_variance, wavelet_variance
 from .inflight import INFLIGHT_BAND, INFLIGHT_HARMONICS, INFLIGHT_LINE_HALF_WIDTH, inflight_noise
 from .intervals import (BI_FACTOR, CHI2_EXACT_MAX, CHI2_NODES, NOISE_ID_MAX_CLUSTERS, NOISE_ID_MIN_CLUSTERS,
@@ -47,7 +47,7 @@ __all__ = [
     "PLATEAU_SLOPE", "PLATEAU_DECADES", "PLATEAU_HALF_SLOPE", "PLATEAU_B_SHARE",
     "DISPLAY_UNITS", "MIN_LOG_SAMPLES", "CHANGE_SIGMAS", "INFLIGHT_BAND",
     "INFLIGHT_LINE_HALF_WIDTH", "INFLIGHT_HARMONICS", "AUTO_MODELS", "MODEL_MARGIN", "EDGE_FACTOR",
-    "MIN_TAU_C_SAMPLES", "LAST_POINTS",
+    "MIN_TAU_C_SAMPLES", "LAST_POINTS", "WHITE_BOUND_SAMPLES",
     "AllanDeviation", "NoiseTerm", "NoiseTerms", "NoiseAnalysis", "RunComparison",
     "allan_deviation", "cluster_sizes", "noise_id", "edf_overlapping", "chi2_interval",
     "fit_noise_terms", "upper_limit", "gauss_markov_avar", "sinusoid_avar",

@@ -55,6 +55,8 @@ MIN_TAU_C_SAMPLES = 3
 #: A term counts as resolved only when it dominates over at least RESOLVE_TAU_FACTOR in τ without the last
 #: LAST_POINTS points of the curve (where 2–4 degrees of freedom remain).
 LAST_POINTS = 3
+#: The model-free bound on N is read from τ of at least this many samples on.
+WHITE_BOUND_SAMPLES = 10
 #: The floor (ADEV minimum) is searched over τ ≤ T / FLOOR_RATIO only (beyond, 2–3 degrees of freedom remain).
 FLOOR_RATIO = 10
 #: The curve counts as a plateau around the floor when some stretch of PLATEAU_DECADES that contains the floor has a
@@ -742,6 +744,11 @@ def _assemble(res, sel, fit, wdata, passing, conf, extra_terms, candidates=()) -
     upper = _upper_limit(res, t[0])
     longer = res.tau >= t[0]
     bounds = _model_free_bounds(res.tau[longer], upper[longer])
+    # the white-noise bound only from τ ≥ WHITE_BOUND_SAMPLES samples: an on-chip averaging filter lowers the first
+    # points below N/√τ, and a bound read there would lie below the true N
+    late = res.tau >= max(t[0], WHITE_BOUND_SAMPLES / fs) * (1 - 1e-9)
+    if late.any():
+        bounds[1] = _model_free_bounds(res.tau[late], upper[late])[1]
     terms = {}
     for j, name in enumerate(TERMS):
         rng, _ = _dominance(fit.parts, t, j)
@@ -781,7 +788,7 @@ def _assemble(res, sel, fit, wdata, passing, conf, extra_terms, candidates=()) -
                       extra_terms=(extra_terms,) if isinstance(extra_terms, str) else tuple(extra_terms))
 
 
-__all__ = ["AUTO_MODELS", "MODEL_MARGIN", "EDGE_FACTOR", "MIN_TAU_C_SAMPLES", "LAST_POINTS", "SCREEN_ITER",
+__all__ = ["WHITE_BOUND_SAMPLES", "AUTO_MODELS", "MODEL_MARGIN", "EDGE_FACTOR", "MIN_TAU_C_SAMPLES", "LAST_POINTS", "SCREEN_ITER",
            "LM_MAX_ITER", "LM_FTOL", "UPPER_LEVEL", "UPPER_BOUND_SIGMAS", "RESOLVE_DELTA_CHI2", "RESOLVE_TAU_FACTOR", "RESOLVE_SIGMAS",
            "TAU_MIN_SAMPLES", "WINDOW_SCATTER_SPAN", "ADEQUATE_P", "FLOOR_RATIO", "PLATEAU_SLOPE", "PLATEAU_DECADES",
            "PLATEAU_HALF_SLOPE", "PLATEAU_B_SHARE", "fit_noise_terms", "upper_limit"]
