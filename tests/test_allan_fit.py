@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from imuvib import allan
+from imuvib.noise.compare import flicker_noise
 from imuvib.io import LogFormatError, make_log
 
 _HERE = Path(__file__).resolve()
@@ -22,12 +23,7 @@ DEG = math.pi / 180
 
 
 def _flicker(n, fs, b, rng):
-    big = 4 * n
-    spec = np.fft.rfft(rng.standard_normal(big))
-    f = np.fft.rfftfreq(big, 1 / fs)
-    shape = np.zeros_like(f)
-    shape[1:] = np.sqrt(b**2 / (np.pi * f[1:]) / (2 / fs))
-    return np.fft.irfft(spec * shape, big)[(big - n) // 2:(big - n) // 2 + n]
+    return flicker_noise(n, fs, b, rng)
 
 
 def _onchip(seed, n=2**20, white=0.01, b=2e-3, line=(3e-3, 19.0)):

@@ -254,3 +254,43 @@ def test_gmwm_on_the_composites(composites, name):
     assert fit.candidate_table["method"].eq("gmwm").all()
     # the two estimators agree on the white noise within their combined errors
     assert abs(fit.random_walk.value / default.random_walk.value - 1) < 0.03
+
+
+# --------------------------------------------------------------------------------------------- the bias table
+
+
+def test_slope_method_on_pure_terms():
+    from imuvib.noise.compare import slope_method
+
+    rng = np.random.default_rng(2710)
+    fs, n = 10.0, 2**17
+    white = allan.allan_deviation(0.01 * math.sqrt(fs) * rng.standard_normal(n), fs)
+    assert slope_method(white)["random_walk"] == pytest.approx(0.01, rel=0.03)
+    walk = allan.allan_deviation(np.cumsum(1e-3 / math.sqrt(fs) * rng.standard_normal(n)), fs)
+    assert slope_method(walk)["rate_random_walk"] == pytest.approx(1e-3, rel=0.2)
+
+
+def test_composite_truths_are_the_closed_forms():
+    from imuvib.noise.compare import composite
+
+    x, fs, truth = composite("quantized counts + 0.53 Hz line", 3)
+    lsb = 0.0327
+    assert np.allclose(x / lsb, np.round(x / lsb))  # counts
+    assert truth["random_walk"] == pytest.approx(math.sqrt(1.44 + 1 / 12) * lsb / math.sqrt(fs))
+    x, fs, truth = composite("white + GM + K + sinusoid", 3)
+    # at the shortest τ the white noise dominates: σ(τ0)² ≈ N² fs (+ small GM, K and line parts)
+    assert np.var(np.diff(x)) / 2 == pytest.approx(truth["random_walk"] ** 2 * fs, rel=0.05)
+
+
+def test_chapter_bias_table_sentence_follows_the_table():
+    from imuvib.chapters import noise_analysis as na
+    from imuvib.noise.compare import estimator_bias
+
+    raw = estimator_bias(seeds=(5,))
+    table, facts = na.estimator_bias_table(seeds=(5,), raw=raw)
+    for est, key in (("slope method", "slope_n_worst"), ("default fit", "default_n_worst"), ("GMWM", "gmwm_n_worst")):
+        ratios = raw.loc[raw["estimator"] == est, "random_walk"].to_numpy(float)
+        assert facts[key] == pytest.approx(np.max(np.abs(ratios - 1)) * 100)
+        for proc, r in zip(raw.loc[raw["estimator"] == est, "process"], ratios):
+            assert table.loc[(proc, est), "N / truth"] == f"{r:.3g}"
+    assert not table.isin(["nan", "None"]).any().any()

@@ -11,6 +11,7 @@ import pytest
 matplotlib.use("Agg")
 
 from imuvib import allan, simulate  # noqa: E402
+from imuvib.noise.compare import flicker_noise  # noqa: E402
 from imuvib.chapters import noise_analysis as na  # noqa: E402
 from imuvib.io import make_log  # noqa: E402
 
@@ -132,12 +133,7 @@ def test_export_block_has_three_tools(case):
 
 
 def _flicker(n, fs, b, rng):
-    big = 4 * n
-    spec = np.fft.rfft(rng.standard_normal(big))
-    f = np.fft.rfftfreq(big, 1 / fs)
-    shape = np.zeros_like(f)
-    shape[1:] = np.sqrt(b**2 / (np.pi * f[1:]) / (2 / fs))
-    return np.fft.irfft(spec * shape, big)[(big - n) // 2:(big - n) // 2 + n]
+    return flicker_noise(n, fs, b, rng)
 
 
 def test_bias_sentence_counts_only_axes_where_floor_reads_b():

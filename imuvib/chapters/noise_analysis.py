@@ -24,7 +24,7 @@ __all__ = [
     "thesis_table", "fit_quality_table", "bias_table", "per_sample_table", "datasheet_table",
     "planner_table", "long_terms_table", "export_block",
     "record_facts", "fit_facts", "extras_facts", "bias_facts", "agreement_facts", "per_sample_facts",
-    "datasheet_facts", "planner_facts", "long_term_facts", "uncertainty_facts",
+    "datasheet_facts", "planner_facts", "long_term_facts", "uncertainty_facts", "BIAS_SEEDS", "estimator_bias_table",
 ]
 
 #: The thesis's ± values of Tables 4.1/4.2 (display units; eq. 4.1 errors), by axis and term.
@@ -45,6 +45,8 @@ DATASHEET = {
 #: Marker of a number from a fit that failed its goodness-of-fit test, and of a value the source does not give.
 NOT_ADEQUATE = " †"
 MISSING = "–"
+#: Seeds of the estimator comparison on composite simulations (few: each costs a few seconds of the chapter).
+BIAS_SEEDS = (1, 2)
 #: Extra processes tried when the five terms do not describe the data from two samples on.
 SHORT_TAU_EXTRAS = ("gauss_markov", "gauss_markov", "sinusoid")
 _PER_SAMPLE_SCALE = {"gyro": RAD2DEG, "acc": MG_PER_MPS2}  # SI → °/s, mg
@@ -863,3 +865,49 @@ def uncertainty_facts(r: allan.AllanDeviation) -> dict:
     return {"err100": float(r.error[i] * 100), "ci100_hi": float((r.ci_high[i] / r.adev[i] - 1) * 100),
             "ci100_lo": float((1 - r.ci_low[i] / r.adev[i]) * 100), "err_last": float(r.error[-1] * 100),
             "ci_last_hi": float((r.ci_high[-1] / r.adev[-1] - 1) * 100), "tau_last": float(r.tau[-1])}
+
+
+def _ratio_cell(v: np.ndarray) -> str:
+    """Ratios estimate/truth over seeds as "mean (min–max)", "not resolved", or "reported, not in the truth"."""
+    fin = v[np.isfinite(v)]
+    if np.isinf(v).any():
+        return f"reported in {int(np.isinf(v).sum())} of {len(v)} (not in the truth)"
+    if not len(fin):
+        return "not resolved" if len(v) else MISSING
+    cell = f"{fin.mean():.3g}" if len(fin) == 1 else f"{fin.mean():.3g} ({fin.min():.3g}–{fin.max():.3g})"
+    return cell + ("" if len(fin) == len(v) else f", resolved in {len(fin)} of {len(v)}")
+
+
+def estimator_bias_table(seeds=BIAS_SEEDS, *, raw: pd.DataFrame | None = None) -> tuple[pd.DataFrame, dict]:
+    """Estimate/truth of N, GM σ and τ_c, B and K for the slope method of allan_variance_ros (reimplemented),
+    the default fit and GMWM, on the composite simulations of :mod:`imuvib.noise.compare` (``seeds`` each).
+
+    Returns
+    -------
+    (pandas.DataFrame, dict)
+        The table (rows process × estimator; cells "mean (min–max)" of the ratio over the seeds, "–" where the
+        truth has no such term and none is reported) and glue values (``n_seeds``; ``slope_n_worst``,
+        ``default_n_worst``, ``gmwm_n_worst``: the largest |N/truth − 1| [%] of each estimator). ``raw``: an
+        :func:`imuvib.noise.compare.estimator_bias` result of these seeds to format instead of computing it.
+    """
+    from ..noise.compare import QUANTITIES, composite, estimator_bias
+
+    raw = estimator_bias(seeds) if raw is None else raw
+    names = {"random_walk": "N", "gm_sigma": "GM σ", "gm_tau_c": "GM τ_c", "bias_instability": "B",
+             "rate_random_walk": "K"}
+    rows = []
+    for (proc, est), g in raw.groupby(["process", "estimator"], sort=False):
+        truth = composite(proc, seeds[0])[2]
+        row = {"process": proc, "estimator": est}
+        for q in QUANTITIES:
+            v = g[q].to_numpy(float)
+            if est == "slope method" and q.startswith("gm_"):
+                row[names[q] + " / truth"] = "not modelled"
+            else:
+                row[names[q] + " / truth"] = _ratio_cell(v) if truth[q] or np.isinf(v).any() else MISSING
+        rows.append(row)
+    worst = {e: float(np.nanmax(np.abs(g["random_walk"].to_numpy(float) - 1)) * 100)
+             for e, g in raw.groupby("estimator")}
+    facts = {"n_seeds": len(seeds), "slope_n_worst": worst["slope method"], "default_n_worst": worst["default fit"],
+             "gmwm_n_worst": worst["GMWM"]}
+    return pd.DataFrame(rows).set_index(["process", "estimator"]), facts
