@@ -10,12 +10,13 @@ PKG = Path(__file__).resolve().parents[1] / "imuvib"
 
 #: Layer of every module (a package's modules take the package's layer). Lowest first.
 LAYERS = {
-    "base": {"__init__", "conventions", "checks", "earth", "datasheet", "rotations", "quaternion", "progress", "kernels",
-             "resources"},
-    "data": {"io", "schema", "formats", "ratecheck", "mounting", "simulate", "data", "broad"},
-    "analysis": {"allan", "adev", "spectra", "filters", "wavelet", "attitude", "evaluate", "firmware", "advise"},
-    "hardware": {"adis16405", "protocol", "acquire", "emulator"},
-    "book": {"plots", "book", "tuning", "report", "chapters", "explorer", "scan", "cli", "__main__"},
+    "base": {"__init__", "checks", "conventions", "datasheet", "earth", "kernels", "progress", "quaternion",
+             "resources", "rotations"},
+    "data": {"broad", "data", "formats", "io", "mounting", "ratecheck", "schema", "simulate"},
+    "analysis": {"adev", "advise", "allan", "attitude", "evaluate", "filters", "firmware", "noise", "spectra",
+                 "wavelet"},
+    "hardware": {"acquire", "adis16405", "emulator", "protocol"},
+    "book": {"__main__", "book", "chapters", "cli", "explorer", "plots", "report", "scan", "tuning"},
 }
 #: What each layer may import (besides itself).
 ALLOWED = {
