@@ -15,13 +15,13 @@ from .openloop import open_loop
 from .prepare import Prepared, prepare
 from .rest import REST_MIN, rest_bias, rest_mask
 
-__all__ = ["mechanize", "bias_from_rest", "closed_loop", "ENGINES"]
+__all__ = ["mechanize", "bias_from_rest", "rest_start", "closed_loop", "ENGINES"]
 
 #: The loop engines: the compiled one (default) and the per-sample Python reference.
 ENGINES = ("fast", "reference")
 
 
-def _rest_start(pre: Prepared):
+def rest_start(pre: Prepared):
     """The Earth rate seen at the initial attitude, and the bias estimate before the first rest [rad/s]."""
     w_ie_b = quat.to_dcm(pre.q0).T @ pre.w_ie
     init = pre.gyro[: pre.n_align].mean(axis=0) - w_ie_b if pre.n_align >= REST_MIN * pre.fs else np.zeros(3)
@@ -47,7 +47,7 @@ def bias_from_rest(pre: Prepared, *, engine: str = "reference") -> np.ndarray:
     -------
     ndarray, shape (N, 3)
     """
-    w_ie_b, init = _rest_start(pre)
+    w_ie_b, init = rest_start(pre)
     if engine == "fast":
         from .fast import rest_bias_fast
 
@@ -123,7 +123,8 @@ def _closed_loop(pre: Prepared, feedback: Feedback, engine: str):
 
 
 def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42, height_m=0.0, heading_rad=0.0,
-              gyro_filter=None, acc_filter=None, feedback=None, calibration=None, heading0=None) -> pd.DataFrame:
+              gyro_filter=None, acc_filter=None, feedback=None, calibration=None, heading0=None,
+              smoother=False) -> pd.DataFrame:
     """Attitude mechanization of a log (thesis chapter 3; see :mod:`imuvib.attitude` for the algorithm).
 
     Parameters
@@ -148,6 +149,12 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
         3-vectors): ``x ← M (x − b)``.
     heading0 : float, optional
         The old name of ``heading_rad`` (deprecated: it warns).
+    smoother : bool
+        After the fact (**non-causal**): the forward–backward estimate of :mod:`imuvib.attitude.smoother` (the loop
+        run forward and on the time-reversed log, averaged, then a zero-phase correction of the remaining tilt
+        error); needs a ``feedback``. Its ``bias_*`` columns are the mean of the two passes' rest biases; it has no
+        ``scale_*`` columns. False (the default): the causal loop, which uses no sample after the one it
+        estimates.
 
     Returns
     -------
@@ -155,7 +162,8 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
         On the log's index with ``roll pitch yaw`` (gyro mechanization) and ``acc_roll acc_pitch`` [rad]; with
         feedback also ``bias_x bias_y bias_z`` [rad/s] (the gyro bias in use) and, with a scale-factor gain,
         ``scale_x scale_y scale_z`` [1] (the scale-factor error estimate: the rate used is ``(1 − s) ω``). ``attrs`` holds ``fs``,
-        ``alignment`` (roll, pitch, yaw [rad] and ``samples``), ``integration`` and ``feedback``.
+        ``alignment`` (roll, pitch, yaw [rad] and ``samples``), ``integration``, ``feedback`` and ``smoother``
+        (None, or ``{"cutoff": Hz, "causal": False}``).
 
     Raises
     ------
@@ -167,8 +175,17 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
         raise TypeError(f"feedback must be a Feedback or None, got {type(feedback).__name__}")
     if integration is None:
         integration = (feedback.integration if feedback is not None else None) or "trapezoidal"
+    if smoother and feedback is None:
+        raise ValueError("smoother=True needs a feedback (e.g. Feedback.recommended()): it runs that loop both ways")
     pre = prepare(log, integration, latitude_deg, height_m, heading_rad, gyro_filter, acc_filter, calibration)
-    if feedback is None:
+    smoothed = None
+    if smoother:
+        from .smoother import SMOOTHER_CUTOFF, smooth
+
+        res = smooth(pre, feedback)
+        q, bias, euler, scale = res.smoothed, 0.5 * (res.bias_forward + res.bias_backward), None, None
+        smoothed = dict(cutoff=SMOOTHER_CUTOFF, causal=False)
+    elif feedback is None:
         q, bias, euler, scale = _open(pre, pre.gyro, "fast"), None, None, None
     else:
         q, bias, euler, scale = _closed_loop(pre, feedback, "fast")
@@ -177,10 +194,10 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
             "acc_pitch": pre.acc_angles[:, 1]}
     if bias is not None:
         cols.update(bias_x=bias[:, 0], bias_y=bias[:, 1], bias_z=bias[:, 2])
-    if feedback is not None and feedback.scale_gain > 0:
+    if feedback is not None and feedback.scale_gain > 0 and not smoother:
         cols.update(scale_x=scale[:, 0], scale_y=scale[:, 1], scale_z=scale[:, 2])
     out = pd.DataFrame(cols, index=log.index.copy())
-    out.attrs.update(fs=pre.fs, integration=integration, feedback=feedback,
+    out.attrs.update(fs=pre.fs, integration=integration, feedback=feedback, smoother=smoothed,
                      alignment=dict(roll=pre.extra["roll0"], pitch=pre.extra["pitch0"], yaw=pre.extra["yaw0"],
                                     samples=pre.n_align))
     return out
