@@ -11,7 +11,14 @@
   inclination RMSE and run time of ``Feedback.recommended()`` against ``ahrs`` Madgwick and Mahony and ``vqf``
   VQF / offline VQF (6D, defaults).
 
-Run: ``.venv/bin/python benchmarks/bench_feedback.py [--skip-grid] [--skip-broad] [--skip-speed]``.
+* Issue 29, when the BROAD trials are present: per trial, the causal ``Feedback.recommended()`` and the
+  after-the-fact ``mechanize(..., smoother=True)`` against ``vqf.VQF`` and ``vqf.offlineVQF``, in-sample and with
+  leave-one-out choice of the settings (the smoother's cut-off over ``SMOOTHER_CUTOFFS``; the causal loop over
+  ``preset_candidates()``); run-time ratios smoother/offlineVQF (target ≤ 3) and causal/VQF (target ≤ 1.5), best of
+  5 in the same run.
+
+Run: ``.venv/bin/python benchmarks/bench_feedback.py [--skip-grid] [--skip-broad] [--skip-speed]
+[--skip-smoother]``.
 """
 
 import os
@@ -110,6 +117,66 @@ def broad_scores():
               f"(time ratio to recommended {row['time'] / ref:6.2f})")
 
 
+def smoother_section(logs):
+    from imuvib.attitude import smoother as sm
+
+    rec = att.Feedback.recommended()
+    deg = 180 / np.pi
+    score = broad.inclination_rmse
+    rows = {}
+    for name, lg in logs.items():
+        rows[name] = {
+            "causal recommended": score(att.mechanize(lg, feedback=rec), lg) * deg,
+            "smoother (default cut-off)": score(att.mechanize(lg, feedback=rec, smoother=True), lg) * deg,
+            "vqf.VQF": score(ev.standard_filter(lg, "VQF"), lg) * deg,
+            "vqf.offlineVQF": score(ev.standard_filter(lg, "offline VQF"), lg) * deg,
+        }
+    sm_tab = att.score_smoother(logs, rec, sm.SMOOTHER_CUTOFFS, score) * deg
+    sm_loo = att.leave_one_out(sm_tab)
+    cands = att.preset_candidates()
+    c_tab = att.score_grid(logs, cands, score) * deg
+    c_loo = att.leave_one_out(c_tab)
+    for name in logs:
+        rows[name]["smoother leave-one-out"] = sm_loo.loc[name, "score"]
+        rows[name]["smoother in-sample best"] = sm_tab[name].min()
+        rows[name]["causal leave-one-out"] = c_loo.loc[name, "score"]
+        rows[name]["causal in-sample best"] = c_tab[name].min()
+    import pandas as pd
+
+    tab = pd.DataFrame(rows)
+    tab["mean"] = tab.mean(axis=1)
+    print("issue 29: inclination RMSE [deg] per BROAD trial (columns) and mean")
+    with pd.option_context("display.width", 200, "display.max_columns", 10):
+        print(tab.round(3).to_string())
+    print(f"  smoother mean over the trials' in-sample best cut-off: {sm_tab.mean(axis=1).min():.3f} "
+          f"(one cut-off for all, {sm_tab.mean(axis=1).idxmin()} Hz); causal preset grid best mean "
+          f"{c_tab.mean(axis=1).min():.3f} ({c_tab.mean(axis=1).idxmin()})")
+    print("  smoother leave-one-out choices:", dict(sm_loo["choice"]))
+    print("  causal leave-one-out choices:", dict(c_loo["choice"]))
+    off, loo = tab.loc["vqf.offlineVQF", "mean"], tab.loc["smoother leave-one-out", "mean"]
+    print(f"  smoother leave-one-out {loo:.3f} vs offlineVQF {off:.3f}: {'OK' if loo <= off else 'MISSED'}; "
+          f"causal leave-one-out {tab.loc['causal leave-one-out', 'mean']:.3f} (target <= 0.60: "
+          f"{'OK' if tab.loc['causal leave-one-out', 'mean'] <= 0.60 else 'MISSED'})")
+    import vqf
+
+    print("  run time, best of 5, same run:")
+    r_s, r_c = [], []
+    for name, lg in logs.items():
+        fs = float(lg.attrs["fs"])
+        gs = np.ascontiguousarray(lg[att.GYRO].to_numpy() @ np.diag([1.0, -1.0, -1.0]))
+        as_ = np.ascontiguousarray(lg[att.ACC].to_numpy() @ np.diag([1.0, -1.0, -1.0]))
+        t_s, _ = best_of(lambda: att.mechanize(lg, feedback=rec, smoother=True), repeat=5)
+        t_c, _ = best_of(lambda: att.mechanize(lg, feedback=rec), repeat=5)
+        t_off, _ = best_of(lambda: vqf.offlineVQF(gs, as_, None, 1.0 / fs), repeat=5)
+        t_v, _ = best_of(lambda: vqf.VQF(1.0 / fs).updateBatch(gs, as_), repeat=5)
+        r_s.append(t_s / t_off)
+        r_c.append(t_c / t_v)
+        print(f"    {name:36s} smoother {t_s:6.3f} s, vqf.offlineVQF {t_off:6.3f} s (ratio {t_s / t_off:4.2f}); "
+              f"causal {t_c:6.3f} s, vqf.VQF {t_v:6.3f} s (ratio {t_c / t_v:4.2f})")
+    print(f"  worst ratio smoother/offlineVQF {max(r_s):.2f} (target <= 3: {'OK' if max(r_s) <= 3 else 'MISSED'}); "
+          f"worst causal/VQF {max(r_c):.2f} (target <= 1.5: {'OK' if max(r_c) <= 1.5 else 'MISSED'})")
+
+
 def main(argv):
     if "--skip-speed" not in argv:
         if BROAD.is_dir():
@@ -119,6 +186,8 @@ def main(argv):
     if "--skip-grid" not in argv:
         fl = data.load("flight")
         grid(fl, float(fl["ref_yaw"].iloc[0]))
+    if "--skip-smoother" not in argv and BROAD.is_dir():
+        smoother_section({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
     if "--skip-broad" not in argv:
         if BROAD.is_dir():
             broad_scores()

@@ -141,3 +141,26 @@ def test_smoother_needs_a_feedback_and_a_valid_cutoff():
     from imuvib.attitude.smoother import zero_phase_correction
     with pytest.raises(ValueError, match="cutoff"):
         zero_phase_correction(pre, np.tile(pre.q0, (n, 1)), cutoff=30.0)
+
+
+def test_score_smoother_equals_mechanize_at_each_cutoff_and_leave_one_out_reads_it():
+    fs = 50.0
+    logs = {}
+    for i, amp in enumerate((1.0, 0.6, 1.4)):
+        t, gyro, acc, ang = kinematics(1500, fs, lambda t, a=amp: tuple(a * x for x in wobble(t)), lat_deg=LAT)
+        logs[f"log{i}"] = _log(t, gyro + np.array([0.3, -0.2, 0.1]) * DEG * amp, acc, ang, fs)
+    fb = att.Feedback(0.7, 8.0, error="navigation", rest_bias=True)
+
+    def score(est, log):
+        return att.rms_error(est, log)
+
+    tab = att.score_smoother(logs, fb, (0.05, 0.2), score)
+    assert tab.shape == (2, 3)
+    for name, log in logs.items():
+        for fc in (0.05, 0.2):
+            out = att.mechanize(log, feedback=fb, smoother=fc, latitude_deg=50.08)
+            assert tab.loc[fc, name] == pytest.approx(score(out, log), rel=1e-12)
+    loo = att.leave_one_out(tab)
+    assert set(loo["choice"]) <= {0.05, 0.2}
+    with pytest.raises(ValueError, match="smoother must be"):
+        att.mechanize(logs["log0"], feedback=fb, smoother="yes")

@@ -41,10 +41,10 @@ from .mechanization import mechanize
 from .prepare import ACC_AVERAGE, FILTER_PAD, OFFSET_MAX
 from .rest import REST_ACC, REST_BIAS_TAU, REST_GYRO, REST_MIN, REST_TAU, rest_mask
 from .scoring import initial_heading, reference_angles, rms_error
-from .tuning import leave_one_out, preset_candidates, score_grid, tune_feedback
+from .tuning import leave_one_out, preset_candidates, score_grid, score_smoother, tune_feedback
 
 __all__ = ["EARTH_RATE", "normal_gravity", "earth_rate_ned", "coarse_alignment", "Feedback", "loop_poles", "mechanize",
-           "rms_error", "reference_angles", "initial_heading", "tune_feedback", "score_grid", "leave_one_out", "preset_candidates", "rest_mask", "adaptive_weight",
+           "rms_error", "reference_angles", "initial_heading", "tune_feedback", "score_grid", "score_smoother", "leave_one_out", "preset_candidates", "rest_mask", "adaptive_weight",
            "GYRO", "ACC", "REF", "ANGLES", "LN9", "ALIGN_TAU", "ALIGN_RATE", "ALIGN_MAX", "OFFSET_MAX", "ACC_AVERAGE",
            "FILTER_PAD", "REST_TAU", "REST_GYRO", "REST_ACC", "REST_MIN", "REST_BIAS_TAU", "ADAPT_ACC", "ADAPT_RATE",
            "ADAPT_TAU"]

@@ -149,10 +149,11 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
         3-vectors): ``x ← M (x − b)``.
     heading0 : float, optional
         The old name of ``heading_rad`` (deprecated: it warns).
-    smoother : bool
+    smoother : bool or float
         After the fact (**non-causal**): the forward–backward estimate of :mod:`imuvib.attitude.smoother` (the loop
         run forward and on the time-reversed log, averaged, then a zero-phase correction of the remaining tilt
-        error); needs a ``feedback``. Its ``bias_*`` columns are the mean of the two passes' rest biases; it has no
+        error); needs a ``feedback``. True uses the cut-off :data:`~imuvib.attitude.smoother.SMOOTHER_CUTOFF`; a
+        number is the cut-off [Hz]. Its ``bias_*`` columns are the mean of the two passes' rest biases; it has no
         ``scale_*`` columns. False (the default): the causal loop, which uses no sample after the one it
         estimates.
 
@@ -175,6 +176,8 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
         raise TypeError(f"feedback must be a Feedback or None, got {type(feedback).__name__}")
     if integration is None:
         integration = (feedback.integration if feedback is not None else None) or "trapezoidal"
+    if not isinstance(smoother, (bool, int, float, np.number)) or (smoother is not True and smoother < 0):
+        raise ValueError(f"smoother must be True, False or a cut-off [Hz] > 0, got {smoother!r}")
     if smoother and feedback is None:
         raise ValueError("smoother=True needs a feedback (e.g. Feedback.recommended()): it runs that loop both ways")
     pre = prepare(log, integration, latitude_deg, height_m, heading_rad, gyro_filter, acc_filter, calibration)
@@ -182,9 +185,10 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
     if smoother:
         from .smoother import SMOOTHER_CUTOFF, smooth
 
-        res = smooth(pre, feedback)
+        cutoff = SMOOTHER_CUTOFF if smoother is True else float(smoother)
+        res = smooth(pre, feedback, cutoff=cutoff)
         q, bias, euler, scale = res.smoothed, 0.5 * (res.bias_forward + res.bias_backward), None, None
-        smoothed = dict(cutoff=SMOOTHER_CUTOFF, causal=False)
+        smoothed = dict(cutoff=cutoff, causal=False)
     elif feedback is None:
         q, bias, euler, scale = _open(pre, pre.gyro, "fast"), None, None, None
     else:

@@ -14,7 +14,7 @@ from .mechanization import bias_from_rest
 from .prepare import prepare
 from .scoring import reference_angles
 
-__all__ = ["tune_feedback", "score_grid", "leave_one_out", "PRESET_GAINS", "PRESET_RISE_TIMES", "PRESET_SCALE_GAINS",
+__all__ = ["tune_feedback", "score_grid", "score_smoother", "leave_one_out", "PRESET_GAINS", "PRESET_RISE_TIMES", "PRESET_SCALE_GAINS",
            "preset_candidates"]
 
 #: The grid :meth:`~imuvib.attitude.Feedback.recommended` was chosen from: gains [1/s] and rise times [s] (each with
@@ -167,6 +167,49 @@ def score_grid(logs: dict, candidates: dict, score) -> pd.DataFrame:
 
     return pd.DataFrame({lname: {cname: float(score(mechanize(log, feedback=fb), log)) for cname, fb in
                                  candidates.items()} for lname, log in logs.items()})
+
+
+def score_smoother(logs: dict, feedback: Feedback, cutoffs, score) -> pd.DataFrame:
+    """Score the after-the-fact estimate (:mod:`imuvib.attitude.smoother`) at every zero-phase cut-off on every log.
+
+    The two passes are run once per log; only the zero-phase correction changes with the cut-off. Each entry
+    equals ``score(mechanize(log, feedback=feedback, smoother=True), log)`` with
+    :data:`~imuvib.attitude.smoother.SMOOTHER_CUTOFF` set to that cut-off.
+
+    Parameters
+    ----------
+    logs : dict
+        Name → log.
+    feedback : Feedback
+        The loop of both passes.
+    cutoffs : sequence of float
+        Cut-offs [Hz].
+    score : callable
+        ``score(estimate, log) -> float`` [rad]; the estimate is a frame with ``roll pitch yaw`` [rad].
+
+    Returns
+    -------
+    DataFrame
+        Cut-offs (index, named ``cutoff_hz``) × logs of scores [rad].
+    """
+    from .. import quaternion as quat
+    from .smoother import smooth, zero_phase_correction
+
+    if not logs or len(cutoffs) == 0:
+        raise ValueError("logs and cutoffs must be non-empty")
+    cols = {}
+    for lname, log in logs.items():
+        pre = prepare(log, feedback.integration or "trapezoidal")
+        avg = smooth(pre, feedback).average
+        col = {}
+        for fc in cutoffs:
+            roll, pitch, yaw = quat.to_euler(zero_phase_correction(pre, avg, float(fc)))
+            est = pd.DataFrame({"roll": roll, "pitch": pitch, "yaw": yaw}, index=log.index)
+            col[float(fc)] = float(score(est, log))
+        cols[lname] = col
+    out = pd.DataFrame(cols)
+    out.index.name = "cutoff_hz"
+    return out
 
 
 def leave_one_out(scores: pd.DataFrame) -> pd.DataFrame:
