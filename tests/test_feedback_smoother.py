@@ -123,7 +123,7 @@ def test_causal_loop_uses_no_future_sample_and_the_smoother_does():
     cut = n // 2
     other.iloc[cut:, :6] += 0.5 * rng.standard_normal((n - cut, 6))  # a different future
     rec = att.Feedback.recommended()
-    for fb in (rec, att.Feedback(0.7, 8.0, adaptive=True, bias_gain=0.01)):
+    for fb in (rec, att.Feedback(0.7, 8.0, adaptive=True, bias_gain=0.01), dataclasses.replace(rec, vibration=True)):
         a, b = att.mechanize(log, feedback=fb), att.mechanize(other, feedback=fb)
         np.testing.assert_array_equal(a.iloc[:cut].to_numpy(), b.iloc[:cut].to_numpy())
         assert not np.array_equal(a.iloc[cut:].to_numpy(), b.iloc[cut:].to_numpy())

@@ -120,7 +120,7 @@ def _integrate_bias(C, x, kt, b):
 
 @njit(cache=True)
 def _mechanize_kernel(dt, gaps, reset, gyro, facc, acc_ang, q0, w_ie, rectangular, wt, gain, a, kb, navigation,
-                      q_out, euler_out, b_out, ks, s_norm, s_out):
+                      q_out, euler_out, b_out, ks, s_norm, s_out, ws):
     n = gyro.shape[0]
     C = np.empty((3, 3))
     h = np.zeros(3)
@@ -177,7 +177,7 @@ def _mechanize_kernel(dt, gaps, reset, gyro, facc, acc_ang, q0, w_ie, rectangula
                     xi[j, 0] += c * (-sig[j, 0] - xi[j, 0])
                     xi[j, 1] += c * (-sig[j, 1] - xi[j, 1])
                     nrm = s_norm + xi[j, 0] * xi[j, 0] + xi[j, 1] * xi[j, 1]
-                    sf[j] -= ks * dt[k - 1] * (xi[j, 0] * x[0] + xi[j, 1] * x[1]) / nrm
+                    sf[j] -= ks * ws[k] * dt[k - 1] * (xi[j, 0] * x[0] + xi[j, 1] * x[1]) / nrm
         b_out[k, 0], b_out[k, 1], b_out[k, 2] = b[0], b[1], b[2]
         s_out[k, 0], s_out[k, 1], s_out[k, 2] = sf[0], sf[1], sf[2]
         q_out[k, 0], q_out[k, 1], q_out[k, 2], q_out[k, 3] = qw, qx, qy, qz
@@ -248,7 +248,8 @@ def rest_bias_fast(gyro: np.ndarray, acc: np.ndarray, fs: float, init, offset) -
     return out
 
 
-def mechanize_fast(pre, gyro: np.ndarray, feedback, weight: np.ndarray, reset: np.ndarray, gaps: np.ndarray):
+def mechanize_fast(pre, gyro: np.ndarray, feedback, weight: np.ndarray, reset: np.ndarray, gaps: np.ndarray,
+                   scale_weight: np.ndarray | None = None):
     """The closed-loop mechanization integrated directly in one compiled pass: ``q_k = q(h) ⊗ E ⊗ q_{k−1} ⊗
     q(Δθ_k)`` (E the Earth-rate turn, h the correction of :mod:`imuvib.attitude.loop`), equal to the reference's
     ``p_k ⊗ G_k`` up to rounding.
@@ -265,6 +266,9 @@ def mechanize_fast(pre, gyro: np.ndarray, feedback, weight: np.ndarray, reset: n
         Adaptive weight.
     reset, gaps : ndarray of bool, shapes (N,) and (N−1,)
         Re-levelling samples and gap intervals (:mod:`imuvib.attitude.events`).
+    scale_weight : ndarray, shape (N,), optional
+        Multiplier of the scale-factor step per sample (ones when omitted; the vibration weight squared with
+        ``Feedback(vibration=True)``).
 
     Returns
     -------
@@ -281,11 +285,13 @@ def mechanize_fast(pre, gyro: np.ndarray, feedback, weight: np.ndarray, reset: n
     euler = np.empty((n, 3))
     b = np.empty((n, 3))
     s = np.empty((n, 3))
+    ws = np.ones(n) if scale_weight is None else np.ascontiguousarray(scale_weight, float)
     _mechanize_kernel(np.ascontiguousarray(pre.dt, float), gaps, reset, np.ascontiguousarray(gyro, float),
                       np.ascontiguousarray(pre.acc / pre.g), np.ascontiguousarray(pre.acc_angles, float),
                       np.asarray(pre.q0, float), np.asarray(pre.w_ie, float), pre.integration == "rectangular",
                       np.ascontiguousarray(weight, float), feedback.gain, LN9 / feedback.rise_time,
-                      feedback.bias_gain, feedback.error == "navigation", q, euler, b, feedback.scale_gain, SCALE_NORM, s)
+                      feedback.bias_gain, feedback.error == "navigation", q, euler, b, feedback.scale_gain, SCALE_NORM, s,
+                      ws)
     return q, euler, b, s
 
 

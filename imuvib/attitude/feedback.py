@@ -62,6 +62,12 @@ class Feedback:
         Estimate the gyro bias while the sensor is at rest (see :func:`rest_mask`): the gyro is tracked by a
         low-pass of τ = :data:`REST_BIAS_TAU` s during rest and the estimate held otherwise (starting from the mean
         over the initial rest when it is at least :data:`REST_MIN` s long).
+    vibration : bool
+        Weight the accelerometer by the vibration measured on the log itself (issue 29 item 3,
+        :mod:`imuvib.attitude.vibration`): the loop is scaled by ``w = min(1, √(S_ref/S_eff))`` from the
+        in-band broadband floor and line power of the accelerometer's spectrogram (causal: the last frame that has
+        ended), paused while an accelerometer axis clips, and the scale-factor step by ``w²``. On a log without
+        vibration ``w = 1`` and the loop is unchanged.
     integration : {None, "rectangular", "trapezoidal"}
         The gyro increment rule the loop was chosen with; :func:`~imuvib.attitude.mechanize` uses it when its own
         ``integration`` argument is left at None (None here: the thesis's trapezoidal rule).
@@ -79,10 +85,11 @@ class Feedback:
     error: str = "euler"
     rest_bias: bool = False
     integration: str | None = None
+    vibration: bool = False
 
     def __init__(self, gain: float = 0.7, rise_time: float = 20.0, *, bias_gain: float = 0.0, adaptive: bool = False,
                  error: str = "euler", rest_bias: bool = False, integration: str | None = None,
-                 scale_gain: float = 0.0):
+                 scale_gain: float = 0.0, vibration: bool = False):
         for name, v in (("gain", gain), ("rise_time", rise_time), ("bias_gain", bias_gain),
                         ("scale_gain", scale_gain)):
             if not isinstance(v, (int, float, np.number)) or not math.isfinite(v):
@@ -107,6 +114,7 @@ class Feedback:
         object.__setattr__(self, "error", error)
         object.__setattr__(self, "rest_bias", bool(rest_bias))
         object.__setattr__(self, "integration", integration)
+        object.__setattr__(self, "vibration", bool(vibration))
 
     @property
     def a(self) -> float:

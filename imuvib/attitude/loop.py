@@ -196,7 +196,7 @@ def _integrate_bias(b, Cq, x, kt):
 
 
 def run_reference(inp: LoopInputs, gain: float, rise_time: float, bias_gain: float, navigation: bool,
-                  weight: np.ndarray, scale_gain: float = 0.0):
+                  weight: np.ndarray, scale_gain: float = 0.0, scale_weight: np.ndarray | None = None):
     """The closed loop for one parameter set, one sample at a time (steps in the module docstring).
 
     Parameters
@@ -211,6 +211,8 @@ def run_reference(inp: LoopInputs, gain: float, rise_time: float, bias_gain: flo
         Adaptive weight per sample (ones for a fixed gain).
     scale_gain : float
         ``k_s`` [1/s] of the scale-factor estimate.
+    scale_weight : ndarray, shape (N,), optional
+        Multiplier of the scale-factor step per sample (ones when omitted).
 
     Returns
     -------
@@ -229,6 +231,7 @@ def run_reference(inp: LoopInputs, gain: float, rise_time: float, bias_gain: flo
     fg = inp.fg.tolist()
     acc_angles = inp.acc_angles.tolist()
     wt = np.asarray(weight, float).tolist()
+    ws = np.ones(n).tolist() if scale_weight is None else np.asarray(scale_weight, float).tolist()
     R, alpha = earth_turn(inp.w_ie, dt[0]).tolist(), math.exp(-a * dt[0])
     p = (1.0, 0.0, 0.0, 0.0)
     x, xe = [0.0, 0.0, 0.0], (0.0, 0.0)
@@ -262,7 +265,7 @@ def run_reference(inp: LoopInputs, gain: float, rise_time: float, bias_gain: flo
             if k > 0:
                 b = _integrate_bias(b, Cq, x, kb * dt[k - 1])
                 if ks > 0:
-                    s, xi = _scale_step(s, sig, xi, x, c, ks * dt[k - 1])
+                    s, xi = _scale_step(s, sig, xi, x, c, ks * ws[k] * dt[k - 1])
             b_out[k], s_out[k] = b, s
         p_out[k] = p
     if b is None:

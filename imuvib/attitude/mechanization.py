@@ -15,7 +15,7 @@ from .openloop import open_loop
 from .prepare import Prepared, prepare
 from .rest import REST_MIN, rest_bias, rest_mask
 
-__all__ = ["mechanize", "bias_from_rest", "rest_start", "closed_loop", "ENGINES"]
+__all__ = ["mechanize", "bias_from_rest", "rest_start", "closed_loop", "loop_weights", "ENGINES"]
 
 #: The loop engines: the compiled one (default) and the per-sample Python reference.
 ENGINES = ("fast", "reference")
@@ -86,6 +86,20 @@ def closed_loop(pre: Prepared, feedback: Feedback, *, engine: str = "fast"):
     return q, bias
 
 
+def loop_weights(pre: Prepared, feedback: Feedback) -> tuple[np.ndarray, np.ndarray]:
+    """The loop's weight per sample (the adaptive weight times, with ``vibration=True``, the vibration weight
+    :func:`imuvib.attitude.vibration.vibration_weight`) and the scale-factor step's multiplier (the vibration weight
+    squared: a noisy error must not random-walk the scale factor; ones otherwise), both ``(N,)``."""
+    n = len(pre.gyro)
+    weight = gain_weight(pre) if feedback.adaptive else np.ones(n)
+    if not feedback.vibration:
+        return weight, np.ones(n)
+    from .vibration import vibration_weight
+
+    wv = vibration_weight(pre.acc, pre.fs, pre.g, feedback.gain, feedback.rise_time)
+    return weight * wv, wv * wv
+
+
 def _open(pre: Prepared, gyro: np.ndarray, engine: str) -> np.ndarray:
     """Open-loop attitude by the compiled integration or the numpy scan."""
     if engine == "fast":
@@ -104,7 +118,7 @@ def _closed_loop(pre: Prepared, feedback: Feedback, engine: str):
     if feedback.rest_bias:
         bias = bias_from_rest(pre, engine=engine)
         gyro = gyro - bias
-    weight = gain_weight(pre) if feedback.adaptive else np.ones(len(gyro))
+    weight, scale_weight = loop_weights(pre, feedback)
     zero = np.zeros_like(gyro)
     if feedback.bias_gain == 0 and feedback.scale_gain == 0 and (feedback.gain == 0 or not weight.any()):
         return _open(pre, gyro, engine), bias, None, zero  # a loop that never corrects is the open loop, exactly
@@ -112,11 +126,13 @@ def _closed_loop(pre: Prepared, feedback: Feedback, engine: str):
         from .fast import mechanize_fast
 
         gaps = gap_mask(pre.dt)
-        q, euler, b_loop, scale = mechanize_fast(pre, gyro, feedback, weight, reset_mask(pre.dt, pre.gyro, gaps), gaps)
+        q, euler, b_loop, scale = mechanize_fast(pre, gyro, feedback, weight, reset_mask(pre.dt, pre.gyro, gaps), gaps,
+                                                 scale_weight)
         return q, bias + b_loop, euler, scale
     G = open_loop(pre, gyro)
     p, b_loop, scale = run_reference(loop_inputs(pre, G, gyro), feedback.gain, feedback.rise_time,
-                                     feedback.bias_gain, feedback.error == "navigation", weight, feedback.scale_gain)
+                                     feedback.bias_gain, feedback.error == "navigation", weight, feedback.scale_gain,
+                                     scale_weight)
     if b_loop is not None:
         bias = bias + b_loop
     return quat.multiply(p, G), bias, None, (zero if scale is None else scale)

@@ -33,7 +33,6 @@ import numpy as np
 from scipy import signal
 
 from .. import quaternion as quat
-from .adaptive import gain_weight
 from .events import gap_mask, reset_mask
 from .feedback import Feedback
 from .prepare import Prepared
@@ -91,8 +90,9 @@ def reverse_prepared(pre: Prepared, q_start: np.ndarray) -> Prepared:
 def _pass(pre: Prepared, gyro: np.ndarray, feedback: Feedback, reset_gyro: np.ndarray) -> np.ndarray:
     """One compiled pass of the loop on ``gyro`` (bias already removed); the attitude ``(N, 4)``."""
     from .fast import mechanize_fast
+    from .mechanization import loop_weights
 
-    weight = gain_weight(pre) if feedback.adaptive else np.ones(len(gyro))
+    weight, _ = loop_weights(pre, feedback)
     gaps = gap_mask(pre.dt)
     q, _, _, _ = mechanize_fast(pre, gyro, feedback, weight, reset_mask(pre.dt, reset_gyro, gaps), gaps)
     return q
