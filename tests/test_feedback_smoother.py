@@ -164,3 +164,14 @@ def test_score_smoother_equals_mechanize_at_each_cutoff_and_leave_one_out_reads_
     assert set(loo["choice"]) <= {0.05, 0.2}
     with pytest.raises(ValueError, match="smoother must be"):
         att.mechanize(logs["log0"], feedback=fb, smoother="yes")
+
+
+def test_bootstrap_interval_of_the_mean_over_trials():
+    from imuvib.chapters.feedback_tuning import bootstrap_mean
+    assert bootstrap_mean([0.5, 0.5, 0.5]) == (0.5, 0.5)
+    lo, hi = bootstrap_mean([0.0, 1.0], n=4000, level=0.5)
+    # the mean of two draws is 0, 0.5 or 1 with probabilities 1/4, 1/2, 1/4: the central half is {0.5}
+    assert lo == 0.5 and hi == 0.5
+    lo, hi = bootstrap_mean(np.arange(10.0), n=4000, level=0.9)
+    se = np.std(np.arange(10.0)) / np.sqrt(10)
+    assert lo == pytest.approx(4.5 - 1.645 * se, abs=0.25) and hi == pytest.approx(4.5 + 1.645 * se, abs=0.25)

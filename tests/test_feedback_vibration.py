@@ -121,3 +121,13 @@ def test_vibration_weighted_loop_engines_agree():
     d = quat.multiply(q_fast, quat.conjugate(q_ref))
     assert (2 * np.arcsin(np.clip(np.linalg.norm(d[:, 1:], axis=1), 0, 1))).max() < 1e-6
     np.testing.assert_allclose(b_fast, b_ref, atol=1e-9)
+
+
+def test_a_signal_rising_to_new_maxima_is_not_clipping():
+    t = np.arange(2000) / FS
+    acc = np.column_stack([40.0 * np.sin(2 * np.pi * 0.5 * t) * t, 0 * t, -9.81 + 0 * t])  # growing swings
+    assert not V.clip_mask(acc).any()
+    railed = acc.copy()
+    railed[:, 0] = np.clip(railed[:, 0], -100.0, 100.0)
+    m = V.clip_mask(railed)
+    assert m.any() and np.all(np.abs(railed[m, 0]) == 100.0)

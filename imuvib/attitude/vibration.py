@@ -144,10 +144,10 @@ def acc_vibration(acc, fs: float, *, band=(VIB_BAND, None), frame_s: float = VIB
     kernel = np.ones(4 * LINE_BINS + 1)
     near = np.apply_along_axis(lambda c: np.convolve(c, kernel, mode="same"), 0, strong) > 0
     clean = inb[:, None] & ~near  # (nf, nt)
-    masked = np.where(clean[:, :, None], S, np.nan)
+    masked = np.where(clean[:, :, None], S, np.nan)[inb]
     enough = clean.sum(axis=0) >= 8
-    with np.errstate(all="ignore"):
-        floor = np.where(enough[:, None], np.nanmedian(masked[inb], axis=0) / math.log(2.0), first)
+    masked[:, ~enough] = 0.0  # (those frames keep the first estimate)
+    floor = np.where(enough[:, None], np.nanmedian(masked, axis=0) / math.log(2.0), first)
     total = S[inb].sum(axis=0) * df
     line = np.maximum(total - floor * inb.sum() * df, 0.0)
     return Vibration(t_end=t + 0.5 * nper / fs, floor=floor, line_power=line, rms=np.sqrt(total), f=f, S=S,
@@ -168,8 +168,9 @@ def loop_bandwidth(gain: float, rise_time: float) -> float:
 
 
 def clip_mask(acc) -> np.ndarray:
-    """Causal clipping detection: True where an accelerometer axis has sat for :data:`CLIP_RUN` samples at the
-    largest magnitude it has reached so far (a rail), when that is above :data:`CLIP_MIN` [m/s²].
+    """Causal clipping detection: True where an accelerometer axis has sat for :data:`CLIP_RUN` samples at one
+    value that is the largest magnitude it has reached so far (a flat top at the rail), above :data:`CLIP_MIN`
+    [m/s²]. A signal that merely rises to a new maximum is not flat and is not flagged.
 
     Parameters
     ----------
@@ -185,8 +186,9 @@ def clip_mask(acc) -> np.ndarray:
     at = (a >= top * (1.0 - 1e-9)) & (top > CLIP_MIN)
     run = at.copy()
     for lag in range(1, CLIP_RUN):
-        run[lag:] &= at[:-lag]
-        run[:lag] = False
+        flat = np.zeros_like(at)
+        flat[lag:] = at[:-lag] & (np.abs(a[lag:] - a[:-lag]) <= 1e-9 * a[lag:])
+        run &= flat
     return run.any(axis=1)
 
 

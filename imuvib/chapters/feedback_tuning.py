@@ -32,7 +32,9 @@ __all__ = [
     "preset_loo", "loo_facts", "steps_table", "steps_facts", "standard_methods", "comparison_table",
     "comparison_facts", "one_log_runs", "one_log_table", "one_log_facts", "one_log_map", "one_log_map_facts",
     "plot_block_diagram", "NO_BROAD", "signed_change", "short_trial", "glue_all", "unprefixed", "first_span", "span_facts",
-    "constants_facts", "broad_preset_section", "map_display",
+    "constants_facts", "broad_preset_section", "map_display", "VIB_LEVELS", "VIB_START", "VIB_FLIGHT_SPAN",
+    "bootstrap_mean", "after_the_fact_section", "vibration_table", "vibration_lines", "plot_vibration",
+    "vibration_facts",
 ]
 
 #: The thesis's loop: k = 0.7 /s, T_r = 20 s (Table 4.4's header), Euler-angle error, trapezoidal rule.
@@ -1360,3 +1362,239 @@ def map_display(tab: pd.DataFrame) -> pd.DataFrame:
     show.index = [f"k = {k:.3g}" for k in show.index]
     show.columns = [f"T_r = {r:.3g} s" for r in show.columns]
     return show
+
+
+# ------------------------------------------------------------------------------------- issue 29: beyond VQF
+
+#: Vibration levels [g RMS per axis] of the rotor overlay (:func:`imuvib.attitude.vibration.rotor_overlay`).
+VIB_LEVELS = (0.0, 0.5, 1.0, 2.0, 4.0)
+#: The overlay starts this many seconds into each log: the motors start after the initial alignment.
+VIB_START = 10.0
+#: Length [s] of the bundled flight's span used for the vibration comparison (Madgwick is pure Python).
+VIB_FLIGHT_SPAN = 120.0
+
+
+def bootstrap_mean(values, *, n: int = 2000, level: float = 0.9, seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean of ``values`` (resampled with replacement, ``n`` times, seeded).
+
+    With a handful of trials the interval says how much the mean depends on which trials were drawn, not what a
+    new trial would score.
+
+    Parameters
+    ----------
+    values : array_like
+        One value per trial.
+    n : int
+        Resamples.
+    level : float
+        Coverage in (0, 1).
+    seed : int
+        Seed of the generator.
+
+    Returns
+    -------
+    (lo, hi) : floats
+    """
+    v = np.asarray(values, float)
+    if v.size == 0 or not 0 < level < 1:
+        raise ValueError("bootstrap_mean needs values and a level in (0, 1)")
+    means = np.random.default_rng(seed).choice(v, size=(n, v.size), replace=True).mean(axis=1)
+    return float(np.quantile(means, (1 - level) / 2)), float(np.quantile(means, (1 + level) / 2))
+
+
+def _with_mean_and_interval(tab: pd.DataFrame) -> pd.DataFrame:
+    """``tab`` (methods × trials [°]) with the mean and its 90 % bootstrap interval over the trials."""
+    out = tab.copy()
+    out["mean"] = tab.mean(axis=1)
+    ci = [bootstrap_mean(tab.loc[i].to_numpy()) for i in tab.index]
+    out["90 % interval of the mean (bootstrap over trials)"] = [f"{lo:.3f}–{hi:.3f}" for lo, hi in ci]
+    return out
+
+
+def after_the_fact_section(broad_logs: dict, steps: pd.DataFrame, loo_show: pd.DataFrame):
+    """The after-the-fact estimate (``mechanize(..., smoother=True)``, non-causal) beside the causal loop, VQF and
+    offline VQF on the BROAD trials, in-sample and leave-one-out side by side, and the settings chosen where.
+
+    The causal rows come from the preset section (``steps``: its "+ gains chosen leave-one-out",
+    "Feedback.recommended() (in-sample)", "VQF" and "offline VQF (non-causal)" rows; ``loo_show``: the loop each
+    fold chose); the smoother's cut-off is chosen leave-one-out over
+    :data:`imuvib.attitude.smoother.SMOOTHER_CUTOFFS` (:func:`imuvib.attitude.score_smoother`).
+
+    Parameters
+    ----------
+    broad_logs : dict
+        BROAD trials by name (empty when absent).
+    steps, loo_show : DataFrame
+        :func:`broad_preset_section`'s tables.
+
+    Returns
+    -------
+    table : DataFrame
+        Methods × trials [°], with the mean and its bootstrap interval.
+    choices : DataFrame
+        Per left-out trial, the causal loop and the smoother cut-off chosen on the other trials.
+    facts : dict
+        Means [°] and the sentences.
+    """
+    from ..attitude import smoother as sm
+
+    if not broad_logs:
+        return pd.DataFrame(), pd.DataFrame(), dict(
+            aft_text="The after-the-fact comparison is " + NO_BROAD + ".")
+    rec = att.Feedback.recommended()
+    cut = att.score_smoother(broad_logs, rec, sm.SMOOTHER_CUTOFFS, broad.inclination_rmse) * RAD2DEG
+    cut.columns = [short_trial(c) for c in cut.columns]
+    loo = att.leave_one_out(cut)
+    trials = list(cut.columns)
+    rows = {"causal: Feedback.recommended() (in-sample)": steps.loc["Feedback.recommended() (in-sample)", trials],
+            "causal: loop chosen leave-one-out": steps.loc["+ gains chosen leave-one-out", trials],
+            f"after the fact: smoother, cut-off {sm.SMOOTHER_CUTOFF:g} Hz (in-sample)": cut.loc[sm.SMOOTHER_CUTOFF],
+            "after the fact: smoother, cut-off chosen leave-one-out": loo["score"],
+            "VQF (causal)": steps.loc["VQF", trials],
+            "offline VQF (non-causal)": steps.loc["offline VQF (non-causal)", trials]}
+    tab = _with_mean_and_interval(pd.DataFrame(rows).T.astype(float))
+    choices = pd.DataFrame({"causal loop chosen on the other trials": loo_show.iloc[:, 0].reindex(trials),
+                            "smoother cut-off chosen on the other trials [Hz]": loo["choice"].astype(float)})
+    m = tab["mean"]
+    s_loo, off = m["after the fact: smoother, cut-off chosen leave-one-out"], m["offline VQF (non-causal)"]
+    c_loo, vqf = m["causal: loop chosen leave-one-out"], m["VQF (causal)"]
+    per = tab[trials]
+    wins = int((per.loc["after the fact: smoother, cut-off chosen leave-one-out"]
+                <= per.loc["offline VQF (non-causal)"]).sum())
+    facts = dict(aft_s_loo=float(s_loo), aft_off=float(off), aft_c_loo=float(c_loo), aft_vqf=float(vqf),
+                 aft_s_in=float(m.iloc[2]), aft_cutoff=sm.SMOOTHER_CUTOFF)
+    facts["aft_text"] = (
+        f"With its cut-off chosen leave-one-out the after-the-fact estimate scores {s_loo:.3f}° mean inclination "
+        f"RMSE, {'at or below' if s_loo <= off else 'above'} offline VQF's {off:.3f}° "
+        f"({'a margin of ' + format(off - s_loo, '.3f') + '°, well inside the intervals' if s_loo <= off and (off - s_loo) < 0.02 else 'a difference of ' + format(abs(off - s_loo), '.3f') + '°'}); "
+        f"it is at or below offline VQF on {_count(wins, len(trials)).lower()} of the {len(trials)} trials. "
+        f"The causal loop chosen leave-one-out scores {c_loo:.3f}° ({'at or below' if c_loo <= 0.60 else 'above'} "
+        f"the 0.60° goal; VQF {vqf:.3f}°).")
+    return tab, choices, facts
+
+
+def _vib_methods(rec: att.Feedback, madgwick: bool) -> dict:
+    """Name → callable of the vibration comparison."""
+    vib = replace(rec, vibration=True)
+    m = {"recommended loop": lambda lg: att.mechanize(lg, feedback=rec),
+         "recommended loop + vibration weighting": lambda lg: att.mechanize(lg, feedback=vib),
+         "VQF": lambda lg: ev.standard_filter(lg, "VQF"),
+         "after the fact + vibration weighting (non-causal)": lambda lg: att.mechanize(lg, feedback=vib,
+                                                                                        smoother=True),
+         "offline VQF (non-causal)": lambda lg: ev.standard_filter(lg, "offline VQF")}
+    if madgwick:
+        m["Madgwick (ahrs)"] = lambda lg: ev.standard_filter(lg, "Madgwick")
+    return m
+
+
+def vibration_table(logs: dict, score, *, levels=VIB_LEVELS, madgwick: bool = True, start_s: float = VIB_START,
+                    seed: int = 0) -> pd.DataFrame:
+    """Attitude error [°] against the level of a synthetic rotor-vibration overlay, per method and log.
+
+    Each log gets :func:`imuvib.attitude.vibration.rotor_overlay` at each level (a fundamental at 0.28 × the
+    sample rate — 80 Hz at BROAD's 285.7 Hz — with its 2nd and 3rd harmonics, and white noise, half the power each,
+    from ``start_s`` s on); every method runs on the overlaid log and is scored
+    by ``score(estimate, original_log)`` [rad].
+
+    Parameters
+    ----------
+    logs : dict
+        Name → log with a reference.
+    score : callable
+        ``score(estimate, log) -> float`` [rad].
+    levels : sequence of float
+        Overlay levels [g RMS per axis]; 0 is the log as recorded.
+    madgwick : bool
+        Include Madgwick (``ahrs``; pure Python, slow).
+    start_s : float
+        Start of the overlay [s].
+    seed : int
+        Seed of the overlay's noise and phases.
+
+    Returns
+    -------
+    DataFrame
+        Indexed by ``(level_g, log)``, one column per method [°]; ``attrs['weight']`` the mean vibration weight
+        per ``(level_g, log)``.
+    """
+    from ..attitude import vibration as vb
+
+    rec = att.Feedback.recommended()
+    methods = _vib_methods(rec, madgwick)
+    rows, weights = {}, {}
+    for level in levels:
+        for name, log in logs.items():
+            f0 = 0.28 * float(log.attrs["fs"])
+            o = vb.rotor_overlay(log, level, f0=f0, start_s=start_s, seed=seed) if level > 0 else log
+            rows[(float(level), name)] = {m: _deg(score(fn(o), log)) for m, fn in methods.items()}
+            acc = o[ACC].to_numpy(float)
+            weights[(float(level), name)] = float(vb.vibration_weight(
+                acc, float(o.attrs["fs"]), att.normal_gravity(50.08), rec.gain, rec.rise_time).mean())
+    tab = pd.DataFrame(rows).T
+    tab.index.names = ["level_g", "log"]
+    tab.attrs["weight"] = weights
+    return tab
+
+
+def vibration_lines(log: pd.DataFrame, level: float = 2.0, *, start_s: float = VIB_START, seed: int = 0):
+    """The injected lines and floor against what :func:`imuvib.attitude.vibration.acc_vibration` measures on the
+    overlaid log (after ``start_s``): a table of frequency [Hz] and amplitude [m/s²], injected and measured."""
+    from ..attitude import vibration as vb
+
+    o = vb.rotor_overlay(log, level, f0=0.28 * float(log.attrs["fs"]), start_s=start_s, seed=seed)
+    fs = float(o.attrs["fs"])
+    truth = o.attrs["overlay"]
+    vib = vb.acc_vibration(o[ACC].to_numpy(float)[int(start_s * fs):], fs)
+    peaks = vib.line_peaks(len(truth["orders"]))
+    inj = sorted(((abs(((k * truth["f0"] + fs / 2) % fs) - fs / 2), a)
+                  for k, a in zip(truth["orders"], truth["line_amplitude"])), key=lambda r: -r[1])
+    rows = [{"injected [Hz]": fi, "measured [Hz]": fm, "injected amplitude [m/s²]": ai,
+             "measured amplitude [m/s²]": am} for (fi, ai), (fm, am) in zip(inj, peaks)]
+    rows.append({"injected [Hz]": np.nan, "measured [Hz]": np.nan,
+                 "injected amplitude [m/s²]": math.sqrt(truth["noise_density"]),
+                 "measured amplitude [m/s²]": math.sqrt(float(vib.floor.mean()))})
+    tab = pd.DataFrame(rows, index=[f"line {i + 1}" for i in range(len(rows) - 1)] + ["floor [m/s²/√Hz]"])
+    return tab
+
+
+def plot_vibration(axes, tabs: dict) -> None:
+    """Error [°] against overlay level [g], one panel per data set (``tabs``: title → :func:`vibration_table`,
+    averaged over its logs)."""
+    for ax, (title, tab) in zip(np.atleast_1d(axes), tabs.items()):
+        mean = tab.groupby(level="level_g").mean()
+        for i, col in enumerate(mean.columns):
+            ax.plot(mean.index, mean[col], marker="o", ls="--" if "non-causal" in col else "-", label=col,
+                    color=f"C{i}")
+        ax.set_xlabel("rotor-vibration overlay [g RMS per axis]")
+        ax.set_ylabel("inclination / roll-pitch RMS error [°]")
+        ax.set_yscale("log")
+        ax.set_title(title)
+        ax.grid(True, which="both", alpha=0.3)
+    np.atleast_1d(axes)[0].legend(fontsize="small")
+
+
+def vibration_facts(tabs: dict) -> dict:
+    """Sentences on the vibration comparison (``tabs``: title → :func:`vibration_table`): at each level above 1 g,
+    the weighted loop against the unweighted one and VQF (and Madgwick where run)."""
+    out = {}
+    parts = []
+    for title, tab in tabs.items():
+        mean = tab.groupby(level="level_g").mean()
+        bits = []
+        for level in (2.0, 4.0):
+            if level not in mean.index:
+                continue
+            r = mean.loc[level]
+            w, p, v = r["recommended loop + vibration weighting"], r["recommended loop"], r["VQF"]
+            s = (f"at {level:g} g the weighting takes the loop from {p:.2f}° to {w:.2f}° "
+                 f"({'below' if w < v else 'above'} VQF's {v:.2f}°")
+            if "Madgwick (ahrs)" in r:
+                s += f", Madgwick {r['Madgwick (ahrs)']:.2f}°"
+            bits.append(s + ")")
+        parts.append(f"On {title}, " + "; ".join(bits) + ".")
+        key = "broad" if "BROAD" in title else "flight"
+        if 0.0 in mean.index:
+            out[f"vib_{key}_clean_same"] = bool(np.isclose(mean.loc[0.0, "recommended loop"],
+                                                           mean.loc[0.0, "recommended loop + vibration weighting"]))
+    out["vib_text"] = " ".join(parts)
+    return out
