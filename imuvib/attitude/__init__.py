@@ -28,6 +28,14 @@ The feedback (:class:`Feedback`)
 The error between the accelerometer and the gyro attitude is low-pass filtered by ``T(s) = a/(s + a)``, multiplied
 by the gain ``k`` [1/s] and fed back into the gyro integration as an angular rate. See :class:`Feedback` for the two
 ways of forming the error, the discretisation and the options, and :func:`loop_poles` for the linearised loop.
+``Feedback(vibration=True)`` weights the accelerometer by the vibration measured on the log
+(:mod:`imuvib.attitude.vibration`).
+
+After the fact
+--------------
+``mechanize(log, feedback=..., smoother=True)`` is the **non-causal** estimate of :mod:`imuvib.attitude.smoother`:
+the loop run forward and on the time-reversed log, averaged, then a zero-phase correction of the remaining tilt
+error. Without ``smoother`` every estimate uses no sample after its own.
 """
 
 from __future__ import annotations

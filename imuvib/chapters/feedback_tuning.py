@@ -34,7 +34,7 @@ __all__ = [
     "plot_block_diagram", "NO_BROAD", "signed_change", "short_trial", "glue_all", "unprefixed", "first_span", "span_facts",
     "constants_facts", "broad_preset_section", "map_display", "VIB_LEVELS", "VIB_START", "VIB_FLIGHT_SPAN",
     "bootstrap_mean", "after_the_fact_section", "vibration_table", "vibration_lines", "plot_vibration",
-    "vibration_facts",
+    "vibration_facts", "vibration_section", "AFTER_THE_FACT",
 ]
 
 #: The thesis's loop: k = 0.7 /s, T_r = 20 s (Table 4.4's header), Euler-angle error, trapezoidal rule.
@@ -42,6 +42,8 @@ THESIS_LOOP = att.Feedback(0.7, 20.0)
 #: Table 4.4 of the thesis: (roll, pitch without feedback, roll, pitch with feedback and filtering) [°].
 THESIS_T44 = {"RC model, shorter": (1.436, 1.180, 1.016, 0.327), "RC model, longer": (1.436, 1.180, 0.385, 0.288),
               "flight": (99.123, 31.391, 1.562, 1.034)}
+#: The one-log section's name of the after-the-fact (non-causal) estimate.
+AFTER_THE_FACT = "recommended, after the fact (non-causal)"
 #: What the prose says where the BROAD data are absent.
 NO_BROAD = "not available (BROAD data absent)"
 
@@ -1077,7 +1079,9 @@ def one_log_runs(one: pd.DataFrame, rec: att.Feedback) -> dict:
              "thesis loop + filtering": dict(feedback=THESIS_LOOP, gyro_filter=g, acc_filter=a),
              "thesis loop + adaptive gain + filtering": dict(feedback=replace(THESIS_LOOP, adaptive=True),
                                                              gyro_filter=g, acc_filter=a),
-             "recommended": dict(feedback=rec), "recommended + adaptive gain": dict(feedback=replace(rec, adaptive=True))}
+             "recommended": dict(feedback=rec), "recommended + adaptive gain": dict(feedback=replace(rec, adaptive=True)),
+             "recommended + vibration weighting": dict(feedback=replace(rec, vibration=True)),
+             AFTER_THE_FACT: dict(feedback=rec, smoother=True)}
     runs = {name: att.mechanize(one, heading_rad=h, **kw) for name, kw in loops.items()}
     runs["VQF"] = ev.standard_filter(one, "VQF")
     runs["offline VQF (non-causal)"] = ev.standard_filter(one, "offline VQF")
@@ -1138,7 +1142,14 @@ def one_log_facts(one: pd.DataFrame, runs: dict, tab: pd.DataFrame, has_ref: boo
                       ("th_ad", "thesis loop + adaptive gain + filtering"), ("rec", "recommended"),
                       ("rec_ad", "recommended + adaptive gain"), ("vqf", "VQF"), ("ovqf", "offline VQF (non-causal)")):
         out[f"one_rms_{key}"] = float(rp[name])
-    ours = rp.drop(["no feedback", "VQF", "offline VQF (non-causal)"])
+    ours = rp.drop(["no feedback", "VQF", "offline VQF (non-causal)", AFTER_THE_FACT])
+    out["one_rms_after"] = float(rp[AFTER_THE_FACT])
+    out["one_after_text"] = (
+        f"After the fact — the whole log at hand, the recommended loop run forward and backward "
+        f"(`smoother=True`, non-causal) — the error is {rp[AFTER_THE_FACT]:.2f}°, against "
+        f"{rp['offline VQF (non-causal)']:.2f}° for the offline VQF and {rp['recommended']:.2f}° for the causal loop; "
+        f"with the vibration weighting (`Feedback(vibration=True)`, causal) the loop gives "
+        f"{rp['recommended + vibration weighting']:.2f}°.")
     out["one_best_text"] = (f"the best loop is “{ours.idxmin()}” ({ours.min():.2f}°), "
                             + (f"below VQF's {rp['VQF']:.2f}°" if ours.min() < rp["VQF"]
                                else f"against {rp['VQF']:.2f}° for VQF"))
@@ -1577,7 +1588,7 @@ def vibration_facts(tabs: dict) -> dict:
     """Sentences on the vibration comparison (``tabs``: title → :func:`vibration_table`): at each level above 1 g,
     the weighted loop against the unweighted one and VQF (and Madgwick where run)."""
     out = {}
-    parts = []
+    parts, slow = [], []
     for title, tab in tabs.items():
         mean = tab.groupby(level="level_g").mean()
         bits = []
@@ -1592,9 +1603,59 @@ def vibration_facts(tabs: dict) -> dict:
                 s += f", Madgwick {r['Madgwick (ahrs)']:.2f}°"
             bits.append(s + ")")
         parts.append(f"On {title}, " + "; ".join(bits) + ".")
+        top = max(mean.index)
+        col = "recommended loop + vibration weighting"
+        if 0.0 in mean.index and mean.loc[top, col] < mean.loc[0.0, col]:
+            slow.append(f"On {title} the weighted loop at {top:g} g ({mean.loc[top, col]:.2f}°) is below its own "
+                        f"error without the overlay ({mean.loc[0.0, col]:.2f}°): there a slower loop is better in "
+                        "itself.")
         key = "broad" if "BROAD" in title else "flight"
         if 0.0 in mean.index:
             out[f"vib_{key}_clean_same"] = bool(np.isclose(mean.loc[0.0, "recommended loop"],
                                                            mean.loc[0.0, "recommended loop + vibration weighting"]))
     out["vib_text"] = " ".join(parts)
+    out["vib_slow_text"] = " ".join(slow)
     return out
+
+
+def vibration_section(broad_logs: dict, flight: pd.DataFrame, *, madgwick_on_broad: bool = False):
+    """The vibration comparison of chapter 5: the lines table, the error-against-level tables and their facts.
+
+    The lines are injected into and measured on a BROAD trial (the first; the bundled flight's span when BROAD is
+    absent, whose own engine vibration then adds to the measured floor). The error tables: the four BROAD trials
+    (inclination RMSE; Madgwick only with ``madgwick_on_broad``: it takes about 12 s per trial and level) and the
+    first :data:`VIB_FLIGHT_SPAN` s of ``flight`` (roll/pitch RMS against its reference, Madgwick included).
+
+    Parameters
+    ----------
+    broad_logs : dict
+        BROAD trials by name (empty when absent).
+    flight : DataFrame
+        The bundled flight.
+    madgwick_on_broad : bool
+        Run Madgwick on BROAD too.
+
+    Returns
+    -------
+    lines : DataFrame
+        :func:`vibration_lines`.
+    tabs : dict
+        Title → :func:`vibration_table`.
+    facts : dict
+        :func:`vibration_facts` and the data set of the lines table.
+    """
+    span = first_span(flight, VIB_FLIGHT_SPAN)
+    tabs = {}
+    if broad_logs:
+        tabs["the four BROAD trials"] = vibration_table(broad_logs, broad.inclination_rmse, madgwick=madgwick_on_broad)
+    tabs[f"the bundled flight's first {VIB_FLIGHT_SPAN:.0f} s"] = vibration_table(
+        {"flight": span}, lambda est, lg: att.rms_error(est, lg), madgwick=True)
+    lines_on = next(iter(broad_logs.values())) if broad_logs else span
+    lines = vibration_lines(lines_on)
+    facts = vibration_facts(tabs)
+    facts["vib_lines_on"] = (f"BROAD trial {short_trial(next(iter(broad_logs)))}" if broad_logs
+                             else "the bundled flight (BROAD absent), whose own engine vibration adds to the floor")
+    err = (lines["measured amplitude [m/s²]"] / lines["injected amplitude [m/s²]"] - 1).abs()
+    facts["vib_lines_worst_pct"] = float(100 * err.iloc[:-1].max())
+    facts["vib_floor_pct"] = float(100 * err.iloc[-1])
+    return lines, tabs, facts
