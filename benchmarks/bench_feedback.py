@@ -17,8 +17,11 @@
   ``preset_candidates()``); run-time ratios smoother/offlineVQF (target ≤ 3) and causal/VQF (target ≤ 1.5), best of
   5 in the same run.
 
+  With it, the causal ideas of issue 29 item 2 (weights from the specific-force norm and spread and from the
+  rate) scored per trial, and, with ``--vibration``, the rotor-vibration overlay with Madgwick on every trial.
+
 Run: ``.venv/bin/python benchmarks/bench_feedback.py [--skip-grid] [--skip-broad] [--skip-speed]
-[--skip-smoother]``.
+[--skip-smoother] [--vibration]``.
 """
 
 import os
@@ -177,6 +180,55 @@ def smoother_section(logs):
           f"worst causal/VQF {max(r_c):.2f} (target <= 1.5: {'OK' if max(r_c) <= 1.5 else 'MISSED'})")
 
 
+def causal_ideas(logs):
+    """Issue 29 item 2's ideas for the causal loop, measured on the BROAD trials: the accelerometer weighted by how
+    far its norm and its short-window spread are from rest, and a smaller gain at high rate, as a weight
+    ``1/(1 + (d/s)²)`` on the recommended loop (the weight scales its gain and its error filter's update)."""
+    import itertools
+
+    import pandas as pd
+
+    from imuvib.attitude import fast, mechanization, prepare
+    from imuvib.attitude.events import gap_mask, reset_mask
+    from imuvib.attitude.lowpass import lowpass
+
+    rec = att.Feedback.recommended()
+    rows = {}
+    for name, lg in logs.items():
+        pre = prepare.prepare(lg, rec.integration)
+        gyro = pre.gyro - mechanization.bias_from_rest(pre, engine="fast")
+        gaps = gap_mask(pre.dt)
+        reset = reset_mask(pre.dt, pre.gyro, gaps)
+        dt, tau = 1.0 / pre.fs, 0.25
+        la = lowpass(pre.acc, tau, dt, pre.acc[0])
+        spread = np.sqrt(lowpass(np.sum((pre.acc - la) ** 2, axis=1)[:, None], tau, dt, [0.0])[:, 0]) / pre.g
+        norm = lowpass((np.abs(np.linalg.norm(pre.acc, axis=1) - pre.g) / pre.g)[:, None], tau, dt, [0.0])[:, 0]
+        rate = np.linalg.norm(lowpass(pre.gyro, tau, dt, pre.gyro[0]), axis=1)
+        for sn, ss, sr in itertools.product((0, 0.1, 0.2), (0, 0.1, 0.2), (0, 2.0, 4.0)):
+            w = np.ones(len(gyro))
+            for d, s_ in ((norm, sn), (spread, ss), (rate, sr)):
+                if s_:
+                    w = w / (1 + (d / s_) ** 2)
+            _, euler, _, _ = fast.mechanize_fast(pre, gyro, rec, w, reset, gaps)
+            est = pd.DataFrame({"roll": euler[:, 0], "pitch": euler[:, 1]}, index=lg.index)
+            rows.setdefault(f"norm {sn:g}, spread {ss:g}, rate {sr:g} rad/s", {})[name] = (
+                broad.inclination_rmse(est, lg) * 180 / np.pi)
+    tab = pd.DataFrame(rows).T
+    loo = att.leave_one_out(tab)
+    print("issue 29 item 2: weights on the causal loop (s of 1/(1 + (d/s)^2); 0: not used), mean inclination RMSE "
+          f"[deg]; best five of {len(tab)}, and leave-one-out {loo['score'].mean():.3f}:")
+    print(tab.assign(mean=tab.mean(axis=1)).sort_values("mean").head(5).round(3).to_string())
+
+
+def vibration_section(logs):
+    """Issue 29 item 3 on BROAD with Madgwick on every trial and level (slow: about 12 s per trial and level)."""
+    from imuvib.chapters import feedback_tuning as ch
+
+    tab = ch.vibration_table(logs, broad.inclination_rmse, madgwick=True)
+    print("issue 29 item 3: inclination RMSE [deg] against the rotor-vibration overlay (mean of the BROAD trials):")
+    print(tab.groupby(level="level_g").mean().round(3).to_string())
+
+
 def main(argv):
     if "--skip-speed" not in argv:
         if BROAD.is_dir():
@@ -188,6 +240,9 @@ def main(argv):
         grid(fl, float(fl["ref_yaw"].iloc[0]))
     if "--skip-smoother" not in argv and BROAD.is_dir():
         smoother_section({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
+        causal_ideas({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
+    if "--vibration" in argv and BROAD.is_dir():
+        vibration_section({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
     if "--skip-broad" not in argv:
         if BROAD.is_dir():
             broad_scores()
