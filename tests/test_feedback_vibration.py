@@ -131,3 +131,18 @@ def test_a_signal_rising_to_new_maxima_is_not_clipping():
     railed[:, 0] = np.clip(railed[:, 0], -100.0, 100.0)
     m = V.clip_mask(railed)
     assert m.any() and np.all(np.abs(railed[m, 0]) == 100.0)
+
+
+def test_after_the_fact_estimate_scales_its_cutoff_by_the_vibration_weight():
+    from imuvib.attitude import prepare, smoother
+    log = sim(60.0, seed=2)
+    o = V.rotor_overlay(log, 2.0, start_s=5.0, seed=3)
+    fb = dataclasses.replace(att.Feedback.recommended(), vibration=True)
+    pre = prepare.prepare(o, fb.integration, LAT)
+    res = smoother.smooth(pre, fb)
+    w = V.vibration_weight(pre.acc, pre.fs, pre.g, fb.gain, fb.rise_time)
+    assert res.cutoff == pytest.approx(smoother.SMOOTHER_CUTOFF * np.median(w), rel=1e-12) and res.cutoff < 0.05
+    out = att.mechanize(o, feedback=fb, smoother=True, latitude_deg=LAT)
+    assert out.attrs["smoother"]["cutoff"] == res.cutoff
+    plain = att.mechanize(o, feedback=att.Feedback.recommended(), smoother=True, latitude_deg=LAT)
+    assert att.rms_error(out, log) < att.rms_error(plain, log)

@@ -180,7 +180,7 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
         feedback also ``bias_x bias_y bias_z`` [rad/s] (the gyro bias in use) and, with a scale-factor gain,
         ``scale_x scale_y scale_z`` [1] (the scale-factor error estimate: the rate used is ``(1 − s) ω``). ``attrs`` holds ``fs``,
         ``alignment`` (roll, pitch, yaw [rad] and ``samples``), ``integration``, ``feedback`` and ``smoother``
-        (None, or ``{"cutoff": Hz, "causal": False}``).
+        (None, or ``{"cutoff": Hz, "causal": False}``, the cut-off in use).
 
     Raises
     ------
@@ -204,7 +204,7 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
         cutoff = SMOOTHER_CUTOFF if smoother is True else float(smoother)
         res = smooth(pre, feedback, cutoff=cutoff)
         q, bias, euler, scale = res.smoothed, 0.5 * (res.bias_forward + res.bias_backward), None, None
-        smoothed = dict(cutoff=cutoff, causal=False)
+        smoothed = dict(cutoff=res.cutoff, causal=False)
     elif feedback is None:
         q, bias, euler, scale = _open(pre, pre.gyro, "fast"), None, None, None
     else:

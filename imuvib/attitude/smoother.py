@@ -22,7 +22,8 @@ This estimate is **non-causal**; label it so wherever it is shown. Three steps:
    factor, lag) is slow and is removed.
 
 The cut-off was chosen on the four BROAD trials by leave-one-out over :data:`SMOOTHER_CUTOFFS` (chapter 5
-recomputes the choice and its leave-one-out score).
+recomputes the choice and its leave-one-out score). With ``Feedback(vibration=True)`` it is scaled by the median
+vibration weight.
 """
 
 from __future__ import annotations
@@ -50,7 +51,8 @@ SMOOTHER_CUTOFFS = (0.06, 0.08, 0.1, 0.12, 0.15)
 @dataclasses.dataclass
 class Smoothed:
     """The passes of :func:`smooth`: attitude quaternions ``C_b^n`` ``(N, 4)`` of the forward (causal) and backward
-    passes, their average, and the final smoothed attitude; the gyro bias [rad/s] ``(N, 3)`` each pass used."""
+    passes, their average, and the final smoothed attitude; the gyro bias [rad/s] ``(N, 3)`` each pass used; the
+    cut-off [Hz] of the zero-phase correction (0: none)."""
 
     forward: np.ndarray
     backward: np.ndarray
@@ -58,6 +60,7 @@ class Smoothed:
     smoothed: np.ndarray
     bias_forward: np.ndarray
     bias_backward: np.ndarray
+    cutoff: float = SMOOTHER_CUTOFF
 
 
 def reverse_prepared(pre: Prepared, q_start: np.ndarray) -> Prepared:
@@ -139,7 +142,10 @@ def smooth(pre: Prepared, feedback: Feedback, *, cutoff: float = SMOOTHER_CUTOFF
     pre : Prepared
         The prepared log.
     feedback : Feedback
-        The loop of both passes (its ``scale_gain`` is not used).
+        The loop of both passes (its ``scale_gain`` is not used). With ``vibration=True`` the passes weight the
+        accelerometer by the vibration (:mod:`imuvib.attitude.vibration`) and the cut-off is scaled by the median
+        of the forward pass's vibration weight, as the weight scales the loop's own bandwidth (on BROAD with the
+        rotor overlay at 2 and 4 g the fixed cut-off let the vibration through).
     cutoff : float
         Cut-off [Hz] of the zero-phase correction.
 
@@ -164,5 +170,10 @@ def smooth(pre: Prepared, feedback: Feedback, *, cutoff: float = SMOOTHER_CUTOFF
     qb = _pass(rev, rev.gyro, fb, -pre.gyro[::-1])[::-1]
     sign = np.where(np.einsum("ij,ij->i", qf, qb) < 0, -1.0, 1.0)[:, None]
     qa = quat.normalize(0.5 * (qf + sign * qb))
-    return Smoothed(forward=qf, backward=qb, average=qa, smoothed=zero_phase_correction(pre, qa, cutoff),
-                    bias_forward=bf, bias_backward=bb)
+    if fb.vibration:
+        from .vibration import vibration_weight
+
+        cutoff = cutoff * float(np.median(vibration_weight(pre.acc, pre.fs, pre.g, fb.gain, fb.rise_time)))
+    qs = zero_phase_correction(pre, qa, cutoff) if cutoff > 0 else qa
+    return Smoothed(forward=qf, backward=qb, average=qa, smoothed=qs, bias_forward=bf, bias_backward=bb,
+                    cutoff=float(cutoff))
