@@ -1477,7 +1477,8 @@ def after_the_fact_section(broad_logs: dict, steps: pd.DataFrame, loo_show: pd.D
     facts["aft_text"] = (
         f"With its cut-off chosen leave-one-out the after-the-fact estimate scores {s_loo:.3f}° mean inclination "
         f"RMSE, {'at or below' if s_loo <= off else 'above'} offline VQF's {off:.3f}° "
-        f"({'a margin of ' + format(off - s_loo, '.3f') + '°, well inside the intervals' if s_loo <= off and (off - s_loo) < 0.02 else 'a difference of ' + format(abs(off - s_loo), '.3f') + '°'}); "
+        f"(a difference of {abs(off - s_loo):.3f}°, against a 90 % bootstrap interval of "
+        f"{tab.loc['offline VQF (non-causal)', tab.columns[-1]]}° for offline VQF's mean over the trials); "
         f"it is at or below offline VQF on {_count(wins, len(trials)).lower()} of the {len(trials)} trials. "
         f"The causal loop chosen leave-one-out scores {c_loo:.3f}° ({'at or below' if c_loo <= 0.60 else 'above'} "
         f"the 0.60° goal; VQF {vqf:.3f}°).")
@@ -1601,7 +1602,8 @@ def vibration_facts(tabs: dict) -> dict:
                  f"({'below' if w < v else 'above'} VQF's {v:.2f}°")
             if "Madgwick (ahrs)" in r:
                 s += f", Madgwick {r['Madgwick (ahrs)']:.2f}°"
-            bits.append(s + ")")
+            a, o = r["after the fact + vibration weighting (non-causal)"], r["offline VQF (non-causal)"]
+            bits.append(s + f"), and after the fact with the weighting {a:.2f}° against offline VQF's {o:.2f}°")
         parts.append(f"On {title}, " + "; ".join(bits) + ".")
         top = max(mean.index)
         col = "recommended loop + vibration weighting"
