@@ -14,8 +14,9 @@ measurement-noise density, hence the weight
 
 ``w = min(1, √(S_ref / S_eff))``, ``S_ref = g² θ_ref² / B``,
 
-the floor at which the unweighted loop's tilt noise is :data:`VIB_TILT` (θ_ref), and ``S_eff = S + Σ_i P_i
-|H(j2πf_i)|² / B`` adds what each line of power ``P_i`` leaks through ``H``. While an accelerometer axis sits at
+the floor at which the unweighted loop's tilt noise is :data:`VIB_TILT` (θ_ref), and ``S_eff = S + P |H(j2πf_0)|²
+/ B`` adds what the line power ``P`` leaks through ``H``, taken at the band's lower edge ``f_0`` (the worst case
+for any line in the band; at 20 Hz it is negligible, so in practice the floor sets the weight). While an accelerometer axis sits at
 its rail (:func:`clip_mask`; clipping rectifies the vibration into a false tilt) the weight is 0, and for
 :data:`VIB_CLIP_HOLD` s after. With ``vibration=True`` the scale-factor step is scaled by ``w²``: on BROAD with the
 overlay the on-line scale-factor estimate, driven by a noisy error, otherwise costs more than the weight gains.
