@@ -53,7 +53,7 @@ def test_injected_lines_and_floor_are_recovered(log60, level):
     for (f, amp), f_true, a_true in zip(peaks, expect_f, truth["line_amplitude"]):
         assert f == pytest.approx(f_true, rel=0.02)
         assert amp == pytest.approx(a_true, rel=0.02)
-    assert vib.floor.mean() == pytest.approx(truth["noise_density"], rel=0.1)
+    assert vib.floor.mean() == pytest.approx(truth["noise_density"], rel=0.05)
 
 
 def test_weight_follows_the_square_root_law_and_is_one_without_vibration(log60):

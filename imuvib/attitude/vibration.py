@@ -23,8 +23,8 @@ overlay the on-line scale-factor estimate, driven by a noisy error, otherwise co
 
 The levels are measured on the log itself (:func:`acc_vibration`): the spectrogram of each accelerometer axis
 (:func:`imuvib.spectra.spectrogram`) above :data:`VIB_BAND` Hz, whose per-frame median bin divided by ln 2 is the
-broadband floor (the median of a single-frame PSD bin is ln 2 times its mean; taken away from the bins that stand
-far above a first estimate, and their window leakage), and the in-band power above that floor is the line power. The weight is causal: each sample uses the last frame
+broadband floor (the median of a single-frame PSD bin is ln 2 times its mean; taken away from the bins whose
+running mean stands well above a first estimate, and their window leakage), and the in-band power above that floor is the line power. The weight is causal: each sample uses the last frame
 that has ended.
 """
 
@@ -48,8 +48,11 @@ VIB_CLIP_HOLD = 0.25
 #: Spectrogram frame length [s] (rounded to a power of two of samples).
 VIB_FRAME = 0.9
 #: Half width [bins] of a line in a Hann-windowed frame: its power is summed over ±LINE_BINS bins, and the floor
-#: is taken outside ±2·LINE_BINS bins of every bin that stands 10× above the first estimate of the floor.
+#: is taken outside ±2·LINE_BINS bins of every bin whose running mean over about LINE_FRAMES frames stands
+#: LINE_FACTOR times above the first estimate of the floor.
 LINE_BINS = 3
+LINE_FRAMES = 10
+LINE_FACTOR = 3.0
 #: Clipping: consecutive samples at the rail, and the smallest rail [m/s²] (no accelerometer range is below 2 g).
 CLIP_RUN = 3
 CLIP_MIN = 2 * 9.80665
@@ -138,10 +141,16 @@ def acc_vibration(acc, fs: float, *, band=(VIB_BAND, None), frame_s: float = VIB
     S = np.stack([fr[2] for fr in frames], axis=-1)  # (nf, nt, 3)
     inb = (f >= lo) & (f <= hi)
     df = f[1] - f[0]
-    # the floor: the median bin / ln 2, first over the whole band, then, frame by frame (causal), away from the
-    # bins that stand 10x above that first estimate and from their window leakage
+    # the floor: the median bin / ln 2, first over the whole band, then, frame by frame, away from the bins whose
+    # running (causal, exponential over LINE_FRAMES frames) mean stands LINE_FACTOR above that first estimate and
+    # from their window leakage
     first = np.median(S[inb], axis=0) / math.log(2.0)  # (nt, 3)
-    strong = (S.mean(axis=2) > 10.0 * first.mean(axis=1)).astype(float)  # (nf, nt)
+    from scipy.signal import lfilter
+
+    mean_f = S.mean(axis=2)  # (nf, nt)
+    alpha = 1.0 / LINE_FRAMES
+    run, _ = lfilter([alpha], [1.0, alpha - 1.0], mean_f, axis=1, zi=(1 - alpha) * mean_f[:, :1])
+    strong = (run > LINE_FACTOR * first.mean(axis=1)).astype(float)  # (nf, nt)
     kernel = np.ones(4 * LINE_BINS + 1)
     near = np.apply_along_axis(lambda c: np.convolve(c, kernel, mode="same"), 0, strong) > 0
     clean = inb[:, None] & ~near  # (nf, nt)
