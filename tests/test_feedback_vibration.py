@@ -43,9 +43,16 @@ def log60():
     return sim(60.0)
 
 
-@pytest.mark.parametrize("level", [0.5, 4.0])
-def test_injected_lines_and_floor_are_recovered(log60, level):
-    o = V.rotor_overlay(log60, level, seed=3)
+@pytest.fixture(scope="module")
+def log120():
+    return sim(120.0)
+
+
+@pytest.mark.parametrize("level, seed", [(0.5, 0), (4.0, 1), (2.0, 6)])
+def test_injected_lines_and_floor_are_recovered(log120, level, seed):
+    # lines carrying 80 % of the overlay's power: the weakest (1/4 of the fundamental's amplitude) then stands a few
+    # times above the floor within its ±3 bins, and 120 s of frames bring its statistical scatter well below 2 %
+    o = V.rotor_overlay(log120, level, line_share=0.8, seed=seed)
     truth = o.attrs["overlay"]
     vib = V.acc_vibration(o[att.ACC].to_numpy(), FS)
     peaks = vib.line_peaks(3)

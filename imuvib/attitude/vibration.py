@@ -149,7 +149,8 @@ def acc_vibration(acc, fs: float, *, band=(VIB_BAND, None), frame_s: float = VIB
 
     mean_f = S.mean(axis=2)  # (nf, nt)
     alpha = 1.0 / LINE_FRAMES
-    run, _ = lfilter([alpha], [1.0, alpha - 1.0], mean_f, axis=1, zi=(1 - alpha) * mean_f[:, :1])
+    start = np.full((mean_f.shape[0], 1), first[0].mean())  # from the floor: a noise bin alone never flags
+    run, _ = lfilter([alpha], [1.0, alpha - 1.0], mean_f, axis=1, zi=(1 - alpha) * start)
     strong = (run > LINE_FACTOR * first.mean(axis=1)).astype(float)  # (nf, nt)
     kernel = np.ones(4 * LINE_BINS + 1)
     near = np.apply_along_axis(lambda c: np.convolve(c, kernel, mode="same"), 0, strong) > 0
