@@ -220,6 +220,41 @@ def causal_ideas(logs):
     print(tab.assign(mean=tab.mean(axis=1)).sort_values("mean").head(5).round(3).to_string())
 
 
+def vibration_tilt_loo(logs, tilts_deg=(0.25, 0.5, 1.0, 2.0, 4.0), levels=(0.5, 1.0, 2.0, 4.0)):
+    """Issue 29 item 3: the vibration weight's θ_ref (``VIB_TILT``) chosen leave-one-out over the BROAD trials,
+    scored per trial as the mean inclination RMSE over the overlay levels (``Feedback(vibration=True)`` on the
+    recommended loop; the weight computed as inside ``mechanize`` but with each θ_ref)."""
+    from dataclasses import replace
+
+    import pandas as pd
+
+    from imuvib.attitude import fast, mechanization, prepare, vibration as vb
+    from imuvib.attitude.events import gap_mask, reset_mask
+
+    fb = replace(att.Feedback.recommended(), vibration=True)
+    rows = {}
+    for name, lg in logs.items():
+        for level in levels:
+            o = vb.rotor_overlay(lg, level, start_s=10.0)
+            pre = prepare.prepare(o, fb.integration)
+            gyro = pre.gyro - mechanization.bias_from_rest(pre, engine="fast")
+            gaps = gap_mask(pre.dt)
+            reset = reset_mask(pre.dt, pre.gyro, gaps)
+            vib = vb.acc_vibration(pre.acc, pre.fs)
+            for tilt in tilts_deg:
+                w = vb.vibration_weight(pre.acc, pre.fs, pre.g, fb.gain, fb.rise_time, tilt=np.radians(tilt), vib=vib)
+                _, euler, _, _ = fast.mechanize_fast(pre, gyro, fb, w, reset, gaps, w * w)
+                est = pd.DataFrame({"roll": euler[:, 0], "pitch": euler[:, 1]}, index=lg.index)
+                rows.setdefault(tilt, {}).setdefault(name, []).append(broad.inclination_rmse(est, lg) * 180 / np.pi)
+    tab = pd.DataFrame({t: {n: float(np.mean(v)) for n, v in d.items()} for t, d in rows.items()}).T
+    tab.index.name = "tilt_deg"
+    loo = att.leave_one_out(tab)
+    print(f"issue 29 item 3: VIB_TILT (deg) against the mean inclination RMSE over the overlay levels {levels} g, "
+          f"per trial; in-sample best {tab.mean(axis=1).idxmin()} deg ({tab.mean(axis=1).min():.3f}); "
+          f"leave-one-out {loo['score'].mean():.3f}, choices {dict(loo['choice'])}")
+    print(tab.assign(mean=tab.mean(axis=1)).round(3).to_string())
+
+
 def vibration_section(logs):
     """Issue 29 item 3 on BROAD with Madgwick on every trial and level (slow: about 12 s per trial and level)."""
     from imuvib.chapters import feedback_tuning as ch
@@ -242,6 +277,7 @@ def main(argv):
         smoother_section({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
         causal_ideas({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
     if "--vibration" in argv and BROAD.is_dir():
+        vibration_tilt_loo({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
         vibration_section({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
     if "--skip-broad" not in argv:
         if BROAD.is_dir():
