@@ -11,7 +11,17 @@
   inclination RMSE and run time of ``Feedback.recommended()`` against ``ahrs`` Madgwick and Mahony and ``vqf``
   VQF / offline VQF (6D, defaults).
 
-Run: ``.venv/bin/python benchmarks/bench_feedback.py [--skip-grid] [--skip-broad] [--skip-speed]``.
+* Issue 29, when the BROAD trials are present: per trial, the causal ``Feedback.recommended()`` and the
+  after-the-fact ``mechanize(..., smoother=True)`` against ``vqf.VQF`` and ``vqf.offlineVQF``, in-sample and with
+  leave-one-out choice of the settings (the smoother's cut-off over ``SMOOTHER_CUTOFFS``; the causal loop over
+  ``preset_candidates()``); run-time ratios smoother/offlineVQF (target ≤ 3) and causal/VQF (target ≤ 1.5), best of
+  5 in the same run.
+
+  With it, the causal ideas of issue 29 item 2 (weights from the specific-force norm and spread and from the
+  rate) scored per trial, and, with ``--vibration``, the rotor-vibration overlay with Madgwick on every trial.
+
+Run: ``.venv/bin/python benchmarks/bench_feedback.py [--skip-grid] [--skip-broad] [--skip-speed]
+[--skip-smoother] [--vibration]``.
 """
 
 import os
@@ -110,6 +120,150 @@ def broad_scores():
               f"(time ratio to recommended {row['time'] / ref:6.2f})")
 
 
+def smoother_section(logs):
+    from imuvib.attitude import smoother as sm
+
+    rec = att.Feedback.recommended()
+    deg = 180 / np.pi
+    score = broad.inclination_rmse
+    rows = {}
+    for name, lg in logs.items():
+        rows[name] = {
+            "causal recommended": score(att.mechanize(lg, feedback=rec), lg) * deg,
+            "smoother (default cut-off)": score(att.mechanize(lg, feedback=rec, smoother=True), lg) * deg,
+            "vqf.VQF": score(ev.standard_filter(lg, "VQF"), lg) * deg,
+            "vqf.offlineVQF": score(ev.standard_filter(lg, "offline VQF"), lg) * deg,
+        }
+    sm_tab = att.score_smoother(logs, rec, sm.SMOOTHER_CUTOFFS, score) * deg
+    sm_loo = att.leave_one_out(sm_tab)
+    cands = att.preset_candidates()
+    c_tab = att.score_grid(logs, cands, score) * deg
+    c_loo = att.leave_one_out(c_tab)
+    for name in logs:
+        rows[name]["smoother leave-one-out"] = sm_loo.loc[name, "score"]
+        rows[name]["smoother in-sample best"] = sm_tab[name].min()
+        rows[name]["causal leave-one-out"] = c_loo.loc[name, "score"]
+        rows[name]["causal in-sample best"] = c_tab[name].min()
+    import pandas as pd
+
+    tab = pd.DataFrame(rows)
+    tab["mean"] = tab.mean(axis=1)
+    print("issue 29: inclination RMSE [deg] per BROAD trial (columns) and mean")
+    with pd.option_context("display.width", 200, "display.max_columns", 10):
+        print(tab.round(3).to_string())
+    print(f"  smoother mean over the trials' in-sample best cut-off: {sm_tab.mean(axis=1).min():.3f} "
+          f"(one cut-off for all, {sm_tab.mean(axis=1).idxmin()} Hz); causal preset grid best mean "
+          f"{c_tab.mean(axis=1).min():.3f} ({c_tab.mean(axis=1).idxmin()})")
+    print("  smoother leave-one-out choices:", dict(sm_loo["choice"]))
+    print("  causal leave-one-out choices:", dict(c_loo["choice"]))
+    off, loo = tab.loc["vqf.offlineVQF", "mean"], tab.loc["smoother leave-one-out", "mean"]
+    print(f"  smoother leave-one-out {loo:.3f} vs offlineVQF {off:.3f}: {'OK' if loo <= off else 'MISSED'}; "
+          f"causal leave-one-out {tab.loc['causal leave-one-out', 'mean']:.3f} (target <= 0.60: "
+          f"{'OK' if tab.loc['causal leave-one-out', 'mean'] <= 0.60 else 'MISSED'})")
+    import vqf
+
+    print("  run time, best of 5, same run:")
+    r_s, r_c = [], []
+    for name, lg in logs.items():
+        fs = float(lg.attrs["fs"])
+        gs = np.ascontiguousarray(lg[att.GYRO].to_numpy() @ np.diag([1.0, -1.0, -1.0]))
+        as_ = np.ascontiguousarray(lg[att.ACC].to_numpy() @ np.diag([1.0, -1.0, -1.0]))
+        t_s, _ = best_of(lambda: att.mechanize(lg, feedback=rec, smoother=True), repeat=5)
+        t_c, _ = best_of(lambda: att.mechanize(lg, feedback=rec), repeat=5)
+        t_off, _ = best_of(lambda: vqf.offlineVQF(gs, as_, None, 1.0 / fs), repeat=5)
+        t_v, _ = best_of(lambda: vqf.VQF(1.0 / fs).updateBatch(gs, as_), repeat=5)
+        r_s.append(t_s / t_off)
+        r_c.append(t_c / t_v)
+        print(f"    {name:36s} smoother {t_s:6.3f} s, vqf.offlineVQF {t_off:6.3f} s (ratio {t_s / t_off:4.2f}); "
+              f"causal {t_c:6.3f} s, vqf.VQF {t_v:6.3f} s (ratio {t_c / t_v:4.2f})")
+    print(f"  worst ratio smoother/offlineVQF {max(r_s):.2f} (target <= 3: {'OK' if max(r_s) <= 3 else 'MISSED'}); "
+          f"worst causal/VQF {max(r_c):.2f} (target <= 1.5: {'OK' if max(r_c) <= 1.5 else 'MISSED'})")
+
+
+def causal_ideas(logs):
+    """Issue 29 item 2's ideas for the causal loop, measured on the BROAD trials: the accelerometer weighted by how
+    far its norm and its short-window spread are from rest, and a smaller gain at high rate, as a weight
+    ``1/(1 + (d/s)²)`` on the recommended loop (the weight scales its gain and its error filter's update)."""
+    import itertools
+
+    import pandas as pd
+
+    from imuvib.attitude import fast, mechanization, prepare
+    from imuvib.attitude.events import gap_mask, reset_mask
+    from imuvib.attitude.lowpass import lowpass
+
+    rec = att.Feedback.recommended()
+    rows = {}
+    for name, lg in logs.items():
+        pre = prepare.prepare(lg, rec.integration)
+        gyro = pre.gyro - mechanization.bias_from_rest(pre, engine="fast")
+        gaps = gap_mask(pre.dt)
+        reset = reset_mask(pre.dt, pre.gyro, gaps)
+        dt, tau = 1.0 / pre.fs, 0.25
+        la = lowpass(pre.acc, tau, dt, pre.acc[0])
+        spread = np.sqrt(lowpass(np.sum((pre.acc - la) ** 2, axis=1)[:, None], tau, dt, [0.0])[:, 0]) / pre.g
+        norm = lowpass((np.abs(np.linalg.norm(pre.acc, axis=1) - pre.g) / pre.g)[:, None], tau, dt, [0.0])[:, 0]
+        rate = np.linalg.norm(lowpass(pre.gyro, tau, dt, pre.gyro[0]), axis=1)
+        for sn, ss, sr in itertools.product((0, 0.1, 0.2), (0, 0.1, 0.2), (0, 2.0, 4.0)):
+            w = np.ones(len(gyro))
+            for d, s_ in ((norm, sn), (spread, ss), (rate, sr)):
+                if s_:
+                    w = w / (1 + (d / s_) ** 2)
+            _, euler, _, _ = fast.mechanize_fast(pre, gyro, rec, w, reset, gaps)
+            est = pd.DataFrame({"roll": euler[:, 0], "pitch": euler[:, 1]}, index=lg.index)
+            rows.setdefault(f"norm {sn:g}, spread {ss:g}, rate {sr:g} rad/s", {})[name] = (
+                broad.inclination_rmse(est, lg) * 180 / np.pi)
+    tab = pd.DataFrame(rows).T
+    loo = att.leave_one_out(tab)
+    print("issue 29 item 2: weights on the causal loop (s of 1/(1 + (d/s)^2); 0: not used), mean inclination RMSE "
+          f"[deg]; best five of {len(tab)}, and leave-one-out {loo['score'].mean():.3f}:")
+    print(tab.assign(mean=tab.mean(axis=1)).sort_values("mean").head(5).round(3).to_string())
+
+
+def vibration_tilt_loo(logs, tilts_deg=(0.25, 0.5, 1.0, 2.0, 4.0), levels=(0.5, 1.0, 2.0, 4.0)):
+    """Issue 29 item 3: the vibration weight's θ_ref (``VIB_TILT``) chosen leave-one-out over the BROAD trials,
+    scored per trial as the mean inclination RMSE over the overlay levels (``Feedback(vibration=True)`` on the
+    recommended loop; the weight computed as inside ``mechanize`` but with each θ_ref)."""
+    from dataclasses import replace
+
+    import pandas as pd
+
+    from imuvib.attitude import fast, mechanization, prepare, vibration as vb
+    from imuvib.attitude.events import gap_mask, reset_mask
+
+    fb = replace(att.Feedback.recommended(), vibration=True)
+    rows = {}
+    for name, lg in logs.items():
+        for level in levels:
+            o = vb.rotor_overlay(lg, level, start_s=10.0)
+            pre = prepare.prepare(o, fb.integration)
+            gyro = pre.gyro - mechanization.bias_from_rest(pre, engine="fast")
+            gaps = gap_mask(pre.dt)
+            reset = reset_mask(pre.dt, pre.gyro, gaps)
+            vib = vb.acc_vibration(pre.acc, pre.fs)
+            for tilt in tilts_deg:
+                w = vb.vibration_weight(pre.acc, pre.fs, pre.g, fb.gain, fb.rise_time, tilt=np.radians(tilt), vib=vib)
+                _, euler, _, _ = fast.mechanize_fast(pre, gyro, fb, w, reset, gaps, w * w)
+                est = pd.DataFrame({"roll": euler[:, 0], "pitch": euler[:, 1]}, index=lg.index)
+                rows.setdefault(tilt, {}).setdefault(name, []).append(broad.inclination_rmse(est, lg) * 180 / np.pi)
+    tab = pd.DataFrame({t: {n: float(np.mean(v)) for n, v in d.items()} for t, d in rows.items()}).T
+    tab.index.name = "tilt_deg"
+    loo = att.leave_one_out(tab)
+    print(f"issue 29 item 3: VIB_TILT (deg) against the mean inclination RMSE over the overlay levels {levels} g, "
+          f"per trial; in-sample best {tab.mean(axis=1).idxmin()} deg ({tab.mean(axis=1).min():.3f}); "
+          f"leave-one-out {loo['score'].mean():.3f}, choices {dict(loo['choice'])}")
+    print(tab.assign(mean=tab.mean(axis=1)).round(3).to_string())
+
+
+def vibration_section(logs):
+    """Issue 29 item 3 on BROAD with Madgwick on every trial and level (slow: about 12 s per trial and level)."""
+    from imuvib.chapters import feedback_tuning as ch
+
+    tab = ch.vibration_table(logs, broad.inclination_rmse, madgwick=True)
+    print("issue 29 item 3: inclination RMSE [deg] against the rotor-vibration overlay (mean of the BROAD trials):")
+    print(tab.groupby(level="level_g").mean().round(3).to_string())
+
+
 def main(argv):
     if "--skip-speed" not in argv:
         if BROAD.is_dir():
@@ -119,6 +273,12 @@ def main(argv):
     if "--skip-grid" not in argv:
         fl = data.load("flight")
         grid(fl, float(fl["ref_yaw"].iloc[0]))
+    if "--skip-smoother" not in argv and BROAD.is_dir():
+        smoother_section({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
+        causal_ideas({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
+    if "--vibration" in argv and BROAD.is_dir():
+        vibration_tilt_loo({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
+        vibration_section({k: broad.load_trial(p) for k, p in broad.trials(BROAD).items()})
     if "--skip-broad" not in argv:
         if BROAD.is_dir():
             broad_scores()

@@ -28,6 +28,14 @@ The feedback (:class:`Feedback`)
 The error between the accelerometer and the gyro attitude is low-pass filtered by ``T(s) = a/(s + a)``, multiplied
 by the gain ``k`` [1/s] and fed back into the gyro integration as an angular rate. See :class:`Feedback` for the two
 ways of forming the error, the discretisation and the options, and :func:`loop_poles` for the linearised loop.
+``Feedback(vibration=True)`` weights the accelerometer by the vibration measured on the log
+(:mod:`imuvib.attitude.vibration`).
+
+After the fact
+--------------
+``mechanize(log, feedback=..., smoother=True)`` is the **non-causal** estimate of :mod:`imuvib.attitude.smoother`:
+the loop run forward and on the time-reversed log, averaged, then a zero-phase correction of the remaining tilt
+error. Without ``smoother`` every estimate uses no sample after its own.
 """
 
 from __future__ import annotations
@@ -41,10 +49,10 @@ from .mechanization import mechanize
 from .prepare import ACC_AVERAGE, FILTER_PAD, OFFSET_MAX
 from .rest import REST_ACC, REST_BIAS_TAU, REST_GYRO, REST_MIN, REST_TAU, rest_mask
 from .scoring import initial_heading, reference_angles, rms_error
-from .tuning import leave_one_out, preset_candidates, score_grid, tune_feedback
+from .tuning import leave_one_out, preset_candidates, score_grid, score_smoother, tune_feedback
 
 __all__ = ["EARTH_RATE", "normal_gravity", "earth_rate_ned", "coarse_alignment", "Feedback", "loop_poles", "mechanize",
-           "rms_error", "reference_angles", "initial_heading", "tune_feedback", "score_grid", "leave_one_out", "preset_candidates", "rest_mask", "adaptive_weight",
+           "rms_error", "reference_angles", "initial_heading", "tune_feedback", "score_grid", "score_smoother", "leave_one_out", "preset_candidates", "rest_mask", "adaptive_weight",
            "GYRO", "ACC", "REF", "ANGLES", "LN9", "ALIGN_TAU", "ALIGN_RATE", "ALIGN_MAX", "OFFSET_MAX", "ACC_AVERAGE",
            "FILTER_PAD", "REST_TAU", "REST_GYRO", "REST_ACC", "REST_MIN", "REST_BIAS_TAU", "ADAPT_ACC", "ADAPT_RATE",
            "ADAPT_TAU"]

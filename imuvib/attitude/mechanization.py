@@ -15,13 +15,13 @@ from .openloop import open_loop
 from .prepare import Prepared, prepare
 from .rest import REST_MIN, rest_bias, rest_mask
 
-__all__ = ["mechanize", "bias_from_rest", "closed_loop", "ENGINES"]
+__all__ = ["mechanize", "bias_from_rest", "rest_start", "closed_loop", "loop_weights", "ENGINES"]
 
 #: The loop engines: the compiled one (default) and the per-sample Python reference.
 ENGINES = ("fast", "reference")
 
 
-def _rest_start(pre: Prepared):
+def rest_start(pre: Prepared):
     """The Earth rate seen at the initial attitude, and the bias estimate before the first rest [rad/s]."""
     w_ie_b = quat.to_dcm(pre.q0).T @ pre.w_ie
     init = pre.gyro[: pre.n_align].mean(axis=0) - w_ie_b if pre.n_align >= REST_MIN * pre.fs else np.zeros(3)
@@ -47,7 +47,7 @@ def bias_from_rest(pre: Prepared, *, engine: str = "reference") -> np.ndarray:
     -------
     ndarray, shape (N, 3)
     """
-    w_ie_b, init = _rest_start(pre)
+    w_ie_b, init = rest_start(pre)
     if engine == "fast":
         from .fast import rest_bias_fast
 
@@ -86,6 +86,20 @@ def closed_loop(pre: Prepared, feedback: Feedback, *, engine: str = "fast"):
     return q, bias
 
 
+def loop_weights(pre: Prepared, feedback: Feedback) -> tuple[np.ndarray, np.ndarray]:
+    """The loop's weight per sample (the adaptive weight times, with ``vibration=True``, the vibration weight
+    :func:`imuvib.attitude.vibration.vibration_weight`) and the scale-factor step's multiplier (the vibration weight
+    squared: a noisy error must not random-walk the scale factor; ones otherwise), both ``(N,)``."""
+    n = len(pre.gyro)
+    weight = gain_weight(pre) if feedback.adaptive else np.ones(n)
+    if not feedback.vibration:
+        return weight, np.ones(n)
+    from .vibration import vibration_weight
+
+    wv = vibration_weight(pre.acc, pre.fs, pre.g, feedback.gain, feedback.rise_time)
+    return weight * wv, wv * wv
+
+
 def _open(pre: Prepared, gyro: np.ndarray, engine: str) -> np.ndarray:
     """Open-loop attitude by the compiled integration or the numpy scan."""
     if engine == "fast":
@@ -104,7 +118,7 @@ def _closed_loop(pre: Prepared, feedback: Feedback, engine: str):
     if feedback.rest_bias:
         bias = bias_from_rest(pre, engine=engine)
         gyro = gyro - bias
-    weight = gain_weight(pre) if feedback.adaptive else np.ones(len(gyro))
+    weight, scale_weight = loop_weights(pre, feedback)
     zero = np.zeros_like(gyro)
     if feedback.bias_gain == 0 and feedback.scale_gain == 0 and (feedback.gain == 0 or not weight.any()):
         return _open(pre, gyro, engine), bias, None, zero  # a loop that never corrects is the open loop, exactly
@@ -112,18 +126,21 @@ def _closed_loop(pre: Prepared, feedback: Feedback, engine: str):
         from .fast import mechanize_fast
 
         gaps = gap_mask(pre.dt)
-        q, euler, b_loop, scale = mechanize_fast(pre, gyro, feedback, weight, reset_mask(pre.dt, pre.gyro, gaps), gaps)
+        q, euler, b_loop, scale = mechanize_fast(pre, gyro, feedback, weight, reset_mask(pre.dt, pre.gyro, gaps), gaps,
+                                                 scale_weight)
         return q, bias + b_loop, euler, scale
     G = open_loop(pre, gyro)
     p, b_loop, scale = run_reference(loop_inputs(pre, G, gyro), feedback.gain, feedback.rise_time,
-                                     feedback.bias_gain, feedback.error == "navigation", weight, feedback.scale_gain)
+                                     feedback.bias_gain, feedback.error == "navigation", weight, feedback.scale_gain,
+                                     scale_weight)
     if b_loop is not None:
         bias = bias + b_loop
     return quat.multiply(p, G), bias, None, (zero if scale is None else scale)
 
 
 def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42, height_m=0.0, heading_rad=0.0,
-              gyro_filter=None, acc_filter=None, feedback=None, calibration=None, heading0=None) -> pd.DataFrame:
+              gyro_filter=None, acc_filter=None, feedback=None, calibration=None, heading0=None,
+              smoother=False) -> pd.DataFrame:
     """Attitude mechanization of a log (thesis chapter 3; see :mod:`imuvib.attitude` for the algorithm).
 
     Parameters
@@ -148,6 +165,13 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
         3-vectors): ``x ← M (x − b)``.
     heading0 : float, optional
         The old name of ``heading_rad`` (deprecated: it warns).
+    smoother : bool or float
+        After the fact (**non-causal**): the forward–backward estimate of :mod:`imuvib.attitude.smoother` (the loop
+        run forward and on the time-reversed log, averaged, then a zero-phase correction of the remaining tilt
+        error); needs a ``feedback``. True uses the cut-off :data:`~imuvib.attitude.smoother.SMOOTHER_CUTOFF`; a
+        number is the cut-off [Hz]. Its ``bias_*`` columns are the mean of the two passes' rest biases; it has no
+        ``scale_*`` columns. False (the default): the causal loop, which uses no sample after the one it
+        estimates.
 
     Returns
     -------
@@ -155,7 +179,8 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
         On the log's index with ``roll pitch yaw`` (gyro mechanization) and ``acc_roll acc_pitch`` [rad]; with
         feedback also ``bias_x bias_y bias_z`` [rad/s] (the gyro bias in use) and, with a scale-factor gain,
         ``scale_x scale_y scale_z`` [1] (the scale-factor error estimate: the rate used is ``(1 − s) ω``). ``attrs`` holds ``fs``,
-        ``alignment`` (roll, pitch, yaw [rad] and ``samples``), ``integration`` and ``feedback``.
+        ``alignment`` (roll, pitch, yaw [rad] and ``samples``), ``integration``, ``feedback`` and ``smoother``
+        (None, or ``{"cutoff": Hz, "causal": False}``, the cut-off in use).
 
     Raises
     ------
@@ -167,8 +192,20 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
         raise TypeError(f"feedback must be a Feedback or None, got {type(feedback).__name__}")
     if integration is None:
         integration = (feedback.integration if feedback is not None else None) or "trapezoidal"
+    if not isinstance(smoother, (bool, int, float, np.number)) or (smoother is not True and smoother < 0):
+        raise ValueError(f"smoother must be True, False or a cut-off [Hz] > 0, got {smoother!r}")
+    if smoother and feedback is None:
+        raise ValueError("smoother=True needs a feedback (e.g. Feedback.recommended()): it runs that loop both ways")
     pre = prepare(log, integration, latitude_deg, height_m, heading_rad, gyro_filter, acc_filter, calibration)
-    if feedback is None:
+    smoothed = None
+    if smoother:
+        from .smoother import SMOOTHER_CUTOFF, smooth
+
+        cutoff = SMOOTHER_CUTOFF if smoother is True else float(smoother)
+        res = smooth(pre, feedback, cutoff=cutoff)
+        q, bias, euler, scale = res.smoothed, 0.5 * (res.bias_forward + res.bias_backward), None, None
+        smoothed = dict(cutoff=res.cutoff, causal=False)
+    elif feedback is None:
         q, bias, euler, scale = _open(pre, pre.gyro, "fast"), None, None, None
     else:
         q, bias, euler, scale = _closed_loop(pre, feedback, "fast")
@@ -177,10 +214,10 @@ def mechanize(log, *, integration=None, latitude_deg=50.08, longitude_deg=14.42,
             "acc_pitch": pre.acc_angles[:, 1]}
     if bias is not None:
         cols.update(bias_x=bias[:, 0], bias_y=bias[:, 1], bias_z=bias[:, 2])
-    if feedback is not None and feedback.scale_gain > 0:
+    if feedback is not None and feedback.scale_gain > 0 and not smoother:
         cols.update(scale_x=scale[:, 0], scale_y=scale[:, 1], scale_z=scale[:, 2])
     out = pd.DataFrame(cols, index=log.index.copy())
-    out.attrs.update(fs=pre.fs, integration=integration, feedback=feedback,
+    out.attrs.update(fs=pre.fs, integration=integration, feedback=feedback, smoother=smoothed,
                      alignment=dict(roll=pre.extra["roll0"], pitch=pre.extra["pitch0"], yaw=pre.extra["yaw0"],
                                     samples=pre.n_align))
     return out
