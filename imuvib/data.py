@@ -20,6 +20,7 @@ name                   length      fs [Hz]  what it stands for
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -29,7 +30,7 @@ from . import simulate
 from .resources import cache_root
 from .io import load_log, save_log
 
-__all__ = ["NAMES", "cache_dir", "path", "load", "display_name", "summary"]
+__all__ = ["NAMES", "LOAD_OPTIONS_ENV", "cache_dir", "path", "load", "display_name", "summary"]
 
 NAMES = tuple(simulate.DATASETS)
 
@@ -51,11 +52,21 @@ def path(name: str) -> Path:
     return p
 
 
+#: Environment variable through which ``imuvib report`` gives its chapters' kernels the :func:`imuvib.io.load_log`
+#: options of its logs (``--load-options``, ``--to-body``): JSON, resolved file path → keyword arguments.
+LOAD_OPTIONS_ENV = "IMUVIB_LOAD_OPTIONS"
+
+
 def load(name) -> pd.DataFrame:
-    """Load a bundled data set by name, or any log file by path (see :func:`imuvib.io.load_log`)."""
+    """Load a bundled data set by name, or any log file by path (see :func:`imuvib.io.load_log`).
+
+    A file named in ``$IMUVIB_LOAD_OPTIONS`` (:data:`LOAD_OPTIONS_ENV`, set by ``imuvib report``) is read with the
+    options given there."""
     if isinstance(name, str) and name in simulate.DATASETS:
         return load_log(path(name))
-    return load_log(Path(name))
+    file = Path(name)
+    given = json.loads(os.environ.get(LOAD_OPTIONS_ENV) or "{}")
+    return load_log(file, **given.get(str(file.resolve()), {}))
 
 
 def display_name(name) -> str:

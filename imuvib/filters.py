@@ -47,7 +47,7 @@ __all__ = ["FAMILIES", "THESIS_EDGES", "THESIS_MA_ORDERS", "THESIS_FS", "THESIS_
            "firpmord", "fir_lowpass", "iir_lowpass", "moving_average", "wavelet_denoise", "measured_response",
            "wavelet_filter", "harmonic_notch", "cascade", "unit_dc_gain", "thesis_filters",
            "thesis_recommended", "flight_controller_filters", "VIBRATION_BAND", "vibration_band", "summary",
-           "vibration_table"]
+           "vibration_table", "band_nperseg"]
 
 
 FAMILIES = ("ellip", "butter", "cheby1", "cheby2")
@@ -840,6 +840,13 @@ def summary(filters, freqs=(2.0, 10.0), band=None) -> pd.DataFrame:
     return pd.DataFrame(rows).set_index("filter")
 
 
+def band_nperseg(fs: float, f_lo: float, f_hi: float, n: int) -> int:
+    """Welch segment length for the power in ``f_lo``–``f_hi`` [Hz] of ``n`` samples at ``fs`` [Hz]: the book's
+    1024 (:func:`imuvib.spectra.psd`), or the power of two that puts two bins in the band when 1024 would not (the
+    0.1–5 Hz motion band at 8 kHz needs 4096), at most ``n``."""
+    return int(min(n, max(1024, 2 ** np.ceil(np.log2(2.0 * fs / (f_hi - f_lo))))))
+
+
 def vibration_table(filters, x, fs, *, band=None, alias_band=(10.0, 30.0), motion_band=(0.1, 5.0),
                     freqs=(2.0, 10.0), skip_s: float = 2.0, zero_phase: bool = False, harmonics=None) -> pd.DataFrame:
     """Residual vibration and cost of each filter on a signal ``x`` (``(N,)`` or ``(N, m)``, summed over columns).
@@ -860,8 +867,10 @@ def vibration_table(filters, x, fs, *, band=None, alias_band=(10.0, 30.0), motio
     band = vibration_band(fs) if band is None else band
     hi = min(band[1], 0.5 * fs)
 
+    n_used = len(x[sl])
+
     def bp(s, lo, up):
-        return float(np.sum(band_power(s[sl], fs, lo, up)))
+        return float(np.sum(band_power(s[sl], fs, lo, up, nperseg=band_nperseg(fs, lo, up, n_used))))
 
     raw = {b: bp(x, *b) for b in ((band[0], hi), alias_band, motion_band)}
     raw_lines = line_power(x, fs, harmonics) if harmonics is not None else None
@@ -871,7 +880,8 @@ def vibration_table(filters, x, fs, *, band=None, alias_band=(10.0, 30.0), motio
         row = {"filter": key, "causal": flt.causal and not zero_phase}
         for label, b in ((f"{band[0]:g}–{hi:g} Hz", (band[0], hi)), (f"{alias_band[0]:g}–{alias_band[1]:g} Hz",
                           alias_band), (f"{motion_band[0]:g}–{motion_band[1]:g} Hz", motion_band)):
-            row[f"residual {label} [dB]"] = 10 * np.log10(bp(y, *b) / raw[b])
+            with np.errstate(divide="ignore", invalid="ignore"):  # a channel that reads zero: no ratio (NaN)
+                row[f"residual {label} [dB]"] = 10 * np.log10(bp(y, *b) / raw[b]) if raw[b] > 0 else np.nan
         if harmonics is not None:
             row["residual lines [dB]"] = 10 * np.log10(line_power(y, fs, harmonics) / raw_lines)
         d = np.zeros(len(freqs)) if zero_phase else flt.group_delay(np.asarray(freqs, dtype=float)) * 1e3

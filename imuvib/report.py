@@ -34,11 +34,14 @@ executed notebooks with Jupyter Book (execution off), offline, with the same con
 from __future__ import annotations
 
 import argparse
+import inspect
+import json
 import os
 import shutil
 import subprocess
 import sys
 import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,8 +50,13 @@ from typing import Callable
 import pandas as pd
 import yaml
 
+from . import load_options as lopts
+from . import summary
 from .advise import too_short
+from .advise.lines import find_lines
+from .data import LOAD_OPTIONS_ENV
 from .filters import THESIS_EDGES
+from .firmware import FIRMWARES, firmware_of
 from .io import check_rate, load_log
 from .progress import NullBar, progress
 from .resources import book_root
@@ -69,6 +77,21 @@ class Chapter:
     min_fs: float = 0.0
     #: Why the chapter cannot run on a log (``check(log) -> reason or None``), for conditions other than the rate.
     check: Callable[[pd.DataFrame], str | None] | None = None
+    #: The chapter is about a flight controller's firmware: it runs for a log from one (ULog, DataFlash, blackbox)
+    #: or when a firmware is named (``--firmware``), and is given that firmware as its ``firmware`` parameter.
+    firmware: bool = False
+
+
+def fc_check(log: pd.DataFrame) -> str | None:
+    """Why the flight-controller chapter cannot run on ``log``: too short (:func:`imuvib.advise.too_short`) or
+    sampled too slowly for a motor line above the search floor of :func:`imuvib.advise.lines.find_lines` (its
+    ``f_min``) to lie below 0.48·fs, where the firmware's trackers look; None when it can."""
+    f_min = inspect.signature(find_lines).parameters["f_min"].default
+    fs = float(log.attrs["fs"])
+    if fs * 0.48 <= f_min:
+        return (f"its rate ({fs:.4g} Hz) puts every motor line the firmware's filters track (above {f_min:g} Hz) "
+                f"beyond 0.48·fs; a log sampled above {f_min / 0.48:.4g} Hz would allow it")
+    return too_short(log)
 
 
 #: The chapters a report can run, in book order. Each has a ``log`` parameter: the noise chapter analyses it
@@ -85,7 +108,7 @@ CHAPTERS = (
     # the thesis's filter pair (IIR#3 stops at 24 Hz)
     Chapter("05_feedback_tuning", "motion", min_fs=2 * THESIS_EDGES[2][1]),
     # the firmware chains and the recommendation for the log (imuvib.advise)
-    Chapter("07_flight_controller_filters", "motion", check=too_short),
+    Chapter("07_flight_controller_filters", "motion", check=fc_check, firmware=True),
 )
 
 
@@ -118,12 +141,14 @@ class ReportError(RuntimeError):
 
 
 def applicable(logs: dict[str, Path], root: Path | None = None, skipped: list | None = None,
-               frames: dict | None = None) -> list[tuple[Chapter, Path]]:
+               frames: dict | None = None, firmware: str | None = None) -> list[tuple[Chapter, Path]]:
     """Chapters that exist in the book and apply to the given logs: ``[(chapter, log_path)]``.
 
-    A chapter whose ``min_fs`` the log's rate does not exceed is left out; with ``skipped`` (a list) a line saying
-    so is appended for each. ``root`` is the book's folder (default :func:`imuvib.resources.book_root`); ``frames``
-    holds logs already read, by path (the others are read here)."""
+    A chapter whose ``min_fs`` the log's rate does not exceed, or whose ``check`` gives a reason, is left out, and
+    so is the flight-controller chapter for a log from no flight controller when no ``firmware`` is named; with
+    ``skipped`` (a list) a line ``"<notebook> left out: <reason>"`` is appended for each. ``root`` is the book's
+    folder (default :func:`imuvib.resources.book_root`); ``frames`` holds logs already read, by path (the others
+    are read here)."""
     root = book_root() if root is None else Path(root)
     out = []
     loaded = {} if frames is None else frames
@@ -131,13 +156,17 @@ def applicable(logs: dict[str, Path], root: Path | None = None, skipped: list | 
         log = logs.get(ch.kind)
         if log is None or not (root / "notebooks" / f"{ch.notebook}.ipynb").exists():
             continue
-        if ch.min_fs or ch.check:
+        if ch.min_fs or ch.check or ch.firmware:
             if log not in loaded:
                 loaded[log] = load_log(log)
             frame = loaded[log]
             fs = frame.attrs["fs"]
             reason = (f"it needs a sample rate above {ch.min_fs:g} Hz ({log.name}: {fs:.6g} Hz)"
                       if ch.min_fs and fs <= ch.min_fs else ch.check(frame) if ch.check else None)
+            if not reason and ch.firmware and firmware is None and firmware_of(frame) is None:
+                fmt = frame.attrs.get("format") or "unknown"
+                reason = (f"{log.name} is not a flight controller's log (format {fmt}), so it has no firmware "
+                          f"filters to judge; give --firmware {'|'.join(FIRMWARES)} to see what one would need")
             if reason:
                 if skipped is not None:
                     skipped.append(f"{ch.notebook} left out: {reason}")
@@ -146,7 +175,52 @@ def applicable(logs: dict[str, Path], root: Path | None = None, skipped: list | 
     return out
 
 
-def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dict[str, Path], frames: dict) -> None:
+def read_logs(logs: dict[str, Path], load_options: dict | None = None) -> tuple[dict, list[str]]:
+    """Read each log once, with ``load_options`` (keyword arguments of :func:`imuvib.io.load_log`), catching the
+    readers' warnings: ``({path: frame}, notes)`` with every warning in plain words (:func:`imuvib.summary.plain`)."""
+    frames, notes = {}, []
+    for path in logs.values():
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            frames[path] = load_log(path, **(load_options or {}))
+        notes += [summary.plain(w.message) for w in caught]
+    return frames, notes
+
+
+def _hidden(source: str):
+    import nbformat
+
+    cell = nbformat.v4.new_code_cell(source)
+    cell.metadata["tags"] = ["remove-cell"]
+    return cell
+
+
+def _tidy(nb, notes: list[str]) -> None:
+    """An executed report notebook made fit for a page: its parameters cells (the default one and papermill's
+    injected one, which name the bundled default and the log's folder) hidden, the text that went to stderr moved to
+    ``notes``, and folder paths in the outputs reduced to file names."""
+    for cell in nb.cells:
+        tags = cell.metadata.get("tags", [])
+        if cell.cell_type != "code":
+            continue
+        if {"parameters", "injected-parameters"} & set(tags):
+            cell.metadata["tags"] = [*tags, "remove-cell"]
+        kept = []
+        for out in cell.get("outputs", []):
+            if out.get("output_type") == "stream" and out.get("name") == "stderr":
+                notes += [summary.plain(line) for line in out.get("text", "").splitlines() if line.strip()]
+                continue
+            if out.get("output_type") == "stream":
+                out["text"] = summary.strip_paths(out["text"])
+            for mime, value in out.get("data", {}).items():
+                if mime.startswith(("text/", "application/papermill")) or mime == "text/html":
+                    out["data"][mime] = summary.strip_paths(value) if isinstance(value, str) else value
+            kept.append(out)
+        cell["outputs"] = kept
+
+
+def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dict[str, Path], frames: dict,
+                      glued: dict, skipped: list[str], notes: list[str]) -> None:
     root = book_root()
     config = yaml.safe_load((root / "_config.yml").read_text())
     config["title"] = "imuvib report: " + ", ".join(p.name for p in logs.values())
@@ -158,31 +232,33 @@ def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dic
     (out / "_toc.yml").write_text(yaml.safe_dump(toc, sort_keys=False))
     shutil.copy(root / "book" / "references.bib", out / "references.bib")
     shutil.copy(root / "book" / "references.md", out / "references.md")
-    lines = ["# imuvib report", "",
-             "The chapters of the imuvib book, re-executed on the logs below. Each chapter's first cell shows the "
-             "parameters it ran with (the cell papermill injected).", "",
-             "| role | file | format | stream | samples | fs [Hz] | duration [s] | sensor |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    advice = []
-    for kind, path in logs.items():
-        log = frames[path]
-        lines.append(f"| {kind} | `{path}` | {log.attrs.get('format', '')} | {log.attrs.get('stream', '')} | "
-                     f"{len(log)} | {log.attrs['fs']:.6g} | {log.index[-1] - log.index[0]:.2f} | "
-                     f"{log.attrs.get('sensor', '')} |")
-        advice += [f"- {kind}: {w}" for w in check_rate(log)]
-    if advice:
-        lines += ["", "Rate check (`imuvib.io.check_rate`):", "", *advice]
-    lines += ["", "Chapters: " + ", ".join(f"{{doc}}`notebooks/{ch.notebook}`" for ch, _ in chapters) + "."]
-    (out / "intro.md").write_text("\n".join(lines) + "\n")
+    (out / "intro.md").write_text(intro_markdown(logs, frames, chapters, glued, skipped, notes))
     shutil.copytree(root / "_assets", out / "_assets", dirs_exist_ok=True)
 
 
+def intro_markdown(logs: dict[str, Path], frames: dict, chapters: list[tuple[Chapter, Path]], glued: dict,
+                   skipped: list[str], notes: list[str]) -> str:
+    """The report's first page (:func:`imuvib.summary.intro_page`): the logs, the verdict table built from what
+    each chapter glued (``glued``: notebook → values), the chapters left out (``skipped``, as :func:`applicable`
+    words them) and the notes: ``notes``, then each log's own (mounting) and its rate check."""
+    facts, all_notes = {}, list(notes)
+    for kind, path in logs.items():
+        facts[kind] = summary.log_facts(frames[path], path.name)
+        all_notes += facts[kind]["notes"] + check_rate(frames[path])
+    left_out = dict(line.split(" left out: ", 1) for line in skipped)
+    table = summary.verdicts(glued, left_out)
+    return summary.intro_page(facts, table, all_notes, [ch.notebook for ch, _ in chapters])
+
+
 def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool = True, full: bool = False,
-        echo=print, jobs: int | None = None) -> Path:
+        echo=print, jobs: int | None = None, load_options: dict | None = None, firmware: str | None = None) -> Path:
     """Execute the applicable chapters on ``logs`` (``{"motion": path, "static": path}``) into ``out``.
 
     Without ``full`` the cells tagged ``bundled`` are left out (:func:`report_notebook`). ``jobs`` chapters run at
     a time, each in its own kernel (default: one more than the CPU count: a kernel waits while it starts).
+    ``load_options`` are keyword arguments of :func:`imuvib.io.load_log` for every log (``--load-options``,
+    ``--to-body``); ``firmware`` (``px4``, ``ardupilot``, ``betaflight``) runs the flight-controller chapter for
+    that firmware, also on a log from no flight controller.
 
     Returns the path of the rendered ``index.html`` (or of the notebooks folder when ``build`` is false).
     Raises :class:`imuvib.io.LogFormatError` for an unreadable log, :class:`ReportError` for a failing cell.
@@ -193,12 +269,14 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
     logs = {k: Path(v).resolve() for k, v in logs.items() if v is not None}
     if not logs:
         raise ValueError("give a motion log (--log) and/or a static log (--static)")
-    frames = {path: load_log(path) for path in logs.values()}  # a broken log fails here, before anything is written
+    if firmware is not None and firmware not in FIRMWARES:
+        raise ValueError(f"--firmware must be one of {', '.join(FIRMWARES)}, got {firmware!r}")
+    frames, notes = read_logs(logs, load_options)  # a broken log fails here, before anything is written
     root = book_root()
     if build and not (root / "_assets" / "vendor" / ".installed").exists():
         raise ReportError("the offline MathJax and widget scripts are missing: run `make assets` (or `make book`) first")
     skipped: list[str] = []
-    chapters = applicable(logs, skipped=skipped, frames=frames)
+    chapters = applicable(logs, skipped=skipped, frames=frames, firmware=firmware)
     for line in skipped:
         echo(line)
     if not chapters:
@@ -207,6 +285,7 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
     nb_dir = out / "notebooks"
     nb_dir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(out / "_build", ignore_errors=True)
+    shutil.rmtree(out / "warnings", ignore_errors=True)
     jobs = max(1, min(len(chapters), jobs or (os.cpu_count() or 1) + 1))
     bar = progress(total=len(chapters), desc="report", unit="chapter")  # on a terminal only
     if not isinstance(bar, NullBar) and echo is print:
@@ -218,9 +297,15 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
         src = root / "notebooks" / f"{ch.notebook}.ipynb"
         dst = nb_dir / src.name
         t0 = time.perf_counter()
-        nbformat.write(report_notebook(nbformat.read(src, as_version=4), full=full), dst)
+        nb = report_notebook(nbformat.read(src, as_version=4), full=full)
+        nb.cells.insert(0, _hidden("from imuvib.summary import install_warning_log\n"
+                                   f"install_warning_log({str(out / 'warnings' / (ch.notebook + '.txt'))!r})"))
+        nbformat.write(nb, dst)
+        params = {ch.param: str(log)}
+        if ch.firmware and firmware is not None:
+            params["firmware"] = firmware
         try:
-            pm.execute_notebook(str(dst), str(dst), parameters={ch.param: str(log)}, cwd=str(root / "notebooks"),
+            pm.execute_notebook(str(dst), str(dst), parameters=params, cwd=str(root / "notebooks"),
                                 kernel_name="python3", execution_timeout=timeout, progress_bar=False,
                                 report_mode=False, log_output=False)
         except pm.PapermillExecutionError as e:
@@ -232,17 +317,36 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
         bar.update()
         return ch.notebook, dt
 
+    # the kernels read each log with the same options (imuvib.data.load looks them up by path)
+    saved_env = os.environ.get(LOAD_OPTIONS_ENV)
+    os.environ[LOAD_OPTIONS_ENV] = json.dumps({str(p): load_options or {} for p in logs.values()})
     # chapters run in parallel kernels (each is a separate process); the first failure, in book order, is reported
-    with ThreadPoolExecutor(jobs) as pool:
-        futures = [pool.submit(execute, k, ch, log) for k, (ch, log) in enumerate(chapters, start=1)]
-        try:
-            times = [f.result() for f in futures]
-        except ReportError:
-            for f in futures:
-                f.cancel()
-            raise
+    try:
+        with ThreadPoolExecutor(jobs) as pool:
+            futures = [pool.submit(execute, k, ch, log) for k, (ch, log) in enumerate(chapters, start=1)]
+            try:
+                times = [f.result() for f in futures]
+            except ReportError:
+                for f in futures:
+                    f.cancel()
+                raise
+    finally:
+        if saved_env is None:
+            os.environ.pop(LOAD_OPTIONS_ENV, None)
+        else:
+            os.environ[LOAD_OPTIONS_ENV] = saved_env
     bar.close()
-    _write_book_files(out, chapters, logs, frames)
+    glued = {}
+    for ch, _ in chapters:
+        dst = nb_dir / f"{ch.notebook}.ipynb"
+        nb = nbformat.read(dst, as_version=4)
+        _tidy(nb, notes)
+        nbformat.write(nb, dst)
+        glued[ch.notebook] = summary.glued_values(nb)
+        caught = out / "warnings" / f"{ch.notebook}.txt"
+        if caught.exists():
+            notes += caught.read_text(encoding="utf-8").splitlines()
+    _write_book_files(out, chapters, logs, frames, glued, skipped, notes)
     if not build:
         return nb_dir
     echo("rendering the book ...", flush=True)
@@ -270,15 +374,34 @@ def main(argv=None) -> int:
                    help="chapters executed at a time, each in its own kernel (default: the CPU count + 1)")
     p.add_argument("--full", action="store_true",
                    help="also re-run the chapters' sections on the bundled data (the thesis reproduction)")
+    p.add_argument("--firmware", choices=FIRMWARES, default=None,
+                   help="run the flight-controller chapter for this firmware (default: from the log's format; a log "
+                        "from no flight controller gets no firmware chapter)")
+    p.add_argument("--to-body", default=None, metavar="gravity|JSON",
+                   help='rotation of the log into the body frame: "gravity" (level from the first rest) or a 3×3 '
+                        "matrix as JSON, v_body = M @ v_file (load_log's to_body; over --load-options)")
+    lopts.add_argument(p)
     args = p.parse_args(argv)
     if not (args.log or args.static):
         p.error("give --log FILE and/or --static FILE")
     from .io import LogFormatError
 
     try:
+        options = lopts.read(args.load_options) if args.load_options else {}
+        to_body = args.to_body
+        if to_body is not None and to_body != "gravity":
+            try:
+                to_body = json.loads(to_body)
+            except json.JSONDecodeError:
+                raise lopts.LoadOptionsError(f"--to-body {args.to_body!r}: give \"gravity\" or a 3×3 matrix as "
+                                             "JSON, e.g. [[1,0,0],[0,-1,0],[0,0,-1]]") from None
+        options = lopts.merged(options, to_body=to_body)
         index = run({"motion": args.log, "static": args.static}, Path(args.out), timeout=args.timeout,
-                    full=args.full, jobs=args.jobs)
-    except (LogFormatError, FileNotFoundError) as e:
+                    full=args.full, jobs=args.jobs, load_options=options, firmware=args.firmware)
+    except lopts.LoadOptionsError as e:
+        print(f"report: {e}", file=sys.stderr)
+        return 2
+    except (LogFormatError, FileNotFoundError, TypeError) as e:
         print(f"report: cannot read the log: {e}", file=sys.stderr)
         return 2
     except ReportError as e:

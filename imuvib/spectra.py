@@ -888,6 +888,7 @@ def pass_band_exposure(lines: EngineLines, pass_edges=(4.0, 6.0, 16.0, 26.0, 36.
 def plot_psd(ax, f, P, *, scale: float = 1.0, unit: str = "unit", label=None, color=None, amplitude: bool = True):
     """Plot a PSD on a log axis; with ``amplitude`` the amplitude spectral density sqrt(P)·scale [unit/√Hz]."""
     y = np.sqrt(P) * scale if amplitude else P * scale**2
+    y = np.where(y > 0, y, np.nan)  # an axis that reads exactly zero (a quantised or unused channel) has no log
     ax.semilogy(f, y, label=label, color=color)
     ax.set_xlim(f[0], f[-1])
     ax.set_xlabel("frequency [Hz]")

@@ -156,8 +156,9 @@ def tune(x, fs, settings: Settings | None = None, *, f0=None, t=None, n_freq: in
     f = np.linspace(0.0, fs / 2, nf)
     H = filt.response(f)
     y = filt.apply(x, zero_phase=s.zero_phase)
-    fp, Pr = spectra.psd(x, fs)
-    _, Pf = spectra.psd(y, fs)
+    nperseg = flt.band_nperseg(fs, 0.1, 5.0, x.size)  # a bin in the 0.1–5 Hz motion band at any rate
+    fp, Pr = spectra.psd(x, fs, nperseg=nperseg)
+    _, Pf = spectra.psd(y, fs, nperseg=nperseg)
     sel = (fp >= f_lo) & (fp <= f_hi)
     low = (fp >= 0.1) & (fp <= 5.0)
     residual = 10 * np.log10(np.sum(Pf[sel]) / np.sum(Pr[sel]))

@@ -12,10 +12,11 @@ PKG = Path(__file__).resolve().parents[1] / "imuvib"
 LAYERS = {
     "base": {"__init__", "conventions", "checks", "earth", "datasheet", "rotations", "quaternion", "progress", "kernels",
              "resources"},
-    "data": {"io", "schema", "formats", "ratecheck", "simulate", "data", "broad"},
+    "data": {"io", "schema", "formats", "ratecheck", "simulate", "data", "broad", "load_options"},
     "analysis": {"allan", "adev", "spectra", "filters", "wavelet", "attitude", "evaluate", "firmware", "advise"},
     "hardware": {"adis16405", "protocol", "acquire", "emulator"},
-    "book": {"plots", "book", "tuning", "report", "chapters", "explorer", "scan", "cli", "__main__"},
+    "book": {"plots", "book", "tuning", "report", "summary", "inprocess", "chapters", "explorer", "scan", "cli",
+             "__main__"},
 }
 #: What each layer may import (besides itself).
 ALLOWED = {

@@ -18,7 +18,7 @@ from ..conventions import ACC, GYRO
 
 __all__ = ["GRID_COLUMNS", "COST_COLUMNS", "table_grid", "table_cost", "design_facts", "response_figure",
            "wavelet_thresholds", "notch_comparison", "comparison_tables", "notch_facts", "notch_text", "plot_vibration_table",
-           "vibration_figure", "one_log_comparison"]
+           "vibration_figure", "one_log_comparison", "panel_channel"]
 
 #: Columns of the two halves of Table 4.3 (split to fit the page): the design grid, and what it costs at 2/10 Hz.
 GRID_COLUMNS = ["kind", "pass edge [Hz]", "stop edge [Hz]", "order", "DC gain", "gain 0 Hz [dB]", "ripple [dB]",
@@ -298,6 +298,17 @@ def one_log_comparison(log: pd.DataFrame, name: str) -> tuple[pd.DataFrame, dict
     else:
         f["one_notch_text"] = ""
     return cmp, {k.removeprefix("one_"): v for k, v in f.items()}
+
+
+def panel_channel(log: pd.DataFrame, channel: str) -> tuple[str, str]:
+    """The column the tuning panel shows: ``channel``, unless it reads a constant (an unused or dead axis, where a
+    residual has no meaning), then the column of the same sensor with the largest variance. Returns
+    ``(column, sentence)``: the sentence says why another column was taken, empty otherwise."""
+    if float(np.nanstd(log[channel].to_numpy(float))) > 0:
+        return channel, ""
+    cols = GYRO if channel in GYRO else ACC
+    best = max(cols, key=lambda c: float(np.nanstd(log[c].to_numpy(float))))
+    return best, f" ({channel} reads a constant in this log, so the panel shows {best})"
 
 
 def comparison_tables(comparison: dict) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -298,8 +298,9 @@ def one_log_spectrogram(log: pd.DataFrame, name: str, lines: spectra.EngineLines
     """Spectrograms of the gyro and accelerometer axis with the most power above the alias floor, the engine lines
     drawn where they stand out."""
     fs = float(log.attrs["fs"])
-    g_col = GYRO[int(np.argmax(spectra.band_power(log[GYRO].to_numpy(), fs, lines.alias_floor_hz, fs / 2)))]
-    a_col = ACC[int(np.argmax(spectra.band_power(log[ACC].to_numpy(), fs, lines.alias_floor_hz, fs / 2)))]
+    lo = lines.alias_floor_hz if lines.alias_floor_hz < fs / 2 else 0.0  # a slow log: all of its band is motion
+    g_col = GYRO[int(np.argmax(spectra.band_power(log[GYRO].to_numpy(), fs, lo, fs / 2)))]
+    a_col = ACC[int(np.argmax(spectra.band_power(log[ACC].to_numpy(), fs, lo, fs / 2)))]
     what = ("with the engine lines (white; dashed = alias)" if lines.detected
             else "(engine lines not looked for: see the text)" if lines.note else "(no engine lines detected)")
     h = lines.visible() if lines.detected else None
