@@ -18,9 +18,48 @@ from .rotations import wrap_angle as wrap
 
 __all__ = ["NO_FILTER", "STANDARD", "AUTO_SHIFT", "AUTO_UPDATE_HZ", "performance_table", "best_filters",
            "standard_filter", "rpm_notch", "decimate", "integration_comparison",
-           "compare_methods", "adaptive_weight"]
+           "compare_methods", "adaptive_weight", "reference_facts", "scored_rms"]
 
 NO_FILTER = "no filter"
+
+
+def reference_facts(log: pd.DataFrame, ref: pd.DataFrame) -> dict:
+    """What the one-log sections of this chapter and the next say about their reference (``ref``:
+    :func:`imuvib.attitude.reference_angles` with ``"measured"``): ``ref_kind_text`` (the yardstick, for tables),
+    ``ref_text`` (the sentence) and ``frame_text`` (a log in the sensor's frame says so, else empty)."""
+    kind = ref.attrs["kind"]
+    frame = log.attrs.get("frame")
+    logged = str(frame.get("logged", "")) if isinstance(frame, dict) else str(frame or "")
+    frame_text = (f" The log is in its sensor's frame ({logged.split('(')[0].strip()}), not a vehicle's: roll and "
+                  "pitch here are the sensor's, and load_log's to_body= (report --to-body) turns them into a body "
+                  "frame." if logged and "sensor" in logged.lower() else "")
+    if kind == "log":
+        return {"ref_kind_text": "the log's reference",
+                "ref_text": "The errors are measured against the log's own reference attitude." + frame_text,
+                "frame_text": frame_text}
+    if kind == "rest":
+        return {"ref_kind_text": f"gravity at rest ({ref.attrs['rest_s']:.1f} s)",
+                "ref_text": ("The log has no reference attitude, so only what is an error is scored: roll and pitch, "
+                             f"at the {ref.attrs['rests']} rest{'s' if ref.attrs['rests'] != 1 else ''} the gyros and "
+                             f"accelerometers show ({ref.attrs['rest_s']:.1f} s in all), against the gravity "
+                             "direction the accelerometers measure there. Motion between the rests may be deliberate "
+                             "and yaw is seen by no sensor here: neither is counted as error." + frame_text),
+                "frame_text": frame_text}
+    return {"ref_kind_text": "nothing (no rest, no reference)",
+            "ref_text": ("The log has no reference attitude and never rests (the gyros or the specific force always "
+                         "move), so no error can be told from deliberate motion and nothing is scored; a log with a "
+                         "rest of 1.5 s or more, or with ref_roll ref_pitch ref_yaw, would allow it." + frame_text),
+            "frame_text": frame_text}
+
+
+def scored_rms(out: pd.DataFrame, ref: pd.DataFrame, angles=("roll", "pitch"), *, source: str = "gyro") -> float:
+    """:func:`imuvib.attitude.rms_error`, or NaN where ``ref`` has no finite sample of ``angles`` (nothing to
+    score)."""
+    names = (angles,) if isinstance(angles, str) else angles
+    cols = [a if a in ref.columns else "ref_" + a for a in names]  # a reference frame, or a log with ref_*
+    if not any(c in ref.columns and np.isfinite(ref[c].to_numpy(float)).any() for c in cols):
+        return float("nan")
+    return rms_error(out, ref, angles, source=source)
 
 
 def performance_table(datasets, filters, *, reference="auto", **mechanize_kwargs) -> pd.DataFrame:
@@ -33,9 +72,11 @@ def performance_table(datasets, filters, *, reference="auto", **mechanize_kwargs
     filters : dict
         Name → filter (any object with ``apply(x, axis=0)``); ``"no filter"`` (no filtering) is always included,
         first.
-    reference : {"auto", "log", "initial"}
-        See :func:`imuvib.attitude.reference_angles`: the log's ``ref_*`` columns when present, otherwise the initial
-        accelerometer alignment held constant (the thesis's choice for the RC model).
+    reference : {"auto", "log", "initial", "rest", "measured"}
+        See :func:`imuvib.attitude.reference_angles`: with ``"auto"`` the log's ``ref_*`` columns when present,
+        otherwise the initial accelerometer alignment held constant (the thesis's choice for the RC model); with
+        ``"measured"`` (a user's log) the columns, otherwise roll and pitch at rest against gravity only — yaw and
+        the motion between rests are then not scored.
     **mechanize_kwargs
         Passed to :func:`imuvib.attitude.mechanize` (e.g. ``integration``, ``latitude_deg``); ``heading_rad`` defaults
         to the reference's initial yaw when the log has one.
@@ -44,7 +85,7 @@ def performance_table(datasets, filters, *, reference="auto", **mechanize_kwargs
     -------
     DataFrame indexed by ``(dataset, filter)`` with columns ``gyro`` (RMS over roll, pitch and yaw; without a reference
     yaw is scored against ``heading_rad`` held constant), ``acc`` (roll and pitch; the accelerometers cannot see yaw) and
-    ``mean`` (their mean) [rad], plus ``reference`` ("log" or "initial").
+    ``mean`` (their mean) [rad], plus ``reference`` (the reference's ``kind``: "log", "initial" or "rest").
     """
     if not isinstance(datasets, dict) or not datasets:
         raise ValueError("datasets must be a non-empty dict name -> log")

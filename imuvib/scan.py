@@ -42,6 +42,7 @@ import pandas as pd
 import scipy.signal
 
 from . import formats
+from . import load_options
 from . import io as imuio
 from .conventions import ACC, GYRO
 from .datasheet import ACC_LSB, ACC_RANGE, GYRO_LSB, GYRO_RANGE
@@ -179,7 +180,7 @@ def _verdict(row: dict) -> str:
     return "ok" if not why else "warn: " + "; ".join(why)
 
 
-def summarize(path, root=None) -> dict:
+def summarize(path, root=None, load_options: dict | None = None) -> dict:
     """The summary row of one log (see the module notes); never raises: a failure gives ``error`` and ``verdict``.
 
     Parameters
@@ -188,6 +189,8 @@ def summarize(path, root=None) -> dict:
         The log file.
     root : str or Path, optional
         Folder the ``path`` column is given relative to.
+    load_options : dict, optional
+        Keyword arguments of :func:`imuvib.io.load_log` (``--load-options``).
 
     Returns
     -------
@@ -200,7 +203,7 @@ def summarize(path, root=None) -> dict:
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            log = imuio.load_log(path)
+            log = imuio.load_log(path, **(load_options or {}))
             notes = [str(w.message) for w in caught]
             if hasattr(imuio, "check_rate"):
                 found = imuio.check_rate(log)
@@ -234,8 +237,8 @@ def summarize(path, root=None) -> dict:
 BATCH_MAX = 16
 
 
-def _summarize_batch(paths: list, root) -> list[dict]:
-    return [summarize(p, root) for p in paths]
+def _summarize_batch(paths: list, root, load_options=None) -> list[dict]:
+    return [summarize(p, root, load_options) for p in paths]
 
 
 def _executor(jobs: int, scheduler: str | None):
@@ -249,7 +252,8 @@ def _executor(jobs: int, scheduler: str | None):
     return None, ProcessPoolExecutor(max_workers=jobs)
 
 
-def scan(root, out, *, jobs: int | None = None, scheduler: str | None = None) -> pd.DataFrame:
+def scan(root, out, *, jobs: int | None = None, scheduler: str | None = None,
+         load_options: dict | None = None) -> pd.DataFrame:
     """Summarise every log under ``root`` into ``out`` (``.parquet`` or ``.csv``) and one JSON per log.
 
     Parameters
@@ -263,6 +267,8 @@ def scan(root, out, *, jobs: int | None = None, scheduler: str | None = None) ->
         Local worker processes (default: the CPU count); ignored with ``scheduler``.
     scheduler : str, optional
         Address of a Dask distributed scheduler (``tcp://host:port``) to run the logs on instead.
+    load_options : dict, optional
+        Keyword arguments of :func:`imuvib.io.load_log` for every log (``--load-options``).
 
     Returns
     -------
@@ -288,7 +294,7 @@ def scan(root, out, *, jobs: int | None = None, scheduler: str | None = None) ->
     size = max(1, min(BATCH_MAX, len(paths) // (4 * jobs)))  # a few batches per worker: less IPC, still balanced
     batches = [paths[i:i + size] for i in range(0, len(paths), size)]
     try:
-        futures = [ex.submit(_summarize_batch, b, root) for b in batches]
+        futures = [ex.submit(_summarize_batch, b, root, load_options) for b in batches]
         with progress(total=len(paths), desc="scan", unit="log") as bar:
             for fut in as_completed(futures):
                 got = fut.result()
@@ -336,9 +342,11 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, required=True, help="summary table, .parquet or .csv")
     ap.add_argument("--jobs", type=int, default=None, help="local worker processes (default: CPU count)")
     ap.add_argument("--scheduler", default=None, help="Dask distributed scheduler address (tcp://host:port)")
+    load_options.add_argument(ap)
     args = ap.parse_args(argv)
     try:
-        table = scan(args.dir, args.out, jobs=args.jobs, scheduler=args.scheduler)
+        options = load_options.read(args.load_options) if args.load_options else {}
+        table = scan(args.dir, args.out, jobs=args.jobs, scheduler=args.scheduler, load_options=options)
     except (ValueError, FileNotFoundError) as e:
         print(f"imuvib scan: {e}", file=sys.stderr)
         return 2

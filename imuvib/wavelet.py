@@ -26,6 +26,8 @@ independent implementation.
 
 from __future__ import annotations
 
+import warnings
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -156,7 +158,11 @@ def wden(x, *, wavelet: str = "db8", level: int = 6, rule: str = "minimaxi", mod
         raise ValueError(f"wden works on 1-D signals, got shape {x.shape}")
     if x.size < 2:
         raise ValueError("wden needs at least 2 samples")
-    coeffs = pywt.wavedec(x, wavelet, mode="symmetric", level=level)  # [cA_n, cD_n, ..., cD_1]
+    with warnings.catch_warnings():
+        # a record shorter than the level's filter span: MATLAB's wavedec decomposes it without a word (every
+        # coefficient then feels the boundary); PyWavelets warns, which a page must not show
+        warnings.filterwarnings("ignore", message="Level value of .* is too high", category=UserWarning)
+        coeffs = pywt.wavedec(x, wavelet, mode="symmetric", level=level)  # [cA_n, cD_n, ..., cD_1]
     details = coeffs[:0:-1]  # details[k-1] = cD_k, k = 1 finest
     if rescale == "one":
         scales = np.ones(level)

@@ -115,10 +115,10 @@ def test_report_on_the_acquisition_scripts_output(tmp_path):
     proc = _cli("--log", str(out), "--out", str(rep))
     assert proc.returncode == 0, proc.stderr[-3000:]
     ran = sorted(p.stem for p in (rep / "notebooks").glob("*.ipynb"))
-    assert ran == ["00_data", "02_vibration_spectra", "03_filter_design", "04_filter_performance", "05_feedback_tuning",
-                   "07_flight_controller_filters"]
+    # an acquisition CSV is no flight controller's log: no firmware chapter without --firmware
+    assert ran == ["00_data", "02_vibration_spectra", "03_filter_design", "04_filter_performance", "05_feedback_tuning"]
     page = (rep / "_build" / "html" / "notebooks" / "04_filter_performance.html").read_text()
-    assert "adis_run.csv" in page and "initial alignment held constant" in page  # no reference in a recording
+    assert "adis_run.csv" in page and "gravity at rest" in page  # no reference in a recording: scored at rest only
 
 
 def test_chapters_that_need_a_higher_rate_are_left_out_and_said(tmp_path):
@@ -130,8 +130,9 @@ def test_chapters_that_need_a_higher_rate_are_left_out_and_said(tmp_path):
     f = save_log(log, tmp_path / "slow.csv")
     skipped = []
     ran = [ch.notebook for ch, _ in report.applicable({"motion": f}, skipped=skipped)]
-    assert ran == ["00_data", "02_vibration_spectra", "05_feedback_tuning", "07_flight_controller_filters"]
-    assert len(skipped) == 2 and "03_filter_design left out: it needs a sample rate above 88 Hz" in skipped[0]
+    assert ran == ["00_data", "02_vibration_spectra", "05_feedback_tuning"]
+    assert len(skipped) == 3 and "03_filter_design left out: it needs a sample rate above 88 Hz" in skipped[0]
+    assert "07_flight_controller_filters left out: slow.csv is not a flight controller's log" in skipped[2]
     # the chapters that apply run on it; the spectra chapter says why it looks for no motor line (its 30 Hz search
     # floor is above the 25 Hz Nyquist frequency) instead of failing
     out = report.run({"motion": f}, tmp_path / "rep", build=False, echo=lambda *a, **k: None)
@@ -153,7 +154,7 @@ def test_a_log_too_short_for_the_flight_controller_chapter_leaves_it_out_and_say
                                      description="0.55 s")) is None
     skipped = []
     ran = [ch.notebook for ch, _ in report.applicable({"motion": save_log(log, tmp_path / "short.csv")},
-                                                     skipped=skipped)]
+                                                     skipped=skipped, firmware="px4")]
     assert "07_flight_controller_filters" not in ran
     assert skipped == ["07_flight_controller_filters left out: the log is too short (600 samples, 0.30 s) to find "
                        "its motor lines: 2 s or 1024 samples are needed"]
@@ -167,15 +168,25 @@ FLIGHTLOGS = Path(os.environ.get("IMUVIB_SHARED", Path(__file__).resolve().paren
 
 
 @pytest.mark.skipif(not FLIGHTLOGS.is_dir(), reason="../shared/data/flightlogs not present")
-@pytest.mark.parametrize("rel, fmt", [("ulog/frrs_ekf_failure.ulg", "px4-ulog"),
-                                      ("dataflash/uob_2023-07-06_10-12-18.bin", "ardupilot-dataflash")])
-def test_report_on_a_real_flight_controller_log(tmp_path, rel, fmt):
+@pytest.mark.parametrize("rel, fmt, fc", [("ulog/frrs_ekf_failure.ulg", "px4-ulog", True),
+                                          ("csv/euroc_V1_01_easy_imu0.csv", "euroc-csv", False)])
+def test_report_on_a_real_log_speaks_of_it(tmp_path, rel, fmt, fc):
+    # one full report per family: a binary flight-controller log and a CSV (the other real files run through every
+    # chapter in process, tests/test_report_real.py)
     out = tmp_path / "rep"
     proc = _cli("--log", str(FLIGHTLOGS / rel), "--out", str(out), "--timeout", "900")
     assert proc.returncode == 0, proc.stderr[-3000:]
     html = out / "_build" / "html"
     intro = (html / "intro.html").read_text()
-    assert Path(rel).name in intro and fmt in intro and "Rate check" in intro
+    assert Path(rel).name in intro and fmt in intro
+    assert "What each chapter found" in intro and "Notes on this log" in intro and "judged by" in intro
     executed = sorted(p.stem for p in (out / "notebooks").glob("*.ipynb"))
     assert "00_data" in executed and "02_vibration_spectra" in executed
+    assert ("07_flight_controller_filters" in executed) == fc  # a CSV gets no firmware chapter without --firmware
     assert Path(rel).name in (html / "notebooks" / "00_data.html").read_text()
+    for page in [html / "intro.html", *(html / "notebooks").glob("*.html")]:
+        text = page.read_text()
+        for word in ("Warning:", "Traceback", str(FLIGHTLOGS), str(Path.home()), "site-packages",
+                     'log = "rotip_vibration"', 'log = "bellanca_varying"', 'log = "flight"',
+                     "every chapter of this book runs on simulated logs"):
+            assert word not in text, f"{page.name}: {word!r} on the page"

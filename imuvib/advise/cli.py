@@ -54,6 +54,7 @@ def main(argv=None) -> int:
     int
         0, or 2 for a log that cannot be read or analysed (the message names the file).
     """
+    from .. import load_options
     from ..firmware import FIRMWARES
     from ..io import LogFormatError, load_log
     from . import recommend, write_params
@@ -65,11 +66,17 @@ def main(argv=None) -> int:
     ap.add_argument("--firmware", choices=FIRMWARES, help="default: from the log's format")
     ap.add_argument("--goal", choices=GOALS, default="balanced")
     ap.add_argument("--out", help="write the firmware's parameter file here")
+    load_options.add_argument(ap)
     a = ap.parse_args(argv)
     try:
-        log = load_log(a.log)
+        options = load_options.read(a.load_options) if a.load_options else {}
+    except load_options.LoadOptionsError as e:
+        print(f"imuvib advise: {e}", file=sys.stderr)
+        return 2
+    try:
+        log = load_log(a.log, **options)
         rec = recommend(log, firmware=a.firmware, goal=a.goal)
-    except (LogFormatError, ValueError, OSError) as e:
+    except (LogFormatError, ValueError, OSError, TypeError) as e:
         print(f"imuvib advise: {a.log}: {e}", file=sys.stderr)
         return 2
     print(render(rec))

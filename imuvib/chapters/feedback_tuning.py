@@ -1097,9 +1097,9 @@ def one_log_table(runs: dict, ref: pd.DataFrame) -> pd.DataFrame:
     DataFrame
         Method × (roll, pitch, pooled) [°].
     """
-    tab = pd.DataFrame({name: {"roll [°]": _deg(att.rms_error(out, ref, "roll")),
-                               "pitch [°]": _deg(att.rms_error(out, ref, "pitch")),
-                               "roll and pitch [°]": _deg(att.rms_error(out, ref))} for name, out in runs.items()}).T
+    tab = pd.DataFrame({name: {"roll [°]": _deg(ev.scored_rms(out, ref, "roll")),
+                               "pitch [°]": _deg(ev.scored_rms(out, ref, "pitch")),
+                               "roll and pitch [°]": _deg(ev.scored_rms(out, ref))} for name, out in runs.items()}).T
     tab.index.name = "method"
     return tab
 
@@ -1127,27 +1127,30 @@ def one_log_facts(one: pd.DataFrame, runs: dict, tab: pd.DataFrame, has_ref: boo
     """
     rp = tab["roll and pitch [°]"]
     out = dict(one_name=name, one_len=float(one.index[-1] - one.index[0]), one_fs=float(one.attrs["fs"]))
-    out["one_ref_text"] = (
-        "The errors are RMS values against the log's own reference attitude." if has_ref else
-        "The log has no reference attitude, so — as the thesis did for its RC model — the errors are measured "
-        "against the initial accelerometer alignment held constant: they say how far each estimate departs from the "
-        "starting attitude, which is an error only as far as the sensor really stayed there.")
+    # the reference: the log's own, or roll and pitch at rest against gravity (what a report scores: only errors)
+    said = ev.reference_facts(one, att.reference_angles(one, runs["no feedback"], "measured"))
+    out["one_ref_text"], out["one_ref_kind_text"] = said["ref_text"], said["ref_kind_text"]
     for key, name in (("nofb", "no feedback"), ("th", "thesis loop + filtering"),
                       ("th_ad", "thesis loop + adaptive gain + filtering"), ("rec", "recommended"),
                       ("rec_ad", "recommended + adaptive gain"), ("vqf", "VQF"), ("ovqf", "offline VQF (non-causal)")):
         out[f"one_rms_{key}"] = float(rp[name])
-    ours = rp.drop(["no feedback", "VQF", "offline VQF (non-causal)"])
-    out["one_best_text"] = (f"the best loop is “{ours.idxmin()}” ({ours.min():.2f}°), "
-                            + (f"below VQF's {rp['VQF']:.2f}°" if ours.min() < rp["VQF"]
-                               else f"against {rp['VQF']:.2f}° for VQF"))
-    worse = ours.index[ours >= rp["no feedback"]]
-    out["one_fb_text"] = ("every loop lowers the error" if len(worse) == 0 else
-                          "no loop lowers the error" if len(worse) == len(ours) else
-                          "every loop lowers the error except " + " and ".join(f"“{n}”" for n in worse))
-    out["one_adapt_text"] = (
-        "the adaptive gain " + signed_change(rp["thesis loop + filtering"], rp["thesis loop + adaptive gain + filtering"],
-                                             "it") + " for the thesis's loop and "
-        + signed_change(rp["recommended"], rp["recommended + adaptive gain"], "it") + " for the recommended preset")
+    if not rp.notna().any():  # no rest and no reference: nothing to compare
+        none = "nothing is scored on this log (no rest, no reference), so no loop can be called better"
+        out.update(one_best_text=none, one_fb_text=none, one_adapt_text=none)
+    else:
+        ours = rp.drop(["no feedback", "VQF", "offline VQF (non-causal)"])
+        out["one_best_text"] = (f"the best loop is “{ours.idxmin()}” ({ours.min():.2f}°), "
+                                + (f"below VQF's {rp['VQF']:.2f}°" if ours.min() < rp["VQF"]
+                                   else f"against {rp['VQF']:.2f}° for VQF"))
+        worse = ours.index[ours >= rp["no feedback"]]
+        out["one_fb_text"] = ("every loop lowers the error" if len(worse) == 0 else
+                              "no loop lowers the error" if len(worse) == len(ours) else
+                              "every loop lowers the error except " + " and ".join(f"“{n}”" for n in worse))
+        out["one_adapt_text"] = (
+            "the adaptive gain " + signed_change(rp["thesis loop + filtering"],
+                                                 rp["thesis loop + adaptive gain + filtering"], "it")
+            + " for the thesis's loop and "
+            + signed_change(rp["recommended"], rp["recommended + adaptive gain"], "it") + " for the recommended preset")
     g, a = filters.thesis_recommended(one.attrs["fs"])
     w = ev.adaptive_weight(one, gyro_filter=g, acc_filter=a)
     out["one_w_mean"], out["one_w_low"] = float(w.mean()), 100 * float((w < 0.5).mean())

@@ -20,8 +20,8 @@ from ..book import display_table, number
 __all__ = ["RC_RUNS", "TABLE_RUNS", "FIGURES", "NAMES", "truth_bias_dps", "bias_text", "run_filters",
            "performance_tables", "designed_dc_gains", "plot_performance", "dataset_figure", "performance_display",
            "gyro_dc_finding", "dc_finding_text", "one_dc_text", "change_text", "pair_text", "conclusions", "misalignment", "calibration_table",
-           "mechanization_figure", "flight_facts", "integration_figure", "one_log_mechanization",
-           "one_log_performance"]
+           "mechanization_figure", "flight_facts", "integration_figure",
+           "one_log_mechanization", "one_log_performance"]
 
 #: The two RC-model runs (no reference: the initial alignment is the yardstick) and the two table runs.
 RC_RUNS = ("RC model, varying thrust", "RC model, high RPM")
@@ -81,7 +81,8 @@ def run_filters(log: pd.DataFrame, *, unit_dc: bool = True, notch_kw: dict | Non
     return fl
 
 
-def performance_tables(logs: dict, *, unit_dc: bool = True, notch_kw: dict | None = None) -> pd.DataFrame:
+def performance_tables(logs: dict, *, unit_dc: bool = True, notch_kw: dict | None = None,
+                       reference: str = "auto") -> pd.DataFrame:
     """:func:`imuvib.evaluate.performance_table` of every log with its :func:`run_filters`.
 
     Parameters
@@ -92,6 +93,8 @@ def performance_tables(logs: dict, *, unit_dc: bool = True, notch_kw: dict | Non
         Filters at unit DC gain (default) or as designed.
     notch_kw : dict, optional
         Passed to :func:`run_filters`.
+    reference : str
+        Passed to :func:`imuvib.evaluate.performance_table` (``"measured"`` on a user's log).
 
     Returns
     -------
@@ -103,7 +106,8 @@ def performance_tables(logs: dict, *, unit_dc: bool = True, notch_kw: dict | Non
     tables = []
     for label, log in logs.items():
         kw = {"heading_rad": att.initial_heading(log)} if "ref_yaw" in log else {}
-        tables.append(ev.performance_table({label: log}, run_filters(log, unit_dc=unit_dc, notch_kw=notch_kw), **kw))
+        tables.append(ev.performance_table({label: log}, run_filters(log, unit_dc=unit_dc, notch_kw=notch_kw),
+                                           reference=reference, **kw))
     return pd.concat(tables)
 
 
@@ -448,23 +452,21 @@ def integration_figure(cmp_int: pd.DataFrame):
 def one_log_mechanization(log: pd.DataFrame, name: str):
     """The open-loop mechanization of one log, no filter: the figure (from the end of the alignment window) and the
     facts and sentences the section glues (``name``, ``len``, ``fs``, ``gyro_roll`` …, glued as ``one_*``).
-    Returns ``(fig, facts)``."""
+
+    The errors are scored against ``reference_angles(log, out, "measured")``: the log's reference, or without one
+    roll and pitch at rest against gravity (:func:`imuvib.evaluate.reference_facts`). Returns ``(fig, facts)``."""
     fs = float(log.attrs["fs"])
     out = att.mechanize(log, heading_rad=att.initial_heading(log))
-    ref = att.reference_angles(log, out)
+    ref = att.reference_angles(log, out, "measured")
     has_ref = ref.attrs["kind"] == "log"
     angles = ("roll", "pitch", "yaw") if has_ref else ("roll", "pitch")
     fig = mechanization_figure(out, ref, f"{name}: open-loop mechanization, no filter"
-                               + ("" if has_ref else " (reference: initial alignment held constant)"), angles=angles)
+                               + ("" if has_ref else " (reference: gravity where the log rests)"), angles=angles)
     f: dict = {"one_name": name, "one_len": float(log.index[-1] - log.index[0]), "one_fs": fs, "one_n": len(log)}
     f["one_cols_text"] = (("with a reference attitude" if has_ref else "without a reference attitude")
                           + (" and with an engine/motor speed column" if "rpm" in log.columns
                              else " and without an engine/motor speed column"))
-    f["one_ref_text"] = ("The errors are measured against the log's own reference attitude." if has_ref else
-                         "As the log has no reference attitude, the errors are measured — as the thesis did for its "
-                         "RC model — against the initial accelerometer alignment held constant (the dashed line): they "
-                         "say how far each solution departs from the starting attitude, which is an error only as far "
-                         "as the sensor really stayed there.")
+    f.update({"one_" + k: v for k, v in ev.reference_facts(log, ref).items()})
     align = out.attrs["alignment"]
     rest_s = align["samples"] / fs
     if rest_s >= att.REST_MIN:
@@ -477,21 +479,20 @@ def one_log_mechanization(log: pd.DataFrame, name: str):
         f["one_rest_text"] = (f"This log does not start at rest: the gyros show rotation after {n} sample"
                               f"{'s' if n != 1 else ''} ({rest_s:.2f} s, less than the {att.REST_MIN:.1f} s the book "
                               "takes as a rest), so the coarse alignment — and with it the starting attitude of both "
-                              "solutions" + ("" if has_ref else " and the yardstick") + " — comes from a moving sensor "
-                              "and is only approximate.")
+                              "solutions — comes from a moving sensor and is only approximate.")
     for a in angles:
-        f[f"one_gyro_{a}"] = att.rms_error(out, ref, a) * DEG
+        f[f"one_gyro_{a}"] = ev.scored_rms(out, ref, a) * DEG
     for a in ("roll", "pitch"):
-        f[f"one_acc_{a}"] = att.rms_error(out, ref, a, source="acc") * DEG
-    g_rp, a_rp = att.rms_error(out, ref) * DEG, att.rms_error(out, ref, source="acc") * DEG
-    f["one_yaw_text"] = (f", yaw {att.rms_error(out, ref, 'yaw') * DEG:.2f}°" if has_ref else
+        f[f"one_acc_{a}"] = ev.scored_rms(out, ref, a, source="acc") * DEG
+    g_rp, a_rp = ev.scored_rms(out, ref) * DEG, ev.scored_rms(out, ref, source="acc") * DEG
+    f["one_yaw_text"] = (f", yaw {ev.scored_rms(out, ref, 'yaw') * DEG:.2f}°" if has_ref else
                          " (yaw is not scored: without a reference only its initial value, which the accelerometers "
                          "cannot see, is known)")
-    f["one_worse_text"] = (f"the gyro attitude has the larger roll/pitch error ({g_rp:.2f}° against {a_rp:.2f}°)"
+    f["one_worse_text"] = ("nothing is scored, so neither solution can be called the worse" if not np.isfinite(g_rp) else
+                           f"the gyro attitude has the larger roll/pitch error ({g_rp:.2f}° against {a_rp:.2f}°)"
                            if g_rp > a_rp else
                            f"the accelerometer attitude has the larger roll/pitch error ({a_rp:.2f}° against "
                            f"{g_rp:.2f}° for the gyros)")
-    f["one_ref_kind_text"] = "the log's reference" if has_ref else "the initial alignment held constant"
     return fig, _unprefixed(f)
 
 
@@ -511,8 +512,10 @@ def one_log_performance(log: pd.DataFrame, name: str):
     """The performance table on one log: every filter at unit DC gain, with the gyro error as designed beside it.
     Returns ``(fig, table for the page, facts)``; the facts hold the sentences the section glues (``one_*``)."""
     fs = float(log.attrs["fs"])
-    unit = performance_tables({name: log}, notch_kw={"update_hz": "auto"})
-    designed = ev.performance_table({name: log}, dict(filters.thesis_filters(fs, unit_dc=False)))
+    if att.reference_angles(log, None, "measured").attrs["kind"] == "none":
+        return _nothing_scored(name)
+    unit = performance_tables({name: log}, notch_kw={"update_hz": "auto"}, reference="measured")
+    designed = ev.performance_table({name: log}, dict(filters.thesis_filters(fs, unit_dc=False)), reference="measured")
     best = ev.best_filters(unit)
     fig, ax = ip.subplots(1, 1, title=f"{name}: mean RMS error per filter, unit DC gain", height=3.8, width=10)
     plot_performance(ax, unit, name, title="")
@@ -534,6 +537,18 @@ def one_log_performance(log: pd.DataFrame, name: str):
                                                       number(tab.loc["notch bank", "acc"] * DEG))
                            if notch else "The log has no `rpm` column, so the tracking notch bank is not in the table.")
     return fig, performance_display(unit, name, designed), _unprefixed(f)
+
+
+def _nothing_scored(name: str):
+    """:func:`one_log_performance` for a log with nothing to score: a figure and a table that say so."""
+    fig, ax = ip.subplots(1, 1, title=f"{name}: no filter scored (no rest, no reference)", height=1.6, width=10)
+    ax.axis("off")
+    ax.text(0.5, 0.5, "nothing to score: the log never rests and has no reference attitude", ha="center",
+            va="center", transform=ax.transAxes)
+    none = "no filter is scored: the log has no rest and no reference attitude"
+    f = {"gyro_best": "–", "acc_best": "–", "gyro_text": none, "acc_text": none, "dc_text": "",
+         "rec_text": "cannot be judged on this log", "notch_text": ""}
+    return fig, pd.DataFrame({"filters": ["not scored"]}, index=[name]), f
 
 
 def _unprefixed(f: dict) -> dict:
