@@ -61,7 +61,8 @@ from .io import check_rate, load_log
 from .progress import NullBar, progress
 from .resources import book_root
 
-__all__ = ["Chapter", "CHAPTERS", "BUNDLED_TAG", "report_notebook", "ReportError", "applicable", "run", "main"]
+__all__ = ["Chapter", "CHAPTERS", "BUNDLED_TAG", "report_notebook", "ReportError", "applicable", "fc_check", "read_logs",
+           "first_page", "intro_markdown", "run", "main"]
 
 
 
@@ -161,12 +162,13 @@ def applicable(logs: dict[str, Path], root: Path | None = None, skipped: list | 
                 loaded[log] = load_log(log)
             frame = loaded[log]
             fs = frame.attrs["fs"]
-            reason = (f"it needs a sample rate above {ch.min_fs:g} Hz ({log.name}: {fs:.6g} Hz)"
-                      if ch.min_fs and fs <= ch.min_fs else ch.check(frame) if ch.check else None)
-            if not reason and ch.firmware and firmware is None and firmware_of(frame) is None:
+            if ch.firmware and firmware is None and firmware_of(frame) is None:
                 fmt = frame.attrs.get("format") or "unknown"
                 reason = (f"{log.name} is not a flight controller's log (format {fmt}), so it has no firmware "
                           f"filters to judge; give --firmware {'|'.join(FIRMWARES)} to see what one would need")
+            else:
+                reason = (f"it needs a sample rate above {ch.min_fs:g} Hz ({log.name}: {fs:.6g} Hz)"
+                          if ch.min_fs and fs <= ch.min_fs else ch.check(frame) if ch.check else None)
             if reason:
                 if skipped is not None:
                     skipped.append(f"{ch.notebook} left out: {reason}")
@@ -236,17 +238,28 @@ def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dic
     shutil.copytree(root / "_assets", out / "_assets", dirs_exist_ok=True)
 
 
-def intro_markdown(logs: dict[str, Path], frames: dict, chapters: list[tuple[Chapter, Path]], glued: dict,
-                   skipped: list[str], notes: list[str]) -> str:
-    """The report's first page (:func:`imuvib.summary.intro_page`): the logs, the verdict table built from what
-    each chapter glued (``glued``: notebook → values), the chapters left out (``skipped``, as :func:`applicable`
-    words them) and the notes: ``notes``, then each log's own (mounting) and its rate check."""
-    facts, all_notes = {}, list(notes)
+def first_page(logs: dict[str, Path], frames: dict, glued: dict, skipped: list[str],
+               notes: list[str]) -> tuple[dict, pd.DataFrame, list[str]]:
+    """What the report's first page shows: ``(facts, verdicts, notes)`` — each log's
+    :func:`imuvib.summary.log_facts` by role, the table of what each chapter found (:func:`imuvib.summary.verdicts`
+    of what each chapter glued, ``glued``: notebook → values, with the data chapter's row from the rate check and
+    the chapters left out, ``skipped``, as :func:`applicable` words them), and the notes: ``notes``, then each
+    log's own (mounting, frame) and its rate check."""
+    facts, all_notes, glued = {}, list(notes), {k: dict(v) for k, v in glued.items()}
     for kind, path in logs.items():
         facts[kind] = summary.log_facts(frames[path], path.name)
-        all_notes += facts[kind]["notes"] + check_rate(frames[path])
+        rate = check_rate(frames[path])
+        all_notes += facts[kind]["notes"] + rate
+        if kind == "motion" and "00_data" in glued:
+            glued["00_data"]["rate_warnings"] = len(rate)
     left_out = dict(line.split(" left out: ", 1) for line in skipped)
-    table = summary.verdicts(glued, left_out)
+    return facts, summary.verdicts(glued, left_out), all_notes
+
+
+def intro_markdown(logs: dict[str, Path], frames: dict, chapters: list[tuple[Chapter, Path]], glued: dict,
+                   skipped: list[str], notes: list[str]) -> str:
+    """The report's first page (:func:`imuvib.summary.intro_page` of :func:`first_page`)."""
+    facts, table, all_notes = first_page(logs, frames, glued, skipped, notes)
     return summary.intro_page(facts, table, all_notes, [ch.notebook for ch, _ in chapters])
 
 

@@ -114,7 +114,11 @@ def log_facts(log: pd.DataFrame, name: str) -> dict:
         mounting = "no specific force to judge the mounting by"
     frame = log.attrs.get("frame")
     if isinstance(frame, dict):
-        frame = frame.get("name") or frame.get("description") or ", ".join(f"{k}" for k in frame)
+        frame = frame.get("logged") or frame.get("body") or ""
+    if frame and "sensor" in str(frame).lower():
+        notes.append(f"{name} is in its sensor's frame ({plain(str(frame).split('(')[0]).strip()}), not a vehicle's "
+                     "body frame: roll and pitch in the attitude chapters are the sensor's. Give the rotation with "
+                     "--to-body (a 3×3 matrix, or gravity to level it from the first rest).")
     damage = log.attrs.get("damage") or {}
     counted = {k: v for k, v in damage.items() if isinstance(v, (int, float, np.integer)) and v}
     return {
@@ -163,6 +167,13 @@ def _sentence(text) -> str:
     return text[:1].upper() + text[1:] if text else ""
 
 
+def _data(g):
+    n = g.get("rate_warnings", 0)
+    return (f"{n} sampling warning{'s' if n != 1 else ''}: see the notes" if n else
+            "No sampling warning: the rate, the jitter and the gaps do not limit the chapters"), \
+        "imuvib.io.check_rate: motor lines and the firmware's vibration band against the Nyquist frequency, jitter, gaps"
+
+
 def _noise(g):
     return _sentence(g.get("ds_datasheet_text")), "Allan deviation; the ADIS16405 datasheet's ARW, VRW and bias stability"
 
@@ -196,7 +207,7 @@ def _fc(g):
     return _sentence(g.get("one_sentence")), f"the {g.get('one_firmware', 'firmware')} chain replayed on the log"
 
 
-_VERDICTS = {"01_noise_analysis": _noise, "02_vibration_spectra": _spectra, "03_filter_design": _design,
+_VERDICTS = {"00_data": _data, "01_noise_analysis": _noise, "02_vibration_spectra": _spectra, "03_filter_design": _design,
              "04_filter_performance": _performance, "05_feedback_tuning": _feedback,
              "07_flight_controller_filters": _fc}
 

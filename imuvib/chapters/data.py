@@ -17,6 +17,7 @@ import pandas as pd
 
 from .. import io, spectra
 from ..conventions import RPM
+from ..formats.streams import stream_table
 from ..ratecheck import alias_frequency, firmware_band
 
 __all__ = ["FAMILIES", "flightlog_dir", "absent_note", "load_quietly", "survey", "family_logs", "vibration_facts",
@@ -191,9 +192,20 @@ def plot_family_spectra(logs: dict, column: str = "gyro_x"):
     return fig
 
 
-def selected_streams(log) -> pd.DataFrame:
-    """The IMU streams of the selected log's file (one row for a bundled data set)."""
+def selected_streams(log, selected: pd.DataFrame | None = None) -> pd.DataFrame:
+    """The IMU streams of the selected log's file (one row for a bundled data set).
+
+    ``selected`` is the log as read: a file that needs ``load_log`` options to be read at all (a CSV of no known
+    layout, read with ``--load-options``) holds that one stream, which is then described from it."""
     from .. import data
 
     path = data.path(log) if log in data.NAMES else Path(log)
-    return io.list_streams(path)
+    try:
+        return io.list_streams(path)
+    except io.LogFormatError:
+        if selected is None:
+            raise
+        t = np.asarray(selected.index, float)
+        return stream_table([dict(stream=selected.attrs.get("stream", selected.attrs.get("format", "")),
+                                  kind=selected.attrs.get("kind", "raw"), rate_hz=float(selected.attrs["fs"]),
+                                  samples=len(selected), duration_s=float(t[-1] - t[0]))])
