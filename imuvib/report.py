@@ -1,31 +1,47 @@
 """Re-run the book's chapters on a new log and render them as a static HTML report.
 
-``python -m imuvib report --log FILE [--static FILE] [--out DIR] [--timeout S]``
+``python -m imuvib report --log FILE [--static FILE] [--out DIR] [--timeout S] [--firmware FW] [--to-body R]
+[--load-options FILE] [--full]``
 
 * ``--log`` — a motion log (a flight, a vibration test): runs the data chapter (the log's time series and
   metadata), the spectra chapter (spectra, tracked engine harmonics and their aliases), the filter-design chapter
   (the filters designed at the log's rate, its residual vibration in ``filters.vibration_band`` of that rate, and
-  the tuning panel's default view on it) and the filter-performance and
-  feedback chapters (error tables against the log's ``ref_*`` attitude, or
-  against the initial accelerometer alignment held constant when it has none), and the flight-controller chapter
-  (the PX4, ArduPilot and Betaflight gyro chains replayed on the log, and the parameters recommended for it; it
-  needs 2 s or 1024 samples of log, :func:`imuvib.advise.too_short`). A chapter a log cannot feed is left out, and
-  the command says why.
+  the tuning panel's default view on it), the filter-performance and feedback chapters (error tables against the
+  log's ``ref_*`` attitude or, without one, roll and pitch at rest against the gravity direction measured there:
+  :func:`imuvib.attitude.reference_angles` with ``"measured"``), and the flight-controller chapter (the firmware's
+  gyro chain replayed on the log, and the parameters recommended for it; it runs for a log from a flight
+  controller — ULog, DataFlash, blackbox — or when ``--firmware`` names one, and needs 2 s or 1024 samples of log
+  above 31.25 Hz, :func:`fc_check`). A chapter a log cannot feed is left out, and the first page says why and what
+  log would allow it.
 * ``--static`` — a static log: runs the noise-analysis chapter on it. At least one of the two is needed.
 * ``--out`` — output folder (default ``report/``): the executed notebooks in ``DIR/notebooks/`` and the book in
   ``DIR/_build/html/``.
 * ``--timeout`` — the per-cell execution limit [s] (default 600).
 * ``--jobs`` — chapters executed at a time, each in its own kernel (default one more than the CPU count).
+* ``--firmware px4|ardupilot|betaflight`` — the firmware of the flight-controller chapter (default: from the
+  log's format; a robot's or a CSV log gets no firmware chapter without it).
+* ``--to-body gravity|MATRIX`` — ``load_log``'s ``to_body``: level the log from its first rest, or a 3×3 rotation
+  as JSON (over the same key of ``--load-options``).
+* ``--load-options FILE`` — a JSON or YAML file of :func:`imuvib.io.load_log` keyword arguments for every log
+  (``columns``, ``time_column``, ``time_unit``, ``units``, ``stream``, ``to_body``, ``fs``, ``duration``;
+  :mod:`imuvib.load_options`), e.g. the column mapping a CSV needs; the chapters' kernels read the log with them.
 * ``--full`` — also re-run each chapter's sections on the bundled data (the thesis reproduction). By default a
   report leaves out the cells tagged ``bundled``, which do not depend on the given log, so it shows the chapter's
   introduction and its analysis of the given log only (the thesis comparison is the same in every report and is in
   the book).
 
 Any file :func:`imuvib.io.load_log` reads works, including the acquisition script's output. Each log is read
-and checked before anything runs: a broken log ends the command at once with the loader's message (exit 2) and
-writes nothing. A failing cell ends it with exit 1, naming the notebook and the cell; the partial notebook stays
-in ``DIR/notebooks/`` for inspection, and no HTML is rendered (an older ``DIR/_build`` is removed) so that nothing
-half-done is presented as a result.
+and checked before anything runs: a broken log (or a bad load-options file) ends the command at once with the
+message (exit 2) and writes nothing. A failing cell ends it with exit 1, naming the notebook and the cell; the
+partial notebook stays in ``DIR/notebooks/`` for inspection, and no HTML is rendered (an older ``DIR/_build`` is
+removed) so that nothing half-done is presented as a result.
+
+The first page speaks of the user's log (:func:`first_page`, :mod:`imuvib.summary`): format, stream, rate,
+duration, gaps, mounting, frame and any damage the reader repaired; a table of what each chapter found and the
+threshold or reference it was judged by; and one "Notes on this log" box with every warning — the readers', the
+rate check's, and any Python warning a chapter raised (a hidden first cell sends them there) — in plain words,
+without folder paths. The parameters cells (the bundled default and papermill's injected one) are hidden, and
+folder paths in the outputs are cut to file names.
 
 The notebooks run through papermill with their ``parameters`` cell overridden; the book is then built from the
 executed notebooks with Jupyter Book (execution off), offline, with the same configuration as the main book.

@@ -159,7 +159,14 @@ def glued_values(nb) -> dict:
 
 def _f(g: dict, key: str, fmt: str = ".2f") -> str:
     v = g.get(key)
-    return format(v, fmt) if isinstance(v, (int, float)) else "–"
+    return format(v, fmt) if isinstance(v, (int, float)) and np.isfinite(v) else "–"
+
+
+def _unscored(g: dict) -> bool:
+    return str(g.get("one_ref_kind_text", "")).startswith("nothing")
+
+
+_UNSCORED = "Not scored: the log never rests and has no reference attitude, so no error can be told from motion"
 
 
 def _sentence(text) -> str:
@@ -192,12 +199,16 @@ def _design(g):
 
 
 def _performance(g):
+    if _unscored(g):
+        return _UNSCORED, "roll and pitch at rest against gravity, or the log's reference"
     found = f"best gyro filter {g.get('one_gyro_best', '–')}, best accelerometer filter {g.get('one_acc_best', '–')}"
     return _sentence(found + f"; unfiltered gyro roll/pitch error {_f(g, 'one_gyro_roll')}°/{_f(g, 'one_gyro_pitch')}°"), \
         f"RMS error against {g.get('one_ref_kind_text', 'the reference')}"
 
 
 def _feedback(g):
+    if _unscored(g):
+        return _UNSCORED, "roll and pitch at rest against gravity, or the log's reference"
     return (f"Roll/pitch RMS error: no feedback {_f(g, 'one_rms_nofb')}°, thesis loop {_f(g, 'one_rms_th')}°, "
             f"recommended preset {_f(g, 'one_rms_rec')}°, VQF {_f(g, 'one_rms_vqf')}°"), \
         "RMS of roll and pitch against " + (g.get("one_ref_kind_text") or "the chapter's reference")

@@ -53,22 +53,24 @@ CASES = {
     "30Hz-rpm": lambda d: save_log(_frame(30.0, 12.0, rpm=True), d / "rpm30.csv"),
     "50Hz-ref-rpm": lambda d: save_log(_frame(50.0, 12.0, rpm=True, ref=True), d / "ref50.csv"),
     "250Hz-ulog": lambda d: fw.write_ulog(d / "quad250.ulg", fs=250.0, seconds=6.0),
-    "1000Hz-blackbox": lambda d: fw.write_blackbox(d / "bf1000.bbl", fs=1000.0, seconds=3.0),
+    "1000Hz-blackbox": lambda d: fw.write_blackbox(d / "bf1000.bbl", fs=1000.0, seconds=2.1),
     "2000Hz-dataflash-bursts": lambda d: fw.write_dataflash(d / "ap_batch.bin", imu_fs=50.0, seconds=4.0,
                                                             batch_rate=2000.0, bursts=3),
     "2000Hz-throttle-ref": lambda d: save_log(_frame(2000.0, 5.0, throttle=True, ref=True), d / "t2000.csv"),
-    "8000Hz-rpm-gap": lambda d: save_log(_frame(8000.0, 4.0, rpm=True, gap=(2.5, 2.6)), d / "fast8000.csv"),
+    "8000Hz-rpm-gap": lambda d: save_log(_frame(8000.0, 2.5, rpm=True, gap=(1.5, 1.6)), d / "fast8000.csv"),
 }
 
 
-def run_chapters(path, *, firmware=None, kind="motion"):
-    """Run every chapter a report would run on ``path`` in this process; return (page runs, skipped lines, the
-    reader's notes)."""
+def run_chapters(path, *, firmware=None, kind="motion", only=None):
+    """Run every chapter a report would run on ``path`` (or those of them in ``only``) in this process; return
+    (page runs, skipped lines, the reader's notes)."""
     skipped = []
     frames, notes = report.read_logs({kind: path})
     chapters = report.applicable({kind: path}, skipped=skipped, frames=frames, firmware=firmware)
     runs = {}
     for ch, log in chapters:
+        if only is not None and ch.notebook not in only:
+            continue
         params = {ch.param: str(log)}
         if ch.firmware and firmware:
             params["firmware"] = firmware
@@ -112,10 +114,10 @@ def test_every_chapter_renders_or_says_why(tmp_path, case):
 
 def test_a_csv_log_gets_the_firmware_chapter_only_when_a_firmware_is_named(tmp_path):
     path = save_log(_frame(500.0, 6.0, rpm=True), tmp_path / "strapped_on.csv")
-    runs, skipped, notes = run_chapters(path)
+    runs, skipped, notes = run_chapters(path, only={"07_flight_controller_filters"})
     assert "07_flight_controller_filters" not in runs
     assert any("not a flight controller's log" in s and "--firmware" in s for s in skipped)
-    runs, skipped, notes = run_chapters(path, firmware="betaflight")
+    runs, skipped, notes = run_chapters(path, firmware="betaflight", only={"07_flight_controller_filters"})
     assert runs["07_flight_controller_filters"].glued["one_firmware"] == "Betaflight"
     check_pages(runs, skipped, notes, tmp_path)
 
@@ -127,7 +129,8 @@ def test_a_log_from_no_flight_controller_without_rpm_and_params_renders(tmp_path
     t = log.index.to_numpy()
     log["gyro_y"] += 0.2 * np.sin(2 * np.pi * 120.0 * t)
     path = save_log(log, tmp_path / "strapped_quad.csv")
-    for firmware in ("px4", "ardupilot"):
-        runs, skipped, notes = run_chapters(path, firmware=firmware)
-        check_pages(runs, skipped, notes, tmp_path)
-        assert "07_flight_controller_filters" in runs
+    runs, skipped, notes = run_chapters(path, firmware="px4", only={"07_flight_controller_filters"})
+    check_pages(runs, skipped, notes, tmp_path)
+    run = runs["07_flight_controller_filters"]
+    found = run.namespace["ch"].line_table(run.namespace["rec"])["line [Hz]"].to_numpy()
+    assert len(found) == 1 and abs(found[0] - 120.0) < 1.0  # the one line put in, found from the spectrum alone

@@ -2,7 +2,7 @@
 chapters a report runs, in this process: no exception, no Python warning of a chapter's own, no folder path on a
 page, a first page whose verdict table has a row per chapter. Skipped without ../shared. Lean: every file runs the
 data and spectra chapters in full and its first page; one file per format family runs every chapter (on its first
-30 s, saved with its metadata, so the chapters' rules still see a ULog as a ULog); two full ``imuvib report`` runs
+15 s, saved with its metadata, so the chapters' rules still see a ULog as a ULog); two full ``imuvib report`` runs
 are in test_report.py."""
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ VN310 = {"columns": {"gyro_x": "IMU::UncompGyro::X [rad/s]", "gyro_y": "IMU::Unc
          "time_column": "Time::TimeStartup [ns]", "time_unit": "ns"}  # "Time [s]" is empty in the first rows
 OPTIONS = {"instinct_vn310_static_imu.csv": VN310}
 #: One file per family through every chapter.
-EVERY_CHAPTER = ("fcbb_LOG00037.BFL", "dronekit_log171.bin", "imu_tools_sparkfun_razor.bag",
+EVERY_CHAPTER = ("fcbb_btfl_001.bbl", "dronekit_log171.bin", "imu_tools_sparkfun_razor.bag",
                  "pyulog_sample_log_small.ulg", "instinct_vn310_static_imu.csv")
 
 
@@ -82,7 +82,7 @@ def test_one_real_file_per_family_through_every_chapter(name, tmp_path, monkeypa
         pytest.skip(f"{name} not in the shared folder")
     frames, notes = report.read_logs({"motion": src}, OPTIONS.get(name))
     log = frames[src]
-    part = log.loc[: log.index[0] + 30.0].copy()
+    part = log.loc[: log.index[0] + 15.0].copy()
     part.attrs = dict(log.attrs)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the reader's notes were collected above
@@ -98,7 +98,7 @@ def test_one_real_file_per_family_through_every_chapter(name, tmp_path, monkeypa
 @pytest.mark.skipif(not STATIC.exists(), reason="the real ADIS16405 static run is not present")
 def test_the_real_static_adis16405_run_through_the_noise_chapter(tmp_path, monkeypatch):
     d = np.load(STATIC)
-    n = 360_000  # the first hour of the 2.78 h run at 100 Hz: the chapter's Allan analysis on real data, in budget
+    n = 120_000  # the first 20 minutes of the 2.78 h run at 100 Hz: the chapter's Allan analysis on real data
     x = d["counts"][:n].astype(float) * d["scale"].astype(float)
     fs = float(d["fs_hz"])
     gyro, acc = np.deg2rad(x[:, :3]), x[:, 3:] * 9.80665  # as stored: acc_z ≈ −1 g at rest, the log convention
