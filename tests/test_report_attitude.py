@@ -54,9 +54,9 @@ def test_rest_reference_is_gravity_at_each_rest_and_nothing_between():
     moving = ((t > 4.5) & (t < 6.0)) | ((t > 10.5) & (t < 12.0))
     assert not np.any(rest & moving)  # the motion (past its first, slowest moments) is never a reference sample
     assert np.isnan(ref["yaw"]).all()  # yaw: no sensor sees it
-    # closed form: the roll of each rest (0°, 30°, 30°), pitch 0, to the accelerometer noise averaged over the rest
+    # closed form: the roll of each rest (0°, 30°, 30°), pitch 0, to the noise of the 5 Hz low-passed accelerometers
     np.testing.assert_allclose(ref["roll"].to_numpy()[rest], roll[rest], atol=np.deg2rad(0.1))  # every sample used
-    np.testing.assert_allclose(ref["pitch"].to_numpy()[rest], 0.0, atol=np.deg2rad(0.05))
+    np.testing.assert_allclose(ref["pitch"].to_numpy()[rest], 0.0, atol=np.deg2rad(0.1))
     assert ref.attrs["rest_s"] > 3 * 1.5  # three rests of 4 s, less the detector's 1.5 s and its lag after motion
     # with ref_* the log's own reference wins
     with_ref, _ = hand_turned(ref=True)

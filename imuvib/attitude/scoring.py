@@ -16,14 +16,18 @@ from scipy import signal
 
 from ..rotations import wrap_angle
 from ..conventions import ACC, ANGLES, GYRO, REF
-from .rest import rest_mask
+from .lowpass import lowpass
+from .rest import REST_ACC, REST_GYRO, REST_MIN, REST_TAU
 
-__all__ = ["rms_error", "initial_heading", "reference_angles", "rest_reference", "REFERENCES", "REST_SMOOTH_HZ",
-           "REST_SMOOTH_ORDER"]
+__all__ = ["rms_error", "initial_heading", "reference_angles", "rest_reference", "still_mask", "REFERENCES",
+           "REST_SMOOTH_HZ", "REST_SMOOTH_ORDER", "STILL_G_TOL"]
 
-#: Low-pass [Hz] and order of the signals :func:`rest_reference` detects rests on (motion, not vibration).
+#: Low-pass [Hz] and order of the signals :func:`still_mask` looks at (the motion, not the vibration: an engine
+#: running on the ground leaves the vehicle still), and the largest relative departure of the specific force's
+#: magnitude from the log's gravity on a still sample (an acceleration along the way shows there).
 REST_SMOOTH_HZ = 5.0
 REST_SMOOTH_ORDER = 2
+STILL_G_TOL = 0.02
 
 #: The references :func:`reference_angles` offers.
 REFERENCES = ("auto", "log", "initial", "rest", "measured")
@@ -106,15 +110,63 @@ def initial_heading(log: pd.DataFrame) -> float:
     return 0.0
 
 
-def rest_reference(log: pd.DataFrame) -> pd.DataFrame:
-    """Roll and pitch [rad] of the gravity direction the accelerometers measure where ``log`` is at rest, NaN
-    elsewhere; yaw NaN throughout.
+def _smoothed(x, fs):
+    """``x`` low-passed at :data:`REST_SMOOTH_HZ` (at most 0.4·fs), zero phase: the motion, not the vibration."""
+    sos = signal.butter(REST_SMOOTH_ORDER, min(REST_SMOOTH_HZ, 0.4 * fs), fs=fs, output="sos")
+    return signal.sosfiltfilt(sos, x, axis=0)
 
-    Each contiguous rest (:func:`imuvib.attitude.rest_mask` on the signals low-passed at :data:`REST_SMOOTH_HZ`
-    (at most 0.4·fs), zero phase, so that vibration does not hide a rest: gyro and specific force steady, no
-    rotation, for :data:`~imuvib.attitude.REST_MIN` s) gets the coarse alignment of its mean specific force f̄:
-    roll = atan2(−f̄_y, −f̄_z), pitch = atan2(f̄_x, √(f̄_y² + f̄_z²)). At rest the specific force is −g in the body
-    frame, so this is the attitude itself, up to the accelerometer's bias (a few mrad for a MEMS part).
+
+def still_mask(gyro, acc, fs) -> np.ndarray:
+    """Where the gravity direction is known from the accelerometers: True on the samples of every stretch of at
+    least :data:`~imuvib.attitude.REST_MIN` s in which the gyros and the specific force, low-passed at
+    :data:`REST_SMOOTH_HZ` (an engine running on the ground leaves the vehicle still), read steadily (deviations from
+    their own τ = :data:`~imuvib.attitude.REST_TAU` s low-pass below :data:`~imuvib.attitude.REST_GYRO` and
+    :data:`~imuvib.attitude.REST_ACC`), and the specific force's magnitude stays within :data:`STILL_G_TOL` of
+    the gravity the log's accelerometers read when steady (their median magnitude there).
+
+    Unlike :func:`imuvib.attitude.rest_mask` (the feedback's bias estimator, which needs the gyros to read no
+    rotation), a gyro bias does not hide a rest here, and a slow turn or tilt counts: the gravity direction, not
+    the stillness of the gyros, is what scoring roll and pitch needs.
+
+    Parameters
+    ----------
+    gyro, acc : array_like, shape (N, 3)
+        Angular rate [rad/s] and specific force [m/s²].
+    fs : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+    """
+    gyro = np.asarray(gyro, float)
+    acc = np.asarray(acc, float)
+    n = len(acc)
+    need = max(2, int(round(REST_MIN * fs)))
+    if n < max(need, 3 * REST_SMOOTH_ORDER * 4):
+        return np.zeros(n, bool)
+    g, f = _smoothed(gyro, fs), _smoothed(acc, fs)
+    dt = 1.0 / fs
+    norm = np.linalg.norm(f, axis=1)
+    steady = ((np.linalg.norm(g - lowpass(g, REST_TAU, dt, g[0]), axis=1) < REST_GYRO)
+              & (np.linalg.norm(f - lowpass(f, REST_TAU, dt, f[0]), axis=1) < REST_ACC))
+    if not steady.any():
+        return steady
+    steady &= np.abs(norm / np.median(norm[steady]) - 1.0) <= STILL_G_TOL
+    out = np.zeros(n, bool)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], steady.astype(np.int8), [0]])))
+    for a, b in zip(edges[::2], edges[1::2]):
+        out[a:b] = b - a >= need
+    return out
+
+
+def rest_reference(log: pd.DataFrame) -> pd.DataFrame:
+    """Roll and pitch [rad] of the gravity direction the accelerometers measure where ``log`` is still
+    (:func:`still_mask`), NaN elsewhere; yaw NaN throughout.
+
+    Each still sample gets the coarse alignment of the low-passed specific force f̄ (:func:`still_mask`'s):
+    roll = atan2(−f̄_y, −f̄_z), pitch = atan2(f̄_x, √(f̄_y² + f̄_z²)). Unaccelerated, the specific force is −g in the
+    body frame, so this is the attitude itself, up to the accelerometer's bias (a few mrad for a MEMS part).
 
     Parameters
     ----------
@@ -124,25 +176,19 @@ def rest_reference(log: pd.DataFrame) -> pd.DataFrame:
     Returns
     -------
     DataFrame
-        ``roll pitch yaw`` [rad] on the log's index; ``attrs["kind"]`` is ``"rest"`` (``"none"`` when the log has
-        no rest), ``attrs["rest_s"]`` the time at rest [s] and ``attrs["rests"]`` the number of rests.
+        ``roll pitch yaw`` [rad] on the log's index; ``attrs["kind"]`` is ``"rest"`` (``"none"`` when the log is
+        never still), ``attrs["rest_s"]`` the time still [s] and ``attrs["rests"]`` the number of stretches.
     """
     fs = float(log.attrs["fs"])
     acc = log[list(ACC)].to_numpy(float)
-    gyro = log[list(GYRO)].to_numpy(float)
-    if len(log) > 3 * REST_SMOOTH_ORDER * 4:
-        # the vehicle's motion, not its vibration: an engine running on the ground is a rest
-        sos = signal.butter(REST_SMOOTH_ORDER, min(REST_SMOOTH_HZ, 0.4 * fs), fs=fs, output="sos")
-        rest = rest_mask(signal.sosfiltfilt(sos, gyro, axis=0), signal.sosfiltfilt(sos, acc, axis=0), fs)
-    else:
-        rest = np.zeros(len(log), bool)
+    rest = still_mask(log[list(GYRO)].to_numpy(float), acc, fs)
     roll = np.full(len(log), np.nan)
     pitch = np.full(len(log), np.nan)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], rest.astype(np.int8), [0]])))
-    for a, b in zip(edges[::2], edges[1::2]):
-        fx, fy, fz = acc[a:b].mean(axis=0)
-        roll[a:b] = math.atan2(-fy, -fz)
-        pitch[a:b] = math.atan2(fx, math.hypot(fy, fz))
+    if rest.any():
+        f = _smoothed(acc, fs)[rest]
+        roll[rest] = np.arctan2(-f[:, 1], -f[:, 2])
+        pitch[rest] = np.arctan2(f[:, 0], np.hypot(f[:, 1], f[:, 2]))
     ref = pd.DataFrame({"roll": roll, "pitch": pitch, "yaw": np.full(len(log), np.nan)}, index=log.index)
     ref.attrs.update(kind="rest" if rest.any() else "none", rest_s=float(rest.sum()) / fs, rests=len(edges) // 2)
     return ref
