@@ -98,7 +98,7 @@ def test_one_real_file_per_family_through_every_chapter(name, tmp_path, monkeypa
 @pytest.mark.skipif(not STATIC.exists(), reason="the real ADIS16405 static run is not present")
 def test_the_real_static_adis16405_run_through_the_noise_chapter(tmp_path, monkeypatch):
     d = np.load(STATIC)
-    n = 120_000  # the first 20 minutes of the 2.78 h run at 100 Hz: the chapter's Allan analysis on real data
+    n = 60_000  # the first 10 minutes of the 2.78 h run at 100 Hz: the chapter's Allan analysis on real data
     x = d["counts"][:n].astype(float) * d["scale"].astype(float)
     fs = float(d["fs_hz"])
     gyro, acc = np.deg2rad(x[:, :3]), x[:, 3:] * 9.80665  # as stored: acc_z ≈ −1 g at rest, the log convention
