@@ -87,7 +87,7 @@ def check_pages(runs, skipped, notes, folder):
         assert not own, f"{name}: Python warnings of the chapter itself: {own}"
         assert not run.missing, f"{name}: glued names the prose cites but no cell glued: {run.missing}"
         page = "\n".join(run.text) + "\n".join(str(v) for v in run.glued.values() if isinstance(v, str))
-        assert str(folder) not in summary.strip_paths(page)
+        assert str(folder) not in page, f"{name}: the log's folder on the page"
         assert "Traceback" not in page
     for line in skipped:
         stem, why = line.split(" left out: ", 1)

@@ -21,7 +21,7 @@ from ..formats.streams import stream_table
 from ..ratecheck import alias_frequency, firmware_band
 
 __all__ = ["FAMILIES", "flightlog_dir", "absent_note", "load_quietly", "survey", "family_logs", "vibration_facts",
-           "vibration_sentence", "plot_family_spectra", "selected_streams"]
+           "vibration_sentence", "plot_family_spectra", "selected_streams", "attrs_table"]
 
 #: One real log per family of flight-controller / robot log (paths inside ``shared/data/flightlogs``).
 FAMILIES = {
@@ -190,6 +190,16 @@ def plot_family_spectra(logs: dict, column: str = "gyro_x"):
     axes[-1, 0].set_xlabel("frequency [Hz] (dotted: Nyquist)")
     fig.tight_layout()
     return fig
+
+
+def attrs_table(log: pd.DataFrame) -> pd.DataFrame:
+    """The selected log's metadata as a one-column table: every ``attrs`` entry but the simulation's truth and the
+    gap list, the firmware parameters as their count, folder paths cut to file names (a page names no folder)."""
+    from ..summary import strip_paths
+
+    shown = {k: v for k, v in log.attrs.items() if k not in ("truth", "gaps", "params")}
+    shown = {k: strip_paths(v) if isinstance(v, str) else v for k, v in shown.items()}
+    return pd.Series(shown | {"params": len(log.attrs.get("params") or {})}, name="attrs").to_frame()
 
 
 def selected_streams(log, selected: pd.DataFrame | None = None) -> pd.DataFrame:
