@@ -190,7 +190,8 @@ def summarize(path, root=None, load_options: dict | None = None) -> dict:
     root : str or Path, optional
         Folder the ``path`` column is given relative to.
     load_options : dict, optional
-        Keyword arguments of :func:`imuvib.io.load_log` (``--load-options``).
+        Keyword arguments of :func:`imuvib.io.load_log` (``--load-options``); a log whose format takes none of
+        them is read without them (its warnings say so).
 
     Returns
     -------
@@ -203,8 +204,13 @@ def summarize(path, root=None, load_options: dict | None = None) -> dict:
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            log = imuio.load_log(path, **(load_options or {}))
-            notes = [str(w.message) for w in caught]
+            try:
+                log = imuio.load_log(path, **(load_options or {}))
+                skipped_options = ""
+            except TypeError as e:  # the options are for another format of the folder (a CSV's mapping)
+                log = imuio.load_log(path)
+                skipped_options = f"load options not applied: {e}"
+            notes = [str(w.message) for w in caught] + ([skipped_options] if skipped_options else [])
             if hasattr(imuio, "check_rate"):
                 found = imuio.check_rate(log)
                 if found:

@@ -87,9 +87,14 @@ def test_the_options_reach_load_log_in_each_command(tmp_path, capsys, monkeypatc
     assert "no known layout" in capsys.readouterr().err
     assert advise.main(["--log", str(log), "--firmware", "px4", "--load-options", str(opts)]) == 0
     assert "90" in capsys.readouterr().out
+    import flightlog_writers as fw
+
+    fw.write_ulog(tmp_path / "quad.ulg", fs=250.0, seconds=3.0)  # a folder of mixed formats: the mapping fits one
     table = scan.scan(tmp_path, tmp_path / "s.csv", jobs=1, load_options=MAPPING)
     row = table[table["path"] == "imu.csv"].iloc[0]
     assert row["error"] == "" and row["fs_hz"] == pytest.approx(400.0, rel=1e-6)
+    ulog = table[table["path"] == "quad.ulg"].iloc[0]
+    assert ulog["error"] == "" and "load options not applied" in ulog["warnings"]
     # report: the kernels' imuvib.data.load reads the log with the same options (by its resolved path)
     monkeypatch.setenv(LOAD_OPTIONS_ENV, json.dumps({str(log.resolve()): MAPPING}))
     frame = load(str(log))
