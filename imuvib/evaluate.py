@@ -45,6 +45,14 @@ def reference_facts(log: pd.DataFrame, ref: pd.DataFrame) -> dict:
                              "direction the accelerometers measure there. Motion between the rests may be deliberate "
                              "and yaw is seen by no sensor here: neither is counted as error." + frame_text),
                 "frame_text": frame_text}
+    if kind == "unlevel":
+        return {"ref_kind_text": "nothing (the IMU is not mounted level)",
+                "ref_text": (f"The log has no reference attitude and its IMU is not mounted level: the specific force "
+                             f"at rest points {ref.attrs['mounting_deg']:.0f}° away from body −z, so the roll and pitch "
+                             "of this frame are not the vehicle's and nothing is scored; read the log with "
+                             "to_body= (report --to-body gravity, or the mounting's rotation) to score it."
+                             + frame_text),
+                "frame_text": frame_text}
     return {"ref_kind_text": "nothing (no rest, no reference)",
             "ref_text": ("The log has no reference attitude and never rests (the gyros or the specific force always "
                          "move), so no error can be told from deliberate motion and nothing is scored; a log with a "

@@ -22,12 +22,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .attitude.scoring import MOUNTING_LIMIT_DEG, mounting_angle
 from .conventions import ACC
 
-__all__ = ["log_facts", "verdicts", "glued_values", "plain", "strip_paths", "install_warning_log", "intro_page", "MOUNTING_LIMIT_DEG"]
+__all__ = ["log_facts", "verdicts", "glued_values", "plain", "strip_paths", "install_warning_log", "intro_page"]
 
-#: A mounting is called level when the median specific force lies within this angle [°] of body −z.
-MOUNTING_LIMIT_DEG = 30.0
 
 # an absolute POSIX or Windows path (not a URL: no scheme before it); its last part is kept
 _PATH = re.compile(r"(?<![\w:/.])(?:[A-Za-z]:\\|/)(?:[^\s'\"<>:,;()\[\]]+[/\\])+([^\s'\"<>:,;()\[\]/\\]*)")
@@ -102,7 +101,7 @@ def log_facts(log: pd.DataFrame, name: str) -> dict:
     f = np.nanmedian(log[list(ACC)].to_numpy(float), axis=0)
     norm = float(np.linalg.norm(f))
     if norm > 0:
-        angle = float(np.degrees(np.arccos(np.clip(-f[2] / norm, -1.0, 1.0))))
+        angle = mounting_angle(log)
         where = "level" if angle <= MOUNTING_LIMIT_DEG else "not level: see the notes"
         mounting = f"median specific force {norm:.2f} m/s², {angle:.0f}° from body −z ({where})"
         if angle > MOUNTING_LIMIT_DEG:
@@ -162,11 +161,15 @@ def _f(g: dict, key: str, fmt: str = ".2f") -> str:
     return format(v, fmt) if isinstance(v, (int, float)) and np.isfinite(v) else "–"
 
 
-def _unscored(g: dict) -> bool:
-    return str(g.get("one_ref_kind_text", "")).startswith("nothing")
-
-
-_UNSCORED = "Not scored: the log never rests and has no reference attitude, so no error can be told from motion"
+def _unscored(g: dict) -> str:
+    """Why a chapter scored nothing (empty when it scored): its reference is "nothing (why)"."""
+    kind = str(g.get("one_ref_kind_text", ""))
+    if not kind.startswith("nothing"):
+        return ""
+    if "level" in kind:
+        return ("Not scored: the IMU is not mounted level and the log has no reference attitude; --to-body would "
+                "allow it")
+    return "Not scored: the log never rests and has no reference attitude, so no error can be told from motion"
 
 
 def _sentence(text) -> str:
@@ -200,7 +203,7 @@ def _design(g):
 
 def _performance(g):
     if _unscored(g):
-        return _UNSCORED, "roll and pitch at rest against gravity, or the log's reference"
+        return _unscored(g), "roll and pitch at rest against gravity, or the log's reference"
     found = f"best gyro filter {g.get('one_gyro_best', '–')}, best accelerometer filter {g.get('one_acc_best', '–')}"
     return _sentence(found + f"; unfiltered gyro roll/pitch error {_f(g, 'one_gyro_roll')}°/{_f(g, 'one_gyro_pitch')}°"), \
         f"RMS error against {g.get('one_ref_kind_text', 'the reference')}"
@@ -208,7 +211,7 @@ def _performance(g):
 
 def _feedback(g):
     if _unscored(g):
-        return _UNSCORED, "roll and pitch at rest against gravity, or the log's reference"
+        return _unscored(g), "roll and pitch at rest against gravity, or the log's reference"
     return (f"Roll/pitch RMS error: no feedback {_f(g, 'one_rms_nofb')}°, thesis loop {_f(g, 'one_rms_th')}°, "
             f"recommended preset {_f(g, 'one_rms_rec')}°, VQF {_f(g, 'one_rms_vqf')}°"), \
         "RMS of roll and pitch against " + (g.get("one_ref_kind_text") or "the chapter's reference")

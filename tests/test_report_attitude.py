@@ -10,6 +10,7 @@ import pytest
 from imuvib import attitude as att
 from imuvib import evaluate as ev
 from imuvib import inprocess
+from imuvib.attitude.scoring import mounting_angle
 from imuvib.chapters import filter_performance as fp
 from imuvib.io import save_log
 from imuvib.schema import make_log
@@ -121,3 +122,26 @@ def test_performance_table_takes_the_measured_reference(reference):
     table = ev.performance_table({"hand": log}, {}, reference=reference)
     assert table.loc[("hand", "no filter"), "reference"] == "rest"
     assert np.rad2deg(table.loc[("hand", "no filter"), "gyro"]) < 0.2
+
+
+@pytest.mark.parametrize("turn", [np.diag([1.0, -1.0, -1.0]), np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])],
+                         ids=["upside-down", "on-its-side"])
+def test_an_imu_not_mounted_level_is_not_scored_without_a_reference(turn):
+    # the same hand-turned run, the IMU mounted upside down or on its side: without a reference its roll and pitch
+    # are not the vehicle's (180° or 90° off), so nothing is called error; with the log's reference it is scored
+    log, _ = hand_turned()
+    for kind in ("gyro", "acc"):
+        cols = [f"{kind}_{a}" for a in "xyz"]
+        log[cols] = log[cols].to_numpy() @ turn.T
+    # the median specific force is that of the 30° roll rests (most of the run): 180° − 30° or 90° − 30° off −z
+    assert mounting_angle(log) == pytest.approx(150.0 if turn[1, 1] < 0 else 60.0, abs=1.0)
+    ref = att.reference_angles(log, None, "measured")
+    assert ref.attrs["kind"] == "unlevel" and np.isnan(ref.to_numpy()).all()
+    _, facts = fp.one_log_mechanization(log, "mounted.csv")
+    assert "not mounted level" in facts["ref_text"] and "to_body" in facts["ref_text"]
+    assert np.isnan(facts["gyro_roll"])
+    with_ref, _ = hand_turned(ref=True)
+    for kind in ("gyro", "acc"):
+        cols = [f"{kind}_{a}" for a in "xyz"]
+        with_ref[cols] = with_ref[cols].to_numpy() @ turn.T
+    assert att.reference_angles(with_ref, None, "measured").attrs["kind"] == "log"

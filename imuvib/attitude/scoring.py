@@ -19,7 +19,8 @@ from ..conventions import ACC, ANGLES, GYRO, REF
 from .lowpass import lowpass
 from .rest import REST_ACC, REST_GYRO, REST_MIN, REST_TAU
 
-__all__ = ["rms_error", "initial_heading", "reference_angles", "rest_reference", "still_mask", "REFERENCES",
+__all__ = ["rms_error", "initial_heading", "reference_angles", "rest_reference", "still_mask", "mounting_angle", "REFERENCES",
+           "MOUNTING_LIMIT_DEG",
            "REST_SMOOTH_HZ", "REST_SMOOTH_ORDER", "STILL_G_TOL"]
 
 #: Low-pass [Hz] and order of the signals :func:`still_mask` looks at (the motion, not the vibration: an engine
@@ -28,6 +29,10 @@ __all__ = ["rms_error", "initial_heading", "reference_angles", "rest_reference",
 REST_SMOOTH_HZ = 5.0
 REST_SMOOTH_ORDER = 2
 STILL_G_TOL = 0.02
+
+#: A log is mounted level when its median specific force lies within this angle [°] of body −z; roll and pitch
+#: of a frame further off are not the vehicle's (and near ±90° of pitch roll is not defined), so they are not scored.
+MOUNTING_LIMIT_DEG = 30.0
 
 #: The references :func:`reference_angles` offers.
 REFERENCES = ("auto", "log", "initial", "rest", "measured")
@@ -160,6 +165,14 @@ def still_mask(gyro, acc, fs) -> np.ndarray:
     return out
 
 
+def mounting_angle(log: pd.DataFrame) -> float:
+    """The angle [°] between the log's median specific force and body −z (0 for an IMU mounted level, 180 upside
+    down, 90 on its side); NaN when the specific force is zero."""
+    f = np.nanmedian(log[list(ACC)].to_numpy(float), axis=0)
+    norm = float(np.linalg.norm(f))
+    return float(np.degrees(np.arccos(np.clip(-f[2] / norm, -1.0, 1.0)))) if norm > 0 else float("nan")
+
+
 def rest_reference(log: pd.DataFrame) -> pd.DataFrame:
     """Roll and pitch [rad] of the gravity direction the accelerometers measure where ``log`` is still
     (:func:`still_mask`), NaN elsewhere; yaw NaN throughout.
@@ -200,7 +213,9 @@ def reference_angles(log: pd.DataFrame, mech: pd.DataFrame, reference: str = "au
     ``reference``: ``"auto"`` uses the log's ``ref_*`` columns when present, else ``"initial"``: the initial
     accelerometer alignment (``mech.attrs['alignment']``) held constant — the thesis's choice for the RC model;
     ``"log"`` requires the columns; ``"rest"`` is :func:`rest_reference`; ``"measured"`` — what a report scores —
-    is ``"log"`` when the log has the columns, else ``"rest"``: only what is an error.
+    is ``"log"`` when the log has the columns, else ``"rest"``: only what is an error — and nothing (kind
+    ``"unlevel"``) for a log without them whose mounting is more than :data:`MOUNTING_LIMIT_DEG` off level
+    (:func:`mounting_angle`): its roll and pitch are not the vehicle's until the frame is turned (``to_body``).
 
     Parameters
     ----------
@@ -215,7 +230,8 @@ def reference_angles(log: pd.DataFrame, mech: pd.DataFrame, reference: str = "au
     -------
     DataFrame
         ``roll pitch yaw`` [rad] on the log's index (NaN where nothing is known); ``attrs['kind']`` is ``"log"``,
-        ``"initial"``, ``"rest"`` or ``"none"`` (no rest and no reference: nothing to score).
+        ``"initial"``, ``"rest"``, ``"none"`` (no rest and no reference: nothing to score) or ``"unlevel"`` (see
+        above; ``attrs["mounting_deg"]``).
 
     Raises
     ------
@@ -227,6 +243,10 @@ def reference_angles(log: pd.DataFrame, mech: pd.DataFrame, reference: str = "au
         raise ValueError(f"reference must be one of {', '.join(map(repr, REFERENCES))}, got {reference!r}")
     if reference == "log" and not has:
         raise ValueError(f"the log has no reference columns {REF}")
+    if reference == "measured" and not has and mounting_angle(log) > MOUNTING_LIMIT_DEG:
+        ref = pd.DataFrame({a: np.full(len(log), np.nan) for a in ANGLES}, index=log.index)
+        ref.attrs.update(kind="unlevel", mounting_deg=mounting_angle(log))
+        return ref
     if reference == "rest" or (reference == "measured" and not has):
         return rest_reference(log)
     if has and reference in ("auto", "log", "measured"):

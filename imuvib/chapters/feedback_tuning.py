@@ -1135,7 +1135,7 @@ def one_log_facts(one: pd.DataFrame, runs: dict, tab: pd.DataFrame, has_ref: boo
                       ("rec_ad", "recommended + adaptive gain"), ("vqf", "VQF"), ("ovqf", "offline VQF (non-causal)")):
         out[f"one_rms_{key}"] = float(rp[name])
     if not rp.notna().any():  # no rest and no reference: nothing to compare
-        none = "nothing is scored on this log (no rest, no reference), so no loop can be called better"
+        none = "nothing is scored on this log (see the reference above), so no loop can be called better"
         out.update(one_best_text=none, one_fb_text=none, one_adapt_text=none)
     else:
         ours = rp.drop(["no feedback", "VQF", "offline VQF (non-causal)"])

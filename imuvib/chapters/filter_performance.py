@@ -512,7 +512,7 @@ def one_log_performance(log: pd.DataFrame, name: str):
     """The performance table on one log: every filter at unit DC gain, with the gyro error as designed beside it.
     Returns ``(fig, table for the page, facts)``; the facts hold the sentences the section glues (``one_*``)."""
     fs = float(log.attrs["fs"])
-    if att.reference_angles(log, None, "measured").attrs["kind"] == "none":
+    if att.reference_angles(log, None, "measured").attrs["kind"] in ("none", "unlevel"):
         return _nothing_scored(name)
     unit = performance_tables({name: log}, notch_kw={"update_hz": "auto"}, reference="measured")
     designed = ev.performance_table({name: log}, dict(filters.thesis_filters(fs, unit_dc=False)), reference="measured")
@@ -541,11 +541,10 @@ def one_log_performance(log: pd.DataFrame, name: str):
 
 def _nothing_scored(name: str):
     """:func:`one_log_performance` for a log with nothing to score: a figure and a table that say so."""
-    fig, ax = ip.subplots(1, 1, title=f"{name}: no filter scored (no rest, no reference)", height=1.6, width=10)
+    fig, ax = ip.subplots(1, 1, title=f"{name}: no filter scored", height=1.6, width=10)
     ax.axis("off")
-    ax.text(0.5, 0.5, "nothing to score: the log never rests and has no reference attitude", ha="center",
-            va="center", transform=ax.transAxes)
-    none = "no filter is scored: the log has no rest and no reference attitude"
+    ax.text(0.5, 0.5, "nothing to score: see the reference above", ha="center", va="center", transform=ax.transAxes)
+    none = "no filter is scored (see the reference above)"
     f = {"gyro_best": "–", "acc_best": "–", "gyro_text": none, "acc_text": none, "dc_text": "",
          "rec_text": "cannot be judged on this log", "notch_text": ""}
     return fig, pd.DataFrame({"filters": ["not scored"]}, index=[name]), f
