@@ -133,8 +133,7 @@ def test_an_imu_not_mounted_level_is_not_scored_without_a_reference(turn):
     for kind in ("gyro", "acc"):
         cols = [f"{kind}_{a}" for a in "xyz"]
         log[cols] = log[cols].to_numpy() @ turn.T
-    # the median specific force is that of the 30° roll rests (most of the run): 180° − 30° or 90° − 30° off −z
-    assert mounting_angle(log) == pytest.approx(150.0 if turn[1, 1] < 0 else 60.0, abs=1.0)
+    assert mounting_angle(log) == pytest.approx(180.0 if turn[1, 1] < 0 else 90.0, abs=1.0)  # at the first rest
     ref = att.reference_angles(log, None, "measured")
     assert ref.attrs["kind"] == "unlevel" and np.isnan(ref.to_numpy()).all()
     _, facts = fp.one_log_mechanization(log, "mounted.csv")

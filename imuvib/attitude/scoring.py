@@ -166,9 +166,16 @@ def still_mask(gyro, acc, fs) -> np.ndarray:
 
 
 def mounting_angle(log: pd.DataFrame) -> float:
-    """The angle [°] between the log's median specific force and body −z (0 for an IMU mounted level, 180 upside
-    down, 90 on its side); NaN when the specific force is zero."""
-    f = np.nanmedian(log[list(ACC)].to_numpy(float), axis=0)
+    """The angle [°] between the specific force at the log's first rest (:func:`still_mask`; the whole log's median
+    when it never rests) and body −z: 0 for an IMU mounted level, 180 upside down, 90 on its side; NaN when the
+    specific force is zero."""
+    acc = log[list(ACC)].to_numpy(float)
+    still = still_mask(log[list(GYRO)].to_numpy(float), acc, float(log.attrs["fs"])) if len(log) > 1 else []
+    if np.any(still):
+        first = int(np.argmax(still))
+        end = first + int(np.argmin(still[first:])) if not still[first:].all() else len(still)
+        acc = acc[first:end]
+    f = np.nanmedian(acc, axis=0)
     norm = float(np.linalg.norm(f))
     return float(np.degrees(np.arccos(np.clip(-f[2] / norm, -1.0, 1.0)))) if norm > 0 else float("nan")
 
