@@ -51,6 +51,7 @@ import pandas as pd
 import scipy.signal
 
 from . import formats
+from . import load_options
 from . import io as imuio
 from .conventions import ACC, GYRO
 from .datasheet import ACC_LSB, ACC_RANGE, GYRO_LSB, GYRO_RANGE
@@ -275,7 +276,7 @@ def _flights(path: Path) -> list[tuple[str, str | None]]:
     return out
 
 
-def summarize_file(path, root=None) -> list[dict]:
+def summarize_file(path, root=None, load_options: dict | None = None) -> list[dict]:
     """The summary rows of one file: one per flight (a multi-flight blackbox file), else one; never raises.
 
     Parameters
@@ -284,6 +285,9 @@ def summarize_file(path, root=None) -> list[dict]:
         The log file.
     root : str or Path, optional
         Folder the ``path`` column is given relative to.
+    load_options : dict, optional
+        Keyword arguments of :func:`imuvib.io.load_log` (``--load-options``); a log whose format takes none of
+        them is read without them (its warnings say so).
 
     Returns
     -------
@@ -295,10 +299,12 @@ def summarize_file(path, root=None) -> list[dict]:
         flights = _flights(path)
     except Exception:  # the file does not read: summarize gives the error row
         flights = [("", None)]
-    return [summarize(path, root, stream=stream, flight=flight) for flight, stream in flights]
+    return [summarize(path, root, stream=stream, flight=flight, load_options=load_options)
+            for flight, stream in flights]
 
 
-def summarize(path, root=None, *, stream: str | None = None, flight: str = "") -> dict:
+def summarize(path, root=None, *, stream: str | None = None, flight: str = "",
+              load_options: dict | None = None) -> dict:
     """The summary row of one log (see the module notes); never raises: a failure gives ``error`` and ``verdict``.
 
     Parameters
@@ -311,6 +317,8 @@ def summarize(path, root=None, *, stream: str | None = None, flight: str = "") -
         The stream to read (default the file's default stream).
     flight : str
         The flight's name for the ``flight`` column (``log2`` …; "" for a file of one flight).
+    load_options : dict, optional
+        Keyword arguments of :func:`imuvib.io.load_log` (see :func:`summarize_file`).
 
     Returns
     -------
@@ -323,8 +331,14 @@ def summarize(path, root=None, *, stream: str | None = None, flight: str = "") -
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            log = imuio.load_log(path, **({"stream": stream} if stream else {}))
-            notes = [str(w.message) for w in caught]
+            opts = dict(load_options or {}, **({"stream": stream} if stream else {}))
+            try:
+                log = imuio.load_log(path, **opts)
+                skipped_options = ""
+            except TypeError as e:  # the options are for another format of the folder (a CSV's mapping)
+                log = imuio.load_log(path, **({"stream": stream} if stream else {}))
+                skipped_options = f"load options not applied: {e}"
+            notes = [str(w.message) for w in caught] + ([skipped_options] if skipped_options else [])
             if hasattr(imuio, "check_rate"):
                 found = imuio.check_rate(log)
                 if found:
@@ -359,8 +373,8 @@ def summarize(path, root=None, *, stream: str | None = None, flight: str = "") -
 BATCH_MAX = 16
 
 
-def _summarize_batch(paths: list, root) -> list[dict]:
-    return [r for p in paths for r in summarize_file(p, root)]
+def _summarize_batch(paths: list, root, load_options=None) -> list[dict]:
+    return [r for p in paths for r in summarize_file(p, root, load_options)]
 
 
 def _executor(jobs: int, scheduler: str | None):
@@ -374,7 +388,8 @@ def _executor(jobs: int, scheduler: str | None):
     return None, ProcessPoolExecutor(max_workers=jobs)
 
 
-def scan(root, out, *, jobs: int | None = None, scheduler: str | None = None) -> pd.DataFrame:
+def scan(root, out, *, jobs: int | None = None, scheduler: str | None = None,
+         load_options: dict | None = None) -> pd.DataFrame:
     """Summarise every log under ``root`` into ``out`` (``.parquet`` or ``.csv``) and one JSON per log.
 
     Parameters
@@ -388,6 +403,8 @@ def scan(root, out, *, jobs: int | None = None, scheduler: str | None = None) ->
         Local worker processes (default: the CPU count); ignored with ``scheduler``.
     scheduler : str, optional
         Address of a Dask distributed scheduler (``tcp://host:port``) to run the logs on instead.
+    load_options : dict, optional
+        Keyword arguments of :func:`imuvib.io.load_log` for every log (``--load-options``).
 
     Returns
     -------
@@ -413,7 +430,7 @@ def scan(root, out, *, jobs: int | None = None, scheduler: str | None = None) ->
     size = max(1, min(BATCH_MAX, len(paths) // (4 * jobs)))  # a few batches per worker: less IPC, still balanced
     batches = [paths[i:i + size] for i in range(0, len(paths), size)]
     try:
-        futures = [ex.submit(_summarize_batch, b, root) for b in batches]
+        futures = [ex.submit(_summarize_batch, b, root, load_options) for b in batches]
         with progress(total=len(paths), desc="scan", unit="log") as bar:
             for fut in as_completed(futures):
                 got = fut.result()
@@ -461,9 +478,11 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, required=True, help="summary table, .parquet or .csv")
     ap.add_argument("--jobs", type=int, default=None, help="local worker processes (default: CPU count)")
     ap.add_argument("--scheduler", default=None, help="Dask distributed scheduler address (tcp://host:port)")
+    load_options.add_argument(ap)
     args = ap.parse_args(argv)
     try:
-        table = scan(args.dir, args.out, jobs=args.jobs, scheduler=args.scheduler)
+        options = load_options.read(args.load_options) if args.load_options else {}
+        table = scan(args.dir, args.out, jobs=args.jobs, scheduler=args.scheduler, load_options=options)
     except (ValueError, FileNotFoundError) as e:
         print(f"imuvib scan: {e}", file=sys.stderr)
         return 2

@@ -12,11 +12,12 @@ PKG = Path(__file__).resolve().parents[1] / "imuvib"
 LAYERS = {
     "base": {"__init__", "checks", "conventions", "datasheet", "earth", "kernels", "progress", "quaternion",
              "resources", "rotations"},
-    "data": {"broad", "data", "formats", "io", "mounting", "ratecheck", "schema", "simulate"},
+    "data": {"broad", "data", "formats", "io", "load_options", "mounting", "ratecheck", "schema", "simulate"},
     "analysis": {"adev", "advise", "allan", "attitude", "evaluate", "filters", "firmware", "noise", "spectra",
                  "wavelet"},
     "hardware": {"acquire", "adis16405", "emulator", "protocol"},
-    "book": {"__main__", "book", "chapters", "cli", "explorer", "plots", "report", "scan", "tuning"},
+    "book": {"__main__", "book", "chapters", "cli", "explorer", "inprocess", "plots", "report", "scan", "summary",
+             "tuning"},
 }
 #: What each layer may import (besides itself).
 ALLOWED = {

@@ -17,10 +17,11 @@ import pandas as pd
 
 from .. import io, spectra
 from ..conventions import RPM
+from ..formats.streams import stream_table
 from ..ratecheck import alias_frequency, firmware_band
 
 __all__ = ["FAMILIES", "flightlog_dir", "absent_note", "load_quietly", "survey", "family_logs", "vibration_facts",
-           "vibration_sentence", "plot_family_spectra", "selected_streams"]
+           "vibration_sentence", "plot_family_spectra", "selected_streams", "attrs_table"]
 
 #: One real log per family of flight-controller / robot log (paths inside ``shared/data/flightlogs``).
 FAMILIES = {
@@ -191,9 +192,30 @@ def plot_family_spectra(logs: dict, column: str = "gyro_x"):
     return fig
 
 
-def selected_streams(log) -> pd.DataFrame:
-    """The IMU streams of the selected log's file (one row for a bundled data set)."""
+def attrs_table(log: pd.DataFrame) -> pd.DataFrame:
+    """The selected log's metadata as a one-column table: every ``attrs`` entry but the simulation's truth and the
+    gap list, the firmware parameters as their count, folder paths cut to file names (a page names no folder)."""
+    from ..summary import strip_paths
+
+    shown = {k: v for k, v in log.attrs.items() if k not in ("truth", "gaps", "params")}
+    shown = {k: strip_paths(v) if isinstance(v, str) else v for k, v in shown.items()}
+    return pd.Series(shown | {"params": len(log.attrs.get("params") or {})}, name="attrs").to_frame()
+
+
+def selected_streams(log, selected: pd.DataFrame | None = None) -> pd.DataFrame:
+    """The IMU streams of the selected log's file (one row for a bundled data set).
+
+    ``selected`` is the log as read: a file that needs ``load_log`` options to be read at all (a CSV of no known
+    layout, read with ``--load-options``) holds that one stream, which is then described from it."""
     from .. import data
 
     path = data.path(log) if log in data.NAMES else Path(log)
-    return io.list_streams(path)
+    try:
+        return io.list_streams(path)
+    except io.LogFormatError:
+        if selected is None:
+            raise
+        t = np.asarray(selected.index, float)
+        return stream_table([dict(stream=selected.attrs.get("stream", selected.attrs.get("format", "")),
+                                  kind=selected.attrs.get("kind", "raw"), rate_hz=float(selected.attrs["fs"]),
+                                  samples=len(selected), duration_s=float(t[-1] - t[0]))])
