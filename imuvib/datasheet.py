@@ -12,7 +12,7 @@ from .conventions import G0
 
 __all__ = ["GYRO_LSB", "ACC_LSB", "MAG_LSB", "TEMP_LSB", "TEMP_OFFSET", "SUPPLY_LSB", "AUX_LSB", "GYRO_RANGE",
            "ACC_RANGE", "FS_MAX", "PRODUCT_ID", "PRODUCT_ID_ADIS16400", "ARW", "VRW", "MAG_NOISE", "MOUNTING",
-           "BURST_WORDS", "counts_to_si", "check_mounting"]
+           "BURST_WORDS", "PART_RANGES", "counts_to_si", "check_mounting"]
 
 # --------------------------------------------------------------------------------------------- scale factors
 #: Gyroscope scale [rad/s per LSB] (0.05 °/s, 14-bit two's complement, ±300 °/s range).
@@ -30,6 +30,17 @@ AUX_LSB = 806e-6
 #: Dynamic ranges.
 GYRO_RANGE = np.deg2rad(300.0)  #: rad/s
 ACC_RANGE = 18.0 * G0  #: m/s²
+#: Full-scale ranges (gyro [rad/s], accelerometer [m/s²]) of the ADIS16405 and of IMU parts common on flight
+#: controllers, at their widest setting (manufacturers' data sheets: TDK InvenSense MPU-6000 and ICM-42688-P
+#: ±2000 °/s, ±16 g; ICM-20649 ±4000 °/s, ±30 g; Bosch BMI088 ±2000 °/s, ±24 g). A value beyond twice the widest
+#: of these is no sensor reading (:mod:`imuvib.formats.sanity`).
+PART_RANGES = {
+    "ADIS16405": (np.deg2rad(300.0), 18.0 * G0),
+    "MPU-6000": (np.deg2rad(2000.0), 16.0 * G0),
+    "ICM-42688-P": (np.deg2rad(2000.0), 16.0 * G0),
+    "ICM-20649": (np.deg2rad(4000.0), 30.0 * G0),
+    "BMI088": (np.deg2rad(2000.0), 24.0 * G0),
+}
 #: Internal sample rate with SMPL_PRD = 0x01 [Hz].
 FS_MAX = 819.2
 #: PRODUCT_ID register value of the ADIS16405 (the part number in decimal, 16405 = 0x4015).

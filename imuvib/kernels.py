@@ -7,7 +7,9 @@
   5 % per update of ArduPilot's running harmonic notch), NaN (off) breaking the chain;
 * :func:`running_median` — the median over a sliding window along axis 0 with the edges padded by their values,
   the same numbers as ``scipy.ndimage.median_filter(..., mode="nearest")`` along that axis, from a sorted window
-  updated sample by sample (a few times faster for wide windows).
+  updated sample by sample (a few times faster for wide windows);
+* :func:`longest_increasing` — the longest strictly increasing subsequence of a sequence (patience sorting with
+  back-pointers, O(n log n)): the records of a damaged log whose timestamps agree with one another.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["biquad_df1", "slew_limit", "running_median"]
+__all__ = ["biquad_df1", "slew_limit", "running_median", "longest_increasing"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -156,3 +158,50 @@ def running_median(x, size: int) -> np.ndarray:
         raise ValueError("running_median: the values must be finite")
     flat = np.ascontiguousarray(x.reshape(x.shape[0], -1))
     return _running_median(flat, size).reshape(x.shape)
+
+
+@numba.njit(cache=True, nogil=True)
+def _lis(x):  # pragma: no cover - compiled
+    n = x.shape[0]
+    tails = np.empty(n, np.int64)      # tails[k]: index of the smallest last element of an increasing run of k+1
+    prev = np.full(n, -1, np.int64)
+    size = 0
+    for i in range(n):
+        lo, hi = 0, size
+        while lo < hi:                  # first k with x[tails[k]] >= x[i] (strict increase)
+            mid = (lo + hi) // 2
+            if x[tails[mid]] < x[i]:
+                lo = mid + 1
+            else:
+                hi = mid
+        if lo > 0:
+            prev[i] = tails[lo - 1]
+        tails[lo] = i
+        if lo == size:
+            size += 1
+    keep = np.zeros(n, np.bool_)
+    if size:
+        i = tails[size - 1]
+        while i >= 0:
+            keep[i] = True
+            i = prev[i]
+    return keep
+
+
+def longest_increasing(x) -> np.ndarray:
+    """Mask of a longest strictly increasing subsequence of ``x`` (the earliest-ending one among equals).
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+        Finite values (e.g. timestamps in record order).
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+        True for the elements kept; ``x[mask]`` is strictly increasing and as long as any such subsequence.
+    """
+    x = np.ascontiguousarray(np.asarray(x, float))
+    if x.ndim != 1 or not np.isfinite(x).all():
+        raise ValueError("longest_increasing: x must be a finite 1-D sequence")
+    return _lis(x)

@@ -1,9 +1,10 @@
-"""ArduPilot DataFlash binary log (``.bin``), indexed with :mod:`pymavlink`'s ``DFReader`` (LGPL-3.0).
+"""ArduPilot DataFlash binary log (``.bin``), indexed by :mod:`imuvib.formats.dataflash_index`.
 
 A DataFlash log is a sequence of records ``A3 95 <type> <body>``, each type described by an ``FMT`` record (name,
-length, struct format, column names). ``DFReader_binary`` finds the ``FMT`` records and the offset of every record;
-the records of the types needed here are then decoded all at once with numpy (same struct layout), instead of one
-Python object per record.
+length, struct format, column names). The index finds the ``FMT`` records and the offset of every record,
+resynchronising after damaged bytes; the records of the types needed here are then decoded all at once with numpy
+(same struct layout), instead of one Python object per record. Damage is counted in ``attrs["damage"]``
+(:mod:`imuvib.formats.sanity`).
 
 IMU streams (``list_streams``):
 
@@ -33,14 +34,14 @@ import pandas as pd
 
 from ..progress import progress
 from ..schema import LogFormatError
-from .streams import build_log, captured_output, fill_onto, hold_onto, pick_stream, rate_of, stream_table
+from . import dataflash_index
+from .sanity import Damage, finish, keep_in_time
+from .streams import build_log, fill_onto, hold_onto, pick_stream, rate_of, stream_table
 
 __all__ = ["FORMAT", "sniff", "read", "list_streams", "records"]
 
 FORMAT = "ardupilot-dataflash"
 _HEAD = b"\xa3\x95\x80"
-_NP = {"b": "i1", "B": "u1", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4", "q": "<i8", "Q": "<u8", "f": "<f4",
-       "d": "<f8", "e": "<f2"}
 
 
 def sniff(path: Path, head: bytes) -> bool:
@@ -49,49 +50,29 @@ def sniff(path: Path, head: bytes) -> bool:
 
 
 class _Log:
-    """The indexed file: ``DFReader_binary`` offsets and formats, the raw bytes, what was lost."""
+    """The indexed file (:mod:`imuvib.formats.dataflash_index`): record offsets and formats, the raw bytes, what
+    was lost (``damage``)."""
 
     def __init__(self, path: Path):
-        try:
-            from pymavlink import DFReader
-        except ImportError as e:  # pragma: no cover - pinned dependency
-            raise LogFormatError(f"{path}: reading a DataFlash log needs pymavlink (pip install pymavlink)") from e
         self.path = path
         size = path.stat().st_size
-        with progress(total=100, desc=f"indexing {path.name}", unit="%") as bar:
-            last = [0]
-
-            def tick(pct):
-                bar.update(max(0, pct - last[0]))
-                last[0] = max(last[0], pct)
-            try:
-                with captured_output() as out:
-                    self.reader = DFReader.DFReader_binary(str(path), zero_time_base=False, progress_callback=tick)
-            except Exception as e:
-                raise LogFormatError(f"{path}: not a readable DataFlash log ({type(e).__name__}: {e})") from None
-        self.data = np.frombuffer(self.reader.data_map, dtype=np.uint8)
-        self.names = {fmt.name: t for t, fmt in self.reader.formats.items()}
-        end = 0
-        self.partial = 0
-        for t, offs in enumerate(self.reader.offsets):
-            if offs and t in self.reader.formats:
-                n = self.reader.formats[t].len
-                good = [o for o in offs if o + n <= size]
-                self.partial += len(offs) - len(good)
-                if good:
-                    end = max(end, good[-1] + n)
-        self.lost = size - end
-        said = out.getvalue().strip()
-        if self.lost > 0 or self.partial:
-            warnings.warn(f"{path}: the log is damaged or truncated: {self.lost} of {size} bytes after the last "
-                          f"complete record are lost ({self.partial} partial record(s))"
-                          + (f"; pymavlink: {said.splitlines()[0]}" if said else ""), stacklevel=3)
+        with progress(total=1, desc=f"indexing {path.name}", unit="file") as bar:
+            self.data, idx = dataflash_index.read_index(path)
+            bar.update(1)
+        self.formats, self.offsets = idx.formats, idx.offsets
+        self.names = {fmt.name: t for t, fmt in self.formats.items()}
+        self.damage = Damage(bytes_skipped=idx.bytes_skipped + idx.tail, resyncs=idx.resyncs,
+                             records_dropped=idx.bad_fmt, reported_bytes=idx.tail)
+        self.lost = idx.tail
+        if not self.formats:
+            raise LogFormatError(f"{path}: not a readable DataFlash log: no valid FMT record in its {size} bytes")
+        if idx.tail:
+            warnings.warn(f"{path}: the log is damaged or truncated: {idx.tail} of {size} bytes after the last "
+                          "complete record are lost (a partial record)", stacklevel=3)
 
     def close(self) -> None:
         """Release the file (the decoded columns are copies)."""
         del self.data
-        with captured_output():
-            self.reader.close()
 
     def __enter__(self):
         return self
@@ -102,7 +83,7 @@ class _Log:
 
     def has(self, name: str) -> bool:
         t = self.names.get(name)
-        return t is not None and len(self.reader.offsets[t]) > 0
+        return t is not None and len(self.offsets.get(t, ())) > 0
 
     def records(self, name: str) -> dict:
         """All records of type ``name`` as numpy columns (scaled as the format's multipliers say); decoded once."""
@@ -115,20 +96,13 @@ class _Log:
         t = self.names.get(name)
         if t is None:
             return {}
-        fmt = self.reader.formats[t]
-        offs = np.asarray(self.reader.offsets[t], dtype=np.int64)
+        fmt = self.formats[t]
+        offs = np.asarray(self.offsets.get(t, ()), dtype=np.int64)
         offs = offs[offs + fmt.len <= len(self.data)]
-        from pymavlink.DFReader import FORMAT_TO_STRUCT
-
         fields, mults = [], []
         for c, col, mul in zip(fmt.format, fmt.columns, fmt.msg_mults):
-            code = FORMAT_TO_STRUCT[c][0]
-            if c == "a":
-                fields.append((col, "<i2", (32,)))
-            elif code.endswith("s"):
-                fields.append((col, f"S{code[:-1]}"))
-            else:
-                fields.append((col, _NP[code]))
+            dt = dataflash_index.CHARS[c][0]
+            fields.append((col,) + ((dt,) if isinstance(dt, str) else dt))
             mults.append(mul)
         dtype = np.dtype(fields)
         if dtype.itemsize != fmt.len - 3:
@@ -292,8 +266,11 @@ def _read(log: _Log, path: Path, stream, fs) -> pd.DataFrame:
     row = pick_stream(_table(log, imu, batches), stream, path)
     name = row["stream"]
     extra = {}
+    damage = log.damage
     if name in imu:
         kind, t, gyro, (ta, av) = imu[name]
+        t, gyro = keep_in_time(t, gyro, damage=damage)
+        ta, av = keep_in_time(ta, av)
         t, idx = _unique_times(t, path, name)
         gyro = gyro[idx]
         acc, keep = fill_onto(t, ta, av, what="accelerometer", path=path)
@@ -305,6 +282,7 @@ def _read(log: _Log, path: Path, stream, fs) -> pd.DataFrame:
         if other is None:
             raise LogFormatError(f"{path}: batch stream {name} has no IMU[{inst}] to take the "
                                  f"{'accelerometer' if sensor == 'gyro' else 'gyro'} from")
+        t, values = keep_in_time(t, values, damage=damage, fs=fs)
         t, idx = _unique_times(t, path, name)
         values = values[idx]
         companion = other[3][1] if sensor == "gyro" else other[2]
@@ -322,7 +300,7 @@ def _read(log: _Log, path: Path, stream, fs) -> pd.DataFrame:
     log_df.attrs.update(extra)
     if log.lost:
         log_df.attrs["lost_bytes"] = int(log.lost)
-    return log_df
+    return finish(log_df, damage, where=path, stacklevel=4)
 
 
 def _unique_times(t: np.ndarray, path: Path, name: str):

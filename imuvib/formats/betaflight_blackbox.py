@@ -40,6 +40,7 @@ import pandas as pd
 from ..conventions import DEG2RAD, G0
 from ..schema import LogFormatError
 from . import blackbox_decode
+from .sanity import Damage, finish, time_keep
 from .streams import FLU_TO_FRD, build_log, frame_attrs, hold_onto, pick_stream, rate_of, stream_table
 
 __all__ = ["FORMAT", "GYRO_SCALED", "sniff", "read", "list_streams"]
@@ -51,8 +52,9 @@ _HEADER = b"H Product:Blackbox flight data recorder"
 
 
 def sniff(path: Path, head: bytes) -> bool:
-    """Whether the file starts with a blackbox header line."""
-    return head.startswith(_HEADER)
+    """Whether the file starts with a blackbox header line (or, the first line damaged, with header lines that
+    define the frames)."""
+    return head.startswith(_HEADER) or (head.startswith(b"H ") and b"\nH Field I name:" in head)
 
 
 def _number(h: dict, key: str, default, where: str):
@@ -99,7 +101,7 @@ def _decode(path_str: str, mtime: float, index: int) -> dict:
         raise LogFormatError(f"{path}: log {index}: the header defines no time/gyroADC fields (fields: "
                              f"{', '.join(names) or 'none'}): the header is missing or incomplete")
     return {"columns": {n: lg.frames[:, names.index(n)].astype(float) for n in want}, "headers": dict(lg.headers),
-            "log_count": len(logs)}
+            "log_count": len(logs), "stats": dict(lg.stats)}
 
 
 def _log(path: Path, index: int) -> dict:
@@ -107,10 +109,15 @@ def _log(path: Path, index: int) -> dict:
 
 
 def _streams(path: Path) -> list[dict]:
-    first = _log(path, 1)
+    count = len(_file(str(path.resolve()), path.stat().st_mtime))
     rows = []
-    for k in range(1, first["log_count"] + 1):
-        d = _log(path, k)
+    errors = []
+    for k in range(1, count + 1):
+        try:
+            d = _log(path, k)
+        except LogFormatError as e:
+            errors.append(str(e))
+            continue
         t = d["columns"]["time"] * 1e-6
         if not len(t):
             warnings.warn(f"{path}: log {k} has no valid frames and is left out", stacklevel=4)
@@ -122,7 +129,8 @@ def _streams(path: Path) -> list[dict]:
         if _number(d["headers"], "debug_mode", 0, f"{path}: log {k}") == GYRO_SCALED and debug:
             rows.append(dict(stream=f"log{k}/debug", kind="raw", rate_hz=rate, samples=len(t), duration_s=dur))
     if not rows:
-        raise LogFormatError(f"{path}: none of its {first['log_count']} log(s) has a valid frame")
+        raise LogFormatError(f"{path}: none of its {count} log(s) has a valid frame"
+                             + (f" ({errors[0]})" if errors else ""))
     return rows
 
 
@@ -159,12 +167,13 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
     d = _log(path, index)
     c, h = d["columns"], d["headers"]
     t = c["time"] * 1e-6
-    keep = np.isfinite(t)
-    if keep.any():
-        keep &= t > np.r_[-np.inf, np.maximum.accumulate(np.where(np.isfinite(t), t, -np.inf))[:-1]]
+    stats = d["stats"]
+    damage = Damage(resyncs=int(stats.get("invalid", 0)), records=len(t))
+    keep = time_keep(t)
     if (~keep).any():
-        warnings.warn(f"{path}: log {index}: {int((~keep).sum())} of {len(t)} frames have a time that repeats or "
-                      "goes back (corrupt frames) and are left out", stacklevel=2)
+        damage.records_dropped += int((~keep).sum())
+        warnings.warn(f"{path}: log {index}: {int((~keep).sum())} of {len(t)} frames have a time that repeats, "
+                      "goes back or jumps out of line (corrupt frames) and are left out", stacklevel=2)
     src = "debug" if row["stream"].endswith("/debug") else "gyroADC"
     where = f"{path}: log {index}"
     bits = _number(h, "gyro_scale", 0x3F800000, where)
@@ -180,6 +189,7 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
     if bad.any():
         warnings.warn(f"{path}: log {index}: {int(bad.sum())} frames lack gyro or accelerometer values and are "
                       "left out", stacklevel=2)
+        damage.records_dropped += int(bad.sum())
         keep &= ~bad
     t, gyro, acc = t[keep], gyro[keep], acc[keep]
     columns = {}
@@ -195,4 +205,4 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
                     stream=row["stream"], kind=row["kind"], sensor=str(h.get("Firmware revision", "Betaflight")),
                     description=f"blackbox {path.name}, {row['stream']} ({row['kind']})", params=_params(h),
                     frame=frame, **columns)
-    return log
+    return finish(log, damage, where=path)

@@ -23,7 +23,9 @@ flags, written when they change), ``G`` (GPS) and ``H`` (GPS home); ``E`` frames
 
 **Validity and recovery** (the rules of the reference decoders, so that the frames kept are the same): a main
 (I/P) frame is kept only if the byte after it starts a frame (one of ``IPSGHE``); a frame whose loop iteration does
-not advance (and the sum of the two exceeds 5000) is dropped. After a bad byte the stream is re-synchronised at the
+not advance (and the sum of the two exceeds 5000) is dropped, unless it is an I frame (a key frame stands on its
+own: after a block of frames copied from elsewhere in the file, the next I frame puts the decoding back on the
+log's own frames, and the time rule of :mod:`imuvib.formats.sanity` drops the copied ones). After a bad byte the stream is re-synchronised at the
 byte after the last frame start, scanning for the next frame-type byte. The history the P frames are predicted from
 is that of the kept frames. A log that ends inside a frame, or without the ``End of log`` event, is *damaged*: the
 frames before are kept and :attr:`Log.damaged` says where. Event payloads are read for sync beep (0), inflight
@@ -53,7 +55,7 @@ import numpy as np
 
 from ..schema import LogFormatError
 
-__all__ = ["Log", "parse", "log_starts", "read_uvb", "read_svb", "read_neg14", "read_tag2_3s32", "read_tag8_4s16",
+__all__ = ["Log", "PRODUCT", "parse", "log_starts", "read_uvb", "read_svb", "read_neg14", "read_tag2_3s32", "read_tag8_4s16",
            "read_tag8_8svb", "parse_header_value", "FRAME_TYPES", "EVENT_PAYLOAD"]
 
 #: The frame-type bytes.
@@ -328,8 +330,9 @@ def _read_headers(data: bytes, start: int, where: str) -> tuple[dict, int]:
         line = data[pos:end]
         try:
             text = line.decode("ascii")
-        except UnicodeDecodeError:
-            raise LogFormatError(f"{where}: a header line is not ASCII text at byte {pos}: {line[:60]!r}") from None
+        except UnicodeDecodeError:                    # a damaged line: skipped (what it set stays unset)
+            pos = end
+            continue
         text = text.replace("H ", "", 1)
         if ":" not in text:
             pos = end
@@ -609,7 +612,7 @@ def _frames(data: bytes, defs: dict, headers: dict, where: str) -> dict:
             continue
         it = row[it_col] if it_col is not None else 0
         ctx_iter = it
-        if last_iter >= it and it + last_iter > _MAX_ITER_JUMP:
+        if last_iter >= it and it + last_iter > _MAX_ITER_JUMP and t != "I":
             last_iter = it
             invalid += 1
             dropped_iter += 1
@@ -649,6 +652,9 @@ def _log(data: bytes, start: int, stop: int, index: int, where: str) -> Log:
     if "I" not in defs or not defs["I"]["name"]:
         raise LogFormatError(f"{where}: the header defines no I-frame fields (Field I name/predictor/encoding): "
                              "the header is missing or incomplete")
+    missing = [k for k in REQUIRED_HEADERS if k not in headers]
+    if missing:
+        raise LogFormatError(f"{where}: the header is incomplete or damaged (no {', '.join(missing)} line)")
     if "P" in defs and len(defs["P"]["encoding"]) != len(defs["I"]["encoding"]):
         raise LogFormatError(f"{where}: the header's I and P frames have different field counts")
     try:
@@ -671,16 +677,42 @@ def _log(data: bytes, start: int, stop: int, index: int, where: str) -> Log:
                gps_valid=gps_valid, events=r["events"], stats=stats, damaged=r["damaged"])
 
 
+#: Header lines every log has (Betaflight, INAV and Cleanflight write them all); a log without one of them has a
+#: damaged header (e.g. one copied over by other data) and is not decoded.
+REQUIRED_HEADERS = ("Data version", "I interval", "P interval", "Field I name", "Field I predictor",
+                    "Field I encoding")
+#: The start of a log's first header line.
+PRODUCT = b"H Product:Blackbox flight data recorder"
+
+
 def log_starts(data: bytes) -> list[int]:
-    """Where each log of the file starts: every occurrence of the file's first line."""
-    first = data[:data.find(b"\n") + 1] if b"\n" in data[:4096] else b""
-    if not first.startswith(b"H Product:Blackbox flight data recorder"):
-        return []
-    starts, k = [], data.find(first)
+    """Where each log of the file starts: every ``H Product:Blackbox flight data recorder`` line, and the file's
+    start when it begins with other header lines (a damaged first line)."""
+    starts, k = [], data.find(PRODUCT)
     while k >= 0:
         starts.append(k)
-        k = data.find(first, k + len(first))
+        k = data.find(PRODUCT, k + len(PRODUCT))
+    if data.startswith(b"H ") and (not starts or starts[0] > 0):
+        starts.insert(0, 0)
     return starts
+
+
+def _failed(index: int, why: str) -> Log:
+    """A log whose header cannot be decoded: no frames, ``damaged`` says why."""
+    empty = np.zeros((0, 0), np.int64)
+    return Log(index=index, headers={}, fields={}, field_names=[], frames=empty, frame_types=np.zeros(0, np.uint8),
+               slow_names=[], slow=empty, slow_valid=np.zeros(0, bool), gps_names=[], gps=empty,
+               gps_valid=np.zeros(0, bool), events=[], stats=dict(frames=0, invalid=0, dropped_iteration=0, slow=0,
+                                                                   gps=0, events=0), damaged=why)
+
+
+def _log_or_failed(data: bytes, start: int, stop: int, index: int, where: str) -> Log:
+    """:func:`_log`, or for a log whose header or frames cannot be decoded a :func:`_failed` one (the file's other
+    logs are still read)."""
+    try:
+        return _log(data, start, stop, index, where)
+    except LogFormatError as e:
+        return _failed(index, f"unreadable: {e}")
 
 
 def parse(path, index: int | None = None) -> list[Log]:
@@ -714,4 +746,9 @@ def parse(path, index: int | None = None) -> list[Log]:
         if not 1 <= index <= len(bounds):
             raise LogFormatError(f"{path}: has {len(bounds)} log(s), not a log {index}")
         return [_log(data, *bounds[index - 1], index, str(path))]
-    return [_log(data, a, b, k + 1, str(path)) for k, (a, b) in enumerate(bounds)]
+    if len(bounds) == 1:
+        return [_log(data, *bounds[0], 1, str(path))]
+    logs = [_log_or_failed(data, a, b, k + 1, str(path)) for k, (a, b) in enumerate(bounds)]
+    if all(lg.field_names == [] for lg in logs):
+        raise LogFormatError(f"{path}: none of its {len(logs)} logs can be decoded ({logs[0].damaged})")
+    return logs

@@ -33,6 +33,7 @@ import pandas as pd
 
 from ..progress import progress
 from ..schema import LogFormatError
+from .sanity import Damage, finish, keep_in_time
 from .streams import ProgressFile, build_log, captured_output, fill_onto, hold_onto, pick_stream, rate_of, \
     stream_table
 
@@ -69,6 +70,7 @@ def _open(path: Path, topics):
         bar.close()
     said = out.getvalue().strip()
     cut = _partial_tail(path)
+    ulog.imuvib_tail = cut
     if cut and not ulog.file_corruption:
         warnings.warn(f"{path}: the ULog ends inside a message (the last {cut} bytes are a partial message, "
                       "left out): the log was cut short, e.g. by a crash or power loss; what the logger did not "
@@ -101,7 +103,13 @@ def _params(ulog) -> dict:
     params = dict(ulog.initial_parameters)
     for _, name, value in ulog.changed_parameters:
         params[name] = value
-    return {k: (float(v) if isinstance(v, float) else int(v)) for k, v in params.items()}
+    out = {}
+    for k, v in params.items():        # a damaged parameter message may hold bytes: left out
+        try:
+            out[k] = float(v) if isinstance(v, float) else int(v)
+        except (TypeError, ValueError, OverflowError):
+            continue
+    return out
 
 
 def _topics(ulog) -> dict:
@@ -128,9 +136,20 @@ def _unroll(data):
 
 
 def _imu_streams(topics) -> dict:
-    """Stream name -> (kind, t [s], gyro, acc-source (t, values) or None)."""
+    """Stream name -> (kind, t [s], gyro, acc-source (t, values) or None); a topic whose definition lacks a field
+    it needs (a damaged format message) is left out."""
     out = {}
-    for (name, i), d in topics.items():
+    for key in topics:
+        try:
+            out.update(_imu_stream(topics, key))
+        except (KeyError, ValueError, IndexError, TypeError):
+            continue
+    return out
+
+
+def _imu_stream(topics, key) -> dict:
+    out = {}
+    for (name, i), d in [(key, topics[key])]:
         if name == "sensor_combined":
             t = np.asarray(d["timestamp"], float) * 1e-6
             t_acc = t + np.asarray(d["accelerometer_timestamp_relative"], float) * 1e-6
@@ -201,6 +220,8 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
                           for k, v in streams.items()])
     row = pick_stream(table, stream, path)
     kind, t, gyro, acc_src = streams[row["stream"]]
+    damage = Damage(resyncs=int(bool(ulog.file_corruption)), bytes_skipped=getattr(ulog, "imuvib_tail", 0))
+    t, gyro = keep_in_time(t, gyro, damage=damage)
     (t, gyro), dup = _sorted_unique(t, gyro)
     if dup:
         warnings.warn(f"{path}: {dup} samples of {row['stream']} repeat a timestamp and are left out", stacklevel=2)
@@ -209,7 +230,7 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
         acc_src = (np.asarray(d["timestamp"], float) * 1e-6, _vec(d, "accelerometer_m_s2"))
     if acc_src is None:
         raise LogFormatError(f"{path}: stream {row['stream']} has no accelerometer to go with it")
-    (ta, av), _ = _sorted_unique(np.asarray(acc_src[0], float), np.asarray(acc_src[1], float))
+    (ta, av), _ = _sorted_unique(*keep_in_time(np.asarray(acc_src[0], float), np.asarray(acc_src[1], float)))
     acc, keep = fill_onto(t, ta, av, what="accelerometer", path=path)
     t, gyro = t[keep], gyro[keep]
     columns = _aux_columns(topics, t)
@@ -223,7 +244,7 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
     fft = [d for (name, _), d in topics.items() if name == "sensor_gyro_fft"]
     if fft:
         log.attrs["gyro_fft"] = _fft_summary(fft[0])
-    return log
+    return finish(log, damage, where=path)
 
 
 def _aux_columns(topics, t) -> dict:

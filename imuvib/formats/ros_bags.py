@@ -16,6 +16,8 @@ header, a directory with ``metadata.yaml``); :mod:`imuvib.formats.ros1_bag`, :mo
 from __future__ import annotations
 
 import contextlib
+import heapq
+import io
 import os
 import tempfile
 import warnings
@@ -26,6 +28,7 @@ import pandas as pd
 
 from ..progress import progress
 from ..schema import LogFormatError
+from .sanity import Damage, finish, time_keep
 from .streams import FLU_TO_FRD, build_log, frame_attrs, pick_stream, rate_of, stream_table
 
 __all__ = ["IMU_TYPE", "ROS1_MAGIC", "MCAP_MAGIC", "SQLITE_MAGIC", "container", "read_bag", "list_bag_streams", "entry"]
@@ -115,8 +118,11 @@ def list_bag_streams(path, kind: str) -> pd.DataFrame:
     rows = []
     with _reader(path, kind) as reader:
         for topic, conns in _imu_connections(reader).items():
-            n = sum(c.msgcount for c in conns)
-            t = np.fromiter((ts for _, ts, _ in reader.messages(connections=conns)), dtype=np.int64, count=n) * 1e-9
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")       # read_bag says what a damaged recording loses
+                t = np.fromiter((ts for _, ts, _ in _messages(reader, conns, kind, path, Damage())),
+                                dtype=np.int64) * 1e-9
+            n = len(t)
             rows.append(dict(stream=topic, kind="raw", rate_hz=rate_of(t), samples=n,
                              duration_s=float(t[-1] - t[0]) if n else 0.0))
     return stream_table(rows)
@@ -165,31 +171,39 @@ def read_bag(path, kind: str, *, stream: str | None = None, fs: float | None = N
         a = np.empty((n, 3))
         frame_id = ""
         k = 0
-        for conn, _, raw in progress(reader.messages(connections=conns), total=n, desc=f"reading {topic}",
-                                     unit="msg"):
+        damage = Damage(records=n)
+        for conn, _, raw in progress(_messages(reader, conns, kind, path, damage), total=n,
+                                     desc=f"reading {topic}", unit="msg"):
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
-            except Exception as e:
-                raise LogFormatError(f"{path}: message {k} of {topic} cannot be decoded ({e})") from None
-            stamp[k] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-            w, f = msg.angular_velocity, msg.linear_acceleration
-            g[k] = (w.x, w.y, w.z)
-            a[k] = (f.x, f.y, f.z)
+                ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+                w, f = msg.angular_velocity, msg.linear_acceleration
+                vals = (w.x, w.y, w.z, f.x, f.y, f.z)
+            except Exception:  # a damaged message: dropped and counted, the next one read
+                damage.records_dropped += 1
+                continue
+            if k >= n:
+                break
+            stamp[k] = ns
+            g[k] = vals[:3]
+            a[k] = vals[3:]
             frame_id = frame_id or msg.header.frame_id
             k += 1
     stamp, g, a = stamp[:k], g[:k], a[:k]
-    if k and np.all(stamp == 0):
+    if not k:
+        raise LogFormatError(f"{path}: {topic}: none of its {n} messages could be read")
+    if np.all(stamp == 0):
         raise LogFormatError(f"{path}: {topic}: every header stamp is zero; the sensor time is missing")
-    order = np.argsort(stamp, kind="stable")
     if np.any(np.diff(stamp) < 0):
         back = int(np.sum(np.diff(stamp) < 0))
         warnings.warn(f"{path}: {topic}: {back} header stamps go back in time; the samples are sorted by stamp",
                       stacklevel=2)
+        order = np.argsort(stamp, kind="stable")
         stamp, g, a = stamp[order], g[order], a[order]
-    dup = np.r_[False, np.diff(stamp) == 0]
-    if dup.any():
-        raise LogFormatError(f"{path}: {topic}: {int(dup.sum())} messages repeat the header stamp of the one "
-                             f"before (first at message {int(np.flatnonzero(dup)[0])})")
+    # after sorting, the time rule drops repeated stamps and stray ones far outside the recording
+    keep = time_keep((stamp - stamp[0]) * 1e-9)
+    damage.records_dropped += int((~keep).sum())
+    stamp, g, a = stamp[keep], g[keep], a[keep]
     t0 = int(stamp[0])
     t = (stamp - t0) * 1e-9
     frame = frame_attrs(f"REP-103 FLU (x forward, y left, z up), frame_id {frame_id!r}", FLU_TO_FRD)
@@ -197,7 +211,42 @@ def read_bag(path, kind: str, *, stream: str | None = None, fs: float | None = N
                     kind="raw", sensor=frame_id or "ROS IMU", frame=frame,
                     description=f"{_FORMATS[kind]} {path.name}, topic {topic}")
     log.attrs["t0_unix_s"] = t0 * 1e-9
-    return log
+    return finish(log, damage, where=path)
+
+
+def _messages(reader, conns, kind: str, path, damage: Damage):
+    """``reader.messages(connections=conns)``, surviving damage: in a ROS 1 bag a chunk that cannot be read
+    (it does not decompress, a record in it is broken) loses its own messages only (they are left out of the
+    bag's index and the reading goes on); in other containers the messages after the damage are lost. Both are
+    counted in ``damage``."""
+    bag = reader.readers[0] if kind == "ros1" and len(getattr(reader, "readers", ())) == 1 else None
+    done = 0
+    while True:
+        merged = list(heapq.merge(*(bag.indexes[c.id] for c in conns))) if bag is not None else None
+        k = 0
+        try:
+            for item in reader.messages(connections=conns):
+                yield item
+                k += 1
+            return
+        except Exception as e:  # rosbags/zlib/bz2/lz4 raise many kinds on damaged data
+            damage.resyncs += 1
+            if bag is None or k >= len(merged):
+                lost = sum(c.msgcount for c in conns) - done - k
+                damage.records_dropped += max(lost, 0)
+                warnings.warn(f"{path}: the recording is damaged after message {done + k} "
+                              f"({type(e).__name__}: {e}); the {max(lost, 0)} messages after it are lost",
+                              stacklevel=4)
+                return
+            bad = merged[k]
+            rest = [e for e in merged[k:] if e.chunk_pos != bad.chunk_pos]
+            damage.records_dropped += len(merged) - k - len(rest)
+            for c in conns:
+                bag.indexes[c.id] = [e for e in bag.indexes[c.id] if e >= bad and e.chunk_pos != bad.chunk_pos]
+            bag.current_chunk[1].close()
+            bag.current_chunk = (-1, io.BytesIO())
+            done += k
+
 
 
 def entry(kind: str):
