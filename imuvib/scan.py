@@ -46,6 +46,7 @@ from . import io as imuio
 from .conventions import ACC, GYRO
 from .datasheet import ACC_LSB, ACC_RANGE, GYRO_LSB, GYRO_RANGE
 from .filters import vibration_band
+from .formats.sanity import summary as damage_summary
 from .progress import progress
 from .schema import jsonable
 from .spectra import alias_frequency
@@ -211,6 +212,8 @@ def summarize(path, root=None) -> dict:
         gaps = log.attrs.get("gaps", [])
         row.update(format=log.attrs.get("format", ""), n_samples=len(log), duration_s=float(t[-1] - t[0] + 1 / fs),
                    fs_hz=fs, n_gaps=len(gaps), gap_s=float(sum(b - a for a, b in gaps)))
+        counts, sentence = damage_summary(log.attrs.get("damage"))
+        row.update({f"damage_{k}": v for k, v in counts.items()}, damage=sentence)
         names = [c for c in (*GYRO, *ACC) if c in log.columns]
         x = log[names].to_numpy(float)
         row.update(_levels(x, fs, names))

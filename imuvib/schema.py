@@ -55,10 +55,13 @@ def validate_log(df: pd.DataFrame, *, where: str = "log", line_of=None) -> pd.Da
         i = int(np.flatnonzero(dt <= 0)[0]) + 1
         kind = "duplicated timestamp" if dt[i - 1] == 0 else "time goes backwards"
         raise LogFormatError(f"{where}: {kind} at {line_of(i)} (t={t[i]!r} after t={t[i - 1]!r})")
+    masked = int((df.attrs.get("damage") or {}).get("values_masked", 0) or 0)
     for c in df.columns:
         if c in NULLABLE:
             continue
-        bad = ~np.isfinite(df[c].to_numpy(dtype=float))
+        v = df[c].to_numpy(dtype=float)
+        # values beyond the sensor's range in a damaged log are NaN, and counted (imuvib.formats.sanity)
+        bad = np.isinf(v) if masked else ~np.isfinite(v)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise LogFormatError(f"{where}: column {c!r} has a missing or non-finite value at {line_of(i)}")

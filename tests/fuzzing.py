@@ -75,14 +75,17 @@ def sane(log, reference) -> str | None:
     ----------
     log : pandas.DataFrame
         The log read from the damaged copy.
-    reference : pandas.DataFrame
-        The log read from the undamaged file (its time span bounds the damaged one's).
+    reference : pandas.DataFrame or callable
+        The log read from the undamaged file (its time span bounds the damaged one's), or a function of the
+        stream name giving it.
     """
     t = np.asarray(log.index, float)
     if not np.all(np.isfinite(t)):
         return "time not finite"
     if len(t) > 1 and np.any(np.diff(t) <= 0):
         return "time not strictly increasing"
+    if callable(reference):                     # the undamaged log of the same stream
+        reference = reference(log.attrs.get("stream"))
     t_ref = np.asarray(reference.index, float)
     span = t_ref[-1] - t_ref[0]
     if len(t) and (t[-1] - t[0]) > 1.05 * span + 1.0:
@@ -124,9 +127,18 @@ def fuzz(path: Path, out_dir: Path, copies: int, *, seed: int = 0, protect: int 
     """
     from imuvib import io
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        reference = io.load_log(path, **options)
+    refs = {}
+
+    def reference(stream):
+        if stream not in refs:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    refs[stream] = io.load_log(path, **dict(options, stream=stream))
+                except Exception:  # noqa: BLE001 - a stream only the damage made up: the file's default
+                    refs[stream] = io.load_log(path, **options)
+        return refs[stream]
+
     data = Path(path).read_bytes()
     rng = np.random.default_rng(seed)
     counts = collections.Counter()

@@ -110,7 +110,7 @@ class _Log:
                                  f"{dtype.itemsize}")
         raw = self.data[(offs + 3)[:, None] + np.arange(dtype.itemsize)[None, :]]
         rec = raw.reshape(-1).view(dtype) if len(offs) else np.zeros(0, dtype)
-        out = {}
+        out = _Columns(self.path, name)
         for (col, *_), mul in zip(fields, mults):
             v = rec[col]
             out[col] = v.astype(float) * mul if mul is not None else v
@@ -128,6 +128,19 @@ class _Log:
         if not rec:
             return {}
         return {n.decode("ascii", "replace").rstrip("\x00"): float(v) for n, v in zip(rec["Name"], rec["Value"])}
+
+
+class _Columns(dict):
+    """The decoded columns of one record type; a field its FMT does not define (a damaged FMT) is a
+    LogFormatError naming the file, the type and the field."""
+
+    def __init__(self, path, name):
+        super().__init__()
+        self.path, self.name = path, name
+
+    def __missing__(self, key):
+        raise LogFormatError(f"{self.path}: the {self.name} records have no field {key!r}: their format (FMT "
+                             f"record) is damaged; fields: {', '.join(self) or 'none'}")
 
 
 def records(path, name: str) -> dict:

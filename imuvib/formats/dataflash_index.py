@@ -183,9 +183,12 @@ def index(data: np.ndarray) -> Index:
         fmt = _text(raw[6:22])
         cols = _text(raw[22:86])
         columns = cols.split(",") if cols else []
-        if len(columns) != len(fmt):
-            columns = (columns + [f"field{k}" for k in range(len(fmt))])[:len(fmt)]
-        formats[ftype] = Format(int(ftype), _text(raw[2:6]), int(length), fmt, columns,
+        name = _text(raw[2:6])
+        if len(columns) != len(fmt) or ftype in formats or not all(c.isidentifier() for c in columns) \
+                or not name.isalnum():
+            bad_fmt += ftype not in formats     # a damaged definition (the first valid one of a type is kept)
+            continue
+        formats[ftype] = Format(int(ftype), name, int(length), fmt, columns,
                                 [CHARS[c][1] for c in fmt])
     offsets = {}
     if len(starts):
