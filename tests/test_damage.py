@@ -144,7 +144,7 @@ def test_ulog_one_flipped_byte_in_the_data_costs_at_most_its_record(tmp_path):
     rng = np.random.default_rng(5)
     q = tmp_path / "d.ulg"
     lost = []
-    for pos in rng.integers(len(data) - 10_000 * 49, len(data), 20):    # 49 bytes a data message
+    for pos in rng.integers(len(data) - 10_000 * 49, len(data), 40):    # 49 bytes a data message
         b = bytearray(data)
         b[int(pos)] ^= 1 << int(rng.integers(0, 8))
         q.write_bytes(bytes(b))
@@ -157,8 +157,9 @@ def test_ulog_one_flipped_byte_in_the_data_costs_at_most_its_record(tmp_path):
         assert np.all(np.diff(t) > 0) and t[-1] - t[0] <= 39.996 + 1e-6
         assert np.isfinite(log[["acc_x", "acc_y", "acc_z"]].to_numpy()).sum() >= 3 * len(log) - 3
         lost.append(10_000 - len(log))
-    # a flip in a message's size field makes pyulog lose the records up to its next sync; in the data, one record
-    assert sorted(lost)[len(lost) // 2] <= 1, lost
+    # a flip in a message's header loses that message (the scan resynchronises at the next one); in its data, a
+    # value or a timestamp out of line
+    assert max(lost) <= 1, lost
 
 
 def test_blackbox_bad_header_of_one_flight_loses_that_flight_only(tmp_path):
@@ -226,9 +227,7 @@ def test_cut_at_half_loads_with_a_warning(kind, tmp_path):
     assert warns and 0.2 * len(full) < len(log) < len(full)
 
 
-@pytest.mark.parametrize("kind", [pytest.param("ulog", marks=pytest.mark.xfail(
-    strict=True, reason="open: pyulog resynchronises only at sync messages (this fixture has none); a ULog "
-                        "header scan of our own is not written yet")), "dataflash", "blackbox"])
+@pytest.mark.parametrize("kind", ["ulog", "dataflash", "blackbox"])
 def test_twenty_flipped_bytes_cost_under_ten_percent(kind, tmp_path):
     p = fw.write_ulog(tmp_path / "a.ulg", gap=None) if kind == "ulog" else _fixture(kind, tmp_path)
     full = _quiet(io.load_log, p)

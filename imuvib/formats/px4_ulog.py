@@ -19,6 +19,10 @@ PX4 logs in the body frame FRD, time ``timestamp`` in µs since boot (kept: ``t`
 logs), ``rpm_1`` …; throttle: ``vehicle_thrust_setpoint`` −z, or ``actuator_controls_0`` control[3]. The
 parameters (initial values, later changes applied) go to ``attrs["params"]``; the onboard FFT peaks of
 ``sensor_gyro_fft`` to ``attrs["gyro_fft"]``; logging dropouts to ``attrs["dropouts"]``.
+
+Damage: the message headers are checked before pyulog parses (:mod:`imuvib.formats.ulog_scan`: a damaged header
+loses its own message, the reading resynchronises at the next valid one), and the stream is held to the time and
+range rules of :mod:`imuvib.formats.sanity` (``attrs["damage"]``).
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import pandas as pd
 
 from ..progress import progress
 from ..schema import LogFormatError
+from . import ulog_scan
 from .sanity import Damage, finish, keep_in_time
 from .streams import ProgressFile, build_log, captured_output, fill_onto, hold_onto, pick_stream, rate_of, \
     stream_table
@@ -52,14 +57,26 @@ def sniff(path: Path, head: bytes) -> bool:
 
 
 def _open(path: Path, topics):
-    """Parse the file with pyulog (only ``topics``), turning its failures into LogFormatError and warnings."""
+    """Parse the file with pyulog (only ``topics``), turning its failures into LogFormatError and warnings.
+
+    The message boundaries are checked first (:mod:`imuvib.formats.ulog_scan`); when damage broke them, pyulog
+    reads the valid messages alone. Returns ``(ulog, damage)`` (:class:`~imuvib.formats.sanity.Damage`).
+    """
+    import mmap
+
     try:
         from pyulog import ULog
     except ImportError as e:  # pragma: no cover - pinned dependency
         raise LogFormatError(f"{path}: reading a ULog needs pyulog (pip install pyulog)") from e
     size = path.stat().st_size
+    with open(path, "rb") as raw, mmap.mmap(raw.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        found = ulog_scan.scan(mm)
+        clean = ulog_scan.cleaned(mm, found) if found.bytes_skipped else None
+    damage = Damage(bytes_skipped=found.bytes_skipped + found.tail, resyncs=found.resyncs,
+                    reported_bytes=found.tail)
     bar = progress(total=size, desc=f"reading {path.name}", unit="B", unit_scale=True)
-    fh = _io.BufferedReader(ProgressFile(path, bar), buffer_size=1 << 20)
+    fh = _io.BytesIO(clean) if clean is not None else _io.BufferedReader(ProgressFile(path, bar),
+                                                                         buffer_size=1 << 20)
     try:
         with captured_output() as out:
             ulog = ULog(fh, topics)
@@ -69,34 +86,17 @@ def _open(path: Path, topics):
         fh.close()
         bar.close()
     said = out.getvalue().strip()
-    cut = _partial_tail(path)
-    ulog.imuvib_tail = cut
-    if cut and not ulog.file_corruption:
+    cut = found.tail
+    if cut and not ulog.file_corruption and not found.bytes_skipped:
         warnings.warn(f"{path}: the ULog ends inside a message (the last {cut} bytes are a partial message, "
                       "left out): the log was cut short, e.g. by a crash or power loss; what the logger did not "
                       "write after that is not in the file", stacklevel=3)
     if ulog.file_corruption or said:
-        warnings.warn(f"{path}: the ULog is damaged (pyulog: {said or 'corruption detected'}); the samples up to "
-                      "and around the damage are read, what could not be parsed is lost", stacklevel=3)
-    return ulog
-
-
-def _partial_tail(path: Path) -> int:
-    """Bytes of a partial last message (0 when the messages end exactly at the end of the file)."""
-    import mmap
-    import struct
-
-    size = path.stat().st_size
-    if size <= 16:
-        return 0
-    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-        pos, unpack = 16, struct.Struct("<H").unpack_from
-        while pos + 3 <= size:
-            nxt = pos + 3 + unpack(mm, pos)[0]
-            if nxt > size:
-                return size - pos
-            pos = nxt
-        return size - pos
+        damage.resyncs = max(damage.resyncs, 1)
+        if not found.bytes_skipped:     # else the damage warning of the reader says it, with the counts
+            warnings.warn(f"{path}: the ULog is damaged (pyulog: {said or 'corruption detected'}); the samples "
+                          "up to and around the damage are read, what could not be parsed is lost", stacklevel=3)
+    return ulog, damage
 
 
 def _params(ulog) -> dict:
@@ -181,7 +181,7 @@ def _sorted_unique(t, *arrays):
 def list_streams(path) -> pd.DataFrame:
     """Every IMU stream of the ULog (see the module text), one row each; columns of :func:`stream_table`."""
     path = Path(path)
-    ulog = _open(path, _IMU_TOPICS)
+    ulog, _ = _open(path, _IMU_TOPICS)
     rows = []
     for name, (kind, t, _, _) in _imu_streams(_topics(ulog)).items():
         rows.append(dict(stream=name, kind=kind, rate_hz=rate_of(t), samples=len(t),
@@ -212,7 +212,7 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
         When the file is not a readable ULog, holds no IMU stream, or ``stream`` is not one of them.
     """
     path = Path(path)
-    ulog = _open(path, _IMU_TOPICS + _AUX_TOPICS)
+    ulog, damage = _open(path, _IMU_TOPICS + _AUX_TOPICS)
     topics = _topics(ulog)
     streams = _imu_streams(topics)
     table = stream_table([dict(stream=k, kind=v[0], rate_hz=rate_of(v[1]), samples=len(v[1]),
@@ -220,7 +220,6 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
                           for k, v in streams.items()])
     row = pick_stream(table, stream, path)
     kind, t, gyro, acc_src = streams[row["stream"]]
-    damage = Damage(resyncs=int(bool(ulog.file_corruption)), bytes_skipped=getattr(ulog, "imuvib_tail", 0))
     t, gyro = keep_in_time(t, gyro, damage=damage)
     (t, gyro), dup = _sorted_unique(t, gyro)
     if dup:
