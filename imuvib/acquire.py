@@ -381,14 +381,15 @@ class LogWriter:
             self.f.close()
 
 
-#: Seconds between the row groups of a Parquet log (each append also rewrites the footer, so fewer, larger groups
-#: than the CSV's flushes; a crash loses at most this much).
+#: Seconds between the appends of a Parquet log (one Arrow record batch each, a row group of the Parquet file it
+#: becomes; a crash loses at most this much).
 PARQUET_FLUSH_INTERVAL = 5.0
 
 
 class ParquetLogWriter:
     """Parquet log (:mod:`imuvib.formats.parquet`, SI units, the stale samples left out as the CSV reader does),
-    one row group appended every :data:`PARQUET_FLUSH_INTERVAL` s; the file is a valid log after each append.
+    one batch appended every :data:`PARQUET_FLUSH_INTERVAL` s to the recording's Arrow IPC stream (readable
+    after each append; converted to Parquet on close, or on its first reading after a crash).
 
     Same calls as :class:`LogWriter`; ``tracker`` gives the measured rate and the counts for the final attrs.
     """
@@ -659,7 +660,8 @@ def record(port: str, out, *, baud: int = 921600, rate: float = adis.FS_MAX, fil
         Seconds without any sample after which the stream counts as stalled.
     format : {"csv", "parquet"}, optional
         Log format (default: ``parquet`` for a ``.parquet`` path, else the acquisition CSV). Parquet writes the
-        SI log directly, a row group every :data:`PARQUET_FLUSH_INTERVAL` s (for long recordings).
+        SI log directly (for long recordings): an Arrow IPC stream while recording, a batch every
+        :data:`PARQUET_FLUSH_INTERVAL` s, converted to Parquet when the recording ends.
 
     Returns
     -------

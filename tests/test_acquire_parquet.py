@@ -14,6 +14,7 @@ from imuvib import acquire as A
 from imuvib import adis16405 as adis
 from imuvib import emulator as E
 from imuvib.datasheet import counts_to_si
+from imuvib.formats.parquet import num_row_groups
 from imuvib.io import load_log
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs POSIX pseudo-terminals")
@@ -51,7 +52,7 @@ def test_hard_kill_leaves_loadable_parquet(tmp_path, emulator_link):
         while time.monotonic() < t_end and groups < 2:  # wait for two appended row groups
             time.sleep(0.1)
             try:
-                groups = pq.ParquetFile(out).metadata.num_row_groups
+                groups = num_row_groups(out)         # the recording's batches so far, while it goes on
             except Exception:  # not created yet
                 groups = 0
         proc.kill()
@@ -59,7 +60,8 @@ def test_hard_kill_leaves_loadable_parquet(tmp_path, emulator_link):
     finally:
         proc.kill()
     assert groups >= 2
-    df = load_log(out)  # the footer written with the last row group makes it a complete log
+    df = load_log(out)  # the batches written before the kill; converted to Parquet on this first reading
+    assert pq.ParquetFile(out).metadata.num_row_groups >= 2
     assert len(df) >= 2 * 4096 * A.PARQUET_FLUSH_INTERVAL * 0.5
     assert df.attrs["fs"] == pytest.approx(4096.0, rel=1e-4)  # the rate measured up to the last append
     assert np.allclose(np.diff(df.index), 1 / 4096.0, atol=1.1e-6)

@@ -310,3 +310,21 @@ def test_scan_row_carries_the_damage_counts(tmp_path):
     assert row["error"] == "" and row["n_samples"] == 9_997
     assert row["damage_records"] >= 9_997 and row["damage_resyncs"] == 3 and row["damage_bytes_skipped"] == 3 * 36  # 3 + 8 + 1 + 24 bytes a record
     assert row["damage"].startswith("the log is damaged")
+
+
+@pytest.mark.parametrize("kind", ["ulog", "dataflash", "ros1", "blackbox"])
+def test_damaged_log_prints_nothing_and_gives_each_warning_once(kind, tmp_path, capfd):
+    # pymavlink printed "bad header 0x.." lines from compiled code (past Python's sys.stderr) while a damaged .bin
+    # loaded; nothing reaches the console now, and no warning repeats within one load
+    p = _fixture(kind, tmp_path)
+    data = fuzzing.damage(p.read_bytes(), "random50", np.random.default_rng(1), protect=400)
+    q = tmp_path / ("d" + p.suffix)
+    q.write_bytes(data)
+    capfd.readouterr()
+    try:
+        _, warns = _records(q)
+    except LogFormatError:
+        warns = []
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    assert len(warns) == len(set(warns)), warns

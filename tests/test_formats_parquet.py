@@ -83,14 +83,15 @@ def test_appender_is_a_valid_log_after_every_append(tmp_path):
     cols = list(log.columns)
     p = tmp_path / "app.parquet"
     app = P.Appender(p, cols, {"fs": log.attrs["fs"], "sensor": "s"})
-    assert pq.read_table(p).num_rows == 0
+    assert P.num_rows(p) == 0
     edges = [0, 1, 300, 301, 1200, 2000]
     for a, b in zip(edges[:-1], edges[1:]):
         app.append(log.index[a:b], log.iloc[a:b].to_numpy())
-        part = pq.read_table(p)  # pyarrow reads the file as it stands
-        assert part.num_rows == b
-        np.testing.assert_array_equal(part.column("t").to_numpy(), log.index[:b])
+        part = load_log(p)  # read as it stands, while the recording goes on (an Arrow stream until closed)
+        assert len(part) == b and p.read_bytes()[:4] != b"PAR1"
+        np.testing.assert_array_equal(part.index.to_numpy(), log.index[:b])
     app.close({k: v for k, v in log.attrs.items() if k != "gaps"})
+    assert p.read_bytes()[:4] == b"PAR1"
     back = load_log(p)
     pd.testing.assert_frame_equal(back, log, check_exact=True)
     assert pq.ParquetFile(p).metadata.num_row_groups == 5
@@ -116,9 +117,12 @@ def test_appender_survives_a_kill(tmp_path):
         proc.stdout.readline()
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    assert p.read_bytes()[:4] != b"PAR1"                 # the recording's Arrow stream, as the kill left it
     back = load_log(p)
+    assert p.read_bytes()[:4] == b"PAR1"                 # converted to Parquet by its first reading
     n = len(back)
     assert n >= 20 * 50 and n % 50 == 0
+    pd.testing.assert_frame_equal(load_log(p), back)
     np.testing.assert_array_equal(back.index.to_numpy(), np.arange(n) / 100.0)
     np.testing.assert_array_equal(back["gyro_x"].to_numpy(), np.repeat(np.arange(n // 50), 50).astype(float))
 

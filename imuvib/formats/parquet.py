@@ -5,18 +5,23 @@ the attrs as one JSON object under the file's key-value metadata key :data:`ATTR
 ``# attrs:`` line), the format version under :data:`VERSION_KEY`. Values are stored as IEEE doubles, so
 :func:`read` returns exactly what :func:`write` saved. Files are written in row groups of :data:`ROW_GROUP_ROWS`
 rows; :func:`iter_chunks` reads them one row group at a time, so a log of any length streams in bounded memory.
-:class:`Appender` writes a file row group by row group and keeps it readable after every append (the acquisition
-script uses it: a crash loses only the rows not yet appended).
+:class:`Appender` records a log batch by batch as an Arrow IPC stream, readable after every append, and converts it
+to Parquet on close or on the first reading after a crash (the acquisition script uses it: a crash loses only the
+rows not yet appended).
 """
 
 from __future__ import annotations
 
-import io as _io
 import json
 import math
 import os
 from pathlib import Path
 from typing import Iterator
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX: a stream is converted on every first read
+    fcntl = None
 
 import numpy as np
 import pandas as pd
@@ -49,14 +54,18 @@ def _pq():
 
 
 def sniff(path: Path, head: bytes) -> bool:
-    """Whether the file starts with Parquet's magic bytes."""
-    return head.startswith(_MAGIC)
+    """Whether the file starts with Parquet's magic bytes (or is a recording's Arrow stream, see
+    :class:`Appender`)."""
+    return head.startswith(_MAGIC) or _is_stream(head)
 
 
 def _open(path: Path):
     pa, pq = _pq()
     try:
-        return pq.ParquetFile(path)
+        with open(path, "rb") as f:
+            head = f.read(1 << 16)
+        source = _convert(path) if _is_stream(head) else path
+        return pq.ParquetFile(source)
     except (pa.ArrowException, OSError) as e:
         raise LogFormatError(f"{path}: not a readable Parquet file ({e})") from None
 
@@ -258,15 +267,91 @@ def write(df: pd.DataFrame, path, *, row_group_rows: int = ROW_GROUP_ROWS) -> Pa
 
 
 # --------------------------------------------------------------------------------------------- appending
+# While recording, the log is an Arrow IPC *stream* (a schema message, then one record batch per append, each with
+# the attrs of that moment as its custom metadata): appending is a write at the end of the file, and a process that
+# dies leaves every batch written before the one it was writing readable. The writer holds an exclusive flock on
+# the file; on close, or when a reader finds the stream unlocked (the recording crashed), it is converted in place
+# to the Parquet log (one row group per batch); a reader that finds it locked reads the batches so far.
+
+#: Arrow IPC's continuation marker, the first four bytes of a stream.
+_IPC_MAGIC = b"\xff\xff\xff\xff"
+
+
+def _is_stream(head: bytes) -> bool:
+    """Whether ``head`` starts an Arrow IPC stream of a Parquet log being (or having been) recorded."""
+    return head.startswith(_IPC_MAGIC) and ATTRS_KEY in head[:1 << 16]
+
+
+def _stream_batches(path: Path):
+    """The complete record batches of a recording's IPC stream and the attrs of the last (or of its schema)."""
+    pa, _ = _pq()
+    batches = []
+    with pa.memory_map(str(path), "r") as f:                # zero-copy batches
+        try:
+            reader = pa.ipc.open_stream(f)
+        except (pa.ArrowException, OSError) as e:
+            raise LogFormatError(f"{path}: a recording's Arrow stream without a readable schema ({e})") from None
+        schema = reader.schema
+        attrs = (schema.metadata or {}).get(ATTRS_KEY)
+        while True:
+            try:
+                batch, meta = reader.read_next_batch_with_custom_metadata()
+            except StopIteration:
+                break
+            except (pa.ArrowException, OSError):      # the batch being written when the recording stopped
+                break
+            batches.append(batch)
+            if meta is not None and ATTRS_KEY in meta:
+                attrs = meta[ATTRS_KEY]
+    meta = dict(schema.metadata or {})
+    if attrs is not None:
+        meta[ATTRS_KEY] = attrs
+    return schema.with_metadata(meta), batches
+
+
+def _stream_to_parquet(schema, batches, sink) -> None:
+    """Write the batches as a Parquet log (one row group per batch) to ``sink`` (a path or a buffer)."""
+    pa, pq = _pq()
+    with pq.ParquetWriter(sink, schema, compression="none", write_statistics=False) as w:
+        for b in batches:
+            if b.num_rows:                  # (the empty batch that writes the schema at the start)
+                w.write_table(pa.Table.from_batches([b], schema=schema))
+
+
+def _convert(path: Path):
+    """The recording at ``path`` as a Parquet file: converted in place when no writer holds it, else read into
+    memory (the recording goes on). Returns what :func:`pyarrow.parquet.ParquetFile` opens."""
+    pa, _ = _pq()
+    with open(path, "rb") as probe:
+        locked = False
+        if fcntl is not None:
+            try:
+                fcntl.flock(probe.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                locked = True
+        schema, batches = _stream_batches(path)
+        if locked:
+            buf = pa.BufferOutputStream()
+            _stream_to_parquet(schema, batches, buf)
+            return pa.BufferReader(buf.getvalue())
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.part")
+        try:
+            _stream_to_parquet(schema, batches, tmp)
+            tmp.replace(path)
+        except OSError:                     # a read-only place: read it converted in memory
+            tmp.unlink(missing_ok=True)
+            buf = pa.BufferOutputStream()
+            _stream_to_parquet(schema, batches, buf)
+            return pa.BufferReader(buf.getvalue())
+    return path
 
 
 class Appender:
-    """Write a Parquet log row group by row group; the file is a valid log after every :meth:`append`.
+    """Record a Parquet log batch by batch; the file is readable as a log after every :meth:`append`.
 
-    Each append writes the new row group and then a new footer covering every row group so far, in one write
-    call at the end of the data (the previous footer is overwritten only by the new, longer content), so a process
-    that dies between appends leaves a complete file. :meth:`close` rewrites the footer once more with the final
-    attrs.
+    The file is an Arrow IPC stream while recording (see the comment above): each append writes one record batch
+    at its end, with the attrs given. :meth:`close` (or the first reading after a crash) converts it to the
+    Parquet log, one row group per batch.
 
     Parameters
     ----------
@@ -275,62 +360,52 @@ class Appender:
     columns : list of str
         Log columns after ``t`` (names of :data:`imuvib.conventions.COLUMNS`).
     attrs : dict
-        The attrs to store (may be replaced at :meth:`close`).
+        The attrs to store (may be replaced at :meth:`append` and :meth:`close`).
     """
 
     def __init__(self, path, columns, attrs: dict):
-        pa, pq = _pq()
+        pa, _ = _pq()
         self.path = Path(path)
         self.columns = [c for c in COLUMNS if c in columns]
         unknown = [c for c in columns if c not in UNITS]
         if unknown:
             raise ValueError(f"unknown column(s) {unknown}; allowed: {', '.join(COLUMNS)}")
         self._schema = _schema(self.columns, dict(attrs))
-        self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o644)
-        self._end = 0  # end of the data (row groups) in the file
-        self._groups: list[bytes] = []  # serialized RowGroup structs (offsets already in file positions)
+        self._f = open(self.path, "wb", buffering=0)       # noqa: SIM115 - held for the recording
+        if fcntl is not None:
+            fcntl.flock(self._f.fileno(), fcntl.LOCK_EX)
+        self._writer = pa.ipc.new_stream(self._f, self._schema)
+        self._writer.write_batch(pa.RecordBatch.from_pylist([], schema=self._schema))  # the schema, now
         self.rows = 0
-        self._write_at(0, _MAGIC + self._footer())
-        self._end = len(_MAGIC)
 
     def append(self, t, values, attrs: dict | None = None) -> None:
-        """Append one row group: times ``t`` [s], shape (n,), and ``values``, shape (n, k), in column order;
-        ``attrs``, if given, replace the stored ones from this footer on."""
+        """Append one batch: times ``t`` [s], shape (n,), and ``values``, shape (n, k), in column order;
+        ``attrs``, if given, replace the stored ones from this batch on."""
         t = np.asarray(t, dtype=float)
         values = np.asarray(values, dtype=float).reshape(len(t), len(self.columns))
         if len(t) == 0:
             return
-        pa, pq = _pq()
+        pa, _ = _pq()
         arrays = [pa.array(t)] + [pa.array(np.ascontiguousarray(values[:, j])) for j in range(len(self.columns))]
-        tab = pa.Table.from_arrays(arrays, schema=self._schema)
-        buf = _io.BytesIO()
-        with pq.ParquetWriter(buf, self._schema, compression="none", write_statistics=False,
-                              write_page_index=False) as w:
-            w.write_table(tab)
-        raw = buf.getvalue()
-        flen = int.from_bytes(raw[-8:-4], "little")
-        body = raw[len(_MAGIC):len(raw) - 8 - flen]
-        fmd = _thrift_read(raw[len(raw) - 8 - flen:len(raw) - 8])
-        shift = self._end - len(_MAGIC)
-        for rg in fmd[4][1][1]:
-            _shift_row_group(rg, shift)
-            self._groups.append(rg)
+        batch = pa.RecordBatch.from_arrays(arrays, schema=self._schema)
+        meta = None if attrs is None else {ATTRS_KEY: json.dumps(jsonable(dict(attrs)), sort_keys=True).encode()}
+        self._writer.write_batch(batch, custom_metadata=meta)
         self.rows += len(t)
-        if attrs is not None:
-            self._schema = _schema(self.columns, dict(attrs))
-        self._write_at(self._end, body + self._footer())
-        self._end += len(body)
 
     def close(self, attrs: dict | None = None) -> Path:
-        """Write the final footer (with ``attrs`` if given) and close the file; return its path."""
-        if self._fd is None:
+        """Convert the recording to the Parquet log (with ``attrs`` if given) and close it; return its path."""
+        if self._f is None:
             return self.path
+        self._writer.close()
+        os.fsync(self._f.fileno())
+        schema, batches = _stream_batches(self.path)
         if attrs is not None:
-            self._schema = _schema(self.columns, dict(attrs))
-        self._write_at(self._end, self._footer())
-        os.fsync(self._fd)
-        os.close(self._fd)
-        self._fd = None
+            schema = _schema(self.columns, dict(attrs))
+        tmp = self.path.with_name(f"{self.path.name}.{os.getpid()}.part")
+        _stream_to_parquet(schema, batches, tmp)
+        tmp.replace(self.path)
+        self._f.close()                                     # releases the lock
+        self._f = None
         return self.path
 
     def __enter__(self):
@@ -339,198 +414,3 @@ class Appender:
     def __exit__(self, *exc):
         self.close()
         return False
-
-    def _write_at(self, pos: int, data: bytes) -> None:
-        os.pwrite(self._fd, data, pos)
-        os.ftruncate(self._fd, pos + len(data))
-
-    def _footer(self) -> bytes:
-        """Footer (FileMetaData + length + magic) for the row groups so far: an empty file's metadata from pyarrow
-        with our row groups and row count put in."""
-        _, pq = _pq()
-        buf = _io.BytesIO()
-        pq.ParquetWriter(buf, self._schema, compression="none").close()
-        raw = buf.getvalue()
-        flen = int.from_bytes(raw[-8:-4], "little")
-        fmd = _thrift_read(raw[len(raw) - 8 - flen:len(raw) - 8])
-        fmd[3] = (_I64, self.rows)
-        fmd[4] = (_LIST, (_STRUCT, self._groups))
-        enc = _thrift_write(fmd)
-        return enc + len(enc).to_bytes(4, "little") + _MAGIC
-
-
-# --------------------------------------------------------------------------------------------- thrift (compact)
-# The Parquet footer is a Thrift compact-protocol struct. Appending a row group written by pyarrow into an existing
-# file needs its file offsets moved, which pyarrow does not expose; this schema-free codec reads a struct into
-# {field id: (type, value)} and writes it back unchanged except for the fields we set.
-
-_BOOL_T, _BOOL_F, _BYTE, _I16, _I32, _I64, _DOUBLE, _BINARY, _LIST, _SET, _MAP, _STRUCT = range(1, 13)
-
-
-def _varint(b: bytes, p: int) -> tuple[int, int]:
-    shift = v = 0
-    while True:
-        c = b[p]
-        p += 1
-        v |= (c & 0x7F) << shift
-        if not c & 0x80:
-            return v, p
-        shift += 7
-
-
-def _unzig(v: int) -> int:
-    return (v >> 1) ^ -(v & 1)
-
-
-def _read_value(b: bytes, p: int, t: int):
-    if t in (_BOOL_T, _BOOL_F):  # inside a struct the type carries the value; in a list, one byte
-        return t == _BOOL_T, p
-    if t == _BYTE:
-        return b[p], p + 1
-    if t in (_I16, _I32, _I64):
-        v, p = _varint(b, p)
-        return _unzig(v), p
-    if t == _DOUBLE:
-        return b[p:p + 8], p + 8
-    if t == _BINARY:
-        n, p = _varint(b, p)
-        return b[p:p + n], p + n
-    if t in (_LIST, _SET):
-        h = b[p]
-        p += 1
-        n, et = h >> 4, h & 0x0F
-        if n == 15:
-            n, p = _varint(b, p)
-        items = []
-        for _ in range(n):
-            if et in (_BOOL_T, _BOOL_F):
-                items.append(b[p] == 1)
-                p += 1
-            else:
-                v, p = _read_value(b, p, et)
-                items.append(v)
-        return (et, items), p
-    if t == _MAP:
-        n, p = _varint(b, p)
-        if n == 0:
-            return (0, 0, []), p
-        kt, vt = b[p] >> 4, b[p] & 0x0F
-        p += 1
-        items = []
-        for _ in range(n):
-            k, p = _read_value(b, p, kt)
-            v, p = _read_value(b, p, vt)
-            items.append((k, v))
-        return (kt, vt, items), p
-    if t == _STRUCT:
-        return _read_struct(b, p)
-    raise ValueError(f"thrift type {t}")
-
-
-def _read_struct(b: bytes, p: int):
-    fields: dict = {}
-    last = 0
-    while True:
-        h = b[p]
-        p += 1
-        if h == 0:
-            return fields, p
-        delta, t = h >> 4, h & 0x0F
-        if delta:
-            fid = last + delta
-        else:
-            v, p = _varint(b, p)
-            fid = _unzig(v)
-        v, p = _read_value(b, p, t)
-        fields[fid] = (t, v)
-        last = fid
-
-
-def _thrift_read(b: bytes) -> dict:
-    return _read_struct(b, 0)[0]
-
-
-def _enc_varint(v: int) -> bytes:
-    out = bytearray()
-    while True:
-        c = v & 0x7F
-        v >>= 7
-        if v:
-            out.append(c | 0x80)
-        else:
-            out.append(c)
-            return bytes(out)
-
-
-def _zig(v: int) -> int:
-    return (v << 1) ^ (v >> 63)
-
-
-def _write_value(t: int, v) -> bytes:
-    if t in (_BOOL_T, _BOOL_F):
-        return b""
-    if t == _BYTE:
-        return bytes([v])
-    if t in (_I16, _I32, _I64):
-        return _enc_varint(_zig(v))
-    if t == _DOUBLE:
-        return bytes(v)
-    if t == _BINARY:
-        return _enc_varint(len(v)) + bytes(v)
-    if t in (_LIST, _SET):
-        et, items = v
-        n = len(items)
-        out = bytearray([(n << 4) | et] if n < 15 else [0xF0 | et])
-        if n >= 15:
-            out += _enc_varint(n)
-        for it in items:
-            if et in (_BOOL_T, _BOOL_F):
-                out.append(1 if it else 2)
-            else:
-                out += _write_value(et, it)
-        return bytes(out)
-    if t == _MAP:
-        kt, vt, items = v
-        if not items:
-            return b"\x00"
-        out = bytearray(_enc_varint(len(items)))
-        out.append((kt << 4) | vt)
-        for k, val in items:
-            out += _write_value(kt, k) + _write_value(vt, val)
-        return bytes(out)
-    if t == _STRUCT:
-        return _thrift_write(v)
-    raise ValueError(f"thrift type {t}")
-
-
-def _thrift_write(fields: dict) -> bytes:
-    out = bytearray()
-    last = 0
-    for fid in sorted(fields):
-        t, v = fields[fid]
-        if t in (_BOOL_T, _BOOL_F):
-            t = _BOOL_T if v else _BOOL_F
-        delta = fid - last
-        if 0 < delta <= 15:
-            out.append((delta << 4) | t)
-        else:
-            out.append(t)
-            out += _enc_varint(_zig(fid))
-        out += _write_value(t, v)
-        last = fid
-    out.append(0)
-    return bytes(out)
-
-
-def _shift_row_group(rg: dict, shift: int) -> None:
-    """Move a RowGroup struct's file offsets by ``shift`` bytes (RowGroup.file_offset = 5; ColumnChunk.file_offset
-    = 2, its ColumnMetaData (3): data_page_offset = 9, index_page_offset = 10, dictionary_page_offset = 11)."""
-    if 5 in rg:
-        rg[5] = (rg[5][0], rg[5][1] + shift)
-    for cc in rg[1][1][1]:
-        if 2 in cc:
-            cc[2] = (cc[2][0], cc[2][1] + shift)
-        md = cc[3][1]
-        for k in (9, 10, 11):
-            if k in md:
-                md[k] = (md[k][0], md[k][1] + shift)
