@@ -122,7 +122,12 @@ def load_log(path, *, stream: str | None = None, fs: float | None = None, durati
         if unknown:
             raise TypeError(f"load_log: option(s) {', '.join(unknown)} do not apply to {reader.FORMAT} files "
                             f"({path})")
-    log = reader.read(path, **options)
+    try:
+        log = reader.read(path, **options)
+    except (LogFormatError, FileNotFoundError, ImportError, TypeError):
+        raise
+    except Exception as e:  # noqa: BLE001 - a damaged file must not surface as a library's own exception
+        raise LogFormatError(f"{path}: not a readable {reader.FORMAT} file ({type(e).__name__}: {e})") from None
     return log if to_body is None else rotate_log(log, to_body)
 
 

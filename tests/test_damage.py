@@ -23,7 +23,7 @@ import fuzzing  # noqa: E402
 
 from imuvib import io  # noqa: E402
 from imuvib.formats import sanity  # noqa: E402
-from imuvib.schema import LogFormatError  # noqa: E402
+from imuvib.schema import LogFormatError, make_log  # noqa: E402
 
 SHARED = Path(fuzzing.os.environ.get("IMUVIB_SHARED", Path(__file__).resolve().parents[2] / "shared"))
 FLIGHTLOGS = SHARED / "data" / "flightlogs"
@@ -49,10 +49,25 @@ def _fixture(kind: str, tmp: Path) -> Path:
         return next(fw.write_ros(tmp / "s", "ros2", seconds=1.0).glob("*.db3"))
     if kind == "blackbox":
         return fw.write_blackbox(tmp / "a.bbl", seconds=0.5)
+    if kind in ("project-csv", "parquet"):
+        t = np.arange(1000) / 200.0
+        gyro, acc = fw.signal(t, 6000.0)
+        log = make_log(t, gyro=gyro, acc=acc, fs=200.0, sensor="s", source="x", description="d")
+        return io.save_log(log, tmp / ("a.imuvib.csv" if kind == "project-csv" else "a.parquet"))
+    if kind == "euroc":
+        t = 1_403_636_579_758_555_392 + np.arange(1000) * 5_000_000
+        gyro, acc = fw.signal((t - t[0]) * 1e-9, 6000.0)
+        p = tmp / "data.csv"
+        p.write_text("#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],"
+                     "a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]\n"
+                     + "".join(f"{k}," + ",".join(f"{v:.6f}" for v in (*g, *a)) + "\n"
+                               for k, g, a in zip(t, gyro, acc)))
+        return p
     raise ValueError(kind)
 
 
-@pytest.mark.parametrize("kind", ["ulog", "dataflash", "ros1", "mcap", "ros2-sqlite", "blackbox"])
+@pytest.mark.parametrize("kind", ["ulog", "dataflash", "ros1", "mcap", "ros2-sqlite", "blackbox", "project-csv",
+                                  "parquet", "euroc"])
 def test_fuzz_only_data_or_format_error(kind, tmp_path):
     # 100 seeded damaged copies of each kind of damage in turn: a LogFormatError or a log that keeps the rules
     p = _fixture(kind, tmp_path)
@@ -71,7 +86,8 @@ def test_fuzz_only_data_or_format_error(kind, tmp_path):
         counts = fuzzing.fuzz(p, out, 100, seed=zlib.crc32(kind.encode()))
         bad = {r: counts.examples.get(r) for r in ("other", "insane") if counts[r]}
         assert not bad, f"{kind}: {dict(counts)}: {bad}"
-    assert counts["data"] >= 20, dict(counts)        # much of the damage leaves a readable log
+    if kind not in ("project-csv", "euroc"):      # (a text log's bad byte is an error naming its line)
+        assert counts["data"] >= 20, dict(counts)    # much of the damage leaves a readable log
 
 
 def _records(log_path, stream=None):

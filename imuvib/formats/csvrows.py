@@ -25,7 +25,7 @@ def read_numeric(path: Path, header_line: int, columns: list[str]) -> np.ndarray
     if arr is not None and arr.shape[1] == ncol and not np.isnan(arr).any():
         return arr
     # Slow path, when something is off: short rows (which pandas pads with NaN), long rows, non-numbers, blanks.
-    with open(path, newline="") as fh:
+    with open(path, newline="", errors="replace") as fh:       # a damaged byte: named with its line below
         for lineno, raw in enumerate(fh, start=1):
             if lineno <= header_line:
                 continue

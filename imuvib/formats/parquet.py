@@ -28,6 +28,7 @@ import pandas as pd
 
 from ..conventions import COLUMNS, UNITS
 from ..schema import LogFormatError, jsonable, validate_log
+from .sanity import DAMAGE_KEYS, Damage, finish
 
 __all__ = ["FORMAT", "ATTRS_KEY", "VERSION_KEY", "ROW_GROUP_ROWS", "sniff", "read", "write", "read_attrs",
            "num_rows", "num_row_groups", "column_names", "iter_chunks", "iter_columns", "Appender"]
@@ -68,6 +69,15 @@ def _open(path: Path):
         return pq.ParquetFile(source)
     except (pa.ArrowException, OSError) as e:
         raise LogFormatError(f"{path}: not a readable Parquet file ({e})") from None
+
+
+def _row_group(path: Path, pf, g: int, columns=None):
+    """Row group ``g``; a damaged one (its pages do not decode) is a LogFormatError naming it."""
+    pa, _ = _pq()
+    try:
+        return pf.read_row_group(g, columns=columns)
+    except (pa.ArrowException, OSError) as e:
+        raise LogFormatError(f"{path}: row group {g} of {pf.metadata.num_row_groups} is damaged ({e})") from None
 
 
 def _attrs_of(path: Path, pf) -> dict:
@@ -185,7 +195,7 @@ def iter_columns(path, columns=None) -> Iterator[tuple[np.ndarray, list[np.ndarr
     if missing:
         raise LogFormatError(f"{path}: no column(s) {', '.join(missing)} (has {', '.join(names[1:])})")
     for g in range(pf.metadata.num_row_groups):
-        tab = pf.read_row_group(g, columns=["t"] + cols)
+        tab = _row_group(path, pf, g, columns=["t"] + cols)
         arrays = [tab.column(j).to_numpy() for j in range(len(cols) + 1)]
         yield arrays[0], arrays[1:]
 
@@ -200,7 +210,7 @@ def read(path: Path, *, fs: float | None = None) -> pd.DataFrame:
 
     parts = []
     for g in progress(range(pf.metadata.num_row_groups), desc=f"load {path.name}", unit="row group"):
-        parts.append(pf.read_row_group(g))
+        parts.append(_row_group(path, pf, g))
     pa, _ = _pq()
     tab = pa.concat_tables(parts) if parts else pf.schema_arrow.empty_table()
     data = {c: tab.column(c).to_numpy() for c in names}
@@ -212,7 +222,9 @@ def read(path: Path, *, fs: float | None = None) -> pd.DataFrame:
         raise LogFormatError(f"{path}: fs={fs} given but the file says fs={attrs['fs']}")
     df.attrs.setdefault("source", str(path))
     df.attrs["format"] = FORMAT  # the format read (load_log's contract)
-    return validate_log(df, where=str(path), line_of=lambda i: f"row {i}")
+    df = validate_log(df, where=str(path), line_of=lambda i: f"row {i}")
+    return finish(df, Damage(**{k: v for k, v in (attrs.get("damage") or {}).items() if k in DAMAGE_KEYS}),
+                  where=path)
 
 
 def _schema(cols: list[str], attrs: dict):

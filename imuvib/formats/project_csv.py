@@ -28,6 +28,7 @@ import pandas as pd
 from ..conventions import COLUMNS, UNITS
 from ..schema import LogFormatError, jsonable, validate_log
 from .csvrows import read_numeric
+from .sanity import DAMAGE_KEYS, Damage, finish
 
 __all__ = ["FORMAT", "MAGIC", "sniff", "read", "write", "format_column", "WRITE_CHUNK"]
 
@@ -43,7 +44,7 @@ def sniff(path: Path, head: bytes) -> bool:
 def read(path: Path, *, fs: float | None = None) -> pd.DataFrame:
     """Read the project's CSV; ``fs`` [Hz], if given, must agree with the file's."""
     path = Path(path)
-    with open(path, newline="") as fh:
+    with open(path, newline="", errors="replace") as fh:
         first = fh.readline().strip()
     if first != MAGIC:
         raise LogFormatError(f"{path}, line 1: unsupported format version {first!r} (expected {MAGIC!r})")
@@ -57,7 +58,7 @@ _NAME_UNIT = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*\[([^\]]*)\]\s*$")
 
 def _read(path: Path, fs=None) -> pd.DataFrame:
     attrs: dict = {}
-    with open(path, newline="") as fh:
+    with open(path, newline="", errors="replace") as fh:
         lineno = 0
         for raw in fh:
             lineno += 1
@@ -100,7 +101,9 @@ def _read(path: Path, fs=None) -> pd.DataFrame:
     if fs is not None and not math.isclose(float(fs), float(attrs.get("fs", fs)), rel_tol=1e-9):
         raise LogFormatError(f"{path}: fs={fs} given but the file says fs={attrs['fs']}")
     df.attrs.setdefault("source", str(path))
-    return validate_log(df, where=str(path), line_of=lambda i: f"line {header_line + 1 + i}")
+    df = validate_log(df, where=str(path), line_of=lambda i: f"line {header_line + 1 + i}")
+    return finish(df, Damage(**{k: v for k, v in (attrs.get("damage") or {}).items() if k in DAMAGE_KEYS}),
+                  where=path, stacklevel=4)
 
 
 def write(df: pd.DataFrame, path) -> Path:

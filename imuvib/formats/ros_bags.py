@@ -16,6 +16,7 @@ header, a directory with ``metadata.yaml``); :mod:`imuvib.formats.ros1_bag`, :mo
 from __future__ import annotations
 
 import contextlib
+import functools
 import heapq
 import io
 import os
@@ -70,12 +71,20 @@ def container(path: Path, head: bytes) -> str | None:
     return None
 
 
+@functools.lru_cache(maxsize=2)
+def _typestore(store):
+    """rosbags' type store of a ROS distribution (built once: it takes tens of milliseconds)."""
+    from rosbags.typesys import get_typestore
+
+    return get_typestore(store)
+
+
 @contextlib.contextmanager
 def _reader(path: Path, kind: str):
     """An open rosbags AnyReader; a file whose suffix does not match its content is linked under the right one."""
     try:
         from rosbags.highlevel import AnyReader
-        from rosbags.typesys import Stores, get_typestore
+        from rosbags.typesys import Stores
     except ImportError as e:  # pragma: no cover - pinned dependency
         raise LogFormatError(f"{path}: reading ROS bags needs rosbags (pip install rosbags)") from e
     want = {"ros1": ".bag", "mcap": ".mcap"}.get(kind)
@@ -86,7 +95,7 @@ def _reader(path: Path, kind: str):
         if want and path.suffix != want:
             target = Path(tmp) / (path.stem + want)
             os.symlink(path.resolve(), target)
-        store = get_typestore(Stores.ROS1_NOETIC if kind == "ros1" else Stores.ROS2_HUMBLE)
+        store = _typestore(Stores.ROS1_NOETIC if kind == "ros1" else Stores.ROS2_HUMBLE)
         try:
             reader = AnyReader([target], default_typestore=store)
             reader.open()

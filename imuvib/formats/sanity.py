@@ -215,15 +215,16 @@ def finish(log, damage: Damage, *, where, stacklevel: int = 3):
     """
     lim = limits(log.attrs.get("params"), log.attrs.get("format", ""))
     for cols, bound in ((GYRO, lim.gyro), (ACC, lim.acc)):
-        present = [c for c in cols if c in log.columns]
-        if not present:
-            continue
-        v = np.array(log[present].to_numpy(float))
-        bad = np.abs(v) > bound
-        if bad.any():
-            v[bad] = np.nan
-            log[present] = v
-            damage.values_masked += int(bad.sum())
+        for c in cols:
+            if c not in log.columns:
+                continue
+            v = log[c].to_numpy(float)
+            bad = np.abs(v) > bound                 # (NaN compares False)
+            if bad.any():
+                v = v.copy()
+                v[bad] = np.nan
+                log[c] = v
+                damage.values_masked += int(bad.sum())
     damage.records = max(damage.records, len(log) + damage.records_dropped)
     log.attrs["damage"] = damage.as_dict()
     unreported = dataclasses.replace(damage, bytes_skipped=damage.bytes_skipped - damage.reported_bytes)
