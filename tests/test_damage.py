@@ -344,3 +344,19 @@ def test_damaged_log_prints_nothing_and_gives_each_warning_once(kind, tmp_path, 
     out, err = capfd.readouterr()
     assert out == "" and err == ""
     assert len(warns) == len(set(warns)), warns
+
+
+def test_ros1_damaged_index_is_read_record_by_record(tmp_path):
+    # the index (connections, chunk infos) is at the end of a ROS 1 bag: rosbags cannot open a bag whose index is
+    # damaged or cut off; its chunks are then read one by one from the start
+    p = fw.write_ros(tmp_path / "a.bag", "ros1", seconds=1.0)
+    full = _quiet(io.load_log, p)
+    data = bytearray(p.read_bytes())
+    data[-300:] = bytes(300)
+    q = tmp_path / "z.bag"
+    q.write_bytes(bytes(data))
+    log, warns = _records(q)
+    assert any("read one by one" in w for w in warns)
+    np.testing.assert_array_equal(log.index.to_numpy(), full.index.to_numpy())
+    np.testing.assert_array_equal(log["gyro_x"].to_numpy(), full["gyro_x"].to_numpy())
+    assert io.list_streams(q)["samples"].tolist() == [len(full)]

@@ -16,6 +16,7 @@ header, a directory with ``metadata.yaml``); :mod:`imuvib.formats.ros1_bag`, :mo
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import heapq
 import io
@@ -29,6 +30,7 @@ import pandas as pd
 
 from ..progress import progress
 from ..schema import LogFormatError
+from . import ros1_scan
 from .sanity import Damage, finish, time_keep
 from .streams import FLU_TO_FRD, build_log, frame_attrs, pick_stream, rate_of, stream_table
 
@@ -71,6 +73,10 @@ def container(path: Path, head: bytes) -> str | None:
     return None
 
 
+class _Unopened(LogFormatError):
+    """rosbags cannot open the recording (a ROS 1 bag is then read record by record, :mod:`.ros1_scan`)."""
+
+
 @functools.lru_cache(maxsize=2)
 def _typestore(store):
     """rosbags' type store of a ROS distribution (built once: it takes tens of milliseconds)."""
@@ -100,7 +106,7 @@ def _reader(path: Path, kind: str):
             reader = AnyReader([target], default_typestore=store)
             reader.open()
         except Exception as e:  # rosbags raises AnyReaderError, ReaderError, KeyError … on bad files
-            raise LogFormatError(f"{path}: not a readable {_FORMATS[kind]} ({type(e).__name__}: {e})") from None
+            raise _Unopened(f"{path}: not a readable {_FORMATS[kind]} ({type(e).__name__}: {e})") from None
         try:
             yield reader
         finally:
@@ -125,15 +131,34 @@ def list_bag_streams(path, kind: str) -> pd.DataFrame:
     """
     path = Path(path)
     rows = []
-    with _reader(path, kind) as reader:
-        for topic, conns in _imu_connections(reader).items():
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")       # read_bag says what a damaged recording loses
-                t = np.fromiter((ts for _, ts, _ in _messages(reader, conns, kind, path, Damage())),
-                                dtype=np.int64) * 1e-9
-            n = len(t)
-            rows.append(dict(stream=topic, kind="raw", rate_hz=rate_of(t), samples=n,
-                             duration_s=float(t[-1] - t[0]) if n else 0.0))
+    try:
+        with _reader(path, kind) as reader:
+            for topic, conns in _imu_connections(reader).items():
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")       # read_bag says what a damaged recording loses
+                    t = np.fromiter((ts for _, ts, _ in _messages(reader, conns, kind, path, Damage())),
+                                    dtype=np.int64) * 1e-9
+                n = len(t)
+                rows.append(dict(stream=topic, kind="raw", rate_hz=rate_of(t), samples=n,
+                                 duration_s=float(t[-1] - t[0]) if n else 0.0))
+    except _Unopened as e:
+        if kind != "ros1":
+            raise
+        return _scanned_streams(path, e)
+    return stream_table(rows)
+
+
+def _scanned_streams(path: Path, why: Exception) -> pd.DataFrame:
+    """The IMU topics of a ROS 1 bag whose index is damaged, read record by record (rates from the stamps)."""
+    found = _scan_ros1(path, why)
+    rows = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for tp in sorted({tp for cid, (tp, typ) in found.connections.items()
+                          if typ in ("sensor_msgs/Imu", IMU_TYPE) and found.messages.get(cid)}):
+            t = np.asarray(read_bag(path, "ros1", stream=tp).index, float)
+            rows.append(dict(stream=tp, kind="raw", rate_hz=rate_of(t), samples=len(t),
+                             duration_s=float(t[-1] - t[0])))
     return stream_table(rows)
 
 
@@ -162,45 +187,44 @@ def read_bag(path, kind: str, *, stream: str | None = None, fs: float | None = N
         When the file has no IMU topic, several and no ``stream``, or the stamps do not increase.
     """
     path = Path(path)
-    with _reader(path, kind) as reader:
-        topics = _imu_connections(reader)
-        if not topics:
-            found = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections})
-            raise LogFormatError(f"{path}: no sensor_msgs/Imu topic in the recording; topics: "
-                                 f"{', '.join(found) or 'none'}")
-        if stream is None and len(topics) > 1:
-            raise LogFormatError(f"{path}: several IMU topics ({', '.join(topics)}): pass stream=<topic>")
-        table = stream_table([dict(stream=k, kind="raw", rate_hz=np.nan, samples=sum(c.msgcount for c in v),
-                                   duration_s=np.nan) for k, v in topics.items()])
-        topic = pick_stream(table, stream, path)["stream"]
-        conns = topics[topic]
-        n = sum(c.msgcount for c in conns)
-        stamp = np.empty(n, np.int64)
-        g = np.empty((n, 3))
-        a = np.empty((n, 3))
-        frame_id = ""
-        k = 0
-        damage = Damage(records=n)
-        for conn, _, raw in progress(_messages(reader, conns, kind, path, damage), total=n,
-                                     desc=f"reading {topic}", unit="msg"):
-            try:
-                msg = reader.deserialize(raw, conn.msgtype)
-                ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-                w, f = msg.angular_velocity, msg.linear_acceleration
-                vals = (w.x, w.y, w.z, f.x, f.y, f.z)
-            except Exception:  # a damaged message: dropped and counted, the next one read
-                damage.records_dropped += 1
-                continue
-            if k >= n:
-                break
-            stamp[k] = ns
-            g[k] = vals[:3]
-            a[k] = vals[3:]
-            frame_id = frame_id or msg.header.frame_id
-            k += 1
+    damage = Damage()
+    try:
+        with _reader(path, kind) as reader:
+            topic, conns = _pick_topic(path, stream, {t: (cs, sum(c.msgcount for c in cs))
+                                                      for t, cs in _imu_connections(reader).items()},
+                                       [f"{c.topic} ({c.msgtype})" for c in reader.connections])
+            n = sum(c.msgcount for c in conns)
+            items = ((conn.msgtype, raw) for conn, _, raw in _messages(reader, conns, kind, path, damage))
+            stamp, g, a, frame_id, k = _decode(items, n, topic, reader.deserialize, damage)
+        if kind == "ros1" and damage.records_dropped:
+            raise _Unopened(f"{path}: {damage.records_dropped} of {n} messages of {topic} could not be read "
+                            "through the bag's index")
+    except _Unopened as e:
+        if kind != "ros1":
+            raise
+        first = (stamp, g, a, frame_id, k, dataclasses.replace(damage)) if "k" in locals() else None
+        damage = Damage()
+        found = _scan_ros1(path, e)
+        damage.bytes_skipped, damage.resyncs = found.bytes_skipped, found.resyncs + found.chunks_lost
+        imu = {}
+        for cid, (tp, typ) in found.connections.items():
+            if typ in ("sensor_msgs/Imu", IMU_TYPE) and found.messages.get(cid):
+                imu.setdefault(tp, []).append(cid)
+        topic, cids = _pick_topic(path, stream, {t: (v, sum(len(found.messages[c]) for c in v))
+                                                 for t, v in imu.items()},
+                                  [f"{t} ({typ})" for t, typ in found.connections.values()])
+        raws = [r for c in cids for r in found.messages[c]]
+        store = _typestore(__import__("rosbags.typesys", fromlist=["Stores"]).Stores.ROS1_NOETIC)
+        stamp, g, a, frame_id, k = _decode(((IMU_TYPE, r) for r in raws), len(raws), topic,
+                                           store.deserialize_ros1, damage)
+        if first is not None and first[4] >= k:        # the index gave more: keep its reading
+            stamp, g, a, frame_id, k, damage = first
+        else:
+            warnings.warn(f"{path}: the bag's index is damaged ({e}); its records were read one by one from "
+                          f"the start: {k} IMU messages", stacklevel=2)
     stamp, g, a = stamp[:k], g[:k], a[:k]
     if not k:
-        raise LogFormatError(f"{path}: {topic}: none of its {n} messages could be read")
+        raise LogFormatError(f"{path}: {topic}: none of its messages could be read")
     if np.all(stamp == 0):
         raise LogFormatError(f"{path}: {topic}: every header stamp is zero; the sensor time is missing")
     if np.any(np.diff(stamp) < 0):
@@ -221,6 +245,55 @@ def read_bag(path, kind: str, *, stream: str | None = None, fs: float | None = N
                     description=f"{_FORMATS[kind]} {path.name}, topic {topic}")
     log.attrs["t0_unix_s"] = t0 * 1e-9
     return finish(log, damage, where=path)
+
+
+def _pick_topic(path, stream, topics: dict, found: list):
+    """``(topic, its connections)`` of ``topics`` {topic: (connections, messages)}: ``stream``, or the only one."""
+    if not topics:
+        raise LogFormatError(f"{path}: no sensor_msgs/Imu topic in the recording; topics: "
+                             f"{', '.join(sorted(set(found))) or 'none'}")
+    if stream is None and len(topics) > 1:
+        raise LogFormatError(f"{path}: several IMU topics ({', '.join(topics)}): pass stream=<topic>")
+    table = stream_table([dict(stream=k, kind="raw", rate_hz=np.nan, samples=v[1], duration_s=np.nan)
+                          for k, v in topics.items()])
+    topic = pick_stream(table, stream, path)["stream"]
+    return topic, topics[topic][0]
+
+
+def _decode(items, n: int, topic: str, deserialize, damage: Damage):
+    """Header stamps [ns], gyro and accelerometer (FLU) of the IMU messages ``items`` ((type, raw) each, at most
+    ``n``); a message that does not decode is dropped and counted. Returns ``(stamp, g, a, frame_id, count)``."""
+    stamp = np.empty(n, np.int64)
+    g = np.empty((n, 3))
+    a = np.empty((n, 3))
+    frame_id = ""
+    k = 0
+    damage.records += n
+    for msgtype, raw in progress(items, total=n, desc=f"reading {topic}", unit="msg"):
+        try:
+            msg = deserialize(raw, msgtype)
+            ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            w, f = msg.angular_velocity, msg.linear_acceleration
+            vals = (w.x, w.y, w.z, f.x, f.y, f.z)
+        except Exception:  # a damaged message: dropped and counted, the next one read
+            damage.records_dropped += 1
+            continue
+        if k >= n:
+            break
+        stamp[k] = ns
+        g[k] = vals[:3]
+        a[k] = vals[3:]
+        frame_id = frame_id or msg.header.frame_id
+        k += 1
+    return stamp, g, a, frame_id, k
+
+
+def _scan_ros1(path: Path, why: Exception):
+    """:func:`imuvib.formats.ros1_scan.scan` of the file (a LogFormatError naming ``why`` when it is no bag)."""
+    data = path.read_bytes()
+    if not data.startswith(ros1_scan.MAGIC):
+        raise LogFormatError(str(why))
+    return ros1_scan.scan(data)
 
 
 def _messages(reader, conns, kind: str, path, damage: Damage):
