@@ -86,7 +86,8 @@ def test_fuzz_only_data_or_format_error(kind, tmp_path):
         counts = fuzzing.fuzz(p, out, 100, seed=zlib.crc32(kind.encode()))
         bad = {r: counts.examples.get(r) for r in ("other", "insane") if counts[r]}
         assert not bad, f"{kind}: {dict(counts)}: {bad}"
-    if kind not in ("project-csv", "euroc"):      # (a text log's bad byte is an error naming its line)
+    # a text log's bad byte is an error naming its line; the project's Parquet checks a CRC of every page
+    if kind not in ("project-csv", "euroc", "parquet"):
         assert counts["data"] >= 20, dict(counts)    # much of the damage leaves a readable log
 
 
@@ -360,3 +361,22 @@ def test_ros1_damaged_index_is_read_record_by_record(tmp_path):
     np.testing.assert_array_equal(log.index.to_numpy(), full.index.to_numpy())
     np.testing.assert_array_equal(log["gyro_x"].to_numpy(), full["gyro_x"].to_numpy())
     assert io.list_streams(q)["samples"].tolist() == [len(full)]
+
+
+def test_parquet_damaged_row_group_loses_itself_only(tmp_path):
+    from imuvib.formats import parquet as P
+
+    t = np.arange(3000) / 100.0
+    gyro, acc = fw.signal(t, 600.0)
+    log = make_log(t, gyro=gyro, acc=acc, fs=100.0, sensor="s", source="x", description="d")
+    p = P.write(log, tmp_path / "g.parquet", row_group_rows=1000)
+    data = bytearray(p.read_bytes())
+    meta = __import__("pyarrow.parquet", fromlist=["ParquetFile"]).ParquetFile(p).metadata
+    col = meta.row_group(1).column(1)                          # gyro_x of the second row group
+    data[col.data_page_offset + col.total_compressed_size - 100] ^= 0x10
+    q = tmp_path / "d.parquet"
+    q.write_bytes(bytes(data))
+    back, warns = _records(q)
+    assert len(back) == 2000 and back.attrs["damage"]["records_dropped"] == 1000
+    np.testing.assert_array_equal(back.index.to_numpy(), np.r_[t[:1000], t[2000:]])
+    assert any("row groups are damaged" in w for w in warns)

@@ -3,7 +3,8 @@
 One float64 column per log column (``t`` first, then the columns of :data:`imuvib.conventions.COLUMNS` present),
 the attrs as one JSON object under the file's key-value metadata key :data:`ATTRS_KEY` (the same JSON as the CSV's
 ``# attrs:`` line), the format version under :data:`VERSION_KEY`. Values are stored as IEEE doubles, so
-:func:`read` returns exactly what :func:`write` saved. Files are written in row groups of :data:`ROW_GROUP_ROWS`
+:func:`read` returns exactly what :func:`write` saved; every data page carries a CRC-32 that reading checks (a
+damaged page is a LogFormatError naming its row group). Files are written in row groups of :data:`ROW_GROUP_ROWS`
 rows; :func:`iter_chunks` reads them one row group at a time, so a log of any length streams in bounded memory.
 :class:`Appender` records a log batch by batch as an Arrow IPC stream, readable after every append, and converts it
 to Parquet on close or on the first reading after a crash (the acquisition script uses it: a crash loses only the
@@ -15,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import warnings
 from pathlib import Path
 from typing import Iterator
 
@@ -28,7 +30,6 @@ import pandas as pd
 
 from ..conventions import COLUMNS, UNITS
 from ..schema import LogFormatError, jsonable, validate_log
-from .sanity import DAMAGE_KEYS, Damage, finish
 
 __all__ = ["FORMAT", "ATTRS_KEY", "VERSION_KEY", "ROW_GROUP_ROWS", "sniff", "read", "write", "read_attrs",
            "num_rows", "num_row_groups", "column_names", "iter_chunks", "iter_columns", "Appender"]
@@ -66,7 +67,7 @@ def _open(path: Path):
         with open(path, "rb") as f:
             head = f.read(1 << 16)
         source = _convert(path) if _is_stream(head) else path
-        return pq.ParquetFile(source)
+        return pq.ParquetFile(source, page_checksum_verification=True)
     except (pa.ArrowException, OSError) as e:
         raise LogFormatError(f"{path}: not a readable Parquet file ({e})") from None
 
@@ -208,9 +209,17 @@ def read(path: Path, *, fs: float | None = None) -> pd.DataFrame:
     names = _check_columns(path, pf)
     from ..progress import progress
 
-    parts = []
-    for g in progress(range(pf.metadata.num_row_groups), desc=f"load {path.name}", unit="row group"):
-        parts.append(_row_group(path, pf, g))
+    parts, bad = [], []
+    groups = pf.metadata.num_row_groups
+    for g in progress(range(groups), desc=f"load {path.name}", unit="row group"):
+        try:
+            parts.append(_row_group(path, pf, g))
+        except LogFormatError as e:          # a damaged row group (its page checksum fails) loses itself only
+            if groups == 1:
+                raise
+            bad.append((g, pf.metadata.row_group(g).num_rows, str(e)))
+    if bad and not parts:
+        raise LogFormatError(f"{path}: every row group is damaged ({bad[0][2]})")
     pa, _ = _pq()
     tab = pa.concat_tables(parts) if parts else pf.schema_arrow.empty_table()
     data = {c: tab.column(c).to_numpy() for c in names}
@@ -222,9 +231,13 @@ def read(path: Path, *, fs: float | None = None) -> pd.DataFrame:
         raise LogFormatError(f"{path}: fs={fs} given but the file says fs={attrs['fs']}")
     df.attrs.setdefault("source", str(path))
     df.attrs["format"] = FORMAT  # the format read (load_log's contract)
-    df = validate_log(df, where=str(path), line_of=lambda i: f"row {i}")
-    return finish(df, Damage(**{k: v for k, v in (attrs.get("damage") or {}).items() if k in DAMAGE_KEYS}),
-                  where=path)
+    if bad:
+        lost = sum(n for _, n, _ in bad)
+        df.attrs["damage"] = {"bytes_skipped": 0, "records_dropped": int(lost), "values_masked": 0,
+                              "resyncs": len(bad), "records": int(len(df) + lost)}
+        warnings.warn(f"{path}: {len(bad)} of {groups} row groups are damaged and left out ({lost} samples; the "
+                      f"first: {bad[0][2]})", stacklevel=3)
+    return validate_log(df, where=str(path), line_of=lambda i: f"row {i}")
 
 
 def _schema(cols: list[str], attrs: dict):
@@ -273,7 +286,7 @@ def write(df: pd.DataFrame, path, *, row_group_rows: int = ROW_GROUP_ROWS) -> Pa
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f"{path.name}.{os.getpid()}.part")
     pq.write_table(_table(df, cols, schema), tmp, row_group_size=int(row_group_rows), compression="none",
-                   write_statistics=False)
+                   write_statistics=False, write_page_checksum=True)
     tmp.replace(path)
     return path
 
@@ -324,7 +337,7 @@ def _stream_batches(path: Path):
 def _stream_to_parquet(schema, batches, sink) -> None:
     """Write the batches as a Parquet log (one row group per batch) to ``sink`` (a path or a buffer)."""
     pa, pq = _pq()
-    with pq.ParquetWriter(sink, schema, compression="none", write_statistics=False) as w:
+    with pq.ParquetWriter(sink, schema, compression="none", write_statistics=False, write_page_checksum=True) as w:
         for b in batches:
             if b.num_rows:                  # (the empty batch that writes the schema at the start)
                 w.write_table(pa.Table.from_batches([b], schema=schema))

@@ -28,7 +28,6 @@ import pandas as pd
 from ..conventions import COLUMNS, UNITS
 from ..schema import LogFormatError, jsonable, validate_log
 from .csvrows import read_numeric
-from .sanity import DAMAGE_KEYS, Damage, finish
 
 __all__ = ["FORMAT", "MAGIC", "sniff", "read", "write", "format_column", "WRITE_CHUNK"]
 
@@ -101,9 +100,7 @@ def _read(path: Path, fs=None) -> pd.DataFrame:
     if fs is not None and not math.isclose(float(fs), float(attrs.get("fs", fs)), rel_tol=1e-9):
         raise LogFormatError(f"{path}: fs={fs} given but the file says fs={attrs['fs']}")
     df.attrs.setdefault("source", str(path))
-    df = validate_log(df, where=str(path), line_of=lambda i: f"line {header_line + 1 + i}")
-    return finish(df, Damage(**{k: v for k, v in (attrs.get("damage") or {}).items() if k in DAMAGE_KEYS}),
-                  where=path, stacklevel=4)
+    return validate_log(df, where=str(path), line_of=lambda i: f"line {header_line + 1 + i}")
 
 
 def write(df: pd.DataFrame, path) -> Path:
