@@ -25,6 +25,9 @@ says whether the logged rate shows the vibration.
 
 Malformed input raises :class:`LogFormatError`, naming the file and the line or column. Rows are never dropped
 silently; gaps in time (a step over 1.5 sample periods) are listed in ``attrs["gaps"]`` and reported by a warning.
+A damaged binary flight log gives either a log (what the damage touched left out, one warning saying what was
+lost, the counts in ``attrs["damage"]``: :mod:`imuvib.formats.sanity`) or a :class:`LogFormatError` — never
+another exception.
 """
 
 from __future__ import annotations
