@@ -380,3 +380,17 @@ def test_parquet_damaged_row_group_loses_itself_only(tmp_path):
     assert len(back) == 2000 and back.attrs["damage"]["records_dropped"] == 1000
     np.testing.assert_array_equal(back.index.to_numpy(), np.r_[t[:1000], t[2000:]])
     assert any("row groups are damaged" in w for w in warns)
+
+
+def test_mcap_damaged_summary_is_read_record_by_record(tmp_path):
+    # a plain MCAP whose summary and end magic are damaged: rosbags cannot open it; its records are read in order
+    p = _fixture("mcap", tmp_path)
+    full = _quiet(io.load_log, p)
+    data = bytearray(p.read_bytes())
+    data[-400:] = bytes(400)
+    q = tmp_path / "z.mcap"
+    q.write_bytes(bytes(data))
+    log, warns = _records(q)
+    assert any("read one by one" in w for w in warns)
+    np.testing.assert_array_equal(log.index.to_numpy(), full.index.to_numpy())
+    np.testing.assert_array_equal(log["acc_y"].to_numpy(), full["acc_y"].to_numpy())

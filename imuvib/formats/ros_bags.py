@@ -30,7 +30,7 @@ import pandas as pd
 
 from ..progress import progress
 from ..schema import LogFormatError
-from . import ros1_scan
+from . import mcap_scan, ros1_scan
 from .sanity import Damage, finish, time_keep
 from .streams import FLU_TO_FRD, build_log, frame_attrs, pick_stream, rate_of, stream_table
 
@@ -142,21 +142,21 @@ def list_bag_streams(path, kind: str) -> pd.DataFrame:
                 rows.append(dict(stream=topic, kind="raw", rate_hz=rate_of(t), samples=n,
                                  duration_s=float(t[-1] - t[0]) if n else 0.0))
     except _Unopened as e:
-        if kind != "ros1":
+        if not _scannable(path, kind):
             raise
-        return _scanned_streams(path, e)
+        return _scanned_streams(path, kind, e)
     return stream_table(rows)
 
 
-def _scanned_streams(path: Path, why: Exception) -> pd.DataFrame:
-    """The IMU topics of a ROS 1 bag whose index is damaged, read record by record (rates from the stamps)."""
-    found = _scan_ros1(path, why)
+def _scanned_streams(path: Path, kind: str, why: Exception) -> pd.DataFrame:
+    """The IMU topics of a recording whose index is damaged, read record by record (rates from the stamps)."""
+    conns, messages, _ = _scanned(path, kind, why, Damage())
     rows = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for tp in sorted({tp for cid, (tp, typ) in found.connections.items()
-                          if typ in ("sensor_msgs/Imu", IMU_TYPE) and found.messages.get(cid)}):
-            t = np.asarray(read_bag(path, "ros1", stream=tp).index, float)
+        for tp in sorted({tp for cid, (tp, typ) in conns.items()
+                          if typ in ("sensor_msgs/Imu", IMU_TYPE) and messages.get(cid)}):
+            t = np.asarray(read_bag(path, kind, stream=tp).index, float)
             rows.append(dict(stream=tp, kind="raw", rate_hz=rate_of(t), samples=len(t),
                              duration_s=float(t[-1] - t[0])))
     return stream_table(rows)
@@ -196,32 +196,28 @@ def read_bag(path, kind: str, *, stream: str | None = None, fs: float | None = N
             n = sum(c.msgcount for c in conns)
             items = ((conn.msgtype, raw) for conn, _, raw in _messages(reader, conns, kind, path, damage))
             stamp, g, a, frame_id, k = _decode(items, n, topic, reader.deserialize, damage)
-        if kind == "ros1" and damage.records_dropped:
+        if damage.records_dropped and _scannable(path, kind):
             raise _Unopened(f"{path}: {damage.records_dropped} of {n} messages of {topic} could not be read "
-                            "through the bag's index")
+                            "through the recording's index")
     except _Unopened as e:
-        if kind != "ros1":
+        if not _scannable(path, kind):
             raise
         first = (stamp, g, a, frame_id, k, dataclasses.replace(damage)) if "k" in locals() else None
         damage = Damage()
-        found = _scan_ros1(path, e)
-        damage.bytes_skipped, damage.resyncs = found.bytes_skipped, found.resyncs + found.chunks_lost
+        conns, messages, deserialize = _scanned(path, kind, e, damage)
         imu = {}
-        for cid, (tp, typ) in found.connections.items():
-            if typ in ("sensor_msgs/Imu", IMU_TYPE) and found.messages.get(cid):
+        for cid, (tp, typ) in conns.items():
+            if typ in ("sensor_msgs/Imu", IMU_TYPE) and messages.get(cid):
                 imu.setdefault(tp, []).append(cid)
-        topic, cids = _pick_topic(path, stream, {t: (v, sum(len(found.messages[c]) for c in v))
-                                                 for t, v in imu.items()},
-                                  [f"{t} ({typ})" for t, typ in found.connections.values()])
-        raws = [r for c in cids for r in found.messages[c]]
-        store = _typestore(__import__("rosbags.typesys", fromlist=["Stores"]).Stores.ROS1_NOETIC)
-        stamp, g, a, frame_id, k = _decode(((IMU_TYPE, r) for r in raws), len(raws), topic,
-                                           store.deserialize_ros1, damage)
+        topic, cids = _pick_topic(path, stream, {t: (v, sum(len(messages[c]) for c in v)) for t, v in imu.items()},
+                                  [f"{t} ({typ})" for t, typ in conns.values()])
+        raws = [r for c in cids for r in messages[c]]
+        stamp, g, a, frame_id, k = _decode(((IMU_TYPE, r) for r in raws), len(raws), topic, deserialize, damage)
         if first is not None and first[4] >= k:        # the index gave more: keep its reading
             stamp, g, a, frame_id, k, damage = first
         else:
-            warnings.warn(f"{path}: the bag's index is damaged ({e}); its records were read one by one from "
-                          f"the start: {k} IMU messages", stacklevel=2)
+            warnings.warn(f"{path}: the recording's index is damaged ({e}); its records were read one by one "
+                          f"from the start: {k} IMU messages", stacklevel=2)
     stamp, g, a = stamp[:k], g[:k], a[:k]
     if not k:
         raise LogFormatError(f"{path}: {topic}: none of its messages could be read")
@@ -288,12 +284,28 @@ def _decode(items, n: int, topic: str, deserialize, damage: Damage):
     return stamp, g, a, frame_id, k
 
 
-def _scan_ros1(path: Path, why: Exception):
-    """:func:`imuvib.formats.ros1_scan.scan` of the file (a LogFormatError naming ``why`` when it is no bag)."""
+def _scannable(path: Path, kind: str) -> bool:
+    """Whether the recording is one file that :mod:`.ros1_scan` or :mod:`.mcap_scan` can read record by record."""
+    return path.is_file() and (kind in ("ros1", "mcap") or (kind == "ros2" and path.suffix == ".mcap"))
+
+
+def _scanned(path: Path, kind: str, why: Exception, damage: Damage):
+    """The recording read record by record: ``({id: (topic, type)}, {id: [raw messages]}, deserialize)``;
+    what was skipped goes to ``damage``. A LogFormatError naming ``why`` when the file is no such recording."""
+    from rosbags.typesys import Stores
+
     data = path.read_bytes()
-    if not data.startswith(ros1_scan.MAGIC):
+    if kind == "ros1" and data.startswith(ros1_scan.MAGIC):
+        found = ros1_scan.scan(data)
+        conns, deserialize = found.connections, _typestore(Stores.ROS1_NOETIC).deserialize_ros1
+    elif kind != "ros1" and data.startswith(mcap_scan.MAGIC):
+        found = mcap_scan.scan(data)
+        conns = {cid: (topic, found.schemas.get(sid, "")) for cid, (topic, sid) in found.channels.items()}
+        deserialize = _typestore(Stores.ROS2_HUMBLE).deserialize_cdr
+    else:
         raise LogFormatError(str(why))
-    return ros1_scan.scan(data)
+    damage.bytes_skipped, damage.resyncs = found.bytes_skipped, found.resyncs + found.chunks_lost
+    return conns, found.messages, deserialize
 
 
 def _messages(reader, conns, kind: str, path, damage: Damage):
