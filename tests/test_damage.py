@@ -394,3 +394,31 @@ def test_mcap_damaged_summary_is_read_record_by_record(tmp_path):
     assert any("read one by one" in w for w in warns)
     np.testing.assert_array_equal(log.index.to_numpy(), full.index.to_numpy())
     np.testing.assert_array_equal(log["acc_y"].to_numpy(), full["acc_y"].to_numpy())
+
+
+@pytest.mark.parametrize("rel", ["dataflash/amc_backend_log_80k.bin", "dataflash/dronekit_log171.bin",
+                                 "dataflash/uob_2023-07-06_10-12-18.bin", None])
+def test_dataflash_index_matches_pymavlink_on_undamaged_logs(rel, tmp_path):
+    # the oracle: pymavlink's DFReader indexes an undamaged log; ours finds the same records of every type
+    from pymavlink import DFReader
+
+    from imuvib.formats import dataflash_index
+
+    if rel is None:
+        p = fw.write_dataflash(tmp_path / "a.bin", raw_fs=200.0)
+    else:
+        if not FLIGHTLOGS.is_dir():
+            pytest.skip("../shared/data/flightlogs not present")
+        p = FLIGHTLOGS / rel
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = DFReader.DFReader_binary(str(p), zero_time_base=False)
+    size = p.stat().st_size                      # (pymavlink also lists a last record the end of the file cuts)
+    theirs = {t: [x for x in o if x + r.formats[t].len <= size] for t, o in enumerate(r.offsets) if o}
+    theirs = {t: o for t, o in theirs.items() if o}
+    _, idx = dataflash_index.read_index(p)
+    assert {t: o.tolist() for t, o in idx.offsets.items()} == theirs
+    for t, fmt in idx.formats.items():
+        if t in r.formats:
+            assert (fmt.name, fmt.len, fmt.format, fmt.columns) == (r.formats[t].name, r.formats[t].len,
+                                                                    r.formats[t].format, r.formats[t].columns)
