@@ -422,3 +422,12 @@ def test_dataflash_index_matches_pymavlink_on_undamaged_logs(rel, tmp_path):
         if t in r.formats:
             assert (fmt.name, fmt.len, fmt.format, fmt.columns) == (r.formats[t].name, r.formats[t].len,
                                                                     r.formats[t].format, r.formats[t].columns)
+
+
+def test_time_rule_keeps_a_logging_pause():
+    # 60 s, a 100 s pause, 30 s more: a pause shorter than three times the rest is a gap, not damage
+    t = np.r_[np.arange(6000) / 100.0, 160.0 + np.arange(3000) / 100.0]
+    assert sanity.time_keep(t).all()
+    # the same 30 s after a jump of 1000 s (a corrupted time base): left out
+    t2 = np.r_[np.arange(6000) / 100.0, 1060.0 + np.arange(3000) / 100.0]
+    assert sanity.time_keep(t2).sum() == 6000

@@ -7,9 +7,10 @@ it does parse is then held to two rules here:
 * **Time.** Timestamps in record order must increase strictly. The records kept are a longest strictly increasing
   subsequence of them (:func:`imuvib.kernels.longest_increasing`): a record whose time jumps backwards, or ahead
   of the records that follow it, is dropped; a jump ahead that the following records agree with stays (a gap).
-  A run of records at either end of the log that is separated from the rest by a gap longer than the rest of the
-  log (or by more than 100 periods, when it has fewer than 4 records) is dropped too: a corrupted first or last
-  timestamp never stretches the log.
+  A run of records at either end of the log that is smaller than the rest and separated from it by a gap over
+  three times the rest's span (or by more than 100 periods, when it has fewer than 4 records) is dropped too, as
+  are runs of fewer than 4 records with gaps of over 100 periods on both sides: a corrupted timestamp never
+  stretches the log.
 * **Range.** A gyro or accelerometer value beyond what the sensor can report (:func:`limits`: the range the log's
   parameters state, else twice the widest range of any part in :data:`imuvib.datasheet.PART_RANGES`) becomes NaN.
 
@@ -36,6 +37,9 @@ DAMAGE_KEYS = ("bytes_skipped", "records_dropped", "values_masked", "resyncs", "
 #: End runs shorter than this many records, separated by more than :data:`_FAR_PERIODS` periods, are dropped.
 _END_RUN = 4
 _FAR_PERIODS = 100
+#: An end run is dropped when the gap before it is over this many times the span of the rest of the log (a
+#: logging pause is shorter than that; a corrupted timestamp is usually far longer).
+_END_GAP = 3.0
 
 
 @dataclasses.dataclass
@@ -149,7 +153,7 @@ def time_keep(t, *, fs: float | None = None) -> np.ndarray:
         for run, gap, rest in ((slice(0, first + 1), steps[first], t[idx[-1]] - t[idx[first + 1]]),
                                (slice(last + 1, len(idx)), steps[last], t[idx[last]] - t[idx[0]])):
             n = run.stop - run.start
-            if 2 * n < len(idx) and (gap > rest or (n < _END_RUN and gap > far)):
+            if 2 * n < len(idx) and (gap > _END_GAP * rest or (n < _END_RUN and gap > far)):
                 ends.append((n, run))
         if not ends:
             break
