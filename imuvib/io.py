@@ -32,6 +32,10 @@ in ``attrs["rates"]`` (the spectra analyse it there, :func:`imuvib.spectra.senso
 the log; ``attrs["range"]`` holds the measuring range the log states, where it states one. ``attrs["mounting"]``
 says where gravity points at the log's first rest (:mod:`imuvib.mounting`); a log far from z down is reported and
 can be levelled with ``to_body="gravity"``.
+
+A damaged binary flight log gives either a log (what the damage touched left out, one warning saying what was
+lost, the counts in ``attrs["damage"]``: :mod:`imuvib.formats.sanity`) or a :class:`LogFormatError` — never
+another exception.
 """
 
 from __future__ import annotations
@@ -135,7 +139,12 @@ def load_log(path, *, stream: str | None = None, fs: float | None = None, durati
         if unknown:
             raise TypeError(f"load_log: option(s) {', '.join(unknown)} do not apply to {reader.FORMAT} files "
                             f"({path})")
-    log = reader.read(path, **options)
+    try:
+        log = reader.read(path, **options)
+    except (LogFormatError, FileNotFoundError, ImportError, TypeError):
+        raise
+    except Exception as e:  # noqa: BLE001 - a damaged file must not surface as a library's own exception
+        raise LogFormatError(f"{path}: not a readable {reader.FORMAT} file ({type(e).__name__}: {e})") from None
     return _to_body(log, to_body, path)
 
 

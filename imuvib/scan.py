@@ -56,6 +56,7 @@ from . import io as imuio
 from .conventions import ACC, GYRO
 from .datasheet import ACC_LSB, ACC_RANGE, GYRO_LSB, GYRO_RANGE
 from .filters import vibration_band
+from .formats.sanity import summary as damage_summary
 from .progress import progress
 from .schema import jsonable
 from .spectra import alias_frequency, own_rate, psd_log, sensor_runs
@@ -350,6 +351,8 @@ def summarize(path, root=None, *, stream: str | None = None, flight: str = "",
                    duration_s=float(t[-1] - t[0] + 1 / fs), fs_hz=fs, n_gaps=len(gaps),
                    gap_s=float(sum(b - a for a, b in gaps)),
                    n_filled=int((log.attrs.get("filled") or {}).get("dropouts", 0)))
+        counts, sentence = damage_summary(log.attrs.get("damage"))
+        row.update({f"damage_{k}": v for k, v in counts.items()}, damage=sentence)
         names = [c for c in (*GYRO, *ACC) if c in log.columns]
         # levels, lines and noise: within contiguous runs, each sensor at its own rate (imuvib.spectra.sensor_runs)
         row.update(_levels(log, names))
@@ -358,7 +361,6 @@ def summarize(path, root=None, *, stream: str | None = None, flight: str = "",
         notes += clip_notes
         row.update(_lines(log))
         row.update(_noise(log, names))
-        # (further per-log counts, e.g. the damage a reader repaired, go here)
         row["warnings"] = " | ".join(notes)
         row["verdict"] = _verdict(row)
     except Exception as e:  # a broken log is a row, not the end of the scan

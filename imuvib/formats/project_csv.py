@@ -43,7 +43,7 @@ def sniff(path: Path, head: bytes) -> bool:
 def read(path: Path, *, fs: float | None = None) -> pd.DataFrame:
     """Read the project's CSV; ``fs`` [Hz], if given, must agree with the file's."""
     path = Path(path)
-    with open(path, newline="") as fh:
+    with open(path, newline="", errors="replace") as fh:
         first = fh.readline().strip()
     if first != MAGIC:
         raise LogFormatError(f"{path}, line 1: unsupported format version {first!r} (expected {MAGIC!r})")
@@ -57,7 +57,7 @@ _NAME_UNIT = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*\[([^\]]*)\]\s*$")
 
 def _read(path: Path, fs=None) -> pd.DataFrame:
     attrs: dict = {}
-    with open(path, newline="") as fh:
+    with open(path, newline="", errors="replace") as fh:
         lineno = 0
         for raw in fh:
             lineno += 1
