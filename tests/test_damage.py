@@ -324,7 +324,8 @@ def test_scan_row_carries_the_damage_counts(tmp_path):
         data[starts[k]] ^= 0xFF
     p.write_bytes(bytes(data))
     row = scan.summarize(p)
-    assert row["error"] == "" and row["n_samples"] == 9_997
+    # each lost record is a one-sample dropout, filled by the stated rule (schema.FILL_RULE) and counted as such
+    assert row["error"] == "" and row["n_samples"] == 10_000 and row["n_filled"] == 3
     assert row["damage_records"] >= 9_997 and row["damage_resyncs"] == 3 and row["damage_bytes_skipped"] == 3 * 36  # 3 + 8 + 1 + 24 bytes a record
     assert row["damage"].startswith("the log is damaged")
 
