@@ -15,7 +15,7 @@ import numpy as np
 
 from .conventions import G0, MG_PER_MPS2, RAD2DEG  # noqa: F401 - G0 re-exported for the notebooks
 
-__all__ = ["DEG", "MG", "COLORS", "AXIS_COLORS", "STYLE", "use_style", "subplots", "label", "plot_log", "plot_attitude",
+__all__ = ["DEG", "MG", "COLORS", "AXIS_COLORS", "COLUMN_WIDTH_IN", "STYLE", "use_style", "subplots", "label", "plot_log", "plot_attitude",
            "plot_runs"]
 
 #: Display conversions (multiply an SI value by these): rad → ° and m/s² → mg (from :mod:`imuvib.conventions`).
@@ -40,8 +40,12 @@ COLORS = {
 #: Axis colours in x, y, z order.
 AXIS_COLORS = (COLORS["x"], COLORS["y"], COLORS["z"])
 
+#: The widest figure [in] the book draws: at the style's 110 dpi, 759 px, inside the 772 px text column of the
+#: rendered book, so a figure is shown at its own size and never shrunk (its labels stay legible).
+COLUMN_WIDTH_IN = 6.9
+
 STYLE = {
-    "figure.figsize": (8.0, 4.0),
+    "figure.figsize": (COLUMN_WIDTH_IN, 3.6),
     "figure.dpi": 110,
     "savefig.dpi": 110,
     "figure.constrained_layout.use": True,
@@ -70,16 +74,17 @@ def use_style() -> None:
 
 def subplots(nrows: int = 1, ncols: int = 1, *, title: str | None = None, height: float | None = None,
              width: float | None = None, **kwargs):
-    """``plt.subplots`` in the book's style; ``title`` becomes the figure's suptitle.
+    """``plt.subplots`` in the book's style; ``title`` becomes the figure's suptitle (wrapped to the figure's width).
 
-    ``height`` defaults to 2.6 in per row (at least 4 in), ``width`` to 8 in.
+    ``height`` defaults to 2.6 in per row (at least 4 in); ``width`` defaults to, and is capped at,
+    :data:`COLUMN_WIDTH_IN` (the book's column), so no figure is drawn wider than the page shows it.
     """
     use_style()
     h = height if height is not None else max(4.0, 2.6 * nrows)
-    w = width if width is not None else 8.0
+    w = min(width, COLUMN_WIDTH_IN) if width is not None else COLUMN_WIDTH_IN
     fig, axes = plt.subplots(nrows, ncols, figsize=(w, h), **kwargs)
     if title:
-        fig.suptitle(title, fontweight="bold")
+        fig.suptitle(title, fontweight="bold", wrap=True)
     return fig, axes
 
 

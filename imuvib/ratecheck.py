@@ -75,6 +75,26 @@ def firmware_band(params: dict) -> tuple[float, float, str] | None:
     return None
 
 
+def _fold_sentence(name: str, k: int, f_hz: np.ndarray, typ: float, hi: float, fs: float) -> str:
+    """The sentence on harmonic ``k`` of motor speeds ``f_hz`` [Hz] (median ``typ``, 95th percentile ``hi``) at
+    rate ``fs``: which lines lie above Nyquist and where they fold to; the median line is said to fold only when it
+    is itself above Nyquist."""
+    nyq = fs / 2
+    lines = k * np.asarray(f_hz, float)
+    above = lines[lines > nyq]
+    head = (f"{name} lines reach {k * hi:.0f} Hz (median {k * typ:.0f} Hz, from the rpm columns), above the Nyquist "
+            f"frequency {nyq:.4g} Hz of this {fs:.4g} Hz log")
+    if k * typ > nyq:
+        where = f"the median line folds to {float(alias_frequency(k * typ, fs)):.1f} Hz"
+    else:
+        seen = alias_frequency(above, fs)
+        where = (f"the median line ({k * typ:.0f} Hz) lies below it and appears in place, but in the "
+                 f"{100 * above.size / lines.size:.0f} % of the samples where the line lies above it, it appears "
+                 f"folded at {float(seen.min()):.1f}–{float(seen.max()):.1f} Hz")
+    return (head + ": " + where + ", where a line no longer gives the motor's speed and cannot be told by its "
+            "frequency from a genuine component there")
+
+
 def check_rate(log: pd.DataFrame) -> list[str]:
     """Warnings about a log's sampling, against the vibration it must show.
 
@@ -112,14 +132,10 @@ def check_rate(log: pd.DataFrame) -> list[str]:
         rpm = rpm[np.isfinite(rpm) & (rpm > 0)]
         if rpm.size:
             lo, typ, hi = (np.percentile(rpm, q) / 60.0 for q in (5, 50, 95))
-            for k, name in ((1, "motor rotation"), (2, "its 2nd harmonic (two-blade props)")):
+            for k, name in ((1, "motor rotation"), (2, "its 2nd harmonic")):
                 if k * hi > nyq:
                     rate_problem = True
-                    fold = alias_frequency(k * typ, fs)
-                    out.append(f"{name} lines reach {k * hi:.0f} Hz (median {k * typ:.0f} Hz, from the rpm "
-                               f"columns), above the Nyquist frequency {nyq:.4g} Hz of this {fs:.4g} Hz log: "
-                               f"the median line folds to {float(fold):.1f} Hz and cannot be told from a "
-                               "low-frequency motion")
+                    out.append(_fold_sentence(name, k, rpm / 60.0, typ, hi, fs))
     band = firmware_band(log.attrs.get("params") or {})
     if band and band[1] > nyq:
         rate_problem = True

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import sys
 import warnings
 from pathlib import Path
@@ -78,3 +79,66 @@ def test_selected_streams_of_a_file(tmp_path):
         warnings.simplefilter("ignore")
         st = chapter.selected_streams(str(p))
     assert st.loc[st["default"], "stream"].item() == "sensor_gyro_fifo[0]"
+
+
+_FOLD = re.compile(r"(motor rotation|2nd harmonic) lines reach (\d+) Hz \(median (\d+) Hz.*?: (.*?), where")
+
+
+@pytest.mark.parametrize("fs, lo, hi", [(320.0, 40.0, 110.0), (200.0, 60.0, 160.0), (250.0, 20.0, 140.0),
+                                        (100.0, 10.0, 70.0), (1000.0, 200.0, 300.0)])
+def test_rate_check_says_folded_only_of_lines_above_nyquist(fs, lo, hi):
+    """Every "folds to" in check_rate is about a line above Nyquist, at |k f - m fs|; a median line below Nyquist is
+    said to appear in place (the 150 Hz line of a 320 Hz log is not folded); computed here from the speeds."""
+    n = int(20 * fs)
+    t = np.arange(n) / fs
+    f0 = np.linspace(lo, hi, n)                       # a speed ramp [Hz]
+    log = io.make_log(t, gyro=np.zeros((n, 3)), acc=np.zeros((n, 3)), fs=fs, sensor="", source="x",
+                      description="", rpm_1=60 * f0)
+    msgs = [m for m in io.check_rate(log) if "lines reach" in m]
+    nyq = fs / 2
+    expect = [k for k in (1, 2) if k * np.percentile(f0, 95) > nyq]
+    assert len(msgs) == len(expect)
+    for m, k in zip(msgs, expect):
+        assert "two-blade" not in m
+        med = k * np.median(f0)
+        where = _FOLD.search(m).group(4)
+        if med > nyq:
+            folded = float(re.search(r"folds to ([\d.]+) Hz", where).group(1))
+            assert folded == pytest.approx(abs(med - fs * round(med / fs)), abs=0.051)
+        else:
+            assert "appears in place" in where and "folds to" not in where
+            a, b = map(float, re.search(r"appears folded at ([\d.]+)–([\d.]+) Hz", where).groups())
+            above = k * f0[k * f0 > nyq]
+            seen = np.abs(above - fs * np.round(above / fs))
+            assert (a, b) == pytest.approx((seen.min(), seen.max()), abs=0.051)
+            share = float(re.search(r"in the (\d+) % of the samples", where).group(1))
+            assert share == pytest.approx(100 * above.size / n, abs=0.51)
+
+
+def test_truth_note_names_each_term_left_out_and_each_term_the_thesis_did_not_find():
+    """The truth note against Tables 4.1/4.2: on the bundled model (acc Q left out) and on models with other terms
+    left out or changed, every term is named under the right heading, with the thesis's values."""
+    from imuvib import simulate
+
+    si = simulate.bundled_noise_si()
+    note = chapter.truth_note(si, simulate.FS_STATIC)
+    qs = [simulate.THESIS_TABLE_4_1[a]["quantization"] for a in ("acc_x", "acc_y", "acc_z")]
+    assert f"({min(qs):.3g}–{max(qs):.3g} m/s)" in note and "leaves out the quantization term Q" in note
+    assert "not present" not in note
+    # the gyro Q and the zero K/R terms are "not found", never "left out"
+    found = note.split("did not find")[1]
+    assert "Q on gyro_x, gyro_y, gyro_z" in found and "K on acc_y, acc_z, gyro_x, gyro_z" in found
+    # leave out gyro_y's rate random walk too, and change gyro_z's random walk: both are said
+    other = {a: dict(t) for a, t in si.items()}
+    other["gyro_y"]["rate_random_walk"] = 0.0
+    other["gyro_z"]["random_walk"] *= 2
+    note2 = chapter.truth_note(other, 100.0)
+    assert "leaves out the rate random walk term K that the thesis reports for gyro_y (340–340 °/h/√h)" in note2
+    assert f"gyro_z N is {2 * 4.39:.4g} here against the thesis's 4.39" in note2
+    # the per-sample ratio is the literal-coefficient noise over the datasheet's 9 mg, recomputed here
+    thesis = simulate.thesis_noise_si()
+    r = [np.sqrt(3 * thesis[a]["quantization"] ** 2 * 100.0 ** 2 + thesis[a]["random_walk"] ** 2 * 100.0)
+         / (9e-3 * 9.80665) for a in ("acc_x", "acc_y", "acc_z")]
+    assert f"{min(r):.1f}–{max(r):.1f} times" in note2
+    tables = chapter.truth_tables(simulate.bundled_noise_si())
+    assert tables["acc"].shape == (3, 5) and tables["acc"].loc["acc_x", "B [m/s/h]"] == pytest.approx(10.05)

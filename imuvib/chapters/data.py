@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .. import io, spectra
-from ..conventions import RPM
+from .. import io, simulate, spectra
+from ..conventions import G0, RPM
 from ..ratecheck import alias_frequency, firmware_band
 
-__all__ = ["FAMILIES", "flightlog_dir", "absent_note", "load_quietly", "survey", "family_logs", "vibration_facts",
+__all__ = ["TERM_SYMBOLS", "DISPLAY_UNITS", "truth_tables", "truth_note", "FAMILIES", "flightlog_dir", "absent_note", "load_quietly", "survey", "family_logs", "vibration_facts",
            "vibration_sentence", "plot_family_spectra", "selected_streams"]
 
 #: One real log per family of flight-controller / robot log (paths inside ``shared/data/flightlogs``).
@@ -31,6 +31,80 @@ FAMILIES = {
     "EuRoC CSV": "csv/euroc_V1_01_easy_imu0.csv",
 }
 _ROOT = Path(__file__).resolve().parents[2]
+
+#: IEEE Std 952 symbol of each noise term, in the order of :data:`imuvib.simulate.TO_SI`.
+TERM_SYMBOLS = {"quantization": "Q", "random_walk": "N", "bias_instability": "B", "rate_random_walk": "K",
+                "rate_ramp": "R"}
+#: The thesis's display unit of each term (its Tables 4.1 and 4.2), per sensor kind.
+DISPLAY_UNITS = {"gyro": dict(zip(TERM_SYMBOLS, ("°", "°/√h", "°/h", "°/h/√h", "°/h²"))),
+                 "acc": dict(zip(TERM_SYMBOLS, ("m/s", "m/s/√h", "m/s/h", "m/s/h/√h", "m/s/h²")))}
+#: The datasheet's per-sample accelerometer noise [m/s²] (9 mg rms, ADIS16405 Rev. B Table 1).
+_ACC_PER_SAMPLE = 9e-3 * G0
+
+
+def _display(truth: dict, axis: str) -> dict:
+    kind = axis.split("_")[0]
+    return {term: truth[axis].get(term, 0.0) / simulate.TO_SI[kind][term] for term in TERM_SYMBOLS}
+
+
+def truth_tables(truth: dict) -> dict[str, pd.DataFrame]:
+    """The noise terms a simulated log was made with (``attrs["truth"]``), one table per sensor kind (gyroscopes,
+    accelerometers: three rows, five columns, so each fits the page), in the thesis's display units.
+
+    Returns
+    -------
+    dict
+        ``{"gyro": DataFrame, "acc": DataFrame}``, columns ``"Q [°]"`` etc. (:data:`TERM_SYMBOLS`,
+        :data:`DISPLAY_UNITS`).
+    """
+    out = {}
+    for kind in ("gyro", "acc"):
+        axes = [a for a in truth if a.startswith(kind + "_") and isinstance(truth[a], dict)]
+        out[kind] = pd.DataFrame({a: {f"{TERM_SYMBOLS[t]} [{DISPLAY_UNITS[kind][t]}]": v
+                                      for t, v in _display(truth, a).items()} for a in axes}).T
+    return out
+
+
+def truth_note(truth: dict, fs: float) -> str:
+    """What a 0 in :func:`truth_tables` means, term by term, against the thesis's Tables 4.1 and 4.2: a term the
+    thesis did not find ("/" in its tables), or a term the thesis reports that the simulation leaves out (with the
+    thesis's values, and — for the accelerometer quantization — why: taken literally, with ``fs`` [Hz], it would
+    make the per-sample noise that many times the datasheet's 9 mg)."""
+    thesis = {**simulate.THESIS_TABLE_4_1, **simulate.THESIS_TABLE_4_2}
+    absent, left_out, differ = [], {}, []
+    for axis in sorted(a for a in truth if a in thesis):
+        sim = _display(truth, axis)
+        for term, v in sim.items():
+            ref = thesis[axis].get(term, 0.0)
+            if v == 0 and ref == 0:
+                absent.append((axis, term))
+            elif v == 0:
+                left_out.setdefault(term, []).append((axis, ref))
+            elif not np.isclose(v, ref, rtol=1e-6):
+                differ.append((axis, term, v, ref))
+    parts = []
+    for term, rows in left_out.items():
+        kinds = sorted({a.split("_")[0] for a, _ in rows})
+        unit = DISPLAY_UNITS[kinds[0]][term]
+        vals = [r for _, r in rows]
+        s = (f"The simulation leaves out the {term.replace('_', ' ')} term {TERM_SYMBOLS[term]} that the thesis "
+             f"reports for {', '.join(a for a, _ in rows)} ({min(vals):.3g}–{max(vals):.3g} {unit}): its 0 is a "
+             "choice of this book, not a finding")
+        if term == "quantization" and kinds == ["acc"]:
+            si = simulate.thesis_noise_si()
+            ratios = [simulate.per_sample_noise(si[a], fs) / _ACC_PER_SAMPLE for a, _ in rows]
+            s += (f"; taken literally, with the random walk, these coefficients would make the per-sample noise at "
+                  f"{fs:.4g} Hz {min(ratios):.1f}–{max(ratios):.1f} times the datasheet's 9 mg rms")
+        parts.append(s + ".")
+    for axis, term, v, ref in differ:
+        parts.append(f"{axis} {TERM_SYMBOLS[term]} is {v:.4g} here against the thesis's {ref:.4g}.")
+    if absent:
+        by_term = {}
+        for axis, term in absent:
+            by_term.setdefault(TERM_SYMBOLS[term], []).append(axis)
+        parts.append("Every other 0 is a term the thesis did not find (\"/\" in its Tables 4.1 and 4.2): "
+                     + "; ".join(f"{t} on {', '.join(a)}" for t, a in by_term.items()) + ".")
+    return " ".join(parts) or "Every term has the thesis's value."
 
 
 def flightlog_dir() -> Path | None:
@@ -177,17 +251,16 @@ def plot_family_spectra(logs: dict, column: str = "gyro_x"):
     -------
     matplotlib.figure.Figure
     """
-    import matplotlib.pyplot as plt
+    from .. import plots as ip
 
-    fig, axes = plt.subplots(len(logs), 1, figsize=(8, 1.9 * max(1, len(logs))), squeeze=False)
+    fig, axes = ip.subplots(len(logs), 1, height=1.9 * max(1, len(logs)), squeeze=False)
     for ax, (family, (log, _)) in zip(axes[:, 0], logs.items()):
         f, P = spectra.psd_log(log, column)
         ax.semilogy(f[1:], np.sqrt(P[1:]) * 180 / np.pi, lw=0.8)
         ax.axvline(log.attrs["fs"] / 2, color="k", ls=":", lw=0.8)
         ax.set_title(f"{family}: {log.attrs.get('stream', '')} at {log.attrs['fs']:.4g} Hz", fontsize=9)
-        ax.set_ylabel("°/s/√Hz")
+        ax.set_ylabel(f"{column} ASD [°/s/√Hz]", fontsize=8)
     axes[-1, 0].set_xlabel("frequency [Hz] (dotted: Nyquist)")
-    fig.tight_layout()
     return fig
 
 
