@@ -115,3 +115,76 @@ def test_one_log_source_names_per_motor_speeds_when_there_is_no_single_rpm():
                    rpm_2=np.full(n, 9100.0))
     _, facts = vs.one_log_lines(log, "quad.ulg")
     assert "per-motor speeds (rpm_1, rpm_2)" in facts["source"] and "motor by motor" in facts["source"]
+
+
+def test_mount_text_compares_each_factor_with_the_decade():
+    """A factor above 10 is never called less than the thesis's decade (the 7.9 / 12.2 case of the RoTiP)."""
+    s = vs.mount_text(dict(_mount(7.9, 12.2), gyro_snr1=2.6, acc_snr1=3.4))
+    assert "more than these factors" not in s
+    assert "the gyroscope factor falls short of and the accelerometer factor matches" in s
+    assert "2.6 (gyroscope)" in s and "accelerometer)" not in s      # only the short factor is capped
+    for g, a in ((5.0, 6.0), (9.0, 11.0), (13.0, 20.0), (3.0, 15.0)):
+        s = vs.mount_text(_mount(g, a))
+        for k, v in (("gyroscope", g), ("accelerometer", a)):
+            if "these factors" in s:
+                word = s.split("one decade\", ")[1].split(" these")[0]
+                assert {"more than": v < 8, "which": 8 <= v <= 12.5, "less than": v > 12.5}[word]
+            else:
+                verb = s.split(f"the {k} factor ")[1].split(" ")[0].rstrip(".;,")
+                assert {"falls": v < 8, "matches": 8 <= v <= 12.5, "exceeds": v > 12.5}[verb]
+
+
+def _track_table(rows):
+    return pd.DataFrame({k: {"frames": 100, "median |error| [Hz]": m, "95th percentile [Hz]": p, "frames off by > 1 Hz [%]": o}
+                         for k, (m, p, o) in rows.items()}).T
+
+
+@pytest.mark.parametrize("rows, steps", [
+    ({"a": (0.03, 2.5, 8.7), "b": (0.08, 112.6, 32.2), "c": (0.07, 0.27, 0.0)}, {"a": 100.0, "b": 0.0}),
+    ({"a": (0.5, 3.0, 4.0), "b": (0.2, 0.9, 0.5)}, {"a": 50.0}),
+    ({"a": (0.1, 0.2, 0.0), "b": (0.2, 0.3, 0.9)}, {}),
+    ({"a": (1.5, 40.0, 60.0)}, {"a": 10.0}),
+])
+def test_tracker_text_follows_its_table(monkeypatch, rows, steps):
+    """The tracker paragraph against the table it is about: the median is the largest one; a log is said to be able
+    to stand in for an RPM sensor exactly when its frames off by > 1 Hz away from speed steps are at most 1 %; a
+    share at steps is quoted only where there are misses, and "none" only where none is at a step."""
+    table = _track_table(rows)
+    monkeypatch.setattr(vs, "_at_step_share", lambda log, h, hr: steps[log])
+    s = vs.tracker_text({k: k for k in rows}, {k: None for k in rows}, {k: None for k in rows}, table)
+    assert f"at most {table['median |error| [Hz]'].max():.2f} Hz" in s
+    own = {k: o * (1 - steps.get(k, 0.0) / 100) for k, (_, _, o) in rows.items()}
+    good = [k for k in rows if own[k] <= vs.TRACK_GOOD_OFF]
+    stand = s.split("can stand in")[0].rsplit("frames on ", 1)[-1] if good else ""
+    for k, (_, p, o) in rows.items():
+        assert (f"“{k}”" in stand) == (k in good)
+        if o > vs.TRACK_GOOD_OFF:
+            part = s.split(f"On “{k}”, ")[1].split(". ")[0]
+            assert f"{o:.1f} % of the frames" in part and f"{p:.1f} Hz" in part
+            assert ("none of them is at a step" in part) == (steps[k] == 0)
+            assert (f"{steps[k]:.0f} % of them straddle" in part) == (steps[k] > 0)
+        else:
+            assert f"On “{k}”" not in s
+    if not good:
+        assert "On none of these logs" in s
+    assert "every log" not in s and "within 112" not in s
+
+
+@pytest.mark.parametrize("fs, lo, hi", [(320.0, 40.0, 110.0), (250.0, 35.0, 100.0), (500.0, 60.0, 240.0),
+                                        (320.0, 40.0, 79.0)])
+def test_lowest_fold_is_the_lowest_alias_of_a_line_above_nyquist(fs, lo, hi):
+    """'folds down as far as' is min |2 f0 - fs| over the frames where 2 f0 > fs/2, never an unfolded 2 f0 (80 Hz on
+    the RoTiP is the unfolded 2 x 40 Hz; folded, its second harmonic comes no lower than 100 Hz)."""
+    n = int(30 * fs)
+    t = np.arange(n) / fs
+    f0 = lo + (hi - lo) * np.abs(np.sin(np.pi * t / t[-1]))            # up and down
+    x = np.random.default_rng(1).standard_normal((n, 6)) * 0.01
+    h = spectra.harmonics(x, fs, rpm=60 * f0)
+    low = vs.lowest_fold(h, 2)
+    placed = 2 * h.f0[h.f0 > vs.RUNNING_HZ]
+    folded = placed[placed > fs / 2]
+    if folded.size == 0:
+        assert low is None
+    else:
+        assert low == pytest.approx(np.min(fs - folded), abs=1e-9)
+        assert fs - 2 * hi - 1e-9 <= low < fs / 2

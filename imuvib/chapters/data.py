@@ -20,7 +20,7 @@ from ..conventions import G0, RPM
 from ..ratecheck import alias_frequency, firmware_band
 
 __all__ = ["TERM_SYMBOLS", "DISPLAY_UNITS", "truth_tables", "truth_note", "FAMILIES", "flightlog_dir", "absent_note", "load_quietly", "survey", "family_logs", "vibration_facts",
-           "vibration_sentence", "plot_family_spectra", "selected_streams"]
+           "vibration_sentence", "rate_report", "plot_family_spectra", "selected_streams"]
 
 #: One real log per family of flight-controller / robot log (paths inside ``shared/data/flightlogs``).
 FAMILIES = {
@@ -235,6 +235,21 @@ def vibration_sentence(name: str, log: pd.DataFrame) -> str:
     if not parts:
         parts.append("the log names no motor speed and no vibration-filter setting to compare with")
     return head + "; " + "; ".join(parts) + "."
+
+
+#: Characters per line of a printed block (the book's column shows about 100 of its monospace font).
+PRINT_WIDTH = 96
+
+
+def rate_report(name: str, log: pd.DataFrame) -> str:
+    """:func:`vibration_sentence` and :func:`imuvib.io.check_rate`'s warnings (or that there are none), wrapped to
+    :data:`PRINT_WIDTH` for printing on the page."""
+    import textwrap
+
+    out = textwrap.wrap(vibration_sentence(name, log), PRINT_WIDTH)
+    for w in io.check_rate(log) or ["check_rate: no warning"]:
+        out += textwrap.wrap(w, PRINT_WIDTH, initial_indent="  - ", subsequent_indent="    ")
+    return "\n".join(out)
 
 
 def plot_family_spectra(logs: dict, column: str = "gyro_x"):

@@ -12,7 +12,8 @@ from .. import spectra
 from ..book import display_table
 from ..conventions import ACC, GYRO, RPM
 
-__all__ = ["SHOWN", "KEYS", "RUNNING_HZ", "spectrum_pair", "spectrogram_pair", "track_check", "tracker_misses",
+__all__ = ["SHOWN", "KEYS", "RUNNING_HZ", "DECADE_MATCH", "TRACK_GOOD_OFF", "spectrum_pair", "spectrogram_pair",
+           "track_check", "tracker_misses", "tracker_text", "lowest_fold",
            "line_facts", "mount_facts", "mount_text", "rocking_text", "alias_summary", "alias_tables", "line_glue", "one_log_lines",
            "one_log_spectra", "one_log_spectrogram", "one_log_line_table", "one_log_exposure"]
 
@@ -90,22 +91,88 @@ def track_check(logs: dict) -> tuple[dict, dict, pd.DataFrame]:
     return tracks, by_rpm, pd.DataFrame(errors).T
 
 
-def tracker_misses(logs: dict, tracks: dict, by_rpm: dict, table: pd.DataFrame) -> dict:
-    """Where the tracker misses: the log with most frames off by > 1 Hz and the share of those frames whose window
-    straddles a step of the logged speed of more than 1 Hz [%]."""
-    worst = table["frames off by > 1 Hz [%]"].idxmax()
-    log, h, hr = logs[worst], tracks[worst], by_rpm[worst]
+def _at_step_share(log: pd.DataFrame, h: spectra.Harmonics, hr: spectra.Harmonics) -> float:
+    """The share [%] of the frames where the track ``h`` is off the rpm placement ``hr`` by > 1 Hz (motor running)
+    whose window straddles a step of the logged speed of more than 1 Hz; 0 when no frame is off."""
     fs = float(log.attrs["fs"])
     tt = log.index.to_numpy() - log.index[0]
     jump = np.r_[False, np.abs(np.diff(log["rpm"].to_numpy() / 60.0)) > 1.0]
     half = spectra.SPEC_NPERSEG / fs / 2
     miss = (hr.f0 > RUNNING_HZ) & (np.abs(h.f0 - hr.f0) > 1.0)
     at_step = [bool(np.any(jump[(tt >= tc - half) & (tt < tc + half)])) for tc in h.t[miss]]
+    return 100 * float(np.mean(at_step)) if at_step else 0.0
+
+
+def tracker_misses(logs: dict, tracks: dict, by_rpm: dict, table: pd.DataFrame) -> dict:
+    """Where the tracker misses: the log with most frames off by > 1 Hz and the share of those frames whose window
+    straddles a step of the logged speed of more than 1 Hz [%]."""
+    worst = table["frames off by > 1 Hz [%]"].idxmax()
     return {"track_median_worst": float(table["median |error| [Hz]"].max()),
             "track_p95_worst": float(table["95th percentile [Hz]"].max()), "track_worst_log": worst,
             "track_worst_off": float(table.loc[worst, "frames off by > 1 Hz [%]"]),
             "track_others_off_max": float(table.drop(worst)["frames off by > 1 Hz [%]"].max()),
-            "track_worst_at_step": 100 * float(np.mean(at_step)) if at_step else 0.0}
+            "track_worst_at_step": _at_step_share(logs[worst], tracks[worst], by_rpm[worst])}
+
+
+#: A log whose track is off by more than 1 Hz in at most this share of the frames [%] is tracked well enough to
+#: stand in for an RPM record.
+TRACK_GOOD_OFF = 1.0
+
+
+def tracker_text(logs: dict, tracks: dict, by_rpm: dict, table: pd.DataFrame, facts: pd.DataFrame | None = None) -> str:
+    """The paragraph on the tracker check, from :func:`track_check`'s table: the largest median error; for each log
+    with more than :data:`TRACK_GOOD_OFF` % of its frames off by > 1 Hz, that share, its 95th percentile, how many of
+    those frames are at a step of the logged speed (where the reference itself mixes two speeds) and the height of
+    its fundamental's line above the background (from ``facts``: the gyroscope and accelerometer shown); and on which
+    logs the tracker can stand in for an RPM sensor: those whose frames off by > 1 Hz away from the steps are at most
+    :data:`TRACK_GOOD_OFF` %."""
+    off = table["frames off by > 1 Hz [%]"]
+    p95 = table["95th percentile [Hz]"]
+    step = {k: _at_step_share(logs[k], tracks[k], by_rpm[k]) if off[k] > TRACK_GOOD_OFF else 0.0 for k in table.index}
+    own = {k: off[k] * (1 - step[k] / 100) for k in table.index}
+    good = [k for k in table.index if own[k] <= TRACK_GOOD_OFF]
+    bad = [k for k in table.index if own[k] > TRACK_GOOD_OFF]
+    s = (f"The tracked fundamental agrees with the logged motor speed to a median error of at most "
+         f"{table['median |error| [Hz]'].max():.2f} Hz in each of the {len(table)} logs with a speed record.")
+    for k in table.index:
+        if off[k] <= TRACK_GOOD_OFF:
+            continue
+        p = (f" On “{k}”, {off[k]:.1f} % of the frames are off by more than 1 Hz (95th percentile of the error "
+             f"{p95[k]:.1f} Hz); ")
+        if step[k] > 0:
+            p += (f"{step[k]:.0f} % of them straddle a step of the logged speed (a PWM step, or the motor stopping), "
+                  "where the frame-averaged rpm mixes two speeds and is itself no good reference")
+        else:
+            p += "none of them is at a step of the logged speed: the misses are the tracker's own"
+        if facts is not None and k in facts.index:
+            p += (f" (there the fundamental's line stands {facts.loc[k, 'gyro snr1']:.2g} times above the background "
+                  f"in the gyroscope shown and {facts.loc[k, 'acc snr1']:.2g} times in the accelerometer)")
+        s += p + "."
+    if good:
+        worst = max(own[k] for k in good)
+        s += (f" Away from the speed steps the track is off by more than 1 Hz in "
+              f"{f'at most {worst:.1f} %' if worst >= 0.05 else 'none'} of the frames on {_names(good)}, so on logs like "
+              f"{'these' if len(good) > 1 else 'this'} the tracker can stand in for an RPM sensor")
+        s += (f"; not on one like {_names(bad)}, where a notch that follows the track follows its misses."
+              if bad else ".")
+    else:
+        s += " On none of these logs can the tracker stand in for an RPM sensor."
+    return s
+
+
+def _names(labels) -> str:
+    labels = [f"“{x}”" for x in labels]
+    return labels[0] if len(labels) == 1 else ", ".join(labels[:-1]) + " and " + labels[-1]
+
+
+def lowest_fold(h: spectra.Harmonics, order: int, frames=None) -> float | None:
+    """The lowest frequency [Hz] harmonic ``order`` of ``h`` appears at in the frames where it lies above the
+    Nyquist frequency (``frames``: a boolean mask, default where the motor runs), or None when it never does. An
+    alias of an unfolded line (below Nyquist it appears at its own frequency) does not count."""
+    i = int(np.flatnonzero(h.orders == order)[0])
+    frames = (h.f0 > RUNNING_HZ) if frames is None else frames
+    sel = frames & h.folded[:, i]
+    return float(h.alias[sel, i].min()) if sel.any() else None
 
 
 def line_facts(logs: dict, tracks: dict, by_rpm: dict) -> pd.DataFrame:
@@ -164,17 +231,33 @@ def mount_facts(facts: pd.DataFrame, rotip: pd.DataFrame, rotip_still: pd.DataFr
     return out
 
 
+#: The range of a damping factor said to match the thesis's "one decade" (within a factor 1.25 of 10).
+DECADE_MATCH = (8.0, 12.5)
+
+
+def _decade_class(factor: float) -> str:
+    """``"below"``, ``"about"`` or ``"above"`` the thesis's decade (:data:`DECADE_MATCH`)."""
+    return "below" if factor < DECADE_MATCH[0] else "above" if factor > DECADE_MATCH[1] else "about"
+
+
 def mount_text(m: dict) -> str:
     """The RoTiP paragraph's claim, from :func:`mount_facts`: the measured damping factors beside the thesis's
-    "one decade" (and, when the table's lines barely stand above the background, that this caps the factors
-    measurable from them), and the shift of the spectrum with the motor's speed range unchanged."""
+    "one decade" (each below, about or above it: :data:`DECADE_MATCH`; and, when the table's lines barely stand
+    above the background, that this caps the factors measurable from them), and the shift of the spectrum with the motor's speed range unchanged."""
     g, a = m["rig_ratio_gyro"], m["rig_ratio_acc"]
     s = (f"Fixed firmly to the calibration table, the harmonic lines are weaker by a factor of {g:.1f} in the "
          f"gyroscopes and {a:.1f} in the accelerometers (RMS of the lines, median over the frames); the thesis "
          "reports the mount damping the vibration \"by one decade\"")
-    s += ", which these factors match" if min(g, a) >= 8.0 else ", more than these factors"
-    low = [(k, m[f"{k}_snr1"]) for k in ("gyro", "acc") if f"{k}_snr1" in m and m[f"{k}_snr1"] < 3]
-    if low and min(g, a) < 8.0:
+    cls = {k: _decade_class(v) for k, v in (("gyroscope", g), ("accelerometer", a))}
+    if len(set(cls.values())) == 1:
+        s += {"below": ", more than these factors", "about": ", which these factors match",
+              "above": ", less than these factors"}[cls["gyroscope"]]
+    else:
+        say = {"below": "falls short of", "about": "matches", "above": "exceeds"}
+        s += ", which " + " and ".join(f"the {k} factor {say[c]}" for k, c in cls.items())
+    low = [(k, m[f"{k}_snr1"]) for k in ("gyro", "acc") if f"{k}_snr1" in m and m[f"{k}_snr1"] < 3
+           and m[f"rig_ratio_{k}"] < DECADE_MATCH[0]]
+    if low:
         what = " and ".join(f"{v:.1f} ({'gyroscope' if k == 'gyro' else 'accelerometer'})" for k, v in low)
         s += (f"; but on the table the fundamental's line stands only {what} times above the background, so a "
               "factor measured on the lines cannot show more of the damping")
@@ -223,7 +306,7 @@ def alias_summary(logs: dict, tracks: dict, by_rpm: dict, facts: pd.DataFrame) -
     f = {"hi_rpm_alias3": float(hi.alias[hi_on, 2].mean()), "hi_alias2": float(hi.alias[hi_on, 1].mean()),
          "hi_alias3_min": a3min, "hi_alias3_max": a3max,
          "varying_alias3_in16": float(alias.loc[("RC model, varying thrust", "3×f0"), "< 16 Hz [%]"]),
-         "rotip_alias2_min": float(alias.loc[("motor on the RoTiP", "2×f0"), "alias min [Hz]"]),
+         "rotip_alias2_min": lowest_fold(by_rpm.get("motor on the RoTiP", tracks["motor on the RoTiP"]), 2),
          "real_in_band": "; ".join(sets) if sets else "none of the data sets", "real_in_band_n": len(sets),
          "weak_in_band": "; ".join(weak) if weak else "none",
          "hi_pass_names": ", ".join(f"#{i}" for i, (fp, _) in enumerate(filters.THESIS_EDGES, 1) if a3max < fp) or "none",
