@@ -482,7 +482,7 @@ def map_facts(maps: dict, rise_times) -> dict:
     return dict(best_t_k=bt["gain"], best_t_tr=bt["rise_time"], best_t_rms=_deg(bt["rms"]),
                 n_sets=sum(len(t) for t in maps.values()), best_t_zeta=att.Feedback(bt["gain"], bt["rise_time"]).damping,
                 best_n_tau=1.0 / bn["gain"], best_n_k=bn["gain"], best_n_tr=bn["rise_time"], best_n_rms=_deg(bn["rms"]),
-                best_n_edge="on the edge of the grid's rise times (with `k` ≪ `a` the rise time hardly matters)"
+                best_n_edge="on the edge of the grid's rise times (with k ≪ a the rise time hardly matters)"
                 if bn["rise_time"] in (rise_times[0], rise_times[-1]) else "inside the grid")
 
 
@@ -861,7 +861,7 @@ def loo_facts(scores: pd.DataFrame, loo: pd.DataFrame, vqf: pd.Series) -> dict:
                   f"The worst trial is {abs(worst):.2f}° {'above' if worst > 0 else 'below'} VQF "
                   + ("(within the 0.2° the goal allows)" if worst <= 0.2 else "(beyond the 0.2° the goal allows)")
                   + f". {_count(same, len(loo))} of the {len(loo)} folds chose the loop that all the trials together "
-                  f"choose ({chosen}), which is `Feedback.recommended()`"
+                  f"choose ({chosen}), which is Feedback.recommended()"
                   + (": the optimum is flat, and the folds land on different points of it." if same < len(loo)
                      else ".")))
 
@@ -1029,7 +1029,7 @@ def comparison_facts(show: pd.DataFrame, fl_key: str) -> dict:
     rc = show.xs("RC model, shorter", level="log")["RMS [°]"]
     ahrs_rc = rc[[m for m in rc.index if "ahrs" in m]]
     others = rc.drop(ahrs_rc.index)
-    out["std_rc_text"] = ("all do well except the `ahrs` filters ({:.1f}° and {:.1f}° against at most {:.2f}° for the "
+    out["std_rc_text"] = ("all do well except the ahrs filters ({:.1f}° and {:.1f}° against at most {:.2f}° for the "
                           "others), whose default gains let the engine vibration through".format(
                               *ahrs_rc.to_numpy(), others.max()) if ahrs_rc.min() > 2 * others.max()
                           else f"the methods score {rc.min():.2f}–{rc.max():.2f}°")

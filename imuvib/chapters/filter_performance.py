@@ -299,7 +299,7 @@ def conclusions(perf: pd.DataFrame) -> dict:
         Keys glued by the chapter: ``summary`` (a DataFrame: best filter per run and mechanization), the best
         filters and gains on the RC runs (``var_gyro_best``, ``var_gyro_gain`` …), ``rec_gyro_gain`` and
         ``rec_acc_gain`` (mean improvement of the thesis's pair IIR#3 / MA#3 on the RC runs [°]), the table-run
-        sentence ``rec_table_text``, ``still_worse``, ``n_filters``, ``still_best_text``, ``vib_acc_diff``,
+        sentence ``rec_table_text``, ``still_worse``, ``n_filters``, ``still_best_text``, ``vib_acc_diff`` (and its ``_text``),
         ``ma5_still_acc``, ``none_still_acc``, ``notch_acc``, ``bestma_acc``, ``notch_text``, ``rec_acc_text``,
         ``rec_gyro_text``, ``gyro_text``.
     """
@@ -338,6 +338,9 @@ def conclusions(perf: pd.DataFrame) -> dict:
                                  "mean error over no filter (the thesis found the unfiltered solution best on both "
                                  "RoTiP runs)")
     f["vib_acc_diff"] = float(perf_deg.loc[(TABLE_RUNS[1], "no filter"), "acc"] - still.loc["no filter", "acc"])
+    d = f["vib_acc_diff"]
+    f["vib_acc_diff_text"] = (f"its unfiltered accelerometer error is only {abs(d):.3f}° "
+                              f"{'larger' if d > 0 else 'smaller' if d < 0 else 'different'}")
     f["ma5_still_acc"], f["none_still_acc"] = float(still.loc["MA#5", "acc"]), float(still.loc["no filter", "acc"])
     f["notch_acc"] = float(np.mean([perf_deg.loc[(r, "notch bank"), "acc"] for r in RC_RUNS]))
     f["bestma_acc"] = float(np.mean([perf_deg.xs(r, level="dataset").filter(like="MA#", axis=0)["acc"].min()
@@ -529,10 +532,10 @@ def one_log_performance(log: pd.DataFrame, name: str):
     rec_a = float(tab.loc["no filter", "acc"] - tab.loc["MA#3", "acc"]) * DEG
     f["one_rec_text"] = f"{change_text(-rec_g, 'gyro')} and {change_text(-rec_a, 'accelerometer')} against no filter"
     notch = "notch bank" in tab.index
-    f["one_notch_text"] = ("The tracking notch bank on the log's `rpm` column scores {}° (gyro) and {}° "
+    f["one_notch_text"] = ("The tracking notch bank on the log's rpm column scores {}° (gyro) and {}° "
                            "(accelerometers).".format(number(tab.loc["notch bank", "gyro"] * DEG),
                                                       number(tab.loc["notch bank", "acc"] * DEG))
-                           if notch else "The log has no `rpm` column, so the tracking notch bank is not in the table.")
+                           if notch else "The log has no rpm column, so the tracking notch bank is not in the table.")
     return fig, performance_display(unit, name, designed), _unprefixed(f)
 
 
