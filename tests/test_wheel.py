@@ -69,3 +69,15 @@ def test_report_runs_from_any_folder(installed, tmp_path):
                 cwd=tmp_path, env=env)
     assert (tmp_path / "out" / "_build" / "html" / "index.html").is_file(), proc.stdout
     assert (tmp_path / "out" / "_build" / "html" / "notebooks" / "01_noise_analysis.html").is_file()
+
+
+def test_wheel_carries_the_explorer_engine(tmp_path):
+    """The explorer's JavaScript is package data: a wheel built from the checkout holds engine.js and callback.js
+    beside imuvib/explorer/__init__.py (without them the explorer page cannot be built from an installed package)."""
+    import zipfile
+
+    _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(tmp_path),
+          str(ROOT)])
+    names = zipfile.ZipFile(next(tmp_path.glob("imuvib-*.whl"))).namelist()
+    for f in ("imuvib/explorer/__init__.py", "imuvib/explorer/engine.js", "imuvib/explorer/callback.js"):
+        assert f in names
