@@ -142,3 +142,18 @@ def test_notebook_cells_are_short_and_define_nothing(path):
         if n > MAX_CELL_LINES:
             problems.append(f"cell {i} has {n} lines (at most {MAX_CELL_LINES})")
     assert not problems, f"{path.name}: " + "; ".join(problems)
+
+
+#: Tags that collapse or remove a code cell on the rendered page.
+COLLAPSED = {"hide-input", "hide-cell", "remove-input", "remove-cell"}
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_code_cells_are_collapsed_the_same_way_in_every_chapter(path):
+    """Every code cell but the parameters cell is collapsed (hide-input) or removed, so every chapter reads alike:
+    the reader sees the parameters and the results, and opens the code where wanted."""
+    nb = json.loads(path.read_text())
+    open_cells = [i for i, c in enumerate(nb["cells"]) if c["cell_type"] == "code"
+                  and not COLLAPSED & set(c.get("metadata", {}).get("tags", []))
+                  and "parameters" not in c.get("metadata", {}).get("tags", [])]
+    assert not open_cells, f"{path.name}: code cells {open_cells} are shown open; tag them hide-input"
