@@ -119,7 +119,7 @@ FC_EXPLORER = HTML / "notebooks" / "07_flight_controller_filters.html"
 
 #: Control moves of each explorer page: (what, control, value); "@second" takes the control's second option.
 STEPS_03A = [("cutoff 36 Hz", "cutoff", 36), ("notch bank", "family", "notch"), ("notch 20 Hz wide", "width", 20),
-             ("second data set", "dataset", "@second")]
+             ("notch on the 10 Hz probe", "f0", 10), ("second data set", "dataset", "@second")]
 STEPS_07 = [("cutoff 60 Hz", "cutoff", 60), ("PT1 chain", "family", "chain_pt1"), ("notches at 70 Hz", "f0", 70),
             ("second data set", "dataset", "@second")]
 
@@ -208,6 +208,10 @@ def test_filter_explorer_responds_offline(chromium, tmp_path):
     assert changed("cutoff 36 Hz", "notch bank") and "notch" in steps["notch bank"]["numbers"]
     assert not steps["notch bank"]["order_visible"] and steps["initial"]["order_visible"]
     assert changed("notch bank", "notch 20 Hz wide") and "20 Hz wide" in steps["notch 20 Hz wide"]["numbers"]
+    probe = re.sub("<[^>]+>", "", steps["notch on the 10 Hz probe"]["numbers"])
+    assert "n/a (a notch sits on 10 Hz" in probe, probe                       # not a 17-digit delay
+    assert not [n for n in re.findall(r"\d[\d.]*", probe) if len(re.sub(r"\D", "", n).lstrip("0")) > 12], probe
+    assert not re.search(r"[−-]0\.0+\b(?!\d)", probe), probe                    # no "-0.0 dB"
     assert steps["second data set"]["raw"] != steps["notch 20 Hz wide"]["raw"]
     assert "ms</b>" in steps["second data set"]["numbers"] and " dB</b>" in steps["second data set"]["numbers"]
 
@@ -225,3 +229,84 @@ def test_firmware_chain_explorer_responds_offline(chromium, tmp_path):
     assert "harmonics of 70 Hz" in steps["notches at 70 Hz"]["numbers"]
     assert not steps["initial"]["order_visible"]
     assert steps["second data set"]["raw"] != steps["notches at 70 Hz"]["raw"]
+
+
+# ------------------------------------------------------------------------------------------- layout at 1400 px
+
+#: Injected into a copy of a page: once the page (MathJax, BokehJS) has settled, measures the article column and
+#: lists every figure drawn wider than the column (shrunk to fit, so its labels shrink), every table wider than
+#: the column and every printed block whose text runs past its box (a horizontal scroll bar).
+LAYOUT_PROBE = """<script>
+try { localStorage.setItem("mode", "auto"); } catch (e) {}
+window.addEventListener("load", () => setTimeout(() => {
+  const art = document.querySelector("article.bd-article") || document.querySelector("main") || document.body;
+  const cs = getComputedStyle(art);
+  const col = art.clientWidth - parseFloat(cs.paddingLeft) - parseFloat(cs.paddingRight);
+  const out = {column: col, problems: []};
+  const shown = (el) => el.offsetParent !== null && el.getClientRects().length > 0;
+  for (const img of art.querySelectorAll("img")) {
+    if (shown(img) && img.naturalWidth > col + 1)
+      out.problems.push(`figure ${img.getAttribute("src")}: ${img.naturalWidth} px wide in a ${Math.round(col)} px column`);
+  }
+  for (const t of art.querySelectorAll("table")) {
+    if (shown(t) && t.scrollWidth > col + 1)
+      out.problems.push(`table "${(t.innerText || "").slice(0, 60).replace(/\\s+/g, " ")}": ${t.scrollWidth} px wide`);
+  }
+  for (const pre of art.querySelectorAll("pre")) {
+    if (shown(pre) && pre.scrollWidth > pre.clientWidth + 1)
+      out.problems.push(`printed block "${pre.innerText.slice(0, 60).replace(/\\s+/g, " ")}": ` +
+                        `${pre.scrollWidth} px of text in a ${pre.clientWidth} px box`);
+  }
+  const p = document.createElement("pre");
+  p.id = "layout-probe";
+  p.style.display = "none";
+  p.textContent = JSON.stringify(out);
+  document.body.appendChild(p);
+}, 2500));
+</script>"""
+
+
+def _layout(chromium, page: Path, tmp_path: Path) -> dict:
+    """:data:`LAYOUT_PROBE` on a copy of ``page`` (a ``<base>`` into the build) in a 1400 px wide window."""
+    import html as _html
+
+    copy = tmp_path / f"layout_{page.stem}.html"
+    head = f'<base href="{page.parent.as_uri()}/">'
+    copy.write_text(re.sub(r"<head[^>]*>", lambda m: m.group(0) + head + LAYOUT_PROBE, page.read_text(), count=1))
+    proc, _ = _run(chromium, copy, tmp_path, "--dump-dom", "--window-size=1400,2000")
+    m = re.search(r'<pre id="layout-probe"[^>]*>(.*?)</pre>', proc.stdout, re.S)
+    assert m, f"{page.name}: the layout probe did not finish: {proc.stderr[-1500:]}"
+    return json.loads(_html.unescape(m.group(1)))
+
+
+def test_layout_check_catches_wide_figures_tables_and_printed_blocks(chromium, tmp_path):
+    import base64
+    import io as _io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    def png(width_in):
+        fig = plt.figure(figsize=(width_in, 2), dpi=110)
+        buf = _io.BytesIO()
+        fig.savefig(buf, format="png")
+        plt.close(fig)
+        return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+
+    body = (f'<article class="bd-article" style="width:772px;padding:0"><img src="{png(10)}" style="max-width:100%">'
+            f'<img src="{png(6.9)}"><div style="overflow:auto"><table><tr>' + "<td>column&nbsp;of&nbsp;a&nbsp;wide&nbsp;table</td>" * 12
+            + '</tr></table></div><pre style="overflow:auto">' + "x" * 400 + "</pre><pre>short</pre></article>")
+    page = tmp_path / "wide.html"
+    page.write_text(f"<html><head></head><body>{body}</body></html>")
+    res = _layout(chromium, page, tmp_path)
+    kinds = sorted(p.split(" ")[0] for p in res["problems"])
+    assert kinds == ["figure", "printed", "table"], res
+    assert "1100 px wide in a 772 px column" in res["problems"][0]
+
+
+@pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(HTML)))
+def test_figures_tables_and_printed_blocks_fit_the_column(chromium, page, tmp_path):
+    res = _layout(chromium, page, tmp_path)
+    assert not res["problems"], f"{page.relative_to(HTML)} (column {res['column']:.0f} px): {res['problems'][:8]}"

@@ -1,5 +1,9 @@
-"""The rendered book as a reader sees it (issue 14): no missing value printed as nan/NaN/None in a table, no broken
-units or "−0.00" in the text, and no JavaScript error in any page's console (headless Chromium).
+"""The rendered book as a reader sees it (issues 14 and 26): no missing value printed as nan/NaN/None in a table, no
+broken units or "−0.00" in the text; no Python warning and no path of the build machine on any page, no literal
+backtick in the prose (a glued sentence's Markdown left raw), no cross-reference by notebook number ("chapter 06")
+instead of the book's own link, no number of more than 12 digits; and no JavaScript error in any page's console
+(headless Chromium). The layout checks at 1400 px (figures and tables within the column) are in
+``test_book_browser.py``.
 
 Runs with the browser tests after the book build (``pytest -m browser``); the table and text checks need only
 ``_build/html``, the console check also Chromium (skipped without it unless ``IMUVIB_REQUIRE_BROWSER=1``).
@@ -56,6 +60,82 @@ class _Cells(HTMLParser):
             self._cell.append(data)
 
 
+class _Prose(HTMLParser):
+    """The prose of a page: visible text outside code, preformatted blocks, scripts and styles (``prose``), the
+    text of the preformatted blocks, i.e. printed cell outputs and code (``printed``), and all visible text."""
+
+    def __init__(self):
+        super().__init__()
+        self.prose, self.printed, self.visible = [], [], []
+        self._skip, self._code, self._pre = 0, 0, 0
+
+    def handle_starttag(self, tag, attrs):
+        if tag in ("script", "style"):
+            self._skip += 1
+        elif tag in ("code", "kbd", "samp", "tt"):
+            self._code += 1
+        elif tag == "pre":
+            self._pre += 1
+
+    def handle_endtag(self, tag):
+        if tag in ("script", "style"):
+            self._skip = max(0, self._skip - 1)
+        elif tag in ("code", "kbd", "samp", "tt"):
+            self._code = max(0, self._code - 1)
+        elif tag == "pre":
+            self._pre = max(0, self._pre - 1)
+
+    def handle_data(self, data):
+        if self._skip:
+            return
+        self.visible.append(data)
+        if self._pre:
+            self.printed.append(data)
+        elif not self._code:
+            self.prose.append(data)
+
+
+#: A Python warning printed on a page (``UserWarning: ...``, ``FutureWarning: ...``).
+WARNING = re.compile(r"\b[A-Z][A-Za-z]*Warning: ")
+#: A path of the build machine (or of any machine): an absolute path under a system or home folder, or into a
+#: Python installation.
+MACHINE_PATH = re.compile(r"(?<![\w~.])/(?:work|home|root|tmp|usr|opt|var|mnt|Users|private)/[\w.@+-]+"
+                          r"|site-packages|[A-Z]:\\\\[\w]")
+#: A notebook's number named as a chapter ("chapter 06", "chapter 03's"), or a bare "chapter 4" that is not the
+#: thesis's: the book links its chapters ({doc}/{numref}) instead.
+NOTEBOOK_REF = re.compile(r"\b[Cc]hapters? 0\d[a-z]?\b|\bnotebook 0\d[a-z]?\b")
+BARE_CHAPTER = re.compile(r"\b[Cc]hapters? ([1-9]\d*)\b(?! of the thesis)")
+#: Within this many characters before a bare "chapter N", "thesis" or "its" makes it the thesis's chapter.
+THESIS_CONTEXT = re.compile(r"(thesis|its|Kubelka)\W[\w\s'’]{0,12}$")
+#: A number of more than 12 digits (a readout that printed a float's noise, or a division by zero).
+LONG_NUMBER = re.compile(r"(?<![\w.])\d[\d,]*\.?\d*")
+
+
+def reader_problems(html: str, *, api: bool = False) -> list[str]:
+    """What a reader should not see on a page: a Python warning, a machine path, literal backticks in the prose, a
+    chapter named by its notebook number, a number of more than 12 digits (the API page, whose docstrings name
+    warnings and show code, is checked for machine paths only)."""
+    p = _Prose()
+    p.feed(html)
+    prose, everything = " ".join(p.prose), " ".join(p.visible)
+
+    def around(text, m):
+        return text[max(0, m.start() - 50):m.end() + 30].replace("\n", " ")
+
+    out = [f"machine path: …{around(everything, m)}…" for m in MACHINE_PATH.finditer(everything)]
+    if api:
+        return out
+    out += [f"Python warning: …{around(everything, m)}…" for m in WARNING.finditer(everything)]
+    out += [f"literal backtick in prose: …{around(prose, m)}…" for m in re.finditer("`", prose)]
+    out += [f"chapter by notebook number: …{around(prose, m)}…" for m in NOTEBOOK_REF.finditer(prose)]
+    out += [f"bare chapter number: …{around(prose, m)}…" for m in BARE_CHAPTER.finditer(prose)
+            if not THESIS_CONTEXT.search(prose[max(0, m.start() - 40):m.start()])]
+    for m in LONG_NUMBER.finditer(everything):
+        if len(re.sub(r"\D", "", m.group(0)).lstrip("0")) > 12:   # significant digits
+            out.append(f"number of more than 12 digits: …{around(everything, m)}…")
+    return out
+
+
 def _parse(html: str) -> _Cells:
     p = _Cells()
     p.feed(html)
@@ -87,6 +167,32 @@ def test_reader_checks_catch_the_known_problems():
     assert any("m/s²²" in f for f in found) and any("−0.00" in f for f in found)
     assert any("log10" in f for f in found)
     assert _problems("<table><tr><td>–</td><td>0.00</td><td>−0.01</td></tr></table><p>a NaN-free page</p>") == []
+
+
+def test_reader_problem_checks_catch_the_known_problems():
+    """The cases of the December 2026 review, as a page would show them."""
+    page = ("<html><body><p>Where the lines land (with `k` ≪ `a` the rise time hardly matters); the emulator of "
+            "chapter 06 models it, and chapter 4 has the details; the thesis's chapter 4 and its chapter 3 are fine."
+            "</p><div class='output stderr'><pre>/work/main/imuvib/chapters/data.py:190: UserWarning: The figure "
+            "layout has changed to tight</pre></div><p>group delay 19971380323407780.00 ms at 10 Hz; 4680 s, "
+            "39258 samples, 0.000123456789 rad</p><p><code>`code`</code> and imuvib.data.path(name, "
+            "root=/home/ci/imuvib/data)</p></body></html>")
+    found = reader_problems(page)
+    kinds = [f.split(":")[0] for f in found]
+    assert kinds.count("literal backtick in prose") == 4            # `k` and `a`, not the code span
+    assert kinds.count("chapter by notebook number") == 1 and kinds.count("bare chapter number") == 1
+    assert kinds.count("Python warning") == 1 and kinds.count("machine path") == 2
+    assert kinds.count("number of more than 12 digits") == 1        # not 4680, 39258 or 0.000123456789
+    api = reader_problems("<p>See <a href='x.html'>Filter performance</a>; `literal` and <code>/work/x</code> in "
+                          "code is still a path</p>", api=True)
+    assert len(api) == 1 and api[0].startswith("machine path")
+
+
+@pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(HTML)))
+def test_no_warning_path_backtick_notebook_number_or_long_number(page):
+    name = page.relative_to(HTML)
+    problems = reader_problems(page.read_text(errors="replace"), api=name == Path("book/api.html"))
+    assert not problems, f"{name}: {problems[:8]}"
 
 
 @pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(HTML)))
