@@ -680,7 +680,7 @@ def page_size(fragment: str) -> float:
 
 
 def _figures(first: Excerpt):
-    from bokeh.models import BoxAnnotation, ColumnDataSource, Range1d
+    from bokeh.models import BoxAnnotation, ColumnDataSource, Legend, Range1d
     from bokeh.plotting import figure
 
     scale, unit = _unit(first.channel)
@@ -695,19 +695,19 @@ def _figures(first: Excerpt):
                 x_range=mag.x_range, **kw)
     gd.line("f", "gd_ms", source=srcs["response"], line_width=2)
     sig = figure(title="Signal", x_axis_label="time in the log [s]", y_axis_label=f"{first.channel} [{unit}]", **kw)
-    sig.line("t", "raw", source=srcs["signal"], color="#999999", legend_label="raw")
-    sig.line("t", "filt", source=srcs["signal"], line_width=2, legend_label="filtered")
+    lines = {"sig": (sig.line("t", "raw", source=srcs["signal"], color="#999999"),
+                     sig.line("t", "filt", source=srcs["signal"], line_width=2))}
     psd = figure(title="Residual vibration spectrum", x_axis_label="frequency [Hz]",
                  y_axis_label=f"PSD [dB re ({unit})²/Hz]", **kw)
     band = BoxAnnotation(left=0, right=0, fill_alpha=0.08, fill_color="red", name="explorer-band")
     psd.add_layout(band)
-    psd.line("f", "raw", source=srcs["psd"], color="#999999", legend_label="raw")
-    psd.line("f", "filt", source=srcs["psd"], line_width=2, legend_label="filtered")
-    for p in (sig, psd):
-        p.legend.location = "top_right"
-        p.legend.click_policy = "hide"
-        p.legend.label_text_font_size = "8pt"
-        p.legend.background_fill_alpha = 0.6
+    lines["psd"] = (psd.line("f", "raw", source=srcs["psd"], color="#999999"),
+                    psd.line("f", "filt", source=srcs["psd"], line_width=2))
+    for p, (raw, filt) in ((sig, lines["sig"]), (psd, lines["psd"])):
+        # above the plot, in one row: a legend inside the axes sat on the data
+        p.add_layout(Legend(items=[("raw", [raw]), ("filtered", [filt])], orientation="horizontal",
+                            click_policy="hide", label_text_font_size="8pt", border_line_alpha=0,
+                            margin=0, padding=2), "above")
     return (mag, gd, sig, psd), srcs, band
 
 
