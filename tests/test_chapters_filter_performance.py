@@ -149,8 +149,13 @@ def test_one_dc_text_and_change_text():
     r = dict(designed_best_rms=28.0, designed_best="FIR#3", designed_best_dc=1.053, designed_worst_rms=46.6,
              designed_worst="IIR#2", designed_worst_dc=0.891, rank_corr=-1.0, unit_spread=0.0098)
     s = fp.one_dc_text(r)
-    assert "from 28.00° (FIR#3, DC gain 1.053) to 46.60° (IIR#2, 0.891)" in s and "order is that of the DC gains" in s
-    assert "loosely" in fp.one_dc_text(dict(r, rank_corr=0.3))
+    assert "from 28.00° (FIR#3, DC gain 1.053) to 46.60° (IIR#2, 0.891)" in s
+    # a negative rank correlation is the reverse order (the flight: higher gain, smaller error), never "that of"
+    assert "reverse of the DC gains'" in s and "the higher the gain, the smaller the error" in s
+    assert "order is that of the DC gains" not in s
+    pos = fp.one_dc_text(dict(r, rank_corr=0.95))
+    assert "order is that of the DC gains" in pos and "the lower the gain, the smaller the error" in pos
+    assert "loosely" in fp.one_dc_text(dict(r, rank_corr=0.3)) and "loosely" in fp.one_dc_text(dict(r, rank_corr=-0.5))
     assert fp.change_text(-0.004, "gyro") == "leaves the gyro error unchanged"
     assert fp.change_text(-0.2, "gyro") == "lowers the gyro error by 0.20°"
 

@@ -245,12 +245,19 @@ def dc_finding_text(finding: dict) -> str:
 def one_dc_text(r: dict) -> str:
     """What the DC gains did on one log (a run of :func:`gyro_dc_finding`): the as-designed gyro errors' best and worst
     with their DC gains, whether they are ordered by DC gain, and the spread with unit DC gain."""
-    ordered = abs(r["rank_corr"]) >= 0.9
+    rc = r["rank_corr"]
+    if rc >= 0.9:
+        order = (f"their order is that of the DC gains (rank correlation {rc:+.2f}): the lower the gain, the smaller "
+                 "the error, ")
+    elif rc <= -0.9:
+        order = (f"their order is the reverse of the DC gains' (rank correlation {rc:+.2f}): here the higher the "
+                 "gain, the smaller the error — the gain scales the whole integrated rate, the true rotation as well "
+                 "as the bias drift, so which way it helps depends on the log's motion, ")
+    else:
+        order = f"their order follows the DC gains only loosely (rank correlation {rc:+.2f}), "
     return (f"As designed, the same filters give gyro errors from {r['designed_best_rms']:.2f}° ({r['designed_best']}, "
             f"DC gain {r['designed_best_dc']:.3f}) to {r['designed_worst_rms']:.2f}° ({r['designed_worst']}, "
-            f"{r['designed_worst_dc']:.3f}); "
-            + (f"their order is that of the DC gains (rank correlation {r['rank_corr']:+.2f}), "
-               if ordered else f"their order follows the DC gains only loosely (rank correlation {r['rank_corr']:+.2f}), ")
+            f"{r['designed_worst_dc']:.3f}); " + order
             + f"and with unit DC gain they lie within {r['unit_spread']:.2g}° of each other.")
 
 
