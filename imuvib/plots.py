@@ -40,9 +40,10 @@ COLORS = {
 #: Axis colours in x, y, z order.
 AXIS_COLORS = (COLORS["x"], COLORS["y"], COLORS["z"])
 
-#: The widest figure [in] the book draws: at the style's 110 dpi, 759 px, inside the 772 px text column of the
-#: rendered book, so a figure is shown at its own size and never shrunk (its labels stay legible).
-COLUMN_WIDTH_IN = 6.9
+#: The widest figure [in] the book draws: at the style's 110 dpi, 748 px, inside the 772 px text column of the
+#: rendered book (with room for a tight bounding box), so a figure is shown at its own size and never shrunk (its
+#: labels stay legible).
+COLUMN_WIDTH_IN = 6.8
 
 STYLE = {
     "figure.figsize": (COLUMN_WIDTH_IN, 3.6),

@@ -295,9 +295,10 @@ def test_layout_check_catches_wide_figures_tables_and_printed_blocks(chromium, t
         plt.close(fig)
         return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
+    cells = "<td>column&nbsp;of&nbsp;a&nbsp;wide&nbsp;table</td>" * 12
     body = (f'<article class="bd-article" style="width:772px;padding:0"><img src="{png(10)}" style="max-width:100%">'
-            f'<img src="{png(6.9)}"><div style="overflow:auto"><table><tr>' + "<td>column&nbsp;of&nbsp;a&nbsp;wide&nbsp;table</td>" * 12
-            + '</tr></table></div><pre style="overflow:auto">' + "x" * 400 + "</pre><pre>short</pre></article>")
+            f'<img src="{png(6.8)}"><div style="overflow:auto"><table><tr>{cells}</tr></table></div>'
+            '<pre style="overflow:auto">' + "x" * 400 + "</pre><pre>short</pre></article>")
     page = tmp_path / "wide.html"
     page.write_text(f"<html><head></head><body>{body}</body></html>")
     res = _layout(chromium, page, tmp_path)

@@ -105,38 +105,41 @@ def response_figure(thesis: dict, fs: float):
     fz = np.linspace(0.02, 30.0, 1500)
     groups = {"FIR": [f"FIR#{i}" for i in range(1, 6)], "IIR": [f"IIR#{i}" for i in range(1, 6)],
               "moving average": [f"MA#{i}" for i in range(1, 6)]}
-    fig, axes = ip.subplots(3, 4, title="Table 4.3 filters: magnitude, phase and group delay", height=8.5, width=13)
-    for col, (group, keys) in enumerate(groups.items()):
+    # a row per family, a column per quantity: at the column width of the page (three panels across, not four)
+    fig, axes = ip.subplots(4, 3, title="Table 4.3 filters: magnitude, phase and group delay", height=10.5)
+    for row, (group, keys) in enumerate(groups.items()):
         for i, key in enumerate(keys):
             flt, c = thesis[key], f"C{i}"
-            axes[0, col].plot(f, 20 * np.log10(np.maximum(np.abs(flt.response(f)), 1e-7)), color=c, label=key)
+            axes[row, 0].plot(f, 20 * np.log10(np.maximum(np.abs(flt.response(f)), 1e-7)), color=c, label=key)
             gd = flt.group_delay(fz)
-            axes[1, col].plot(fz, _phase_lag(fz, gd), color=c)
-            axes[2, col].plot(fz, gd * 1e3, color=c)
+            axes[row, 1].plot(fz, _phase_lag(fz, gd), color=c)
+            axes[row, 2].plot(fz, gd * 1e3, color=c)
         # the legend in the empty lower left of the phase plot, not over the stop band
-        axes[1, col].legend(*axes[0, col].get_legend_handles_labels(), fontsize=7, loc="lower left")
-        ip.label(axes[0, col], "frequency [Hz]", "gain [dB]", group)
-        ip.label(axes[1, col], "frequency [Hz]", "phase lag [°]")
-        ip.label(axes[2, col], "frequency [Hz]", "group delay [ms]")
-        axes[0, col].set_ylim(-130, 5)
-        axes[1, col].set_ylim(-3000, 50)
-        axes[2, col].set_ylim(0, 600)
+        axes[row, 1].legend(*axes[row, 0].get_legend_handles_labels(), fontsize=7, loc="lower left")
+        ip.label(axes[row, 0], "frequency [Hz]", "gain [dB]", group)
+        axes[row, 0].title.set_fontsize(9)
+        ip.label(axes[row, 1], "frequency [Hz]", "phase [°] (negative: lag)")
+        ip.label(axes[row, 2], "frequency [Hz]", "group delay [ms]")
+        axes[row, 0].set_ylim(-130, 5)
+        axes[row, 1].set_ylim(-3000, 50)
+        axes[row, 2].set_ylim(0, 600)
     fw, fwz = np.linspace(0.25, fs / 2, 160), np.linspace(0.25, 30.0, 120)
     wav_gd = []
     for i, amp in enumerate([0.1, 1.0, 10.0, 100.0]):
         flt = filters.wavelet_filter(fs, probe_amplitude=amp, **filters.THESIS_WAVELET)
-        axes[0, 3].plot(fw, 20 * np.log10(np.maximum(np.abs(flt.response(fw)), 1e-7)), color=f"C{i}", label=f"A = {amp:g}")
+        axes[3, 0].plot(fw, 20 * np.log10(np.maximum(np.abs(flt.response(fw)), 1e-7)), color=f"C{i}", label=f"A = {amp:g}")
         h = flt.response(fwz)
         passed = np.abs(h) > 0.1  # phase and delay are meaningless where the probe was removed
-        axes[1, 3].plot(fwz, np.where(passed, np.degrees(np.angle(h)), np.nan), color=f"C{i}")
+        axes[3, 1].plot(fwz, np.where(passed, np.degrees(np.angle(h)), np.nan), color=f"C{i}")
         wav_gd.append(np.where(passed, flt.group_delay(fwz) * 1e3, np.nan))
-        axes[2, 3].plot(fwz, wav_gd[-1], color=f"C{i}")
-    axes[2, 3].legend(*axes[0, 3].get_legend_handles_labels(), fontsize=7, loc="lower right")
-    ip.label(axes[0, 3], "frequency [Hz]", "gain [dB]", "wavelet (measured)")
-    ip.label(axes[1, 3], "frequency [Hz]", "phase [°]")
-    ip.label(axes[2, 3], "frequency [Hz]", "group delay [ms]")
-    axes[0, 3].set_ylim(-130, 5)
-    axes[2, 3].set_ylim(-100, 100)
+        axes[3, 2].plot(fwz, wav_gd[-1], color=f"C{i}")
+    axes[3, 2].legend(*axes[3, 0].get_legend_handles_labels(), fontsize=7, loc="lower right")
+    ip.label(axes[3, 0], "frequency [Hz]", "gain [dB]", "wavelet (measured)")
+    axes[3, 0].title.set_fontsize(9)
+    ip.label(axes[3, 1], "frequency [Hz]", "phase [°]")
+    ip.label(axes[3, 2], "frequency [Hz]", "group delay [ms]")
+    axes[3, 0].set_ylim(-130, 5)
+    axes[3, 2].set_ylim(-100, 100)
     return fig, (float(np.nanmin(wav_gd)), float(np.nanmax(wav_gd)))
 
 
