@@ -97,9 +97,10 @@ class _Prose(HTMLParser):
 
 #: A Python warning printed on a page (``UserWarning: ...``, ``FutureWarning: ...``).
 WARNING = re.compile(r"\b[A-Z][A-Za-z]*Warning: ")
-#: A path of the build machine (or of any machine): an absolute path under a system or home folder, or into a
+#: A path of the build machine (or of any machine): an absolute path under a system or home folder (not /tmp or
+#: /dev, which the acquisition page names on purpose), or into a
 #: Python installation.
-MACHINE_PATH = re.compile(r"(?<![\w~.])/(?:work|home|root|tmp|usr|opt|var|mnt|Users|private)/[\w.@+-]+"
+MACHINE_PATH = re.compile(r"(?<![\w~.])/(?:work|home|root|usr|opt|var|mnt|Users|private)/[\w.@+-]+"
                           r"|site-packages|[A-Z]:\\\\[\w]")
 #: A notebook's number named as a chapter ("chapter 06", "chapter 03's"), or a bare "chapter 4" that is not the
 #: thesis's: the book links its chapters ({doc}/{numref}) instead.
