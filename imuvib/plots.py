@@ -15,8 +15,8 @@ import numpy as np
 
 from .conventions import G0, MG_PER_MPS2, RAD2DEG  # noqa: F401 - G0 re-exported for the notebooks
 
-__all__ = ["DEG", "MG", "COLORS", "AXIS_COLORS", "COLUMN_WIDTH_IN", "STYLE", "use_style", "subplots", "label", "plot_log", "plot_attitude",
-           "plot_runs"]
+__all__ = ["DEG", "MG", "COLORS", "AXIS_COLORS", "COLUMN_WIDTH_IN", "STYLE", "use_style", "alt_text", "subplots",
+           "label", "plot_log", "plot_attitude", "plot_runs"]
 
 #: Display conversions (multiply an SI value by these): rad → ° and m/s² → mg (from :mod:`imuvib.conventions`).
 DEG = RAD2DEG
@@ -69,8 +69,65 @@ STYLE = {
 
 
 def use_style() -> None:
-    """Apply the book's figure style (matplotlib rcParams)."""
+    """Apply the book's figure style (matplotlib rcParams); in a notebook, also give every figure the page shows an
+    alt text (:func:`alt_text`) through the PNG's display metadata, which myst-nb writes into the page."""
     mpl.rcParams.update(STYLE)
+    _alt_text_in_notebooks()
+
+
+def alt_text(fig) -> str:
+    """What a figure shows, for its alt text: the figure's title, then each panel's title and axis labels.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+
+    Returns
+    -------
+    str
+        E.g. ``"static: 1.3 h at rest. Panels: angular rate [°/s] against time [s]; ..."``; "Figure" when it has no
+        title and no labelled axes.
+    """
+    sup = fig.get_suptitle() if hasattr(fig, "get_suptitle") else ""
+    panels = []
+    for ax in fig.axes:
+        title, x, y = ax.get_title(), ax.get_xlabel(), ax.get_ylabel()
+        what = " against ".join(t for t in (y, x) if t)
+        text = ": ".join(t for t in (title, what) if t)
+        if text and text not in panels:
+            panels.append(text)
+    parts = [sup] if sup else []
+    if panels:
+        parts.append("Panels: " + "; ".join(panels[:12]) + ("; …" if len(panels) > 12 else ""))
+    return ". ".join(parts) or "Figure"
+
+
+def _alt_text_in_notebooks() -> None:
+    """Wrap IPython's PNG formatter for figures so that it returns :func:`alt_text` as the output's metadata."""
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return
+    shell = get_ipython()
+    if shell is None or not hasattr(shell, "display_formatter"):
+        return
+    from matplotlib.figure import Figure
+
+    plt.close(plt.figure())  # load the inline backend now: it registers its PNG formatter when loaded
+    png = shell.display_formatter.formatters["image/png"]
+    try:
+        current = png.lookup_by_type(Figure)
+    except KeyError:
+        return
+    if getattr(current, "_imuvib_alt", False):
+        return
+
+    def with_alt(fig):
+        data = current(fig)
+        return (data, {"alt": alt_text(fig)}) if data else data
+
+    with_alt._imuvib_alt = True
+    png.for_type(Figure, with_alt)
 
 
 def subplots(nrows: int = 1, ncols: int = 1, *, title: str | None = None, height: float | None = None,

@@ -1,5 +1,6 @@
 """The rendered book as a reader sees it (issues 14 and 26): no missing value printed as nan/NaN/None in a table, no
-broken units or "−0.00" in the text; no Python warning and no path of the build machine on any page, no literal
+broken units or "−0.00" in the text; no Python warning and no path of the build machine on any page, no figure
+whose alt text is its file name, no literal
 backtick in the prose (a glued sentence's Markdown left raw), no cross-reference by notebook number ("chapter 06")
 instead of the book's own link, no number of more than 12 digits; and no JavaScript error in any page's console
 (headless Chromium). The layout checks at 1400 px (figures and tables within the column) are in
@@ -66,10 +67,13 @@ class _Prose(HTMLParser):
 
     def __init__(self):
         super().__init__()
-        self.prose, self.printed, self.visible = [], [], []
+        self.prose, self.printed, self.visible, self.alts = [], [], [], []
         self._skip, self._code, self._pre = 0, 0, 0
 
     def handle_starttag(self, tag, attrs):
+        if tag == "img":
+            a = dict(attrs)
+            self.alts.append((a.get("src", ""), a.get("alt") or ""))
         if tag in ("script", "style"):
             self._skip += 1
         elif tag in ("code", "kbd", "samp", "tt"):
@@ -127,6 +131,8 @@ def reader_problems(html: str, *, api: bool = False) -> list[str]:
     if api:
         return out
     out += [f"Python warning: …{around(everything, m)}…" for m in WARNING.finditer(everything)]
+    out += [f"figure without alt text: {src} (alt {alt!r})" for src, alt in p.alts
+            if src.endswith(".png") and (not alt.strip() or alt.endswith(".png") or "_images/" in alt)]
     out += [f"literal backtick in prose: …{around(prose, m)}…" for m in re.finditer("`", prose)]
     out += [f"chapter by notebook number: …{around(prose, m)}…" for m in NOTEBOOK_REF.finditer(prose)]
     out += [f"bare chapter number: …{around(prose, m)}…" for m in BARE_CHAPTER.finditer(prose)
@@ -177,13 +183,16 @@ def test_reader_problem_checks_catch_the_known_problems():
             "</p><div class='output stderr'><pre>/work/main/imuvib/chapters/data.py:190: UserWarning: The figure "
             "layout has changed to tight</pre></div><p>group delay 19971380323407780.00 ms at 10 Hz; 4680 s, "
             "39258 samples, 0.000123456789 rad</p><p><code>`code`</code> and imuvib.data.path(name, "
-            "root=/home/ci/imuvib/data)</p></body></html>")
+            "root=/home/ci/imuvib/data)</p><img src='../_images/a.png' alt='../_images/a.png'>"
+            "<img src='../_images/b.png' alt='static: 1.3 h at rest. Panels: rate [°/s] against time [s]'>"
+            "</body></html>")
     found = reader_problems(page)
     kinds = [f.split(":")[0] for f in found]
     assert kinds.count("literal backtick in prose") == 4            # `k` and `a`, not the code span
     assert kinds.count("chapter by notebook number") == 1 and kinds.count("bare chapter number") == 1
     assert kinds.count("Python warning") == 1 and kinds.count("machine path") == 2
     assert kinds.count("number of more than 12 digits") == 1        # not 4680, 39258 or 0.000123456789
+    assert kinds.count("figure without alt text") == 1              # a.png, whose alt is its file name
     api = reader_problems("<p>See <a href='x.html'>Filter performance</a>; `literal` and <code>/work/x</code> in "
                           "code is still a path</p>", api=True)
     assert len(api) == 1 and api[0].startswith("machine path")
