@@ -102,8 +102,38 @@ def alt_text(fig) -> str:
     return ". ".join(parts) or "Figure"
 
 
+#: The rendered book's text column [px]: no figure is shown wider (:data:`COLUMN_WIDTH_IN` draws inside it).
+COLUMN_PX = 772
+
+
+def _wrap_titles(fig) -> None:
+    """Break each panel title into lines that fit its panel (about 0.6 em per character of the title's font)."""
+    import textwrap
+
+    fig.canvas.draw()
+    for ax in fig.axes:
+        t = ax.title
+        text = t.get_text()
+        if not text:
+            continue
+        width_px = ax.get_window_extent().width
+        per_char = 0.6 * t.get_fontsize() * fig.dpi / 72
+        n = max(12, int(width_px / per_char))
+        if len(text) > n:
+            t.set_text(textwrap.fill(text.replace("\n", " "), n))
+
+
+def _png_width(data) -> int:
+    """Width [px] of a PNG given as bytes or base64 text (the IHDR chunk)."""
+    import base64
+
+    raw = data if isinstance(data, bytes) else base64.b64decode(data[:48])
+    return int.from_bytes(raw[16:20], "big")
+
+
 def _alt_text_in_notebooks() -> None:
-    """Wrap IPython's PNG formatter for figures so that it returns :func:`alt_text` as the output's metadata."""
+    """Wrap IPython's PNG formatter for figures so that it returns :func:`alt_text` as the output's metadata, and
+    never a PNG wider than :data:`COLUMN_PX` (titles are wrapped first; the figure's own box is the last resort)."""
     try:
         from IPython import get_ipython
     except ImportError:
@@ -124,6 +154,15 @@ def _alt_text_in_notebooks() -> None:
 
     def with_alt(fig):
         data = current(fig)
+        if data and _png_width(data) > COLUMN_PX:
+            # a panel title or legend reaches past the figure and the tight box grows with it: wrap the titles,
+            # and if that is not enough, render the figure's own box (the column width) rather than a wider one
+            _wrap_titles(fig)
+            data = current(fig)
+            if _png_width(data) > COLUMN_PX:
+                from IPython.core.pylabtools import print_figure
+
+                data = print_figure(fig, fmt="png", base64=True, bbox_inches=None)
         return (data, {"alt": alt_text(fig)}) if data else data
 
     with_alt._imuvib_alt = True
@@ -210,7 +249,8 @@ def plot_attitude(axes, out, ref=None, *, angles=("roll", "pitch", "yaw"), acc=T
             ax.plot(t[sel], DEG * ref[a].to_numpy()[sel], color=COLORS["reference"], lw=0.9, ls="--",
                     label="reference")
         label(ax, "time [s]", f"{a} [°]")
-    np.atleast_1d(axes)[0].legend(loc="best")
+    # a fixed corner: loc="best" searches every point of long runs and warns ("can be slow") on the page
+    np.atleast_1d(axes)[0].legend(loc="upper right", framealpha=0.85, frameon=True)
 
 
 def plot_runs(axes, runs, ref=None, *, angles=("roll", "pitch"), colors=None, max_points=20000):
@@ -238,4 +278,4 @@ def plot_runs(axes, runs, ref=None, *, angles=("roll", "pitch"), colors=None, ma
         for i, (name, out) in enumerate(runs.items()):
             ax.plot(t, DEG * out[a].to_numpy(float)[::k], color=colors.get(name, f"C{i}"), lw=0.8, label=name)
         label(ax, "time [s]", f"{a} [°]")
-    axes[0].legend(loc="best", fontsize=8)
+    axes[0].legend(loc="upper right", fontsize=8, framealpha=0.85, frameon=True)

@@ -253,6 +253,9 @@ window.addEventListener("load", () => setTimeout(() => {
       out.problems.push(`table "${(t.innerText || "").slice(0, 60).replace(/\\s+/g, " ")}": ${t.scrollWidth} px wide`);
   }
   for (const pre of art.querySelectorAll("pre")) {
+    // printed blocks: cell outputs and the prose's code blocks; a code cell's own source (collapsed or the
+    // parameters cell) scrolls like any editor and is not a printed block
+    if (pre.closest(".cell_input, details:not([open])")) continue;
     if (shown(pre) && pre.scrollWidth > pre.clientWidth + 1)
       out.problems.push(`printed block "${pre.innerText.slice(0, 60).replace(/\\s+/g, " ")}": ` +
                         `${pre.scrollWidth} px of text in a ${pre.clientWidth} px box`);
@@ -307,7 +310,8 @@ def test_layout_check_catches_wide_figures_tables_and_printed_blocks(chromium, t
     assert "1100 px wide in a 772 px column" in res["problems"][0]
 
 
-@pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(HTML)))
+@pytest.mark.parametrize("page", [p for p in _pages() if p.name != "index.html"],  # index.html only redirects
+                         ids=lambda p: str(p.relative_to(HTML)))
 def test_figures_tables_and_printed_blocks_fit_the_column(chromium, page, tmp_path):
     res = _layout(chromium, page, tmp_path)
     assert not res["problems"], f"{page.relative_to(HTML)} (column {res['column']:.0f} px): {res['problems'][:8]}"

@@ -237,8 +237,8 @@ def vibration_sentence(name: str, log: pd.DataFrame) -> str:
     return head + "; " + "; ".join(parts) + "."
 
 
-#: Characters per line of a printed block (the book's column shows about 100 of its monospace font).
-PRINT_WIDTH = 96
+#: Characters per line of a printed block (the book's 772 px column holds about 88 of its monospace font).
+PRINT_WIDTH = 84
 
 
 def rate_report(name: str, log: pd.DataFrame) -> str:

@@ -4,7 +4,7 @@ time-varying direct-form-I runner.
 Coefficients are ``(b, a)`` arrays of shape ``(..., 3)`` with ``a[..., 0] = 1`` (the firmwares divide by their
 ``a0`` once, at design time). A first-order section (PT1) is a biquad with ``b2 = a2 = 0``.
 
-All formulas follow /work/shared/research/firmware-filters-notes.md (read from each firmware's source):
+All formulas follow the project's research notes on the firmware filters (read from each firmware's source):
 
 * :func:`butter2` — PX4 and ArduPilot ``LowPassFilter2p`` (Ω = tan(π fc/fs)); it equals ``scipy.signal.butter(2,
   fc, fs=fs)``.

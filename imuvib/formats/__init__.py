@@ -23,6 +23,8 @@ HEAD_BYTES = 64 * 1024
 #: Parquet, the acquisition CSV, flight-controller and robot logs), then the CSVs recognised by their column header
 #: (EuRoC, the evaluation software), and last any other delimited text (:mod:`generic_csv`, which needs the
 #: caller's column mapping).
+#:
+#: :meta hide-value:
 READERS: list[ModuleType] = [project_csv, parquet, acquisition_csv, px4_ulog, ardupilot_dataflash, ros1_bag, ros2_bag,
                              mcap, betaflight_blackbox, euroc_csv, adis_eval_csv, generic_csv]
 
