@@ -70,7 +70,7 @@ def test_survey_and_family_logs(tmp_path, monkeypatch):
         fams = chapter.family_logs()
     assert list(fams) == ["PX4 ULog"]
     fig = chapter.plot_family_spectra(fams)
-    assert fig.axes[0].get_ylabel() == "°/s/√Hz" and "Hz" in fig.axes[-1].get_xlabel()
+    assert fig.axes[0].get_ylabel() == "gyro_x ASD [°/s/√Hz]" and "Hz" in fig.axes[-1].get_xlabel()
 
 
 def test_selected_streams_of_a_file(tmp_path):
