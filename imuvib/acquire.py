@@ -2,8 +2,8 @@
 
 Command line (a contract)::
 
-    python -m imuvib.acquire --port PORT [--baud 921600] [--rate HZ] [--filter-taps N] [--duration S] --out FILE
-                             [--force]
+    python -m imuvib.acquire --port PORT [--baud 921600] [--rate HZ] [--filter-taps N]
+                             [--duration S] --out FILE [--force]
 
 ``PORT`` is a device path (``/dev/ttyACM0``, ``COM3``) or any pyserial URL (``socket://host:port``, ``spy://...``).
 On start the host stops a bridge that may still be streaming, asks for the bridge info, checks PRODUCT_ID

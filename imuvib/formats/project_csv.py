@@ -4,7 +4,7 @@
 
     # imuvib-log v1
     # attrs: {"fs": 320.0, "sensor": "ADIS16405", "source": "...", "description": "..."}
-    t [s],gyro_x [rad/s],gyro_y [rad/s],gyro_z [rad/s],acc_x [m/s^2],acc_y [m/s^2],acc_z [m/s^2]
+    t [s],gyro_x [rad/s],gyro_y [rad/s],gyro_z [rad/s],acc_x [m/s^2],acc_y [m/s^2],...
     0.0,0.0012,...
 
 Lines starting with ``#`` before the column names are metadata; ``# attrs:`` holds ``df.attrs`` as one JSON
