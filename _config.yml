@@ -48,10 +48,11 @@ sphinx:
     # the builder starts both from the builder and from the registry), so every page threw "Identifier
     # 'THEBE_JS_URL' has already been declared", and it shipped sphinx-thebe.js/.css that no page used. This list
     # replaces Jupyter Book's and `extra_extensions` above: add any new extension here too. sphinxcontrib.bibtex is
-    # listed because Jupyter Book appends it to the list this replaces; autodoc and napoleon for the API reference.
+    # listed because Jupyter Book appends it to the list this replaces; autodoc and napoleon for the API reference;
+    # imuvib.book gives each notebook figure the alt text stored in its PNG.
     extensions: [sphinx_togglebutton, sphinx_copybutton, myst_nb, jupyter_book, sphinx_comments, sphinx_external_toc,
                  sphinx.ext.intersphinx, sphinx_design, sphinx_book_theme, sphinxcontrib.bibtex,
-                 sphinx.ext.autodoc, sphinx.ext.napoleon]
+                 sphinx.ext.autodoc, sphinx.ext.napoleon, imuvib.book]
     autodoc_member_order: bysource
     autodoc_typehints: none          # the numpydoc sections state types and units
     add_module_names: false

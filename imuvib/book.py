@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["glue", "glue_figure", "glue_all", "MISSING", "number", "display_table"]
+__all__ = ["glue", "glue_figure", "glue_all", "MISSING", "number", "display_table", "setup"]
 
 
 def glue(name: str, value, *, display: bool = False):
@@ -115,3 +115,29 @@ def glue_all(facts: dict, *, prefix: str = "", skip=()) -> None:
             continue
         if isinstance(value, (str, int, float, np.integer, np.floating)) and not isinstance(value, bool):
             glue(prefix + key, value)
+
+
+def setup(app):
+    """Sphinx extension of the book (listed in ``_config.yml``): a figure without an alt text gets the one stored in
+    its PNG (the Description that :func:`imuvib.plots.use_style` writes for every figure a notebook draws), so the
+    page says what the figure shows instead of repeating its file name."""
+    app.connect("doctree-read", _alt_from_png)
+    return {"parallel_read_safe": True, "parallel_write_safe": True}
+
+
+def _alt_from_png(app, doctree) -> None:
+    from docutils import nodes
+
+    for node in doctree.findall(nodes.image):
+        uri = node.get("uri", "")
+        if node.get("alt") or not uri.endswith(".png"):
+            continue
+        try:
+            from PIL import Image
+
+            with Image.open(app.env.relfn2path(uri, app.env.docname)[1]) as im:
+                alt = im.text.get("Description", "")
+        except (OSError, ValueError, ImportError, AttributeError):
+            continue  # no file yet, or no text chunk: Sphinx's default alt stays
+        if alt:
+            node["alt"] = alt

@@ -70,7 +70,8 @@ STYLE = {
 
 def use_style() -> None:
     """Apply the book's figure style (matplotlib rcParams); in a notebook, also give every figure the page shows an
-    alt text (:func:`alt_text`) through the PNG's display metadata, which myst-nb writes into the page."""
+    alt text (:func:`alt_text`), stored as the PNG's Description, which the book's Sphinx extension
+    (:func:`imuvib.book.setup`) writes into the page."""
     mpl.rcParams.update(STYLE)
     _alt_text_in_notebooks()
 
@@ -132,7 +133,7 @@ def _png_width(data) -> int:
 
 
 def _alt_text_in_notebooks() -> None:
-    """Wrap IPython's PNG formatter for figures so that it returns :func:`alt_text` as the output's metadata, and
+    """Wrap IPython's PNG formatter for figures so that it writes :func:`alt_text` into the PNG (Description), and
     never a PNG wider than :data:`COLUMN_PX` (titles are wrapped first; the figure's own box is the last resort)."""
     try:
         from IPython import get_ipython
@@ -153,17 +154,18 @@ def _alt_text_in_notebooks() -> None:
         return
 
     def with_alt(fig):
-        data = current(fig)
+        meta = {"metadata": {"Description": alt_text(fig)}}   # the PNG's own text chunk: imuvib.book sets it as alt
+        data = current(fig, **meta)
         if data and _png_width(data) > COLUMN_PX:
             # a panel title or legend reaches past the figure and the tight box grows with it: wrap the titles,
             # and if that is not enough, render the figure's own box (the column width) rather than a wider one
             _wrap_titles(fig)
-            data = current(fig)
+            data = current(fig, **meta)
             if _png_width(data) > COLUMN_PX:
                 from IPython.core.pylabtools import print_figure
 
-                data = print_figure(fig, fmt="png", base64=True, bbox_inches=None)
-        return (data, {"alt": alt_text(fig)}) if data else data
+                data = print_figure(fig, fmt="png", base64=True, bbox_inches=None, **meta)
+        return data
 
     with_alt._imuvib_alt = True
     png.for_type(Figure, with_alt)
@@ -192,7 +194,14 @@ def label(ax, xlabel: str, ylabel: str, title: str | None = None, *, legend: boo
     if title:
         ax.set_title(title)
     if legend:
-        ax.legend()
+        ax.legend(loc=_legend_loc(ax))
+
+
+def _legend_loc(ax) -> str:
+    """matplotlib's "best" corner for a few thousand points; a fixed one above that, where "best" is slow and
+    prints a warning on the page."""
+    n = sum(len(line.get_xdata()) for line in ax.get_lines())
+    return "best" if n <= 20000 else "upper right"
 
 
 def _stride(n: int, max_points: int) -> int:

@@ -38,3 +38,25 @@ def test_alt_text_says_what_the_figure_shows():
                                 "specific force [m/s²] against time [s]")
     assert ip.alt_text(matplotlib.pyplot.figure()) == "Figure"
     matplotlib.pyplot.close("all")
+
+
+def test_book_extension_writes_the_png_description_as_alt_text(tmp_path):
+    """imuvib.book (a Sphinx extension of the book) gives an image without alt text the Description its PNG holds,
+    and leaves an image with its own alt text, or a PNG without a description, alone."""
+    import subprocess
+    import sys
+
+    src = tmp_path / "src"
+    src.mkdir()
+    fig = matplotlib.pyplot.figure(figsize=(2, 1))
+    fig.savefig(src / "a.png", metadata={"Description": "a test figure. Panels: x against t"})
+    fig.savefig(src / "b.png")
+    matplotlib.pyplot.close(fig)
+    (src / "conf.py").write_text('extensions = ["imuvib.book"]\n')
+    (src / "index.rst").write_text("T\n=\n\n.. image:: a.png\n\n.. image:: b.png\n\n.. image:: a.png\n   :alt: given\n")
+    proc = subprocess.run([sys.executable, "-m", "sphinx", "-q", "-W", "-b", "html", str(src), str(tmp_path / "out")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    page = (tmp_path / "out" / "index.html").read_text()
+    assert 'alt="a test figure. Panels: x against t"' in page
+    assert 'alt="_images/b.png"' in page and 'alt="given"' in page
