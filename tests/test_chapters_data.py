@@ -56,7 +56,7 @@ def test_survey_and_family_logs(tmp_path, monkeypatch):
         warnings.simplefilter("ignore")
         table = chapter.survey({"a": good, "b": bad, "c": tmp_path / "missing.ulg"})
     assert table.loc["a", "format"] == "px4-ulog" and table.loc["a", "rate_hz"] == 250.0
-    assert table.loc["a", "rpm/throttle"] == "rpm_1, rpm_2, rpm_3, rpm_4, throttle"
+    assert table.loc["a", "rpm/throttle"] == "rpm_1–4, throttle"
     assert table.loc["a", "gaps"] == 1 and table.loc["a", "params"] == 2
     assert table.loc["b", "format"].startswith("not read") and table.loc["c", "format"].startswith("not read")
     monkeypatch.setenv("IMUVIB_SHARED", str(tmp_path / "nowhere"))

@@ -135,7 +135,9 @@ def load_quietly(path, **kw) -> tuple[pd.DataFrame, list[str]]:
 
 def _row(name: str, log: pd.DataFrame, warns: list[str]) -> dict:
     t = np.asarray(log.index, float)
-    extra = [c for c in log.columns if c in RPM or c == "throttle"]
+    motors = [c for c in log.columns if c in RPM]
+    extra = ([motors[0] if len(motors) == 1 else f"{motors[0]}–{motors[-1].split('_')[-1]}"] if motors else []) \
+        + [c for c in log.columns if c == "throttle"]   # "rpm_1–4": the table fits the page
     return {"file": name, "format": log.attrs["format"], "stream": log.attrs.get("stream", ""),
             "kind": log.attrs.get("kind", ""), "rate_hz": round(float(log.attrs["fs"]), 1), "samples": len(log),
             "duration_s": round(float(t[-1] - t[0]), 1), "gaps": len(log.attrs.get("gaps", [])),
