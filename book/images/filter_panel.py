@@ -43,12 +43,12 @@ def main() -> None:
         (tmp / "panel.html").write_text(f"""<html><head><meta charset="utf-8">
 <script src="{(vendor / 'require.js').as_uri()}"></script>
 <script src="{(vendor / 'embed-amd.js').as_uri()}" data-jupyter-widgets-cdn-only="true"></script>
-<style>body{{font-family:sans-serif;margin:8px;width:960px}}</style></head><body>
+<style>body{{font-family:sans-serif;margin:8px;width:728px}}</style></head><body>
 <script type="application/vnd.jupyter.widget-state+json">{json.dumps(d["manager_state"])}</script>
 <script type="application/vnd.jupyter.widget-view+json">{json.dumps(d["view_specs"][0])}</script>
-<img src="plot.png" style="width:860px"></body></html>""")
+<img src="plot.png" style="width:728px"></body></html>""")
         subprocess.run(["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                        "--allow-file-access-from-files", "--virtual-time-budget=10000", "--window-size=980,1010",
+                        "--allow-file-access-from-files", "--virtual-time-budget=10000", "--window-size=748,1010",
                         f"--user-data-dir={tmp / 'profile'}",
                         f"--screenshot={Path(__file__).with_name('filter_panel.png')}", (tmp / "panel.html").as_uri()],
                        check=True, capture_output=True)
