@@ -67,7 +67,9 @@ sphinx:
     nitpick_ignore_regex: [[py:class, ".*"], [py:obj, ".*"], [py:data, ".*"], [py:func, ".*"], [py:attr, ".*"],
                            [py:meth, ".*"], [py:exc, ".*"], [py:mod, ".*"]]
     # MathJax and the ipywidgets renderer come from the book itself (make assets), not from a CDN
-    html_static_path: [_assets]
+    html_static_path: [_assets, book/_static]
+    # book/_static/imuvib.css: glued text in the weight of the prose around it (myst-nb sets it in bold)
+    html_css_files: [imuvib.css]
     mathjax_path: vendor/mathjax/tex-mml-chtml.js
     nb_ipywidgets_js:
       vendor/require.js: {}

@@ -175,6 +175,7 @@ def _write_book_files(out: Path, chapters: list[tuple[Chapter, Path]], logs: dic
     lines += ["", "Chapters: " + ", ".join(f"{{doc}}`notebooks/{ch.notebook}`" for ch, _ in chapters) + "."]
     (out / "intro.md").write_text("\n".join(lines) + "\n")
     shutil.copytree(root / "_assets", out / "_assets", dirs_exist_ok=True)
+    shutil.copytree(root / "book" / "_static", out / "book" / "_static", dirs_exist_ok=True)  # the book's CSS
 
 
 def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool = True, full: bool = False,
