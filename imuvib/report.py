@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -93,11 +94,42 @@ CHAPTERS = (
 BUNDLED_TAG = "bundled"
 
 
-def report_notebook(nb, *, full: bool = False):
-    """The notebook a report executes: ``nb`` (an ``nbformat`` notebook, modified in place and returned) without the
-    cells tagged :data:`BUNDLED_TAG`, and with a note after the title saying so. With ``full`` it is left whole."""
+#: A MyST link to a chapter notebook: ``{doc}`04_filter_performance``` (optionally ``../notebooks/``).
+_DOC_LINK = re.compile(r"\{doc\}`(?:\.\./notebooks/)?(\d\d[a-z]?_[a-z_]+)`")
+
+
+def _unlink_absent(nb, present, titles) -> None:
+    """Turn links to chapters the report leaves out into their titles (a link to a page that is not built fails the
+    build: "unknown document")."""
+    for c in nb.cells:
+        if c.cell_type == "markdown" and "{doc}" in c.source:
+            c.source = _DOC_LINK.sub(lambda m: m.group(0) if m.group(1) in present
+                                     else f"“{titles(m.group(1))}” (a chapter of the imuvib book)", c.source)
+
+
+def _title(root: Path, notebook: str) -> str:
+    """The first heading of a chapter notebook of the book, or its file name."""
     import nbformat
 
+    try:
+        nb = nbformat.read(root / "notebooks" / f"{notebook}.ipynb", as_version=4)
+    except OSError:
+        return notebook
+    for c in nb.cells:
+        m = re.search(r"^# (.+)$", c.source, re.M) if c.cell_type == "markdown" else None
+        if m:
+            return m.group(1).strip()
+    return notebook
+
+
+def report_notebook(nb, *, full: bool = False, present=None, root: Path | None = None):
+    """The notebook a report executes: ``nb`` (an ``nbformat`` notebook, modified in place and returned) without the
+    cells tagged :data:`BUNDLED_TAG`, and with a note after the title saying so. With ``full`` it is left whole.
+    Given ``present`` (the notebook names the report holds), links to other chapters become their titles."""
+    import nbformat
+
+    if present is not None:
+        _unlink_absent(nb, set(present), lambda name: _title(book_root() if root is None else root, name))
     if full:
         return nb
     kept = [c for c in nb.cells if BUNDLED_TAG not in c.metadata.get("tags", [])]
@@ -219,7 +251,8 @@ def run(logs: dict[str, Path], out: Path, *, timeout: float = 600.0, build: bool
         src = root / "notebooks" / f"{ch.notebook}.ipynb"
         dst = nb_dir / src.name
         t0 = time.perf_counter()
-        nbformat.write(report_notebook(nbformat.read(src, as_version=4), full=full), dst)
+        nbformat.write(report_notebook(nbformat.read(src, as_version=4), full=full,
+                                       present={c.notebook for c, _ in chapters}, root=root), dst)
         try:
             pm.execute_notebook(str(dst), str(dst), parameters={ch.param: str(log)}, cwd=str(root / "notebooks"),
                                 kernel_name="python3", execution_timeout=timeout, progress_bar=False,

@@ -179,3 +179,19 @@ def test_report_on_a_real_flight_controller_log(tmp_path, rel, fmt):
     executed = sorted(p.stem for p in (out / "notebooks").glob("*.ipynb"))
     assert "00_data" in executed and "02_vibration_spectra" in executed
     assert Path(rel).name in (html / "notebooks" / "00_data.html").read_text()
+
+
+def test_links_to_chapters_the_report_leaves_out_become_their_titles():
+    """A {doc} link to a chapter the report does not build would fail its build ("unknown document"): it becomes the
+    chapter's title; links to chapters the report holds stay links."""
+    import nbformat
+
+    from imuvib.report import report_notebook
+
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell(
+        "See {doc}`06_acquisition`, {doc}`../notebooks/04_filter_performance` and {doc}`01_noise_analysis`.")])
+    out = report_notebook(nb, full=True, present={"01_noise_analysis"}).cells[0].source
+    assert "{doc}`01_noise_analysis`" in out and "{doc}`06_acquisition`" not in out and "04_filter" not in out
+    for stem in ("06_acquisition", "04_filter_performance"):
+        title = nbformat.read(Path(__file__).parents[1] / "notebooks" / f"{stem}.ipynb", as_version=4).cells[0].source
+        assert f"“{title.splitlines()[0][2:]}”" in out
