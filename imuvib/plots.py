@@ -16,8 +16,8 @@ import numpy as np
 from .conventions import G0, MG_PER_MPS2, RAD2DEG  # noqa: F401 - G0 re-exported for the notebooks
 from .schema import break_at_gaps
 
-__all__ = ["DEG", "MG", "COLORS", "AXIS_COLORS", "STYLE", "use_style", "subplots", "label", "plot_log", "plot_attitude",
-           "plot_runs"]
+__all__ = ["DEG", "MG", "COLORS", "AXIS_COLORS", "COLUMN_WIDTH_IN", "STYLE", "use_style", "alt_text", "subplots",
+           "label", "plot_log", "plot_attitude", "plot_runs"]
 
 #: Display conversions (multiply an SI value by these): rad → ° and m/s² → mg (from :mod:`imuvib.conventions`).
 DEG = RAD2DEG
@@ -41,8 +41,13 @@ COLORS = {
 #: Axis colours in x, y, z order.
 AXIS_COLORS = (COLORS["x"], COLORS["y"], COLORS["z"])
 
+#: The widest figure [in] the book draws: at the style's 110 dpi, 748 px, inside the 772 px text column of the
+#: rendered book (with room for a tight bounding box), so a figure is shown at its own size and never shrunk (its
+#: labels stay legible).
+COLUMN_WIDTH_IN = 6.8
+
 STYLE = {
-    "figure.figsize": (8.0, 4.0),
+    "figure.figsize": (COLUMN_WIDTH_IN, 3.6),
     "figure.dpi": 110,
     "savefig.dpi": 110,
     "figure.constrained_layout.use": True,
@@ -65,22 +70,121 @@ STYLE = {
 
 
 def use_style() -> None:
-    """Apply the book's figure style (matplotlib rcParams)."""
+    """Apply the book's figure style (matplotlib rcParams); in a notebook, also give every figure the page shows an
+    alt text (:func:`alt_text`), stored as the PNG's Description, which the book's Sphinx extension
+    (:func:`imuvib.book.setup`) writes into the page."""
     mpl.rcParams.update(STYLE)
+    _alt_text_in_notebooks()
+
+
+def alt_text(fig) -> str:
+    """What a figure shows, for its alt text: the figure's title, then each panel's title and axis labels.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+
+    Returns
+    -------
+    str
+        E.g. ``"static: 1.3 h at rest. Panels: angular rate [°/s] against time [s]; ..."``; "Figure" when it has no
+        title and no labelled axes.
+    """
+    sup = fig.get_suptitle() if hasattr(fig, "get_suptitle") else ""
+    panels = []
+    for ax in fig.axes:
+        title, x, y = ax.get_title(), ax.get_xlabel(), ax.get_ylabel()
+        what = " against ".join(t for t in (y, x) if t)
+        text = ": ".join(t for t in (title, what) if t)
+        if text and text not in panels:
+            panels.append(text)
+    parts = [sup] if sup else []
+    if panels:
+        parts.append("Panels: " + "; ".join(panels[:12]) + ("; …" if len(panels) > 12 else ""))
+    return ". ".join(parts) or "Figure"
+
+
+#: The rendered book's text column [px]: no figure is shown wider (:data:`COLUMN_WIDTH_IN` draws inside it).
+COLUMN_PX = 772
+
+
+def _wrap_titles(fig) -> None:
+    """Break each panel title into lines that fit its panel (about 0.6 em per character of the title's font)."""
+    import textwrap
+
+    fig.canvas.draw()
+    for ax in fig.axes:
+        t = ax.title
+        text = t.get_text()
+        if not text:
+            continue
+        width_px = ax.get_window_extent().width
+        per_char = 0.6 * t.get_fontsize() * fig.dpi / 72
+        n = max(12, int(width_px / per_char))
+        if len(text) > n:
+            t.set_text(textwrap.fill(text.replace("\n", " "), n))
+
+
+def _png_width(data) -> int:
+    """Width [px] of a PNG given as bytes or base64 text (the IHDR chunk)."""
+    import base64
+
+    raw = data if isinstance(data, bytes) else base64.b64decode(data[:48])
+    return int.from_bytes(raw[16:20], "big")
+
+
+def _alt_text_in_notebooks() -> None:
+    """Wrap IPython's PNG formatter for figures so that it writes :func:`alt_text` into the PNG (Description), and
+    never a PNG wider than :data:`COLUMN_PX` (titles are wrapped first; the figure's own box is the last resort)."""
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return
+    shell = get_ipython()
+    if shell is None or not hasattr(shell, "display_formatter"):
+        return
+    from matplotlib.figure import Figure
+
+    plt.close(plt.figure())  # load the inline backend now: it registers its PNG formatter when loaded
+    png = shell.display_formatter.formatters["image/png"]
+    try:
+        current = png.lookup_by_type(Figure)
+    except KeyError:
+        return
+    if getattr(current, "_imuvib_alt", False):
+        return
+
+    def with_alt(fig):
+        meta = {"metadata": {"Description": alt_text(fig)}}   # the PNG's own text chunk: imuvib.book sets it as alt
+        data = current(fig, **meta)
+        if data and _png_width(data) > COLUMN_PX:
+            # a panel title or legend reaches past the figure and the tight box grows with it: wrap the titles,
+            # and if that is not enough, render the figure's own box (the column width) rather than a wider one
+            _wrap_titles(fig)
+            data = current(fig, **meta)
+            if _png_width(data) > COLUMN_PX:
+                from IPython.core.pylabtools import print_figure
+
+                data = print_figure(fig, fmt="png", base64=True, bbox_inches=None, **meta)
+        return data
+
+    with_alt._imuvib_alt = True
+    png.for_type(Figure, with_alt)
 
 
 def subplots(nrows: int = 1, ncols: int = 1, *, title: str | None = None, height: float | None = None,
              width: float | None = None, **kwargs):
-    """``plt.subplots`` in the book's style; ``title`` becomes the figure's suptitle.
+    """``plt.subplots`` in the book's style; ``title`` becomes the figure's suptitle (wrapped to the figure's width).
 
-    ``height`` defaults to 2.6 in per row (at least 4 in), ``width`` to 8 in.
+    ``height`` defaults to 2.6 in per row (at least 4 in); ``width`` defaults to, and is capped at,
+    :data:`COLUMN_WIDTH_IN` (the book's column), so no figure is drawn wider than the page shows it.
     """
     use_style()
     h = height if height is not None else max(4.0, 2.6 * nrows)
-    w = width if width is not None else 8.0
+    w = min(width, COLUMN_WIDTH_IN) if width is not None else COLUMN_WIDTH_IN
     fig, axes = plt.subplots(nrows, ncols, figsize=(w, h), **kwargs)
     if title:
-        fig.suptitle(title, fontweight="bold")
+        fig.suptitle(title, fontweight="bold", wrap=True)
     return fig, axes
 
 
@@ -91,7 +195,14 @@ def label(ax, xlabel: str, ylabel: str, title: str | None = None, *, legend: boo
     if title:
         ax.set_title(title)
     if legend:
-        ax.legend()
+        ax.legend(loc=_legend_loc(ax))
+
+
+def _legend_loc(ax) -> str:
+    """matplotlib's "best" corner for a few thousand points; a fixed one above that, where "best" is slow and
+    prints a warning on the page."""
+    n = sum(len(line.get_xdata()) for line in ax.get_lines())
+    return "best" if n <= 20000 else "upper right"
 
 
 def _stride(n: int, max_points: int) -> int:
@@ -148,7 +259,8 @@ def plot_attitude(axes, out, ref=None, *, angles=("roll", "pitch", "yaw"), acc=T
             ax.plot(t[sel], DEG * ref[a].to_numpy()[sel], color=COLORS["reference"], lw=0.9, ls="--",
                     label="reference")
         label(ax, "time [s]", f"{a} [°]")
-    np.atleast_1d(axes)[0].legend(loc="best")
+    # a fixed corner: loc="best" searches every point of long runs and warns ("can be slow") on the page
+    np.atleast_1d(axes)[0].legend(loc="upper right", framealpha=0.85, frameon=True)
 
 
 def plot_runs(axes, runs, ref=None, *, angles=("roll", "pitch"), colors=None, max_points=20000):
@@ -176,4 +288,4 @@ def plot_runs(axes, runs, ref=None, *, angles=("roll", "pitch"), colors=None, ma
         for i, (name, out) in enumerate(runs.items()):
             ax.plot(t, DEG * out[a].to_numpy(float)[::k], color=colors.get(name, f"C{i}"), lw=0.8, label=name)
         label(ax, "time [s]", f"{a} [°]")
-    axes[0].legend(loc="best", fontsize=8)
+    axes[0].legend(loc="upper right", fontsize=8, framealpha=0.85, frameon=True)
