@@ -18,20 +18,19 @@ from ..firmware import (FIRMWARES, MODULES, Chain, complete_params, filter_rate,
                         log_rate)
 from ..firmware import biquad
 from ..conventions import GYRO
-from . import rules
-from .lines import find_lines, frame_spectra, track_amplitude
+from ..firmware import rpm_columns
+from . import names, rules, scope
+from .lines import MIN_SNR_DB, find_lines, frame_spectra, track_amplitude
 from .paramfile import write_params
 from .cli import main
 
-__all__ = ["Recommendation", "recommend", "too_short", "MIN_SAMPLES", "MIN_SECONDS", "write_params", "firmware_chain", "guard_violations", "main",
-           "DELAY_FREQS", "RESIDUAL_TARGET", "DELAY_CAP_MS"]
+__all__ = ["Recommendation", "recommend", "too_short", "MIN_SAMPLES", "MIN_SECONDS", "write_params", "firmware_chain",
+           "guard_violations", "main", "DELAY_FREQS", "RESIDUAL_TARGET", "MIN_LINE_DB", "BROADBAND_LIMIT_DPS"]
 
 #: Frequencies [Hz] at which the delay is reported.
 DELAY_FREQS = (10.0, 20.0)
 #: Residual vibration (amplitude ratio in the vibration band, after / before) each goal accepts.
 RESIDUAL_TARGET = {"low_delay": 0.3, "balanced": 0.1, "max_attenuation": 0.03}
-#: Group delay at 10 Hz [ms] each goal allows the low-pass to bring the chain to (when the notches leave room).
-DELAY_CAP_MS = {"low_delay": 2.0, "balanced": 5.0, "max_attenuation": 10.0}
 #: At most this much of a log [s] is replayed to choose the low-pass.
 MAX_REPLAY_S = 60.0
 
@@ -44,9 +43,11 @@ class Recommendation:
     ----------
     firmware, goal : str
     fs : float
-        Rate [Hz] the chains run at (the log's).
+        Rate [Hz] the chains run at: the firmware's loop rate from the log's parameters
+        (:func:`imuvib.advise.scope.loop_rate`), else the log's.
     params : dict
-        Parameter name → value to set (only what differs from the log's parameters, defaults filled in).
+        Parameter name → value to set, in the names of the vehicle (only what differs from the log's parameters);
+        empty when the log cannot support advice (``refused``) or demands no change.
     chain, current : Chain
         The recommended chain and the one the log's own parameters configure.
     lines : DataFrame
@@ -64,7 +65,20 @@ class Recommendation:
         The low-pass sweep: ``cutoff_hz``, ``residual`` (amplitude ratio in the vibration band), ``delay_10hz_ms``.
     band_hz : tuple of float
         The vibration band of the sweep [Hz]: from 0.7× the lowest line (or fs/8, at least 30 Hz, without lines) to
-        fs/2.
+        the log's Nyquist frequency.
+    refused : str or None
+        Why the log supports no advice (too short, too slow, post-filter, no lines, no filter parameters), else None.
+    log_fs : float
+        The log's own rate [Hz].
+    loop_rate_how : str
+        Where ``fs`` comes from.
+    changes : DataFrame
+        One row per parameter in ``params``: ``parameter``, ``current``, ``new``, ``why`` (the line or band, its dB
+        before and after; for the low-pass the delay at 10 Hz before and after).
+    current_stages : DataFrame
+        The current chain as parsed from the log, every stage with its settings (:meth:`Chain.table`).
+    selfcheck : dict or None
+        The replay check against a filtered stream of the same log (:func:`imuvib.advise.selfcheck.selfcheck`).
     """
 
     firmware: str
@@ -79,6 +93,12 @@ class Recommendation:
     warnings: list = field(default_factory=list)
     residual: pd.DataFrame | None = None
     band_hz: tuple = (0.0, 0.0)
+    refused: str | None = None
+    log_fs: float = 0.0
+    loop_rate_how: str = ""
+    changes: pd.DataFrame | None = None
+    current_stages: pd.DataFrame | None = None
+    selfcheck: dict | None = None
 
 
 def _db(h):
@@ -132,12 +152,6 @@ def guard_violations(params: dict, firmware: str, fs: float) -> list[str]:
     return out
 
 
-def _lowpass_params(firmware, c):
-    if firmware == "betaflight":
-        return {"gyro_lpf1_dyn_min_hz": int(round(c)), "gyro_lpf1_dyn_max_hz": int(min(1000, round(2 * c)))}
-    return {rules.lowpass_param(firmware): float(round(c))}
-
-
 def _lowpass_off(firmware):
     if firmware == "betaflight":
         return {"gyro_lpf1_dyn_min_hz": 0, "gyro_lpf1_static_hz": 0}
@@ -145,7 +159,10 @@ def _lowpass_off(firmware):
 
 
 def _lowpass_sections(chain):
-    return [s for st in chain.stages if st.kind in ("lowpass", "dynamic_lowpass") for s in st.frozen(chain.point)]
+    """The sections of the gyro low-pass the recommender sets (PX4 ``IMU_GYRO_CUTOFF``, ArduPilot
+    ``INS_GYRO_FILTER``, Betaflight ``gyro_lpf1``; not Betaflight's ``gyro_lpf2``), frozen at the chain's point."""
+    name = {"px4": "IMU_GYRO_CUTOFF", "ardupilot": "INS_GYRO_FILTER", "betaflight": "gyro_lpf1"}[chain.firmware]
+    return [s for st in chain.stages if st.name.startswith(name) for s in st.frozen(chain.point)]
 
 
 def _band(lines, fs):
@@ -156,30 +173,6 @@ def _band(lines, fs):
 def _band_power(f, P, band):
     m = (f >= band[0]) & (f <= band[1])
     return float(np.trapezoid(P[m], f[m])) if m.sum() > 1 else 0.0
-
-
-def _choose_cutoff(log, fw, fs, base, goal, band):
-    """Sweep the low-pass over its range on the notched log; the highest cutoff whose residual meets the goal."""
-    crop = log.iloc[: int(MAX_REPLAY_S * fs)]
-    notched = firmware_chain({**base, **_lowpass_off(fw)}, fw, fs, log=crop).apply(crop)
-    nper = int(min(len(crop), 2 ** int(np.ceil(np.log2(fs)))))
-    f, P_raw = spectra.psd(crop[list(GYRO)].to_numpy(float), fs, nperseg=nper)
-    _, P_n = spectra.psd(notched.to_numpy(float), fs, nperseg=nper)
-    P_raw, P_n = P_raw.sum(axis=1), P_n.sum(axis=1)
-    ref = max(_band_power(f, P_raw, band), 1e-300)
-    lo, hi = rules.lowpass_bounds(fw, fs)
-    rows = []
-    for c in np.arange(lo, hi + 1e-9, 5.0 if hi - lo <= 400 else 10.0):
-        ch = firmware_chain({**base, **_lowpass_params(fw, c)}, fw, fs, log=crop)
-        h2 = np.abs(biquad.frequency_response(_lowpass_sections(ch), f, fs)) ** 2
-        rows.append(dict(cutoff_hz=float(c), residual=float(np.sqrt(_band_power(f, P_n * h2, band) / ref)),
-                         delay_10hz_ms=float(ch.group_delay([10.0])[0] * 1e3)))
-    sweep = pd.DataFrame(rows)
-    capped = sweep[sweep["delay_10hz_ms"] <= DELAY_CAP_MS[goal]]
-    pool = capped if len(capped) else sweep  # the notches alone may already exceed the cap
-    ok = pool[pool["residual"] <= RESIDUAL_TARGET[goal]]
-    chosen = float(ok["cutoff_hz"].max()) if len(ok) else float(pool["cutoff_hz"].min())
-    return chosen, sweep, not len(ok)
 
 
 def _line_rpm(chain, line):
@@ -229,42 +222,6 @@ def _replay_db(log, fs, chain, lines, info):
     return out
 
 
-def _warnings(log, fs, fw, lines, info, params_log):
-    w = []
-    if str(log.attrs.get("kind", "")).lower() == "filtered":
-        w.append("the log's gyro is the firmware's filtered output: lines the current filters remove are hidden; "
-                 "log the raw gyro (" + {"px4": "SDLOG_PROFILE bit 8, sensor_gyro_fifo",
-                                         "ardupilot": "INS_LOG_BAT_MASK=1 with INS_LOG_BAT_OPT=0, or INS_RAW_LOG_OPT",
-                                         "betaflight": "blackbox field gyroUnfilt (debug_mode GYRO_SCALED before 4.5)"}[fw]
-                 + ")")
-    fr = filter_rate(params_log, fw)
-    if fr and abs(fr - fs) > 0.02 * fr:
-        w.append(f"the firmware filters at {fr:g} Hz, the log is at {fs:g} Hz: the chains are replayed at the log's "
-                 f"rate (notch widths of un-prewarped notches differ slightly at {fr:g} Hz)")
-    cols = [c for c in log.columns if isinstance(c, str) and (c.startswith("rpm"))]
-    if cols:
-        f1 = np.nanmedian(np.abs(log[cols].to_numpy(float))) / 60
-        above = [k for k in range(1, 4) if k * f1 >= 0.48 * fs]
-        if above:
-            w.append(f"at the median speed, harmonic(s) {', '.join(map(str, above))} of the {f1:.0f} Hz rotation lie at "
-                     f"or above 0.48·fs = "
-                     f"{0.48 * fs:g} Hz of the log: they alias in it and cannot be notched at this rate — "
-                     + {"px4": "log at a higher rate (SDLOG_PROFILE high-rate bit 4 or raw FIFO bit 8)",
-                        "ardupilot": "log the batch sampler (INS_LOG_BAT_MASK, INS_LOG_BAT_OPT)",
-                        "betaflight": "log at the full rate (blackbox_sample_rate = 1/1)"}[fw])
-    elif not len(lines):
-        w.append("no motor line stands out in the log's spectrum: nothing to notch (is the log rate high enough to "
-                 "see the motors? a hover log at the full gyro rate is best)")
-    if info.get("poles"):
-        name = {"px4": "MOT_POLE_COUNT", "ardupilot": "SERVO_BLH_POLES", "betaflight": "motor_poles"}[fw]
-        w.append(f"the RPM telemetry sits off the lines by the factor {info['pole_ratio']:.3g}: the motors have "
-                 f"{info['poles']} poles, set {name} = {info['poles']}")
-    if info.get("rpm_jitter", 0) > 0.005:
-        w.append(f"the RPM telemetry scatters by {100 * info['rpm_jitter']:.1f} % about its running mean: the "
-                 "notches are widened to keep the lines inside them")
-    return w
-
-
 #: A log shorter than both of these is too short to find its motor lines: samples, and seconds.
 MIN_SAMPLES, MIN_SECONDS = 1024, 2.0
 
@@ -279,8 +236,168 @@ def too_short(log: pd.DataFrame) -> str | None:
     return None
 
 
+#: Least attenuation [dB] the recommended chain gives each real line (or the current chain's, where higher).
+MIN_LINE_DB = 20.0
+#: Broadband gyro level [°/s rms] above 30 Hz, after the current chain, above which a log with no line gets a warning
+#: (the recommender never lowers a low-pass for broadband noise alone: that is for the frame to fix).
+BROADBAND_LIMIT_DPS = 1.0
+
+
+def _lowpass_now(fw, p):
+    """(cutoff [Hz] of the gyro low-pass in effect, or inf when off; the firmware's default [Hz]; dynamic?)."""
+    d = MODULES[fw].DEFAULTS
+    if fw == "betaflight":
+        if float(p["gyro_lpf1_dyn_min_hz"]) > 0:
+            return float(p["gyro_lpf1_dyn_min_hz"]), float(d["gyro_lpf1_dyn_min_hz"]), True
+        c = float(p["gyro_lpf1_static_hz"])
+        return (c if c > 0 else np.inf), float(d["gyro_lpf1_static_hz"]), False
+    key = rules.lowpass_param(fw)
+    c = float(p[key])
+    return (c if c > 0 else np.inf), float(d[key]), False
+
+
+def _lowpass_set(fw, c, p):
+    """The parameters that put the gyro low-pass of ``p`` (current, complete) at ``c`` [Hz] (Betaflight's dynamic
+    low-pass keeps its max/min ratio)."""
+    if fw != "betaflight":
+        return {rules.lowpass_param(fw): float(round(c))}
+    if float(p["gyro_lpf1_dyn_min_hz"]) > 0:
+        ratio = float(p["gyro_lpf1_dyn_max_hz"]) / float(p["gyro_lpf1_dyn_min_hz"])
+        return {"gyro_lpf1_dyn_min_hz": int(round(c)), "gyro_lpf1_dyn_max_hz": int(min(1000, round(ratio * c)))}
+    return {"gyro_lpf1_static_hz": int(round(c))}
+
+
+def _notches_only(params, fw):
+    return {**params, **_lowpass_off(fw)}
+
+
+def _free_banks(fw, notch_p, current):
+    """Move the notch banks the rules fill (PX4 ``NF0/NF1``, ArduPilot ``INS_HNTCH_/INS_HNTC2_``, Betaflight
+    ``gyro_notch1/2``) to banks the current chain does not use, so the notches already flying stay."""
+    if fw == "px4":
+        banks = ["IMU_GYRO_NF0_", "IMU_GYRO_NF1_"]
+        used = [b for b in banks if float(current[b + "FRQ"]) > 0]
+    elif fw == "ardupilot":
+        banks = list(MODULES["ardupilot"].BANKS)
+        used = [b for b in banks if int(current[b + "ENABLE"])]
+    else:
+        banks = ["gyro_notch1_", "gyro_notch2_"]
+        used = [b for b in banks if float(current[b + "hz"]) > 0]
+    wanted = [b for b in banks if any(k.startswith(b) for k in notch_p)]
+    free = [b for b in banks if b not in used]
+    out = {k: v for k, v in notch_p.items() if not any(k.startswith(b) for b in banks)}
+    dropped = []
+    for b in wanted:
+        if not free:
+            dropped.append(b)
+            continue
+        nb = free.pop(0)
+        out.update({nb + k[len(b):]: v for k, v in notch_p.items() if k.startswith(b)})
+    return out, dropped
+
+
+def _keep_harmonics(fw, p, current):
+    """The RPM filter keeps at least the harmonics it has (the log shows what they remove only after they ran)."""
+    key = {"px4": "IMU_GYRO_DNF_HMC", "betaflight": "rpm_filter_harmonics"}.get(fw)
+    if key and key in p and int(current.get(key, 0)) > int(p[key]):
+        if fw == "px4" and not int(current.get("IMU_GYRO_DNF_EN", 0)) & 1:
+            return p
+        p = dict(p, **{key: int(current[key])})
+    if fw == "px4" and "IMU_GYRO_DNF_EN" in p:
+        p["IMU_GYRO_DNF_EN"] = int(p["IMU_GYRO_DNF_EN"]) | int(current.get("IMU_GYRO_DNF_EN", 0))
+    return p
+
+
+def _only_available(p, available):
+    if available is None:
+        return p, []
+    return {k: v for k, v in p.items() if k in available}, sorted(k for k in p if k not in available)
+
+
+def _residual_sweep(log, fw, fa, fs, base, grid, band, replayable):
+    """Residual vibration [amplitude ratio] in ``band`` for each low-pass cutoff of ``grid`` on top of the notches
+    of ``base``: the notched log's spectrum (replayed when the log runs at the filter rate, else the raw spectrum
+    times the notches' frozen response) times the low-pass's response at ``fa``."""
+    crop = log.iloc[: int(MAX_REPLAY_S * fs)]
+    nper = int(min(len(crop), 2 ** int(np.ceil(np.log2(fs)))))
+    f, P_raw = spectra.psd(crop[list(GYRO)].to_numpy(float), fs, nperseg=nper)
+    P_raw = P_raw.sum(axis=1)
+    notch = firmware_chain(_notches_only(base, fw), fw, fa, log=crop)
+    if replayable:
+        _, P_n = spectra.psd(notch.apply(crop).to_numpy(float), fs, nperseg=nper)
+        P_n = P_n.sum(axis=1)
+    else:
+        P_n = P_raw * np.abs(notch.response(f)) ** 2
+    ref = max(_band_power(f, P_raw, band), 1e-300)
+    d_notch = float(notch.group_delay([10.0])[0] * 1e3)  # group delays of cascaded stages add
+    rows = []
+    for c in grid:
+        ch = firmware_chain({**base, **_lowpass_set(fw, c, complete_params(base, fw))}, fw, fa, log=crop)
+        secs = _lowpass_sections(ch)
+        h2 = np.abs(biquad.frequency_response(secs, f, fa)) ** 2
+        d_lp = float(biquad.group_delay(secs, [10.0], fa)[0] * 1e3) if secs else 0.0
+        rows.append(dict(cutoff_hz=float(c), residual=float(np.sqrt(_band_power(f, P_n * h2, band) / ref)),
+                         delay_10hz_ms=d_notch + d_lp))
+    return pd.DataFrame(rows)
+
+
+def _broadband_dps(log, fs, chain, replayable):
+    """RMS [°/s] of the gyro above 30 Hz (to the log's Nyquist) after ``chain``, all axes together."""
+    g = log[list(GYRO)].to_numpy(float)
+    nper = int(min(len(g), 2 ** int(np.ceil(np.log2(fs)))))
+    f, P = spectra.psd(g, fs, nperseg=nper)
+    P = P.sum(axis=1) * np.abs(chain.response(f)) ** 2
+    return float(np.degrees(np.sqrt(_band_power(f, P, (30.0, fs / 2)))))
+
+
+def _attenuation(log, fs, current, chain, lines, info, replayable):
+    att = pd.DataFrame({"current_db": [_line_db(current, r) for r in lines.itertuples()],
+                        "recommended_db": [_line_db(chain, r) for r in lines.itertuples()]}, index=lines.index)
+    nan = [np.nan] * len(lines)
+    if len(lines) and replayable:
+        att["current_replay_db"] = _replay_db(log, fs, current, lines, info)
+        att["recommended_replay_db"] = (att["current_replay_db"] if chain is current
+                                        else _replay_db(log, fs, chain, lines, info))
+    else:
+        att["current_replay_db"], att["recommended_replay_db"] = nan, nan
+    return att
+
+
+def _delays(current, chain):
+    return pd.DataFrame({"current": current.group_delay(DELAY_FREQS) * 1e3,
+                         "recommended": chain.group_delay(DELAY_FREQS) * 1e3},
+                        index=pd.Index(DELAY_FREQS, name="frequency_hz"))
+
+
+def _empty_lines():
+    return pd.DataFrame(columns=["frequency_hz", "harmonic", "source", "amplitude", "motor", "f_low_hz", "f_high_hz",
+                                 "snr_db", "steady", "real", "filter"])
+
+
 def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "balanced") -> Recommendation:
-    """The gyro filter parameters to set on ``firmware`` for the vibration of ``log``.
+    """The gyro filter parameters to set on ``firmware`` for the vibration of ``log`` — or none, and why.
+
+    The rules, in order (each stated in ``warnings`` when it applies):
+
+    1. *Only what the log shows.* The chains run at the firmware's loop rate (:func:`.scope.loop_rate`). A log too
+       short, recorded after the filters (``attrs["kind"] == "filtered"``), too slow to show a real line
+       (:func:`.scope.real_lines`; the Nyquist frequency below :data:`.scope.MIN_NYQUIST_HZ`, or the RPM telemetry
+       putting every harmonic above it), or a ULog/DataFlash log with none of the firmware's filter parameters, is
+       *refused*: ``params`` is empty, ``refused`` and the first warning say why and which logging parameters to
+       change. A low-pass whose cutoff lies at or above the log's Nyquist frequency is never changed, nor raised past
+       0.8 of it; a line that may be an alias is never notched.
+    2. *Only parameters the vehicle has*: a ULog/DataFlash log's own parameter names; Betaflight's names of the
+       header's version (:mod:`.names`).
+    3. *Only what the log demands*: with no real line, nothing changes. Lines the current notches already serve
+       (≥ :data:`MIN_LINE_DB` by the notches alone) get no new notch; the notches already flying are kept (new ones
+       go to free banks) and the RPM filter keeps its harmonics. The low-pass goes below both its current value and
+       the firmware's default only as far as a line requires it.
+    4. *Never weaker at a line*: every real line gets at least max(:data:`MIN_LINE_DB`, its current dB); where the
+       firmware's notches cannot give it, the low-pass is lowered until they do, and a line still short is named
+       with its dB.
+    5. *Goals in order*: the notches are the same for every goal; the goal picks the low-pass cutoff (the highest
+       whose residual vibration in the band meets :data:`RESIDUAL_TARGET`), bounded by the lines' needs and by the
+       floor of rule 3, so delay rises and residual falls from ``low_delay`` to ``max_attenuation``.
 
     Parameters
     ----------
@@ -290,9 +407,6 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
     firmware : {"px4", "ardupilot", "betaflight"}, optional
         Default: from ``log.attrs["format"]``.
     goal : {"low_delay", "balanced", "max_attenuation"}
-        How much residual vibration the low-pass may leave (:data:`RESIDUAL_TARGET`), how much delay it may add
-        (:data:`DELAY_CAP_MS`) and how wide the notches are. The cutoff is the highest within the delay cap that
-        meets the residual target, else the lowest within the cap.
 
     Returns
     -------
@@ -303,8 +417,8 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
     TypeError
         If ``log`` is not a DataFrame.
     ValueError
-        For an unknown firmware or goal, a log without a gyro or too short to analyse, or no firmware given for a
-        log whose format does not say it.
+        For an unknown firmware or goal, a log without a gyro, or no firmware given for a log whose format does
+        not say it.
     """
     if not isinstance(log, pd.DataFrame):
         raise TypeError(f"log must be a pandas DataFrame, got {type(log).__name__}")
@@ -317,43 +431,265 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
     fw = fw.lower()
     if fw not in FIRMWARES:
         raise ValueError(f"unknown firmware {fw!r}; known: {', '.join(FIRMWARES)}")
+    missing = [c for c in GYRO if c not in log.columns]
+    if missing:
+        raise ValueError(f"the log has no {', '.join(missing)} column(s)")
     fs = log_rate(log)
+    params_log = dict(log.attrs.get("params") or {})
+    loop, loop_how = scope.loop_rate(log, fw)
+    fa = loop or fs
+    replayable = abs(fa - fs) <= 0.01 * fa
+    own_log = firmware_of(log) == fw and bool(params_log)
+    available = names.available_names(fw, params_log) if own_log else None
+    current = firmware_chain(params_log, fw, fa, log=log)
+    warnings = [] if loop else [f"{loop_how}: the chains run at the log's rate, {fs:g} Hz"]
+    if loop and not replayable:
+        warnings.append(f"{loop_how}; the log is at {fs:g} Hz: responses are computed at {fa:g} Hz, and the log "
+                        f"cannot be replayed sample by sample")
+
+    def refuse(reason, lines=None, info=None):
+        lines = _empty_lines() if lines is None else lines
+        if "filter" not in lines:
+            lines = lines.assign(filter=_serving(current, lines))
+        att = _attenuation(log, fs, current, current, lines, info or {}, replayable and info is not None)
+        return Recommendation(firmware=fw, goal=goal, fs=fa, params={}, chain=current, current=current, lines=lines,
+                              attenuation=att, delay_ms=_delays(current, current),
+                              warnings=[f"no advice: {reason}"] + warnings, band_hz=(0.0, fs / 2), refused=reason,
+                              log_fs=fs, loop_rate_how=loop_how, changes=_no_changes(),
+                              current_stages=current.table())
+
     short = too_short(log)
     if short:
-        raise ValueError(short)
-    params_log = dict(log.attrs.get("params") or {})
-    current = firmware_chain(params_log, fw, fs, log=log)
+        return refuse(f"{short}; {scope.logging_advice(fw, 'long')}")
+    if own_log and fw != "betaflight" and not (set(MODULES[fw].RANGES) & set(params_log)):
+        return refuse(f"the log carries none of {fw}'s gyro filter parameters ({', '.join(sorted(MODULES[fw].RANGES)[:4])}"
+                      f", …): the firmware predates them, or they were not logged")
     poles_key = {"px4": "MOT_POLE_COUNT", "ardupilot": "SERVO_BLH_POLES", "betaflight": "motor_poles"}[fw]
     lines, info = find_lines(log, fs, poles=int(current.params.get(poles_key, 14)))
-    info["firmware_rate"] = filter_rate(params_log, fw)
+    info["firmware_rate"] = fa
+    lines = lines.assign(real=scope.real_lines(lines, fs, loop))
+    if str(log.attrs.get("kind", "")).lower() == "filtered":
+        seen = ", ".join(f"{r.frequency_hz:.1f} Hz" for r in lines.itertuples()) or "none"
+        return refuse("the log's gyro is the firmware's filtered output, so the lines the current filters remove are "
+                      f"hidden (lines still visible after them: {seen}); "
+                      f"{scope.logging_advice(fw, 'raw')}", lines, info)
+    cols = rpm_columns(log)
+    if cols:
+        f1 = float(np.nanmedian(np.abs(log[cols].to_numpy(float)))) / 60 * info.get("pole_ratio", 1.0)
+        if f1 >= 0.48 * fs and not lines["real"].any():
+            return refuse(f"the RPM telemetry puts the motors at {f1:.0f} Hz, above the log's Nyquist frequency "
+                          f"({fs / 2:g} Hz): every motor line folds down in this log; "
+                          f"{scope.logging_advice(fw, 'rate')}", lines, info)
+    real = lines[lines["real"]]
+    if not len(real):
+        if len(lines):
+            seen = ", ".join(f"{r.frequency_hz:.1f} Hz" for r in lines.itertuples())
+            return refuse(f"the log ({fs:g} Hz) is decimated from the {fa:g} Hz filter loop and its lines ({seen}) "
+                          f"may be aliases of lines above its Nyquist frequency; {scope.logging_advice(fw, 'rate')}",
+                          lines, info)
+        if fs / 2 < scope.MIN_NYQUIST_HZ:
+            return refuse(f"the log at {fs:g} Hz shows only up to {fs / 2:g} Hz and no motor line stands out below "
+                          f"that (multicopter hover lines lie at 60–250 Hz, their harmonics higher); "
+                          f"{scope.logging_advice(fw, 'rate')}", lines, info)
+        bb = _broadband_dps(log, fs, current, replayable)
+        rec = refuse(f"no motor line stands out in the log's spectrum (SNR ≥ {MIN_SNR_DB:g} dB over the local "
+                     f"background): nothing to notch, and the low-pass is not lowered for broadband noise alone", lines,
+                     info)
+        if bb > BROADBAND_LIMIT_DPS:
+            rec.warnings.append(f"the broadband gyro level above 30 Hz after the current filters is {bb:.2f} °/s rms "
+                                f"(limit {BROADBAND_LIMIT_DPS:g} °/s): look at the frame, props and mounting")
+        return rec
+    return _advise(log, fw, goal, fs, fa, loop, replayable, params_log, available, current, lines, info, warnings,
+                   loop_how)
+
+
+def _no_changes():
+    return pd.DataFrame(columns=["parameter", "current", "new", "why"])
+
+
+def _lines_db(chain, lines):
+    return np.array([_line_db(chain, r) for r in lines.itertuples()])
+
+
+def _lp_db(chain, f):
+    """dB the chain's gyro low-pass alone removes at ``f`` [Hz] (frozen at the chain's operating point)."""
+    return _db(biquad.frequency_response(_lowpass_sections(chain), np.atleast_1d(f), chain.fs))
+
+
+def _pick_lowpass(log, fw, goal, fs, fa, replayable, base, cur_p, real, need, cur_db, has_alias):
+    """The low-pass cutoff for the notches of ``base``: ``(chosen, c_line, n_ok, sweep)`` — the highest cutoff
+    (within what the log can judge) that gives every real line its ``need`` [dB] (``c_line``; where none does, the
+    highest that keeps each at its current dB), the goal's cutoff bounded by it and by the floor min(current,
+    default), and how many lines get their need at ``c_line``."""
+    c0, cd, _ = _lowpass_now(fw, cur_p)
+    if not c0 < fs / 2:
+        return c0, c0, None, None
+    lo, hi = rules.lowpass_bounds(fw, fa)
+    hi = min(hi, 0.8 * fs / 2)
+    grid = np.arange(lo, hi + 1e-9, 5.0 if hi - lo <= 400 else 10.0) if hi >= lo else np.array([])
+    grid = np.unique(np.concatenate([grid, [c0] if np.isfinite(c0) else []]))
+    base_c = complete_params(base, fw)
+    notch_db = _lines_db(firmware_chain(_notches_only(base, fw), fw, fa, log=log), real)
+    f = real["frequency_hz"].to_numpy(float)
+    dbs = np.array([notch_db + _lp_db(firmware_chain({**base, **_lowpass_set(fw, c, base_c)}, fw, fa, log=log), f)
+                    for c in grid])
+    ok = (dbs >= need[None, :] - 1e-9).all(axis=1)
+    if ok.any():
+        c_line = float(grid[ok].max())
+    else:
+        kept = (dbs >= cur_db[None, :] - 1e-9).all(axis=1)  # at least never weaker
+        c_line = float(grid[kept].max()) if kept.any() else float(grid.min())
+    n_ok = int((dbs[grid == c_line][0] >= need - 1e-9).sum())
+    band = _band(real, fs)
+    sweep = _residual_sweep(log, fw, fa, fs, base, grid, band, replayable)
+    meets = sweep["residual"] <= RESIDUAL_TARGET[goal]
+    c_goal = float(sweep.loc[meets, "cutoff_hz"].max()) if meets.any() else float(grid.min())
+    chosen = min(c_line, max(c_goal, min(c0, cd)))
+    if has_alias and np.isfinite(c0):
+        chosen = min(chosen, c0)  # a possible alias keeps at least what it has
+    if np.isfinite(c0) and abs(chosen - c0) < 0.5:
+        chosen = c0
+    return chosen, c_line, n_ok, sweep
+
+
+def _advise(log, fw, goal, fs, fa, loop, replayable, params_log, available, current, lines, info, warnings, loop_how):
+    cur_p = current.params
+    real = lines[lines["real"]]
+    cur_db = _lines_db(current, real)
+    need = np.maximum(MIN_LINE_DB, cur_db)
+    notch_now = _lines_db(firmware_chain(_notches_only(params_log, fw), fw, fa, log=log), real)
+    unserved = real[notch_now < need - 1e-9]
     notch_p, notes = {"px4": rules.notches_px4, "ardupilot": rules.notches_ardupilot,
-                      "betaflight": rules.notches_betaflight}[fw](lines, info, fs, goal, current.params)
-    base = {**params_log, **notch_p}
-    if fw == "betaflight":
-        base["simplified_gyro_filter"] = 0
-    band = _band(lines, fs)
-    cutoff, sweep, short = _choose_cutoff(log, fw, fs, base, goal, band)
-    new = {**notch_p, **_lowpass_params(fw, cutoff)}
-    if fw == "betaflight":
+                      "betaflight": rules.notches_betaflight}[fw](unserved, info, fa, "balanced", cur_p,
+                                                                  available=available)
+    notch_p, full = _free_banks(fw, notch_p, cur_p)
+    for b in full:
+        notes.append(f"every {b.rstrip('_')}-type notch bank is in use: the lines it would serve are left to the "
+                     f"other filters")
+    notch_p = _keep_harmonics(fw, notch_p, cur_p)
+    notch_p, dropped = _only_available(notch_p, available)
+    if dropped:
+        notes.append(f"the vehicle has no parameter {', '.join(dropped)} (not among the log's parameters): left out")
+    has_alias = bool((~lines["real"]).any())
+    c0, _, _ = _lowpass_now(fw, cur_p)
+    # two candidates: the current notches, and the rules' notches; the new notches only where they serve the lines
+    # better (more lines at their need, or the same lines with a higher low-pass) — the same choice for every goal
+    keep = _pick_lowpass(log, fw, goal, fs, fa, replayable, dict(params_log), cur_p, real, need, cur_db, has_alias)
+    pick = keep
+    if notch_p:
+        base = {**params_log, **notch_p}
+        cand = _pick_lowpass(log, fw, goal, fs, fa, replayable, base, cur_p, real, need, cur_db, has_alias)
+        if cand[2] is None or keep[2] is None or (cand[2], cand[1]) > (keep[2], keep[1]):
+            pick = cand
+        else:
+            notes.append("the notches the lines would call for serve them no better than the current chain: the "
+                         "notches are left as they are")
+            notch_p = {}
+    chosen, c_line, n_ok, sweep = pick
+    if not c0 < fs / 2:
+        notes.append(f"the gyro low-pass ({c0:g} Hz) lies above the log's Nyquist frequency ({fs / 2:g} Hz): the log "
+                     f"cannot show what it does, so it is left as it is")
+    lp_p = {} if (not np.isfinite(chosen) or chosen == c0) else _lowpass_set(fw, chosen,
+                                                                              complete_params({**params_log,
+                                                                                               **notch_p}, fw))
+    new = {**notch_p, **lp_p}
+    if fw == "betaflight" and new and int(cur_p.get("simplified_gyro_filter", 0)):
         new["simplified_gyro_filter"] = 0
-    changed = {k: v for k, v in new.items() if k not in current.params or float(current.params[k]) != float(v)}
-    chain = firmware_chain({**params_log, **new}, fw, fs, log=log)
-    warnings = _warnings(log, fs, fw, lines, info, params_log) + notes
-    if short:
-        left = float(sweep.set_index("cutoff_hz").loc[cutoff, "residual"])
-        warnings.append(f"no low-pass cutoff within the {goal} delay cap ({DELAY_CAP_MS[goal]:g} ms at 10 Hz) brings the "
-                        f"vibration under {100 * RESIDUAL_TARGET[goal]:g} %: {cutoff:g} Hz leaves {100 * left:.0f} % — "
-                        f"the rest is for the notches or the frame (soft mounting, balanced props) to remove")
-    warnings += guard_violations(new, fw, fs)
-    att = pd.DataFrame({"current_db": [_line_db(current, r) for r in lines.itertuples()],
-                        "recommended_db": [_line_db(chain, r) for r in lines.itertuples()]}, index=lines.index)
-    f = lines["frequency_hz"].to_numpy(float)
-    if len(f):
-        att["current_replay_db"] = _replay_db(log, fs, current, lines, info)
-        att["recommended_replay_db"] = _replay_db(log, fs, chain, lines, info)
+    chain = firmware_chain({**params_log, **new}, fw, fa, log=log)
+    new_db = _lines_db(chain, real)
+    changed = {k: v for k, v in new.items() if not _same(cur_p.get(k), v)}
     lines = lines.assign(filter=_serving(chain, lines))
-    d = pd.DataFrame({"current": current.group_delay(DELAY_FREQS) * 1e3,
-                      "recommended": chain.group_delay(DELAY_FREQS) * 1e3},
-                     index=pd.Index(DELAY_FREQS, name="frequency_hz"))
-    return Recommendation(firmware=fw, goal=goal, fs=fs, params=changed, chain=chain, current=current, lines=lines,
-                          attenuation=att, delay_ms=d, warnings=warnings, residual=sweep, band_hz=band)
+    att = _attenuation(log, fs, current, chain, lines, info, replayable)
+    w = list(warnings) + notes + _alias_notes(lines, fs, fa)
+    for r, d, n in zip(real.itertuples(), new_db, need):
+        if d < n - 0.05:
+            w.append(f"the line at {r.frequency_hz:.1f} Hz (harmonic {r.harmonic}) is left to the low-pass at {d:.1f} dB "
+                     f"(wanted {n:.1f} dB): the firmware has no notch left for it, or the log's parameters name none")
+    if lp_p:
+        d0, d1 = float(current.group_delay([10.0])[0] * 1e3), float(chain.group_delay([10.0])[0] * 1e3)
+        w.append(f"the gyro low-pass moves from {c0:g} to {chosen:g} Hz: the delay at 10 Hz goes from {d0:.2f} to "
+                 f"{d1:.2f} ms ({d1 - d0:+.2f} ms)")
+    w += guard_violations(new, fw, fa)
+    out_params, name_notes = (names.betaflight_names(changed, params_log) if fw == "betaflight"
+                              else (changed, []))
+    w += name_notes
+    changes = _changes(fw, changed, out_params, params_log, cur_p, current, chain, real, cur_db, new_db, c0, chosen,
+                       goal)
+    return Recommendation(firmware=fw, goal=goal, fs=fa, params=out_params, chain=chain, current=current, lines=lines,
+                          attenuation=att, delay_ms=_delays(current, chain), warnings=w, residual=sweep,
+                          band_hz=_band(real, fs), refused=None, log_fs=fs, loop_rate_how=loop_how, changes=changes,
+                          current_stages=current.table())
+
+
+def _same(a, b):
+    try:
+        return a is not None and float(a) == float(b)
+    except (TypeError, ValueError):
+        return a == b
+
+
+def _alias_notes(lines, fs, fa):
+    out = []
+    for r in lines[~lines["real"]].itertuples():
+        out.append(f"the line at {r.frequency_hz:.1f} Hz may be an alias (the log at {fs:g} Hz is decimated from the "
+                   f"{fa:g} Hz loop; it could be a line at {fs - r.frequency_hz:.1f} or {fs + r.frequency_hz:.1f} Hz): "
+                   f"no notch is placed on it")
+    return out
+
+
+def _stage_of(fw, name):
+    """The chain stage a parameter configures (for the evidence table), by the firmware's naming."""
+    if fw == "px4":
+        for pre, st in (("IMU_GYRO_DNF", "IMU_GYRO_DNF (ESC RPM)"), ("MOT_POLE", "IMU_GYRO_DNF (ESC RPM)"),
+                        ("IMU_GYRO_FFT", "IMU_GYRO_FFT (dynamic notch)"), ("IMU_GYRO_NF0", "IMU_GYRO_NF0"),
+                        ("IMU_GYRO_NF1", "IMU_GYRO_NF1"), ("IMU_GYRO_CUTOFF", "IMU_GYRO_CUTOFF")):
+            if name.startswith(pre):
+                return st
+    elif fw == "ardupilot":
+        for b in MODULES["ardupilot"].BANKS:
+            if name.startswith(b):
+                return b.rstrip("_")
+        if name == "INS_GYRO_FILTER":
+            return name
+    else:
+        for pre, st in (("rpm_", "rpm_filter"), ("gyro_rpm", "rpm_filter"), ("dshot", "rpm_filter"),
+                        ("motor_poles", "rpm_filter"), ("gyro_notch1", "gyro_notch1"), ("gyro_notch2", "gyro_notch2"),
+                        ("dyn_notch", "dyn_notch"), ("gyro_lpf1", "gyro_lpf1"), ("dyn_lpf", "gyro_lpf1"),
+                        ("gyro_lowpass_hz", "gyro_lpf1")):
+            if name.startswith(pre):
+                return st
+    return None
+
+
+def _changes(fw, changed, out_params, params_log, cur_p, current, chain, real, cur_db, new_db, c0, chosen, goal):
+    """One row per parameter set: its current and new value and why (the lines its stage serves, their dB before
+    and after; for the low-pass also the delay it adds or removes)."""
+    rows = []
+    out_names = list(out_params)
+    serving = _serving(chain, real) if len(real) else []
+    for i, (k, v) in enumerate(changed.items()):
+        st = _stage_of(fw, k)
+        served = [j for j, s in enumerate(serving) if st and s.startswith(st)]
+        if st and st.startswith(("IMU_GYRO_CUTOFF", "INS_GYRO_FILTER", "gyro_lpf1")):
+            d0 = float(current.group_delay([10.0])[0] * 1e3)
+            d1 = float(chain.group_delay([10.0])[0] * 1e3)
+            worst = int(np.argmin(new_db - np.maximum(MIN_LINE_DB, cur_db))) if len(real) else None
+            why = (f"the low-pass {c0:g} → {chosen:g} Hz for the goal {goal} within what the lines allow"
+                   + (f" (the tightest line: {real['frequency_hz'].iloc[worst]:.1f} Hz, {cur_db[worst]:.1f} → "
+                      f"{new_db[worst]:.1f} dB)" if worst is not None else "")
+                   + f"; delay at 10 Hz {d0:.2f} → {d1:.2f} ms")
+        elif served:
+            why = "; ".join(f"line {real['frequency_hz'].iloc[j]:.1f} Hz (h{real['harmonic'].iloc[j]}): "
+                            f"{cur_db[j]:.1f} → {new_db[j]:.1f} dB" for j in served)
+        elif k.startswith("simplified"):
+            why = "the slider would overwrite the raw filter values set here"
+        else:
+            why = f"configures {st or 'the notches'} for the lines found"
+        name = k
+        if fw == "betaflight":
+            name = next((c for c in (names.BF42.get(k) or k, k) if c in out_names), None)
+        if name is None:
+            continue
+        now = params_log.get(name, cur_p.get(k))
+        rows.append({"parameter": name, "current": now, "new": out_params.get(name, v), "why": why})
+    return pd.DataFrame(rows, columns=["parameter", "current", "new", "why"], dtype=object)

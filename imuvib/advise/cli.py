@@ -1,8 +1,10 @@
 """``python -m imuvib advise --log FLIGHT [--firmware px4|ardupilot|betaflight] [--goal ...] [--out FILE]``.
 
-Prints the log's lines, the attenuation of each by the current and the recommended chain, the group delay at 10 and
-20 Hz, the parameters to set and the warnings; writes the firmware's parameter file with ``--out``. Exit status 0,
-or 2 for a log that cannot be read or analysed (the message names the file).
+Prints the current chain as parsed from the log, the log's lines, the attenuation of each by the current and the
+recommended chain, the group delay at 10 and 20 Hz, the parameters to set (current value, new value, why) and the
+warnings; writes the firmware's parameter file with ``--out``. A log that cannot support advice (too short, too slow,
+post-filter, no line) gets the reason and the logging parameters to change, and no file. Exit status 0, or 2 for a
+log that cannot be read (the message names the file).
 """
 
 from __future__ import annotations
@@ -23,21 +25,45 @@ def render(rec) -> str:
     Returns
     -------
     str
-        The lines with the dB each chain removes, the delays [ms], the parameters to set and the warnings.
+        The current chain as parsed from the log (every stage), the lines with the dB each chain removes, the
+        delays [ms], the parameters to set with their current value and why — or, for a log that supports no
+        advice, the reason — and the warnings.
     """
     import pandas as pd
 
-    out = [f"firmware {rec.firmware}, goal {rec.goal}, filters replayed at {rec.fs:g} Hz", "", "lines:"]
-    if len(rec.lines):
-        t = rec.lines[["frequency_hz", "harmonic", "source", "motor", "amplitude", "filter"]].join(rec.attenuation)
-        with pd.option_context("display.width", 200, "display.max_columns", 20):
+    out = [f"firmware {rec.firmware}, goal {rec.goal}; log at {rec.log_fs:g} Hz, filters at {rec.fs:g} Hz"]
+    if rec.loop_rate_how:
+        out.append(f"  ({rec.loop_rate_how})")
+    with pd.option_context("display.width", 200, "display.max_columns", 20, "display.max_colwidth", 120):
+        out += ["", "current chain (from the log's parameters):"]
+        st = rec.current_stages if rec.current_stages is not None else rec.current.table()
+        out += [f"  {r.stage:<28} {'on ' if r.enabled else 'off'}  {r.settings}" for r in st.itertuples()]
+        out += ["", "lines:"]
+        if len(rec.lines):
+            cols = [c for c in ("frequency_hz", "harmonic", "source", "motor", "snr_db", "real", "filter")
+                    if c in rec.lines]
+            t = rec.lines[cols].join(rec.attenuation)
             out.append(t.round(2).to_string())
+        else:
+            out.append("  (none found)")
+        out += ["", "group delay [ms]:", rec.delay_ms.round(2).to_string(), ""]
+    if rec.refused:
+        out += ["no advice for this log:", f"  {rec.refused}", "", "parameters to set: none (no file is written)"]
+    elif not rec.params:
+        out += ["parameters to set: none — the log demands no change"]
     else:
-        out.append("  (none found)")
-    out += ["", "group delay [ms]:", rec.delay_ms.round(2).to_string(), "", "parameters to set:"]
-    out += [f"  {k} = {v}" for k, v in sorted(rec.params.items())] or ["  (no change)"]
-    if rec.warnings:
-        out += ["", "warnings:"] + [f"  - {w}" for w in rec.warnings]
+        out += ["parameters to set (current → new: why):"]
+        ch = rec.changes if rec.changes is not None else pd.DataFrame(columns=["parameter", "current", "new", "why"])
+        why = {r.parameter: r for r in ch.itertuples()}
+        for k, v in sorted(rec.params.items()):
+            r = why.get(k)
+            cur = "default" if r is None or r.current is None else f"{r.current}"
+            out.append(f"  {k} = {v}   (now {cur}; {r.why if r is not None else ''})")
+    rest = [w for w in rec.warnings if not (rec.refused and w == f"no advice: {rec.refused}")]
+    if rest:
+        out += ["", "warnings:"] + [f"  - {w}" for w in rest]
+    if rec.selfcheck:
+        out += ["", f"self-check: {rec.selfcheck['sentence']}"]
     return "\n".join(out)
 
 
@@ -73,7 +99,9 @@ def main(argv=None) -> int:
         print(f"imuvib advise: {a.log}: {e}", file=sys.stderr)
         return 2
     print(render(rec))
-    if a.out:
+    if a.out and rec.params:
         p = write_params(rec, a.out)
         print(f"\nwrote {p}")
+    elif a.out:
+        print(f"\n{a.out} is not written: there is nothing to set")
     return 0

@@ -5,8 +5,8 @@
 * ArduPilot: a Mission Planner ``.param`` file: ``NAME,VALUE`` lines sorted by name (also read by MAVProxy, which
   turns the comma into a space); ``#`` lines are comments.
 * Betaflight: a CLI snippet to paste: ``batch start``, ``set name = value`` lines (lookup values by name, arrays
-  comma-separated), ``batch end``, ``save``; ``simplified_gyro_filter = OFF`` whenever raw filter values are set, or
-  the slider would overwrite them.
+  comma-separated), ``batch end``, ``save``; ``simplified_gyro_filter = OFF`` whenever raw filter values of 4.3 or
+  later are set, or the slider would overwrite them (4.2 and earlier have no slider).
 """
 
 from __future__ import annotations
@@ -54,7 +54,8 @@ def _bf_value(k, v) -> str:
 
 def _betaflight(params: dict) -> str:
     p = dict(params)
-    p.setdefault("simplified_gyro_filter", 0)  # raw values: the slider must be off
+    if any(k.startswith(("gyro_lpf", "rpm_filter_", "dyn_notch_count")) for k in p):
+        p.setdefault("simplified_gyro_filter", 0)  # 4.3+ raw values: the slider must be off (4.2 has no slider)
     lines = ["# imuvib advise: gyro filter settings; paste into the Betaflight CLI", "batch start"]
     lines += [f"set {k} = {_bf_value(k, p[k])}" for k in sorted(p, key=lambda k: (k != "simplified_gyro_filter", k))]
     lines += ["batch end", "", "save"]

@@ -82,6 +82,10 @@ def lowpass_bounds(firmware: str, fs: float) -> tuple[float, float]:
     return min(lo, float(hi)), float(hi)  # at a low log rate the range shrinks to its upper end
 
 
+def _has(available):
+    return (lambda name: True) if available is None else (lambda name: name in available)
+
+
 def _width(goal, low, mid, high):
     return {"low_delay": low, "balanced": mid, "max_attenuation": high}[goal]
 
@@ -100,6 +104,9 @@ _NOTCHES_DOC = """ (see the module docstring).
     goal : {"low_delay", "balanced", "max_attenuation"}
     current : dict
         The parameters in effect now (defaults filled in).
+    available : set of str, optional
+        The parameter names the vehicle has (None: all). A filter whose enabling parameter is missing is not used;
+        the rule falls back to one the vehicle has (static notches at the median lines), or leaves the line.
 
     Returns
     -------
@@ -119,10 +126,19 @@ def _notches_doc(summary: str):
 
 
 @_notches_doc("PX4 notch parameters for the lines")
-def notches_px4(lines, info, fs, goal, current):
+def notches_px4(lines, info, fs, goal, current, *, available=None):
     p, notes = {}, []
+    has = _has(available)
     rpm, steady, moving = _split(lines)
     limit = fs / 2
+    if len(rpm) and not has("IMU_GYRO_DNF_EN"):
+        steady = pd.concat([steady, rpm])
+        rpm = rpm.iloc[:0]
+    if len(moving) and not has("IMU_GYRO_FFT_EN"):
+        notes.append("the vehicle has no FFT module (no IMU_GYRO_FFT_EN among its parameters): static notches at "
+                     "the moving lines' medians instead")
+        steady = pd.concat([steady, moving])
+        moving = moving.iloc[:0]
     if len(rpm):
         f1 = _fundamental_low(rpm)
         bw = _width(goal, 10.0, 15.0, 25.0)
@@ -153,9 +169,15 @@ def notches_px4(lines, info, fs, goal, current):
 
 
 @_notches_doc("ArduPilot harmonic-notch parameters for the lines")
-def notches_ardupilot(lines, info, fs, goal, current):
+def notches_ardupilot(lines, info, fs, goal, current, *, available=None):
     p, notes = {}, []
+    has = _has(available)
     rpm, steady, moving = _split(lines)
+    if not has("INS_HNTCH_ENABLE"):
+        if len(lines):
+            notes.append("the vehicle has no harmonic notch (no INS_HNTCH_ENABLE among its parameters): the lines are "
+                         "left to the low-pass")
+        return p, notes
     limit = 0.48 * fs
     att = _width(goal, 30.0, 40.0, 50.0)
     bw_ratio = _width(goal, 1 / 3, 0.5, 0.75)
@@ -183,10 +205,14 @@ def notches_ardupilot(lines, info, fs, goal, current):
         f1 = _fundamental_low(moving)
         hover = float(moving[moving["harmonic"] == moving["harmonic"].min()]["frequency_hz"].iloc[0]) / \
             int(moving["harmonic"].min())
-        if (moving["source"] == "throttle").all() and info.get("hover_throttle"):
+        if info.get("hover_throttle") and ((moving["source"] == "throttle").all() or not has("FFT_ENABLE")):
             fm = _clip(math.floor(20 * 0.9 * f1 / hover) / 20, 0.1, 1.0)
             p.update(bank("INS_HNTCH_", hover, moving["harmonic"], 1, round(info["hover_throttle"], 3), OPTS=opts,
                           FM_RAT=fm))
+        elif not has("FFT_ENABLE"):
+            notes.append("the vehicle has no FFT (no FFT_ENABLE among its parameters) and the log no throttle: a "
+                         "fixed notch at the line's median")
+            p.update(bank("INS_HNTCH_", hover, moving["harmonic"], 0, 0.0, OPTS=opts, FM_RAT=1.0))
         else:
             p.update(bank("INS_HNTCH_", 0.9 * f1, moving["harmonic"], 4, 1.0, OPTS=opts, FM_RAT=1.0))
             p.update(FFT_ENABLE=1, FFT_MINHZ=round(_clip(0.8 * f1, 20.0, 400.0)),
@@ -247,7 +273,7 @@ def _ap_cover(p, prefix, f, goal, fs):
 
 
 @_notches_doc("Betaflight RPM-filter, static- and dynamic-notch settings for the lines")
-def notches_betaflight(lines, info, fs, goal, current):
+def notches_betaflight(lines, info, fs, goal, current, *, available=None):
     p, notes = {}, []
     rpm, steady, moving = _split(lines)
     limit = 0.48 * fs

@@ -290,10 +290,11 @@ def _dyn_notch_stage(p, fs):
 
 
 def _ffill(v):
-    out = v.copy()
-    for j in range(1, len(out)):
-        out[j] = np.where(np.isfinite(out[j]), out[j], out[j - 1])
-    return out
+    """Hold the last finite value down axis 0 (leading non-finite values stay)."""
+    v = np.where(np.isfinite(v), v, np.nan)
+    idx = np.where(np.isfinite(v), np.arange(len(v))[:, None], 0)
+    np.maximum.accumulate(idx, axis=0, out=idx)
+    return np.take_along_axis(v, idx, axis=0)
 
 
 def build(params: dict, fs: float, *, has_rpm: bool = False) -> list[Stage]:

@@ -18,7 +18,8 @@ PX4 logs in the body frame FRD, time ``timestamp`` in µs since boot (kept: ``t`
 ``esc_status`` ``esc[k].esc_rpm`` [rev/min] (PX4 converts the ESC's eRPM with ``DSHOT_MOT_POL_CNT`` before it
 logs), ``rpm_1`` …; throttle: ``vehicle_thrust_setpoint`` −z, or ``actuator_controls_0`` control[3]. The
 parameters (initial values, later changes applied) go to ``attrs["params"]``; the onboard FFT peaks of
-``sensor_gyro_fft`` to ``attrs["gyro_fft"]``; logging dropouts to ``attrs["dropouts"]``.
+``sensor_gyro_fft`` to ``attrs["gyro_fft"]``; logging dropouts to ``attrs["dropouts"]``; the gyro filter rate of
+``vehicle_imu_status`` to ``attrs["gyro_raw_rate_hz"]``.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ FORMAT = "px4-ulog"
 _MAGIC = b"ULog\x01\x12\x35"
 _IMU_TOPICS = ["sensor_combined", "sensor_gyro_fifo", "sensor_accel_fifo", "sensor_gyro", "sensor_accel",
                "vehicle_angular_velocity", "vehicle_acceleration"]
-_AUX_TOPICS = ["esc_status", "vehicle_thrust_setpoint", "actuator_controls_0", "sensor_gyro_fft"]
+_AUX_TOPICS = ["esc_status", "vehicle_thrust_setpoint", "actuator_controls_0", "sensor_gyro_fft", "vehicle_imu_status"]
 
 
 def sniff(path: Path, head: bytes) -> bool:
@@ -223,7 +224,24 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
     fft = [d for (name, _), d in topics.items() if name == "sensor_gyro_fft"]
     if fft:
         log.attrs["gyro_fft"] = _fft_summary(fft[0])
+    rate = _gyro_raw_rate(topics)
+    if rate:
+        log.attrs["gyro_raw_rate_hz"] = rate
     return log
+
+
+def _gyro_raw_rate(topics) -> float | None:
+    """The rate [Hz] PX4's gyro filters run at: ``vehicle_imu_status`` instance 0's median ``gyro_raw_rate_hz`` (the
+    FIFO rate), or its ``gyro_rate_hz`` in firmware that predates the raw field; None without the topic."""
+    d = topics.get(("vehicle_imu_status", 0))
+    if d is None:
+        return None
+    for key in ("gyro_raw_rate_hz", "gyro_rate_hz"):
+        v = np.asarray(d.get(key, []), float)
+        v = v[np.isfinite(v) & (v > 0)]
+        if v.size:
+            return float(np.median(v))
+    return None
 
 
 def _aux_columns(topics, t) -> dict:
