@@ -176,21 +176,21 @@ def test_ardupilot_throttle_notch_without_rpm_sits_on_the_hover_line():
 
 
 @pytest.mark.parametrize("fw", ["px4", "betaflight"])
-def test_fft_notches_without_rpm_cover_the_lines(fw):
+def test_fft_notches_without_rpm_cover_the_lines_the_current_chain_leaves_short(fw):
+    # only what the log demands: the tracked notch covers the true lines the current chain removes < 20 dB from
     log, truth, rec = _rec(fw, "none")
     p = {**rec.current.params, **rec.params}
     lo, hi = (("IMU_GYRO_FFT_MIN", "IMU_GYRO_FFT_MAX") if fw == "px4" else ("dyn_notch_min_hz", "dyn_notch_max_hz"))
-    f_all = np.concatenate([k * f for f in truth["f"] for k in (1, 2, 3)])
-    assert float(p[lo]) <= 0.95 * np.percentile(f_all, 1) and float(p[hi]) >= 1.05 * np.percentile(f_all, 99) \
-        or float(p[hi]) >= 0.48 * FS
-    # the tracked notches (3 of them for 12 lines) sit on true lines, one of them on the fundamentals
-    centres = _notch_centres(rec.chain.sections(), FS)
-    true = np.array(list(_true_lines(truth).values()))
-    assert len(centres) >= 1
-    for c in centres:
-        assert np.min(np.abs(c / true - 1)) < 0.05, (c, true)
-    fundamentals = np.array([f for (m, k), f in _true_lines(truth).items() if k == 1])
-    assert min(np.min(np.abs(c / fundamentals - 1)) for c in centres) < 0.05
+    short = [k for k in (1, 2, 3)
+             if -20 * np.log10(abs(rec.current.response([k * HOVER_HZ])[0])) < 20]
+    assert short  # the default chain leaves the fundamental short
+    f_all = np.concatenate([k * f for f in truth["f"] for k in short])
+    if fw == "px4":
+        assert int(p["IMU_GYRO_FFT_EN"]) == 1 and int(p["IMU_GYRO_DNF_EN"]) & 2
+        assert float(p[lo]) <= 0.95 * np.percentile(f_all, 1) and float(p[hi]) >= 1.05 * np.percentile(f_all, 99)
+    # every line found: at least 20 dB, or its current dB where higher, in the recommended chain (frozen at it)
+    att = rec.attenuation
+    assert (att["recommended_db"] >= np.maximum(20.0, att["current_db"]) - 0.05).all()
 
 
 def test_betaflight_rpm_filter_is_at_full_weight_over_the_flight():

@@ -30,7 +30,7 @@ __all__ = ["Recommendation", "recommend", "too_short", "MIN_SAMPLES", "MIN_SECON
 #: Frequencies [Hz] at which the delay is reported.
 DELAY_FREQS = (10.0, 20.0)
 #: Residual vibration (amplitude ratio in the vibration band, after / before) each goal accepts.
-RESIDUAL_TARGET = {"low_delay": 0.3, "balanced": 0.1, "max_attenuation": 0.03}
+RESIDUAL_TARGET = {"low_delay": 0.3, "balanced": 0.1, "max_attenuation": 0.01}
 #: At most this much of a log [s] is replayed to choose the low-pass.
 MAX_REPLAY_S = 60.0
 
@@ -187,8 +187,16 @@ def _line_rpm(chain, line):
 
 
 def _line_db(chain, line) -> float:
-    """dB a chain removes on a line, frozen where the line is at its ``frequency_hz`` (:func:`_line_rpm`)."""
-    return float(_db(chain.response([line.frequency_hz], rpm=_line_rpm(chain, line)))[0])
+    """dB a chain removes on a line, frozen where the line is at its ``frequency_hz`` (:func:`_line_rpm`); for a
+    line placed by RPM telemetry the least of that and the dB at its 5th and 95th percentile frequencies (the
+    motors at those speeds: an RPM notch that fades at low speed counts where it fades)."""
+    d = float(_db(chain.response([line.frequency_hz], rpm=_line_rpm(chain, line)))[0])
+    if line.source != "rpm":
+        return d
+    for f in (line.f_low_hz, line.f_high_hz):
+        moved = line._replace(frequency_hz=f)
+        d = min(d, float(_db(chain.response([f], rpm=_line_rpm(chain, moved)))[0]))
+    return d
 
 
 def _serving(chain, lines):
@@ -388,10 +396,11 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
        0.8 of it; a line that may be an alias is never notched.
     2. *Only parameters the vehicle has*: a ULog/DataFlash log's own parameter names; Betaflight's names of the
        header's version (:mod:`.names`).
-    3. *Only what the log demands*: with no real line, nothing changes. Lines the current notches already serve
-       (≥ :data:`MIN_LINE_DB` by the notches alone) get no new notch; the notches already flying are kept (new ones
-       go to free banks) and the RPM filter keeps its harmonics. The low-pass goes below both its current value and
-       the firmware's default only as far as a line requires it.
+    3. *Only what the log demands*: with no real line, nothing changes. The notches already flying are kept (new
+       ones go to free banks, and only where they serve the lines better than the current notches) and the RPM
+       filter keeps its harmonics. The low-pass goes below both its current value and
+       the firmware's default only as far as a line requires it. Lines the current chain already gives
+       :data:`MIN_LINE_DB` get no new notch.
     4. *Never weaker at a line*: every real line gets at least max(:data:`MIN_LINE_DB`, its current dB); where the
        firmware's notches cannot give it, the low-pass is lowered until they do, and a line still short is named
        with its dB.
@@ -511,19 +520,40 @@ def _lines_db(chain, lines):
     return np.array([_line_db(chain, r) for r in lines.itertuples()])
 
 
+def _notch_candidate(fw, todo, info, fa, cur_p, available):
+    """The rules' notches for the lines ``todo``, moved to free banks, the RPM harmonics kept, only names the
+    vehicle has: ``(params, notes)``."""
+    notch_p, notes = {"px4": rules.notches_px4, "ardupilot": rules.notches_ardupilot,
+                      "betaflight": rules.notches_betaflight}[fw](todo, info, fa, "balanced", cur_p,
+                                                                  available=available)
+    notch_p, full = _free_banks(fw, notch_p, cur_p)
+    for b in full:
+        notes.append(f"every {b.rstrip('_')}-type notch bank is in use: the lines it would serve are left to the "
+                     f"other filters")
+    notch_p = _keep_harmonics(fw, notch_p, cur_p)
+    notch_p, dropped = _only_available(notch_p, available)
+    if dropped:
+        notes.append(f"the vehicle has no parameter {', '.join(dropped)} (not among the log's parameters): left out")
+    return notch_p, notes
+
+
 def _lp_db(chain, f):
     """dB the chain's gyro low-pass alone removes at ``f`` [Hz] (frozen at the chain's operating point)."""
     return _db(biquad.frequency_response(_lowpass_sections(chain), np.atleast_1d(f), chain.fs))
 
 
 def _pick_lowpass(log, fw, goal, fs, fa, replayable, base, cur_p, real, need, cur_db, has_alias):
-    """The low-pass cutoff for the notches of ``base``: ``(chosen, c_line, n_ok, sweep)`` — the highest cutoff
-    (within what the log can judge) that gives every real line its ``need`` [dB] (``c_line``; where none does, the
-    highest that keeps each at its current dB), the goal's cutoff bounded by it and by the floor min(current,
-    default), and how many lines get their need at ``c_line``."""
+    """The low-pass cutoff for the notches of ``base``: ``(chosen, c_line, n_ok, sweep, delay_ms)`` — the highest
+    cutoff (within what the log can judge) that gives every real line its ``need`` [dB] (``c_line``; where none
+    does, the highest that keeps each at its current dB), the goal's cutoff bounded by it and by the floor
+    min(current, default), how many lines get their need at ``c_line`` (−1: some line weaker than now) and the
+    delay at 10 Hz there [ms]."""
     c0, cd, _ = _lowpass_now(fw, cur_p)
-    if not c0 < fs / 2:
-        return c0, c0, None, None
+    if not c0 < fs / 2:  # the low-pass stays: how many lines the notches of base bring to their need
+        ch = firmware_chain(base, fw, fa, log=log)
+        d = _lines_db(ch, real)
+        n_ok = int((d >= need - 1e-9).sum()) if (d >= cur_db - 1e-9).all() else -1
+        return c0, c0, n_ok, None, float(ch.group_delay([10.0])[0] * 1e3)
     lo, hi = rules.lowpass_bounds(fw, fa)
     hi = min(hi, 0.8 * fs / 2)
     grid = np.arange(lo, hi + 1e-9, 5.0 if hi - lo <= 400 else 10.0) if hi >= lo else np.array([])
@@ -539,7 +569,8 @@ def _pick_lowpass(log, fw, goal, fs, fa, replayable, base, cur_p, real, need, cu
     else:
         kept = (dbs >= cur_db[None, :] - 1e-9).all(axis=1)  # at least never weaker
         c_line = float(grid[kept].max()) if kept.any() else float(grid.min())
-    n_ok = int((dbs[grid == c_line][0] >= need - 1e-9).sum())
+    at = dbs[grid == c_line][0]
+    n_ok = int((at >= need - 1e-9).sum()) if (at >= cur_db - 1e-9).all() else -1  # -1: weaker somewhere
     band = _band(real, fs)
     sweep = _residual_sweep(log, fw, fa, fs, base, grid, band, replayable)
     meets = sweep["residual"] <= RESIDUAL_TARGET[goal]
@@ -549,7 +580,8 @@ def _pick_lowpass(log, fw, goal, fs, fa, replayable, base, cur_p, real, need, cu
         chosen = min(chosen, c0)  # a possible alias keeps at least what it has
     if np.isfinite(c0) and abs(chosen - c0) < 0.5:
         chosen = c0
-    return chosen, c_line, n_ok, sweep
+    delay_line = float(sweep.loc[sweep["cutoff_hz"] == c_line, "delay_10hz_ms"].iloc[0])
+    return chosen, c_line, n_ok, sweep, delay_line
 
 
 def _advise(log, fw, goal, fs, fa, loop, replayable, params_log, available, current, lines, info, warnings, loop_how):
@@ -557,35 +589,38 @@ def _advise(log, fw, goal, fs, fa, loop, replayable, params_log, available, curr
     real = lines[lines["real"]]
     cur_db = _lines_db(current, real)
     need = np.maximum(MIN_LINE_DB, cur_db)
-    notch_now = _lines_db(firmware_chain(_notches_only(params_log, fw), fw, fa, log=log), real)
-    unserved = real[notch_now < need - 1e-9]
-    notch_p, notes = {"px4": rules.notches_px4, "ardupilot": rules.notches_ardupilot,
-                      "betaflight": rules.notches_betaflight}[fw](unserved, info, fa, "balanced", cur_p,
-                                                                  available=available)
-    notch_p, full = _free_banks(fw, notch_p, cur_p)
-    for b in full:
-        notes.append(f"every {b.rstrip('_')}-type notch bank is in use: the lines it would serve are left to the "
-                     f"other filters")
-    notch_p = _keep_harmonics(fw, notch_p, cur_p)
-    notch_p, dropped = _only_available(notch_p, available)
-    if dropped:
-        notes.append(f"the vehicle has no parameter {', '.join(dropped)} (not among the log's parameters): left out")
+    notch_only = _lines_db(firmware_chain(_notches_only(params_log, fw), fw, fa, log=log), real)
     has_alias = bool((~lines["real"]).any())
     c0, _, _ = _lowpass_now(fw, cur_p)
-    # two candidates: the current notches, and the rules' notches; the new notches only where they serve the lines
-    # better (more lines at their need, or the same lines with a higher low-pass) — the same choice for every goal
-    keep = _pick_lowpass(log, fw, goal, fs, fa, replayable, dict(params_log), cur_p, real, need, cur_db, has_alias)
-    pick = keep
-    if notch_p:
-        base = {**params_log, **notch_p}
-        cand = _pick_lowpass(log, fw, goal, fs, fa, replayable, base, cur_p, real, need, cur_db, has_alias)
-        if cand[2] is None or keep[2] is None or (cand[2], cand[1]) > (keep[2], keep[1]):
-            pick = cand
-        else:
-            notes.append("the notches the lines would call for serve them no better than the current chain: the "
-                         "notches are left as they are")
-            notch_p = {}
-    chosen, c_line, n_ok, sweep = pick
+    # candidates, fewest changes first: the current notches; new notches for the lines the current chain leaves
+    # short (tracking, then static ones at their medians); new notches for every line its notches alone do not
+    # serve. A candidate replaces the one before only if it serves the lines better (more lines at their need, or
+    # the same with less delay at 10 Hz with the low-pass as high as the lines allow): the same choice for every
+    # goal, since neither depends on it
+    pick, notch_p, notes = _pick_lowpass(log, fw, goal, fs, fa, replayable, dict(params_log), cur_p, real, need,
+                                         cur_db, has_alias), {}, []
+    tried = []
+    short = real[cur_db < MIN_LINE_DB]
+    for todo in (short, short.assign(steady=True), real[notch_only < MIN_LINE_DB]):
+        key = (tuple(todo.index), tuple(todo["steady"]))
+        if not len(todo) or key in tried:
+            continue
+        tried.append(key)
+        p, n = _notch_candidate(fw, todo, info, fa, cur_p, available)
+        if not p:
+            continue
+        cand = _pick_lowpass(log, fw, goal, fs, fa, replayable, {**params_log, **p}, cur_p, real, need, cur_db,
+                             has_alias)
+        if (cand[2], -cand[4]) > (pick[2], -pick[4]):
+            pick, notch_p, notes = cand, p, n
+    chosen, c_line, n_ok, sweep, _ = pick
+    if info.get("poles"):
+        key = {"px4": "MOT_POLE_COUNT", "ardupilot": "SERVO_BLH_POLES", "betaflight": "motor_poles"}[fw]
+        if available is None or key in available:
+            notch_p = {**notch_p, key: int(info["poles"])}
+        notes.append(f"the RPM telemetry sits off the lines by the factor {info['pole_ratio']:.3g}: the motors have "
+                     f"{info['poles']} poles, set {key} = {info['poles']}")
+    notes += _folded_notes(log, fw, fs, info)
     if not c0 < fs / 2:
         notes.append(f"the gyro low-pass ({c0:g} Hz) lies above the log's Nyquist frequency ({fs / 2:g} Hz): the log "
                      f"cannot show what it does, so it is left as it is")
@@ -626,6 +661,20 @@ def _same(a, b):
         return a is not None and float(a) == float(b)
     except (TypeError, ValueError):
         return a == b
+
+
+def _folded_notes(log, fw, fs, info):
+    """The harmonics of the RPM telemetry's median speed that lie above 0.48·fs of the log (they fold down)."""
+    cols = rpm_columns(log)
+    if not cols:
+        return []
+    f1 = float(np.nanmedian(np.abs(log[cols].to_numpy(float)))) / 60 * info.get("pole_ratio", 1.0)
+    above = [k for k in range(1, 4) if k * f1 >= 0.48 * fs]
+    if not above:
+        return []
+    return [f"at the median speed, harmonic(s) {', '.join(map(str, above))} of the {f1:.0f} Hz rotation lie at or "
+            f"above 0.48·fs = {0.48 * fs:g} Hz of the log: they alias in it and the log cannot show them — "
+            f"{scope.logging_advice(fw, 'rate')}"]
 
 
 def _alias_notes(lines, fs, fa):
