@@ -19,13 +19,14 @@ from ..firmware import (FIRMWARES, MODULES, Chain, complete_params, filter_rate,
 from ..firmware import biquad
 from ..conventions import GYRO
 from ..firmware import rpm_columns
-from . import names, rules, scope
+from . import names, rules, scope, selfcheck
 from .lines import MIN_SNR_DB, find_lines, frame_spectra, track_amplitude
 from .paramfile import write_params
 from .cli import main
 
 __all__ = ["Recommendation", "recommend", "too_short", "MIN_SAMPLES", "MIN_SECONDS", "write_params", "firmware_chain",
-           "guard_violations", "main", "DELAY_FREQS", "RESIDUAL_TARGET", "MIN_LINE_DB", "BROADBAND_LIMIT_DPS"]
+           "guard_violations", "main", "DELAY_FREQS", "RESIDUAL_TARGET", "MIN_LINE_DB", "BROADBAND_LIMIT_DPS",
+           "MAX_ADDED_DELAY_MS"]
 
 #: Frequencies [Hz] at which the delay is reported.
 DELAY_FREQS = (10.0, 20.0)
@@ -186,17 +187,28 @@ def _line_rpm(chain, line):
     return rpm
 
 
+def _line_points(chain, line):
+    """The operating points ``[(f [Hz], rpm or None)]`` at which a line is judged: where it is at its
+    ``frequency_hz`` (:func:`_line_rpm`); for a line placed by RPM telemetry also its 5th and 95th percentile
+    frequencies (the motors at those speeds: an RPM notch that fades at low speed counts where it fades); for a line
+    tracked from the spectrum or the throttle (one track for all motors) ±:data:`MOTOR_SPREAD` around it."""
+    pts = [(line.frequency_hz, _line_rpm(chain, line))]
+    if line.source == "rpm":
+        for f in (line.f_low_hz, line.f_high_hz):
+            pts.append((f, _line_rpm(chain, line._replace(frequency_hz=f))))
+    elif line.harmonic > 0:
+        pts += [(line.frequency_hz * (1 + s), None) for s in np.linspace(-MOTOR_SPREAD, MOTOR_SPREAD, 5)]
+    return pts
+
+
+def _line_response(chain, line):
+    """The chain's complex response at each of :func:`_line_points`."""
+    return np.array([chain.response([f], rpm=rpm)[0] for f, rpm in _line_points(chain, line)])
+
+
 def _line_db(chain, line) -> float:
-    """dB a chain removes on a line, frozen where the line is at its ``frequency_hz`` (:func:`_line_rpm`); for a
-    line placed by RPM telemetry the least of that and the dB at its 5th and 95th percentile frequencies (the
-    motors at those speeds: an RPM notch that fades at low speed counts where it fades)."""
-    d = float(_db(chain.response([line.frequency_hz], rpm=_line_rpm(chain, line)))[0])
-    if line.source != "rpm":
-        return d
-    for f in (line.f_low_hz, line.f_high_hz):
-        moved = line._replace(frequency_hz=f)
-        d = min(d, float(_db(chain.response([f], rpm=_line_rpm(chain, moved)))[0]))
-    return d
+    """dB a chain removes on a line: the least over :func:`_line_points`."""
+    return float(_db(_line_response(chain, line)).min())
 
 
 def _serving(chain, lines):
@@ -246,6 +258,11 @@ def too_short(log: pd.DataFrame) -> str | None:
 
 #: Least attenuation [dB] the recommended chain gives each real line (or the current chain's, where higher).
 MIN_LINE_DB = 20.0
+#: At most this much delay [ms] at 10 Hz the recommender adds to the current chain to bring a line to
+#: :data:`MIN_LINE_DB` (a line it cannot bring there within it is left to the low-pass, and named).
+MAX_ADDED_DELAY_MS = 1.0
+#: Relative spread of the motors' lines about a line tracked without RPM telemetry, over which it is judged.
+MOTOR_SPREAD = 0.05
 #: Broadband gyro level [°/s rms] above 30 Hz, after the current chain, above which a log with no line gets a warning
 #: (the recommender never lowers a low-pass for broadband noise alone: that is for the frame to fix).
 BROADBAND_LIMIT_DPS = 1.0
@@ -382,7 +399,8 @@ def _empty_lines():
                                  "snr_db", "steady", "real", "filter"])
 
 
-def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "balanced") -> Recommendation:
+def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "balanced",
+              partner: pd.DataFrame | None = None) -> Recommendation:
     """The gyro filter parameters to set on ``firmware`` for the vibration of ``log`` — or none, and why.
 
     The rules, in order (each stated in ``warnings`` when it applies):
@@ -416,6 +434,10 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
     firmware : {"px4", "ardupilot", "betaflight"}, optional
         Default: from ``log.attrs["format"]``.
     goal : {"low_delay", "balanced", "max_attenuation"}
+    partner : DataFrame, optional
+        The log's other gyro stream (filtered beside a raw one, or raw beside a filtered one) at the same rate
+        (:func:`.selfcheck.partner_stream`): the current chain is checked against the response measured between
+        the two (:func:`.selfcheck.selfcheck`; ``selfcheck`` and a warning when it differs by more than 3 dB).
 
     Returns
     -------
@@ -429,6 +451,17 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
         For an unknown firmware or goal, a log without a gyro, or no firmware given for a log whose format does
         not say it.
     """
+    rec = _recommend(log, firmware, goal)
+    if partner is not None:
+        kind = str(log.attrs.get("kind", ""))
+        raw, filt = (partner, log) if kind == "filtered" else (log, partner)
+        rec.selfcheck = selfcheck.selfcheck(raw, filt, rec.current)
+        if rec.selfcheck["verdict"] != "agrees":
+            rec.warnings.append(f"self-check: {rec.selfcheck['sentence']}")
+    return rec
+
+
+def _recommend(log, firmware, goal):
     if not isinstance(log, pd.DataFrame):
         raise TypeError(f"log must be a pandas DataFrame, got {type(log).__name__}")
     if goal not in rules.GOALS:
@@ -520,6 +553,12 @@ def _lines_db(chain, lines):
     return np.array([_line_db(chain, r) for r in lines.itertuples()])
 
 
+def _rank(pick, d_now):
+    """Order of two candidates (:func:`_pick_lowpass` results): within the delay cap first, then more lines at
+    their need, then less delay at 10 Hz."""
+    return (pick[4] <= d_now + MAX_ADDED_DELAY_MS + 1e-9, pick[2], -pick[4])
+
+
 def _notch_candidate(fw, todo, info, fa, cur_p, available):
     """The rules' notches for the lines ``todo``, moved to free banks, the RPM harmonics kept, only names the
     vehicle has: ``(params, notes)``."""
@@ -537,12 +576,7 @@ def _notch_candidate(fw, todo, info, fa, cur_p, available):
     return notch_p, notes
 
 
-def _lp_db(chain, f):
-    """dB the chain's gyro low-pass alone removes at ``f`` [Hz] (frozen at the chain's operating point)."""
-    return _db(biquad.frequency_response(_lowpass_sections(chain), np.atleast_1d(f), chain.fs))
-
-
-def _pick_lowpass(log, fw, goal, fs, fa, replayable, base, cur_p, real, need, cur_db, has_alias):
+def _pick_lowpass(log, fw, goal, fs, fa, replayable, base, cur_p, real, need, cur_db, has_alias, current_delay_ms):
     """The low-pass cutoff for the notches of ``base``: ``(chosen, c_line, n_ok, sweep, delay_ms)`` — the highest
     cutoff (within what the log can judge) that gives every real line its ``need`` [dB] (``c_line``; where none
     does, the highest that keeps each at its current dB), the goal's cutoff bounded by it and by the floor
@@ -559,20 +593,28 @@ def _pick_lowpass(log, fw, goal, fs, fa, replayable, base, cur_p, real, need, cu
     grid = np.arange(lo, hi + 1e-9, 5.0 if hi - lo <= 400 else 10.0) if hi >= lo else np.array([])
     grid = np.unique(np.concatenate([grid, [c0] if np.isfinite(c0) else []]))
     base_c = complete_params(base, fw)
-    notch_db = _lines_db(firmware_chain(_notches_only(base, fw), fw, fa, log=log), real)
-    f = real["frequency_hz"].to_numpy(float)
-    dbs = np.array([notch_db + _lp_db(firmware_chain({**base, **_lowpass_set(fw, c, base_c)}, fw, fa, log=log), f)
-                    for c in grid])
+    notch = firmware_chain(_notches_only(base, fw), fw, fa, log=log)
+    h_notch = [_line_response(notch, r) for r in real.itertuples()]  # the low-pass multiplies it, point by point
+    f_pts = [np.array([f for f, _ in _line_points(notch, r)]) for r in real.itertuples()]
+    dbs = []
+    for c in grid:
+        secs = _lowpass_sections(firmware_chain({**base, **_lowpass_set(fw, c, base_c)}, fw, fa, log=log))
+        dbs.append([float(_db(h * biquad.frequency_response(secs, fp, fa)).min()) for h, fp in zip(h_notch, f_pts)])
+    dbs = np.array(dbs).reshape(len(grid), len(real))
+    band = _band(real, fs)
+    sweep = _residual_sweep(log, fw, fa, fs, base, grid, band, replayable)
+    delay = sweep["delay_10hz_ms"].to_numpy()
     ok = (dbs >= need[None, :] - 1e-9).all(axis=1)
-    if ok.any():
-        c_line = float(grid[ok].max())
+    kept = (dbs >= cur_db[None, :] - 1e-9).all(axis=1)  # never weaker at a line
+    allowed = kept & (delay <= float(current_delay_ms) + MAX_ADDED_DELAY_MS + 1e-9)
+    if (ok & allowed).any():
+        c_line = float(grid[ok & allowed].max())
+    elif allowed.any():  # the lines short of their need are left to the low-pass, at what it gives within the cap
+        c_line = float(grid[allowed].max())
     else:
-        kept = (dbs >= cur_db[None, :] - 1e-9).all(axis=1)  # at least never weaker
         c_line = float(grid[kept].max()) if kept.any() else float(grid.min())
     at = dbs[grid == c_line][0]
     n_ok = int((at >= need - 1e-9).sum()) if (at >= cur_db - 1e-9).all() else -1  # -1: weaker somewhere
-    band = _band(real, fs)
-    sweep = _residual_sweep(log, fw, fa, fs, base, grid, band, replayable)
     meets = sweep["residual"] <= RESIDUAL_TARGET[goal]
     c_goal = float(sweep.loc[meets, "cutoff_hz"].max()) if meets.any() else float(grid.min())
     chosen = min(c_line, max(c_goal, min(c0, cd)))
@@ -597,8 +639,9 @@ def _advise(log, fw, goal, fs, fa, loop, replayable, params_log, available, curr
     # serve. A candidate replaces the one before only if it serves the lines better (more lines at their need, or
     # the same with less delay at 10 Hz with the low-pass as high as the lines allow): the same choice for every
     # goal, since neither depends on it
+    d_now = float(current.group_delay([10.0])[0] * 1e3)
     pick, notch_p, notes = _pick_lowpass(log, fw, goal, fs, fa, replayable, dict(params_log), cur_p, real, need,
-                                         cur_db, has_alias), {}, []
+                                         cur_db, has_alias, d_now), {}, []
     tried = []
     short = real[cur_db < MIN_LINE_DB]
     for todo in (short, short.assign(steady=True), real[notch_only < MIN_LINE_DB]):
@@ -610,8 +653,8 @@ def _advise(log, fw, goal, fs, fa, loop, replayable, params_log, available, curr
         if not p:
             continue
         cand = _pick_lowpass(log, fw, goal, fs, fa, replayable, {**params_log, **p}, cur_p, real, need, cur_db,
-                             has_alias)
-        if (cand[2], -cand[4]) > (pick[2], -pick[4]):
+                             has_alias, d_now)
+        if _rank(cand, d_now) > _rank(pick, d_now):
             pick, notch_p, notes = cand, p, n
     chosen, c_line, n_ok, sweep, _ = pick
     if info.get("poles"):

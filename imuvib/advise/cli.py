@@ -83,6 +83,7 @@ def main(argv=None) -> int:
     from ..firmware import FIRMWARES
     from ..io import LogFormatError, load_log
     from . import recommend, write_params
+    from .selfcheck import partner_stream
     from .rules import GOALS
 
     ap = argparse.ArgumentParser(prog="python -m imuvib advise",
@@ -94,7 +95,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     try:
         log = load_log(a.log)
-        rec = recommend(log, firmware=a.firmware, goal=a.goal)
+        rec = recommend(log, firmware=a.firmware, goal=a.goal, partner=partner_stream(log))
     except (LogFormatError, ValueError, OSError) as e:
         print(f"imuvib advise: {a.log}: {e}", file=sys.stderr)
         return 2

@@ -1,0 +1,263 @@
+"""Advice safe to act on (issue 24), over generated flights and over every real flight-controller log.
+
+Generated flights: a seeded sample of the space — PX4, ArduPilot, Betaflight; hover 60–250 Hz, constant or varying;
+RPM telemetry, noisy RPM, throttle only or none; 1–3 harmonics; logged at 100 Hz–4 kHz with the filter loop at
+1–8 kHz (the log sampled straight from the continuous signal, so lines above its Nyquist frequency fold down as they
+do in a decimated log without an anti-alias filter). The truth is the simulation's: which lines exist, where, and
+which of them the log can see. The rules are checked against it:
+
+* only names the vehicle has (the log's parameters; Betaflight's names of the header's version, from the 4.2/4.3
+  table written out here);
+* a log that sees no true line gets no parameters, and says why;
+* a low-pass whose cutoff lies above the log's Nyquist frequency is not touched;
+* never weaker at a true line the log sees, and ≥ 20 dB there or the line named in a warning;
+* goals in order: delay at 10 Hz ``low_delay`` ≤ ``balanced`` ≤ ``max_attenuation``, residual the other way.
+"""
+
+import math
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from imuvib.advise import MIN_LINE_DB, recommend
+from imuvib.advise.cli import main as advise_main
+from imuvib.firmware import MODULES, firmware_chain
+
+# Betaflight names that exist only from 4.3 / only up to 4.2 (the notes §3.6 and the 4.2 blackbox headers)
+BF43_NAMES = ("gyro_lpf1_", "gyro_lpf2_", "rpm_filter_", "dyn_notch_count", "simplified_")
+BF42_NAMES = ("gyro_lowpass", "dyn_lpf_gyro_", "gyro_rpm_notch_", "rpm_notch_lpf", "dyn_notch_width_percent")
+FORMATS = {"px4": "px4-ulog", "ardupilot": "ardupilot-dataflash", "betaflight": "betaflight-blackbox"}
+
+
+def generated(rng, fw):
+    """One flight drawn from the space; returns (log, truth)."""
+    loop = float(rng.choice([1000, 2000, 4000, 8000]))
+    fs = float(rng.choice([r for r in (100, 250, 500, 1000, 2000, 4000) if r <= loop]))
+    hover = float(rng.uniform(60, 250))
+    tele = str(rng.choice(["rpm", "noisy", "throttle", "none"]))
+    H = int(rng.integers(1, 4))
+    varying = bool(rng.integers(0, 2))
+    T = 3.0
+    n = int(T * fs)
+    t = np.arange(n) / fs
+    thr = 0.45 + (0.1 * np.sin(2 * np.pi * 0.3 * t) if varying else 0.0 * t)
+    g = 0.15 * np.sin(2 * np.pi * 0.8 * t)[:, None] + 0.002 * rng.standard_normal((n, 3))
+    cols, motors = {}, []
+    for i in range(4):
+        f = hover * (1 + 0.015 * (i - 1.5)) * np.sqrt(thr / 0.45)
+        ph = 2 * np.pi * np.cumsum(f) / fs + rng.uniform(0, 2 * np.pi)  # sampled at fs: above fs/2 it folds
+        for k in range(1, H + 1):
+            g += (0.04 / k) * np.sin(k * ph[:, None] + np.arange(3)[None, :])
+        r = f * 60
+        if tele == "noisy":
+            r = r * (1 + 0.01 * rng.standard_normal(n))
+        if tele in ("rpm", "noisy"):
+            cols[f"rpm_{i + 1}"] = r
+        motors.append(f)
+    df = pd.DataFrame({"gyro_x": g[:, 0], "gyro_y": g[:, 1], "gyro_z": g[:, 2], "acc_x": 0.0, "acc_y": 0.0,
+                       "acc_z": -9.81, **cols}, index=pd.Index(t, name="t"))
+    if tele != "none":
+        df["throttle"] = thr
+    params = {k: v for k, v in MODULES[fw].DEFAULTS.items()}
+    version = None
+    if fw == "px4":
+        if rng.integers(0, 2):  # a vehicle without the FFT module
+            params = {k: v for k, v in params.items() if not k.startswith("IMU_GYRO_FFT")}
+        df.attrs["gyro_raw_rate_hz"] = loop
+    elif fw == "ardupilot":
+        params.update(INS_FAST_SAMPLE=1, INS_GYRO_RATE=int(round(math.log2(loop / 1000))))
+    else:
+        version = str(rng.choice(["4.2.9", "4.5.2"]))
+        params.update(looptime=1e6 / loop, pid_process_denom=1)
+        params["Firmware revision"] = f"Betaflight {version} (abcdef) STM32F7X2"
+        if version == "4.2.9":  # the header in 4.2's names
+            for new, old in (("gyro_lpf1_static_hz", "gyro_lowpass_hz"), ("gyro_lpf2_static_hz", "gyro_lowpass2_hz"),
+                             ("rpm_filter_harmonics", "gyro_rpm_notch_harmonics"), ("rpm_filter_q", "gyro_rpm_notch_q"),
+                             ("rpm_filter_min_hz", "gyro_rpm_notch_min"), ("rpm_filter_lpf_hz", "rpm_notch_lpf")):
+                params[old] = params.pop(new)
+            params["gyro_lowpass_dyn_hz"] = [params.pop("gyro_lpf1_dyn_min_hz"), params.pop("gyro_lpf1_dyn_max_hz")]
+            params["dyn_notch_width_percent"] = 8
+            for k in ("dyn_notch_count", "rpm_filter_fade_range_hz", "rpm_filter_weights", "simplified_gyro_filter",
+                      "simplified_gyro_filter_multiplier", "gyro_lpf1_dyn_expo", "gyro_lpf1_type", "gyro_lpf2_type"):
+                params.pop(k, None)
+    df.attrs.update(fs=fs, params=params, format=FORMATS[fw], kind="raw")
+    lines = [(k, k * hover) for k in range(1, H + 1)]
+    return df, dict(fs=fs, loop=loop, hover=hover, tele=tele, H=H, lines=lines, version=version, params=params,
+                    motor_hz=np.array([np.median(m) for m in motors]))
+
+
+def _draw(n_per_fw, seed):
+    rng = np.random.default_rng(seed)
+    return [(fw, generated(rng, fw)) for _ in range(n_per_fw) for fw in ("px4", "ardupilot", "betaflight")]
+
+
+FLIGHTS = _draw(3, 24)
+
+
+def _bad_names(rec, truth, fw):
+    if fw != "betaflight":
+        return sorted(set(rec.params) - set(truth["params"]))
+    wrong = BF43_NAMES if truth["version"] == "4.2.9" else BF42_NAMES
+    return sorted(k for k in rec.params if k.startswith(wrong))
+
+
+def _true_db(chain, f, truth):
+    rpm = truth["motor_hz"] * 60 if truth["tele"] in ("rpm", "noisy") else None
+    return float(-20 * np.log10(max(abs(chain.response([f], rpm=rpm)[0]), 1e-6)))
+
+
+@pytest.mark.parametrize("i", range(len(FLIGHTS)), ids=lambda i: f"{FLIGHTS[i][0]}-{i}")
+def test_generated_flight_follows_every_rule(i):
+    fw, (log, truth) = FLIGHTS[i]
+    rec = recommend(log, firmware=fw)
+    fs = truth["fs"]
+    assert rec.fs == pytest.approx(truth["loop"])  # the chains run at the firmware's loop rate
+    assert not _bad_names(rec, truth, fw)
+    seen = [f for _, f in truth["lines"] if f < 0.45 * fs]
+    if not seen:
+        assert rec.params == {} and rec.refused  # nothing real to see: no advice, and the reason
+    if rec.refused:
+        assert rec.params == {} and rec.warnings[0].startswith("no advice")
+    c0 = {"px4": "IMU_GYRO_CUTOFF", "ardupilot": "INS_GYRO_FILTER"}.get(fw)
+    if c0 and float(rec.current.params[c0]) >= fs / 2:
+        assert c0 not in rec.params  # a low-pass above the log's Nyquist frequency is left alone
+    if c0 and c0 in rec.params and float(rec.params[c0]) > float(rec.current.params[c0]):
+        assert float(rec.params[c0]) <= 0.8 * fs / 2  # never raised past what the log shows
+    # never weaker at a line the log sees and the detector found; 20 dB there, or the line is named
+    found = rec.lines[rec.lines["real"]] if len(rec.lines) else rec.lines
+    true = [k * m for k in range(1, truth["H"] + 1) for m in truth["motor_hz"]]  # every motor's harmonics
+    for f in true:
+        if f >= 0.45 * fs or not len(found) or not (np.abs(found["frequency_hz"] / f - 1) < 0.05).any():
+            continue
+        cur, new = _true_db(rec.current, f, truth), _true_db(rec.chain, f, truth)
+        assert new >= cur - 1.0, (f, cur, new)
+        named = any(re.search(r"line at ([\d.]+) Hz", w) and abs(float(re.search(r"line at ([\d.]+) Hz",
+                                                                                  w).group(1)) / f - 1) < 0.05
+                    for w in rec.warnings)
+        assert new >= MIN_LINE_DB - 1.0 or named or new >= cur - 1e-6 and rec.refused, (f, cur, new)
+
+
+def _cutoff(fw, p):
+    """The gyro low-pass cutoff in effect [Hz] (Betaflight: the dynamic minimum when the dynamic one is on)."""
+    if fw == "px4":
+        return float(p["IMU_GYRO_CUTOFF"])
+    if fw == "ardupilot":
+        return float(p["INS_GYRO_FILTER"])
+    return float(p["gyro_lpf1_dyn_min_hz"]) if float(p["gyro_lpf1_dyn_min_hz"]) > 0 else float(p["gyro_lpf1_static_hz"])
+
+
+@pytest.mark.parametrize("fw", ["px4", "ardupilot", "betaflight"])
+def test_goals_in_order_on_a_generated_flight(fw):
+    log, truth = next(t for f, t in _draw(4, 7) if f == fw and t[1]["hover"] < 0.4 * t[1]["fs"])
+    recs = {g: recommend(log, firmware=fw, goal=g) for g in ("low_delay", "balanced", "max_attenuation")}
+    d = [float(r.delay_ms.loc[10.0, "recommended"]) for r in recs.values()]
+    assert d[0] <= d[1] + 1e-9 <= d[2] + 2e-9
+    res = []
+    for r in recs.values():
+        if r.residual is None:
+            res.append(np.nan)
+            continue
+        c = _cutoff(fw, r.chain.params)
+        sw = r.residual.set_index("cutoff_hz")["residual"]
+        res.append(float(sw.loc[c]) if c in sw.index else np.nan)
+    if np.all(np.isfinite(res)):
+        assert res[0] >= res[1] - 1e-12 >= res[2] - 2e-12
+
+
+# --------------------------------------------------------------------------------------------- real logs
+
+from imuvib.resources import shared_data  # noqa: E402
+
+FC_LOGS = sorted(p for sub in ("ulog", "dataflash", "blackbox") for p in (shared_data() / "flightlogs" / sub).glob("*")
+                 if p.suffix.lower() in (".ulg", ".bin", ".bbl", ".bfl")) if (shared_data() / "flightlogs").exists() \
+    else []
+_REAL = {}
+
+
+def _real(path):
+    if path not in _REAL:
+        from imuvib.io import load_log
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            log = load_log(path)
+        _REAL[path] = (log, recommend(log))
+    return _REAL[path]
+
+
+@pytest.mark.skipif(not FC_LOGS, reason="../shared/data/flightlogs absent")
+@pytest.mark.parametrize("path", FC_LOGS, ids=lambda p: p.name)
+def test_real_log_advice_is_safe(path):
+    log, rec = _real(path)
+    params = dict(log.attrs.get("params") or {})
+    fw = rec.firmware
+    if fw == "betaflight":
+        ver = re.search(r"Betaflight (\d+)\.(\d+)", str(params.get("Firmware revision", "")))
+        wrong = BF43_NAMES if ver and (int(ver[1]), int(ver[2])) < (4, 3) else BF42_NAMES
+        assert not [k for k in rec.params if k.startswith(wrong)]
+    else:
+        assert set(rec.params) <= set(params)  # no name the vehicle does not have
+    if rec.refused:
+        assert rec.params == {}
+    real = rec.lines["real"].to_numpy(bool) if len(rec.lines) else np.zeros(0, bool)
+    att = rec.attenuation[real]
+    assert (att["recommended_db"] >= att["current_db"] - 0.05).all()  # no found line weaker than today
+    fs = float(log.attrs["fs"])
+    if fs / 2 < 250 and str(log.attrs.get("kind")) == "raw":
+        assert rec.refused and re.search(r"SDLOG_PROFILE|INS_LOG_BAT|INS_RAW_LOG|blackbox_sample_rate|carries none",
+                                         rec.refused)
+    if str(log.attrs.get("kind")) == "filtered":
+        assert rec.refused and "filtered" in rec.refused
+
+
+@pytest.mark.skipif(not FC_LOGS, reason="../shared/data/flightlogs absent")
+def test_cli_on_a_refused_real_log_prints_the_reason_and_writes_no_file(tmp_path, capsys):
+    path = next(p for p in FC_LOGS if p.name == "frrs_ekf_failure.ulg")
+    out = tmp_path / "rec.params"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert advise_main(["--log", str(path), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "no advice for this log" in text and "SDLOG_PROFILE" in text and not out.exists()
+    assert "IMU_GYRO_CUTOFF" in text  # the current chain as parsed, every stage
+
+
+# --------------------------------------------------------------------------------------------- self-check
+
+
+def test_selfcheck_agrees_with_a_chain_that_ran_and_not_with_another():
+    from imuvib.advise.selfcheck import selfcheck
+
+    fs = 2000.0
+    rng = np.random.default_rng(3)
+    n = int(8 * fs)
+    t = np.arange(n) / fs
+    x = 0.05 * rng.standard_normal((n, 3)) + 0.2 * np.sin(2 * np.pi * 3 * t)[:, None]
+    raw = pd.DataFrame(x, columns=["gyro_x", "gyro_y", "gyro_z"], index=pd.Index(t, name="t"))
+    raw.attrs["fs"] = fs
+    ran = firmware_chain({"IMU_GYRO_CUTOFF": 60.0}, "px4", fs)
+    filt = ran.apply(raw)
+    assert selfcheck(raw, filt, ran)["verdict"] == "agrees"
+    other = firmware_chain({"IMU_GYRO_CUTOFF": 15.0}, "px4", fs)
+    out = selfcheck(raw, filt, other)
+    assert out["verdict"] == "differs" and out["residual_db"] > 3
+    # decimated 1:8 without an anti-alias filter: the raw keeps what the filter removed, folded down
+    dec_raw, dec_filt = raw.iloc[::8].copy(), filt.iloc[::8].copy()
+    dec_raw.attrs["fs"] = fs / 8
+    assert selfcheck(dec_raw, dec_filt, ran)["verdict"] == "cannot show"
+
+
+@pytest.mark.skipif(not FC_LOGS, reason="../shared/data/flightlogs absent")
+def test_selfcheck_on_the_real_betaflight_pair():
+    from imuvib.advise.selfcheck import partner_stream, selfcheck
+
+    path = next(p for p in FC_LOGS if p.name == "fcbb_LOG00037.BFL")
+    log, rec = _real(path)
+    partner = partner_stream(log)
+    assert partner is not None and partner.attrs["kind"] == "filtered"
+    out = selfcheck(log, partner, rec.current)
+    assert out["verdict"] == "agrees" and out["residual_db"] < 1.0
