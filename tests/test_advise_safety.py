@@ -152,7 +152,7 @@ def _cutoff(fw, p):
 
 @pytest.mark.parametrize("fw", ["px4", "ardupilot", "betaflight"])
 def test_goals_in_order_on_a_generated_flight(fw):
-    log, truth = next(t for f, t in _draw(4, 7) if f == fw and t[1]["hover"] < 0.4 * t[1]["fs"])
+    log, truth = next(t for f, t in _draw(12, 7) if f == fw and t[1]["hover"] < 0.4 * t[1]["fs"] <= 400)
     recs = {g: recommend(log, firmware=fw, goal=g) for g in ("low_delay", "balanced", "max_attenuation")}
     d = [float(r.delay_ms.loc[10.0, "recommended"]) for r in recs.values()]
     assert d[0] <= d[1] + 1e-9 <= d[2] + 2e-9

@@ -159,6 +159,14 @@ def _lowpass_off(firmware):
     return {rules.lowpass_param(firmware): 0.0}
 
 
+def _lp_at(fw, base, c, base_c, fa, point):
+    """The gyro low-pass sections of ``base`` with the cutoff at ``c`` [Hz], frozen at ``point`` (built without a
+    log: only the low-pass is needed, and it depends on the operating point through the throttle alone)."""
+    ch = firmware_chain({**base, **_lowpass_set(fw, c, base_c)}, fw, fa)
+    ch.point = point
+    return _lowpass_sections(ch)
+
+
 def _lowpass_sections(chain):
     """The sections of the gyro low-pass the recommender sets (PX4 ``IMU_GYRO_CUTOFF``, ArduPilot
     ``INS_GYRO_FILTER``, Betaflight ``gyro_lpf1``; not Betaflight's ``gyro_lpf2``), frozen at the chain's point."""
@@ -356,9 +364,9 @@ def _residual_sweep(log, fw, fa, fs, base, grid, band, replayable):
     ref = max(_band_power(f, P_raw, band), 1e-300)
     d_notch = float(notch.group_delay([10.0])[0] * 1e3)  # group delays of cascaded stages add
     rows = []
+    base_c = complete_params(base, fw)
     for c in grid:
-        ch = firmware_chain({**base, **_lowpass_set(fw, c, complete_params(base, fw))}, fw, fa, log=crop)
-        secs = _lowpass_sections(ch)
+        secs = _lp_at(fw, base, c, base_c, fa, notch.point)
         h2 = np.abs(biquad.frequency_response(secs, f, fa)) ** 2
         d_lp = float(biquad.group_delay(secs, [10.0], fa)[0] * 1e3) if secs else 0.0
         rows.append(dict(cutoff_hz=float(c), residual=float(np.sqrt(_band_power(f, P_n * h2, band) / ref)),
@@ -598,7 +606,7 @@ def _pick_lowpass(log, fw, goal, fs, fa, replayable, base, cur_p, real, need, cu
     f_pts = [np.array([f for f, _ in _line_points(notch, r)]) for r in real.itertuples()]
     dbs = []
     for c in grid:
-        secs = _lowpass_sections(firmware_chain({**base, **_lowpass_set(fw, c, base_c)}, fw, fa, log=log))
+        secs = _lp_at(fw, base, c, base_c, fa, notch.point)
         dbs.append([float(_db(h * biquad.frequency_response(secs, fp, fa)).min()) for h, fp in zip(h_notch, f_pts)])
     dbs = np.array(dbs).reshape(len(grid), len(real))
     band = _band(real, fs)
