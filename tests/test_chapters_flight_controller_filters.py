@@ -87,18 +87,6 @@ def test_thesis_facts_sentence_follows_the_numbers(table):
     assert tf["conclusion"].startswith("Every recommended") == uniform
 
 
-def test_facts_sentence_follows_the_numbers(rc):
-    log, recs = rc
-    rec = recs["ardupilot"]
-    f = ch.facts(rec)
-    assert f["n_lines"] == len(rec.lines)
-    assert f["least_recommended_db"] == pytest.approx(rec.attenuation["recommended_db"].min())
-    more = "more than" if f["least_recommended_db"] > f["least_current_db"] else "less than"
-    assert more in f["sentence"]
-    shorter = "shorter" if f["delay_recommended_ms"] < f["delay_current_ms"] else "longer"
-    assert shorter in f["sentence"] and f"{f['delay_recommended_ms']:.1f} ms" in f["sentence"]
-
-
 def test_goal_table_and_figures(rc):
     log, _ = rc
     goals, recs = ch.goal_table(log, "px4")
@@ -116,8 +104,43 @@ def test_line_table_and_param_text(rc):
     t = ch.line_table(recs["betaflight"])
     assert {"line [Hz]", "current [dB]", "recommended [dB]", "filter"} <= set(t.columns)
     txt = ch.param_text(recs["betaflight"])
-    assert "set simplified_gyro_filter = OFF" in txt and txt.rstrip().endswith("save")
+    assert txt.rstrip().endswith("save")
+    sets = [ln for ln in txt.splitlines() if ln.startswith("set ")]
+    if any(ln.startswith(("set gyro_lpf", "set rpm_filter_", "set dyn_notch_count")) for ln in sets):
+        assert sets[0] == "set simplified_gyro_filter = OFF"  # 4.3+ raw values: the slider off, first
+    assert len(sets) == len(recs["betaflight"].params) + ("set simplified_gyro_filter = OFF" in sets
+                                                          and "simplified_gyro_filter" not in recs["betaflight"].params)
     assert "lines:" in ch.report_text(recs["betaflight"])
+    assert "current chain (from the log's parameters):" in ch.report_text(recs["betaflight"])
+
+
+def test_facts_sentence_follows_its_numbers(rc):
+    log, recs = rc
+    for rec in recs.values():
+        f = ch.facts(rec, log)
+        if rec.refused:
+            assert rec.refused in f["sentence"]
+            continue
+        if not rec.params:
+            assert f["sentence"].startswith("The log demands no change")
+            continue
+        new = rec.attenuation["recommended_db"]
+        assert f"removes {new.min():.0f}–{new.max():.0f} dB" in f["sentence"]
+        short = (new < 20).sum()
+        assert (f"{short} of them stay under 20 dB" in f["sentence"]) == bool(short)
+        word = "more" if f["residual_recommended_pct"] > f["residual_current_pct"] else "less"
+        assert f"{word} than the current chain's" in f["sentence"]
+
+
+def test_changes_table_gives_current_new_and_why(rc):
+    log, recs = rc
+    for rec in recs.values():
+        t = ch.changes_table(rec)
+        assert list(t.columns) == ["current", "new", "why"]
+        if rec.params:
+            assert set(t.index) == set(rec.params) and t["why"].str.len().gt(0).all()
+        st = ch.current_chain_table(rec)
+        assert len(st) == len(rec.current.stages) and {"stage", "enabled", "settings"} <= set(st.columns)
 
 
 def test_params_table_lists_what_each_recommendation_sets(rc):
@@ -125,7 +148,10 @@ def test_params_table_lists_what_each_recommendation_sets(rc):
     t = ch.params_table(recs)
     for fw, r in recs.items():
         name = {"px4": "PX4", "ardupilot": "ArduPilot", "betaflight": "Betaflight"}[fw]
-        assert dict(t.loc[name]["recommended"]) == r.params
+        if r.params:
+            assert dict(t.loc[name]["recommended"]) == r.params
+        else:
+            assert name not in t.index.get_level_values(0)
 
 
 def test_firmware_explorer_offers_the_chains_on_the_log_first():

@@ -266,11 +266,13 @@ def too_short(log: pd.DataFrame) -> str | None:
 
 #: Least attenuation [dB] the recommended chain gives each real line (or the current chain's, where higher).
 MIN_LINE_DB = 20.0
-#: At most this much delay [ms] at 10 Hz the recommender adds to the current chain to bring a line to
-#: :data:`MIN_LINE_DB` (a line it cannot bring there within it is left to the low-pass, and named).
-MAX_ADDED_DELAY_MS = 1.0
-#: Relative spread of the motors' lines about a line tracked without RPM telemetry, over which it is judged.
-MOTOR_SPREAD = 0.05
+#: At most this much delay [ms] at 10 Hz the recommender adds to the current chain (notches and low-pass together)
+#: to bring the lines to :data:`MIN_LINE_DB` (a line it cannot bring there within it is left to the low-pass, and
+#: named).
+MAX_ADDED_DELAY_MS = 2.0
+#: Relative spread of the motors' lines about a line tracked without RPM telemetry, over which it is judged (the
+#: spread the ArduPilot rule covers, :data:`imuvib.advise.rules.SPREAD`).
+MOTOR_SPREAD = rules.SPREAD
 #: Broadband gyro level [°/s rms] above 30 Hz, after the current chain, above which a log with no line gets a warning
 #: (the recommender never lowers a low-pass for broadband noise alone: that is for the frame to fix).
 BROADBAND_LIMIT_DPS = 1.0
@@ -497,6 +499,18 @@ def _recommend(log, firmware, goal):
         warnings.append(f"{loop_how}; the log is at {fs:g} Hz: responses are computed at {fa:g} Hz, and the log "
                         f"cannot be replayed sample by sample")
 
+    fmt = str(log.attrs.get("format") or "")
+    unknown = fmt in ("", "csv", "imuvib-csv") and "simulated" not in str(log.attrs.get("sensor", ""))
+
+    def how(problem):
+        if own_log or firmware_of(log) == fw:
+            return scope.logging_advice(fw, problem)
+        if unknown:
+            return f"if the log comes from a {fw} vehicle: {scope.logging_advice(fw, problem)}"
+        return (f"the log does not come from a {fw} flight controller (format {fmt or 'unknown'}, sensor "
+                f"{log.attrs.get('sensor') or 'unknown'}): record one on the vehicle itself, raw gyro at the full "
+                f"loop rate")
+
     def refuse(reason, lines=None, info=None):
         lines = _empty_lines() if lines is None else lines
         if "filter" not in lines:
@@ -510,7 +524,7 @@ def _recommend(log, firmware, goal):
 
     short = too_short(log)
     if short:
-        return refuse(f"{short}; {scope.logging_advice(fw, 'long')}")
+        return refuse(f"{short}; {how('long')}")
     if own_log and fw != "betaflight" and not (set(MODULES[fw].RANGES) & set(params_log)):
         return refuse(f"the log carries none of {fw}'s gyro filter parameters ({', '.join(sorted(MODULES[fw].RANGES)[:4])}"
                       f", …): the firmware predates them, or they were not logged")
@@ -522,25 +536,25 @@ def _recommend(log, firmware, goal):
         seen = ", ".join(f"{r.frequency_hz:.1f} Hz" for r in lines.itertuples()) or "none"
         return refuse("the log's gyro is the firmware's filtered output, so the lines the current filters remove are "
                       f"hidden (lines still visible after them: {seen}); "
-                      f"{scope.logging_advice(fw, 'raw')}", lines, info)
+                      f"{how('raw')}", lines, info)
     cols = rpm_columns(log)
     if cols:
         f1 = float(np.nanmedian(np.abs(log[cols].to_numpy(float)))) / 60 * info.get("pole_ratio", 1.0)
         if f1 >= 0.48 * fs and not lines["real"].any():
             return refuse(f"the RPM telemetry puts the motors at {f1:.0f} Hz, above the log's Nyquist frequency "
                           f"({fs / 2:g} Hz): every motor line folds down in this log; "
-                          f"{scope.logging_advice(fw, 'rate')}", lines, info)
+                          f"{how('rate')}", lines, info)
     real = lines[lines["real"]]
     if not len(real):
         if len(lines):
             seen = ", ".join(f"{r.frequency_hz:.1f} Hz" for r in lines.itertuples())
             return refuse(f"the log ({fs:g} Hz) is decimated from the {fa:g} Hz filter loop and its lines ({seen}) "
-                          f"may be aliases of lines above its Nyquist frequency; {scope.logging_advice(fw, 'rate')}",
+                          f"may be aliases of lines above its Nyquist frequency; {how('rate')}",
                           lines, info)
         if fs / 2 < scope.MIN_NYQUIST_HZ:
             return refuse(f"the log at {fs:g} Hz shows only up to {fs / 2:g} Hz and no motor line stands out below "
                           f"that (multicopter hover lines lie at 60–250 Hz, their harmonics higher); "
-                          f"{scope.logging_advice(fw, 'rate')}", lines, info)
+                          f"{how('rate')}", lines, info)
         bb = _broadband_dps(log, fs, current, replayable)
         rec = refuse(f"no motor line stands out in the log's spectrum (SNR ≥ {MIN_SNR_DB:g} dB over the local "
                      f"background): nothing to notch, and the low-pass is not lowered for broadband noise alone", lines,
@@ -725,7 +739,9 @@ def _folded_notes(log, fw, fs, info):
         return []
     return [f"at the median speed, harmonic(s) {', '.join(map(str, above))} of the {f1:.0f} Hz rotation lie at or "
             f"above 0.48·fs = {0.48 * fs:g} Hz of the log: they alias in it and the log cannot show them — "
-            f"{scope.logging_advice(fw, 'rate')}"]
+            + (scope.logging_advice(fw, 'rate') if firmware_of(log) == fw
+               or "simulated" not in str(log.attrs.get("sensor", "")) and firmware_of(log) is None
+               else "record the vehicle's own log at its full loop rate")]
 
 
 def _alias_notes(lines, fs, fa):

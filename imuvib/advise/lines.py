@@ -122,19 +122,28 @@ def pole_ratio(f, amp, track, *, set_poles: int = 14) -> tuple[float, int | None
 
 
 def _rows(f, amp, f0_frames, source, motor, fs):
+    """The harmonics of one tracked rotation that are lines: median SNR over the frames ≥ :data:`MIN_SNR_DB`, and
+    the harmonic of the rotation's median speed below 0.48·fs (a harmonic that lies above it for most of the log is
+    an alias there, not a line of the log). Each line's ``frequency_hz`` is the harmonic number times the median
+    rotation rate over the frames where the fundamental runs (so the harmonics of one rotation are its integer
+    multiples); ``f_low_hz``/``f_high_hz`` span the frames where that harmonic stands out."""
     rows = []
+    _, snr1 = track_amplitude(f, amp, f0_frames)
+    run = np.isfinite(snr1) & (snr1 >= MIN_SNR_DB)
+    fin = np.isfinite(f0_frames)
+    if not fin.any():
+        return rows
+    f0_med = float(np.median(f0_frames[run])) if run.any() else float(np.median(f0_frames[fin]))
     for k in range(1, MAX_HARMONIC + 1):
+        if k * f0_med >= 0.48 * fs:
+            break  # this harmonic and the higher ones lie above the log's limit: aliases here
         tr = k * f0_frames
-        if not np.any(np.isfinite(tr) & (tr < 0.48 * fs)):
-            continue
         a, snr = track_amplitude(f, amp, tr)
         if not np.any(np.isfinite(snr)) or np.nanmedian(snr) < MIN_SNR_DB:
             continue
         seen = np.isfinite(snr) & (snr >= MIN_SNR_DB)  # the frames where the line stands out (the motor runs)
         fk = tr[seen]
-        if np.median(fk) >= 0.48 * fs:
-            continue  # mostly above the log's Nyquist frequency: aliased here, not a line of this log
-        rows.append(dict(frequency_hz=float(np.median(fk)), harmonic=k, source=source,
+        rows.append(dict(frequency_hz=k * f0_med, harmonic=k, source=source,
                          amplitude=float(np.median(a[seen])), motor=motor, f_low_hz=float(np.percentile(fk, 5)),
                          f_high_hz=float(np.percentile(fk, 95)), snr_db=float(np.nanmedian(snr)), track=tr))
     return rows
@@ -189,10 +198,12 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
     -------
     lines : DataFrame
         One row per line (the harmonics of each tracked rotation, then the steady lines of :func:`steady_peaks`):
-        ``frequency_hz`` (median over the frames where the line stands out), ``harmonic`` (0 for a steady line),
+        ``frequency_hz`` (harmonic × the rotation's median rate over the frames where it runs; a steady line's
+        peak), ``harmonic`` (0 for a steady line),
         ``source`` (``"rpm"``, ``"throttle"``, ``"spectrum"``), ``amplitude`` [rad/s, median], ``motor`` (1…n, 0
         for a spectrum track), ``f_low_hz``/``f_high_hz`` (5th/95th percentiles over those frames), ``snr_db``,
-        ``steady`` (the line moves by < 5 %). A harmonic whose median lies above 0.48·fs is left out (aliased).
+        ``steady`` (the line moves by < 5 %). A harmonic whose median lies at or above 0.48·fs is left out (an
+        alias there).
     info : dict
         ``pole_ratio``/``poles`` (from :func:`pole_ratio`), ``rpm_jitter`` (relative scatter of the telemetry about
         its 0.2 s running mean), ``throttle_fit`` (R² of f = c·√throttle, when there is a throttle),

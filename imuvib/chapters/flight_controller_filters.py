@@ -23,7 +23,8 @@ from ..firmware import FIRMWARES, firmware_chain, firmware_of
 __all__ = ["THESIS_MAX_DELAY_S", "THESIS_SET", "resolve_firmware", "recommendations", "thesis_vs_firmware",
            "thesis_vs_firmware_display", "DISPLAY_COLUMNS",
            "plot_thesis_vs_firmware", "thesis_facts", "line_table", "plot_prepost", "goal_table", "plot_tradeoff",
-           "facts", "params_table", "param_text", "report_text", "firmware_explorer"]
+           "facts", "params_table", "param_text", "report_text", "firmware_explorer", "at_log_rate",
+           "current_chain_table", "changes_table"]
 
 #: The thesis's largest delay of its filter set at ~320 Hz (section 4.2: "maximum delay of 0.5 second") [s].
 THESIS_MAX_DELAY_S = 0.5
@@ -32,6 +33,30 @@ THESIS_SET = ("FIR#1", "FIR#3", "FIR#5", "IIR#1", "IIR#3", "IIR#5", "MA#1", "MA#
 #: Which firmwares run each chain family of the explorer.
 _CHAIN_OWNERS = {"chain_biquad": "PX4 and ArduPilot", "chain_pt1": "Betaflight"}
 _NAMES = {"px4": "PX4", "ardupilot": "ArduPilot", "betaflight": "Betaflight"}
+
+
+def at_log_rate(chain, log: pd.DataFrame):
+    """``chain``, or where it runs at the firmware's loop rate and the log was recorded slower, the same parameters
+    at the log's rate (a log can be replayed only at its own rate; the notch widths of un-prewarped notches differ
+    slightly)."""
+    fs = float(log.attrs["fs"])
+    if abs(chain.fs - fs) <= 0.01 * fs:
+        return chain
+    return firmware_chain(chain.params, chain.firmware, fs, log=log)
+
+
+def current_chain_table(rec) -> pd.DataFrame:
+    """The chain the log's own parameters configure, as parsed: every stage, on or off, with its settings."""
+    return rec.current_stages if rec.current_stages is not None else rec.current.table()
+
+
+def changes_table(rec) -> pd.DataFrame:
+    """Each parameter the recommendation sets: current value, new value and why (the line or band, its dB before
+    and after; for the low-pass the delay at 10 Hz before and after). One row saying why when it sets none."""
+    if rec.changes is not None and len(rec.changes):
+        return rec.changes.set_index("parameter")
+    why = rec.refused or "the log demands no change"
+    return pd.DataFrame({"current": ["—"], "new": ["—"], "why": [why]}, index=pd.Index(["(none)"], name="parameter"))
 
 
 def resolve_firmware(log: pd.DataFrame, firmware: str = "auto") -> str:
@@ -108,6 +133,7 @@ def thesis_vs_firmware(log: pd.DataFrame, recs: dict, *, skip_s: float = 2.0) ->
                          residual_pct=100 * _residual(x[k:-k], y[k:-k], fs, band)))
     for fw, rec in recs.items():
         for label, chain in (("default", firmware_chain({}, fw, fs, log=log)), ("recommended", rec.chain)):
+            chain = at_log_rate(chain, log)
             y = chain.apply(log).to_numpy()
             rows.append(dict(filter=f"{_NAMES[fw]} {label}", family=f"{_NAMES[fw]}", **_cost(chain, fs),
                              residual_pct=100 * _residual(x[k:-k], y[k:-k], fs, band)))
@@ -242,12 +268,13 @@ def plot_prepost(log: pd.DataFrame, rec, *, axis: str = "gyro_x"):
     -------
     matplotlib.figure.Figure
     """
-    fs = rec.fs
+    fs = float(log.attrs["fs"])
     x = log[[axis]].to_numpy(float)
     nper = int(min(len(x), 2 ** int(np.ceil(np.log2(fs)))))
     fig, ax = plots.subplots(title=f"{axis}: before and after the {_NAMES[rec.firmware]} chains", height=4.4)
-    for y, lab, col in ((x, "raw", "0.5"), (rec.current.apply(log)[[axis]].to_numpy(), "current chain", "C1"),
-                        (rec.chain.apply(log)[[axis]].to_numpy(), "recommended chain", "C0")):
+    for y, lab, col in ((x, "raw", "0.5"),
+                        (at_log_rate(rec.current, log).apply(log)[[axis]].to_numpy(), "current chain", "C1"),
+                        (at_log_rate(rec.chain, log).apply(log)[[axis]].to_numpy(), "recommended chain", "C0")):
         f, P = spectra.psd(y, fs, nperseg=nper)
         ax.semilogy(f, np.sqrt(P[:, 0]) * plots.DEG, color=col, label=lab, lw=0.9)
     for fl in rec.lines["frequency_hz"]:
@@ -257,8 +284,14 @@ def plot_prepost(log: pd.DataFrame, rec, *, axis: str = "gyro_x"):
 
 
 def _chosen(rec) -> pd.Series:
-    """The row of a recommendation's low-pass sweep at the cutoff it chose."""
-    cut = float(rec.chain.params[LOWPASS[rec.firmware]])
+    """The row of a recommendation's low-pass sweep at the cutoff it chose (NaN without a sweep)."""
+    p = rec.chain.params
+    key = LOWPASS[rec.firmware]
+    if rec.firmware == "betaflight" and not float(p[key]) > 0:
+        key = "gyro_lpf1_static_hz"
+    cut = float(p[key])
+    if rec.residual is None:
+        return pd.Series({"residual": np.nan, "delay_10hz_ms": np.nan}, name=cut)
     sw = rec.residual.set_index("cutoff_hz")
     return sw.loc[cut] if cut in sw.index else pd.Series({"residual": np.nan, "delay_10hz_ms": np.nan}, name=cut)
 
@@ -306,6 +339,8 @@ def plot_tradeoff(recs: dict):
     fig, ax = plots.subplots(title="Delay against attenuation: the low-pass sweep per goal", height=4.4)
     for i, (g, r) in enumerate(recs.items()):
         sw = r.residual
+        if sw is None:
+            continue
         ax.plot(sw["delay_10hz_ms"], 100 * sw["residual"], color=f"C{i}", lw=0.9, alpha=0.7)
         c = _chosen(r)
         ax.scatter([c["delay_10hz_ms"]], [100 * c["residual"]], color=f"C{i}", s=50, zorder=3,
@@ -316,13 +351,16 @@ def plot_tradeoff(recs: dict):
     return fig
 
 
-def facts(rec) -> dict:
+def facts(rec, log: pd.DataFrame | None = None) -> dict:
     """Numbers and sentences of the one-log section: the lines, the least dB removed on a line (current and
-    recommended), the delays at 10 Hz, and a sentence saying which way each moved.
+    recommended), the delays at 10 Hz, the vibration each chain leaves in the band (replayed on ``log`` when given),
+    and a sentence saying which way each moved — or why the log supports no advice.
 
     Parameters
     ----------
     rec : Recommendation
+    log : DataFrame, optional
+        The log it was made for (for the vibration left by each chain).
 
     Returns
     -------
@@ -332,20 +370,36 @@ def facts(rec) -> dict:
     d = rec.delay_ms.loc[DELAY_FREQS[0]]
     out = {"n_lines": n, "firmware": _NAMES[rec.firmware], "delay_current_ms": float(d["current"]),
            "delay_recommended_ms": float(d["recommended"]), "n_params": len(rec.params),
-           "n_warnings": len(rec.warnings)}
-    if n:
-        cur, new = float(rec.attenuation["current_db"].min()), float(rec.attenuation["recommended_db"].min())
-        out.update(least_current_db=cur, least_recommended_db=new,
-                   lowest_line_hz=float(rec.lines["frequency_hz"].min()),
-                   highest_line_hz=float(rec.lines["frequency_hz"].max()))
-        att = "more" if new > cur else "less" if new < cur else "as much"
-        dl = "shorter" if d["recommended"] < d["current"] else "longer" if d["recommended"] > d["current"] else "the same"
-        out["sentence"] = (f"On this log the recommended {_NAMES[rec.firmware]} chain removes at least {new:.0f} dB on "
-                           f"each of the {n} lines ({att} than the current chain's {cur:.0f} dB) with a delay at 10 Hz of "
-                           f"{d['recommended']:.1f} ms, {dl} than the current {d['current']:.1f} ms.")
-    else:
-        out["sentence"] = (f"No motor line stands out in this log, so nothing is notched; the delay at 10 Hz is "
-                           f"{d['recommended']:.1f} ms (current {d['current']:.1f} ms).")
+           "n_warnings": len(rec.warnings), "refused": rec.refused}
+    if rec.refused:
+        out["sentence"] = f"This log supports no filter advice: {rec.refused}."
+        return out
+    if not rec.params:
+        out["sentence"] = (f"The log demands no change: the current chain already gives each of the {n} lines what "
+                           f"the rules ask (delay at 10 Hz {d['current']:.1f} ms).")
+        return out
+    cur, new = rec.attenuation["current_db"].to_numpy(float), rec.attenuation["recommended_db"].to_numpy(float)
+    out.update(least_current_db=float(cur.min()), least_recommended_db=float(new.min()),
+               lowest_line_hz=float(rec.lines["frequency_hz"].min()),
+               highest_line_hz=float(rec.lines["frequency_hz"].max()))
+    short = rec.lines["frequency_hz"].to_numpy(float)[new < 20.0]
+    dl = "shorter" if d["recommended"] < d["current"] else "longer" if d["recommended"] > d["current"] else "the same"
+    s = (f"On this log the recommended {_NAMES[rec.firmware]} chain removes {new.min():.0f}–{new.max():.0f} dB on "
+         f"the {n} lines (current chain {cur.min():.0f}–{cur.max():.0f} dB)")
+    s += (f"; {len(short)} of them stay under 20 dB ({', '.join(f'{f:.1f} Hz' for f in short)}), left to the "
+          f"low-pass" if len(short) else "")
+    s += f", with a delay at 10 Hz of {d['recommended']:.1f} ms, {dl} than the current {d['current']:.1f} ms."
+    if log is not None:
+        fs = float(log.attrs["fs"])
+        band = filters.vibration_band(fs)
+        x = log[GYRO].to_numpy(float)
+        left = {k: 100 * _residual(x, at_log_rate(c, log).apply(log).to_numpy(), fs, band)
+                for k, c in (("current", rec.current), ("recommended", rec.chain))}
+        out.update(residual_current_pct=left["current"], residual_recommended_pct=left["recommended"])
+        more = "more" if left["recommended"] > left["current"] else "less"
+        s += (f" It leaves {left['recommended']:.2g} % of the vibration in "
+              f"{band[0]:g}–{band[1]:g} Hz, {more} than the current chain's {left['current']:.2g} %.")
+    out["sentence"] = s
     return out
 
 
