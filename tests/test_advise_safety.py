@@ -261,3 +261,35 @@ def test_selfcheck_on_the_real_betaflight_pair():
     assert partner is not None and partner.attrs["kind"] == "filtered"
     out = selfcheck(log, partner, rec.current)
     assert out["verdict"] == "agrees" and out["residual_db"] < 1.0
+
+
+# --------------------------------------------------------------------------------------------- one line detector
+
+
+@pytest.mark.parametrize("name", ["motor_pad", "bellanca_varying", "bellanca_high_rpm"])
+def test_chapters_02_and_07_name_the_same_lines(name):
+    from imuvib import data
+    from imuvib.advise.lines import MIN_SNR_DB
+    from imuvib.chapters import flight_controller_filters as ch07
+    from imuvib.chapters import vibration_spectra as ch02
+
+    log = data.load(name)
+    lines02, _ = ch02.one_log_lines(log, name)
+    table02, _ = ch02.one_log_line_table(log, name, lines02)
+    named02 = {int(str(k).split("×")[0]) for k, v in table02.T["present"].items() if str(v) in ("True", "yes")}
+    rec = recommend(log, firmware="ardupilot")
+    lt = ch07.line_table(rec)
+    named07 = {int(k) for k in lt["harmonic"] if k > 0}
+    folded = {int(m.group(1)) for w in rec.warnings for m in [re.search(r"harmonic (\d) seen folded", w)] if m}
+    assert named02 == named07 | folded
+    # a line only above the stated SNR, harmonics the same
+    assert (rec.lines["snr_db"] >= MIN_SNR_DB).all()
+
+
+def test_a_static_log_has_no_lines():
+    from imuvib import data
+    from imuvib.advise.lines import find_lines
+
+    log = data.load("static").iloc[: int(120 * 231.5859)]
+    lines, info = find_lines(log, float(log.attrs["fs"]))
+    assert not len(lines) and not info["folded"]

@@ -532,6 +532,14 @@ def _recommend(log, firmware, goal):
     lines, info = find_lines(log, fs, poles=int(current.params.get(poles_key, 14)))
     info["firmware_rate"] = fa
     lines = lines.assign(real=scope.real_lines(lines, fs, loop))
+    done = set()
+    for d in info.get("folded", []):
+        if d["harmonic"] not in done:
+            done.add(d["harmonic"])
+            warnings.append(f"harmonic {d['harmonic']} seen folded at {d['seen_hz']:.1f} Hz (it lies at "
+                            f"{d['true_hz']:.1f} Hz, above the log's limit of {0.48 * fs:g} Hz; SNR "
+                            f"{d['snr_db']:.0f} dB): a line of the vibration the log shows only as an alias, so "
+                            f"nothing is placed on it")
     if str(log.attrs.get("kind", "")).lower() == "filtered":
         seen = ", ".join(f"{r.frequency_hz:.1f} Hz" for r in lines.itertuples()) or "none"
         return refuse("the log's gyro is the firmware's filtered output, so the lines the current filters remove are "

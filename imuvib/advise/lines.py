@@ -14,9 +14,11 @@ import pandas as pd
 
 from ..conventions import GYRO
 from ..firmware.chain import rpm_columns
+from ..spectra import alias_frequency
 from ..firmware.tracker import track_peaks
 
-__all__ = ["MIN_SNR_DB", "MAX_HARMONIC", "frame_spectra", "track_amplitude", "steady_peaks", "find_lines", "pole_ratio"]
+__all__ = ["MIN_SNR_DB", "MAX_HARMONIC", "frame_spectra", "track_amplitude", "steady_peaks", "find_lines", "pole_ratio",
+           "folded_lines", "claimed_harmonics"]
 
 #: Median SNR [dB] a harmonic needs to count as a line.
 MIN_SNR_DB = 10.0
@@ -149,6 +151,34 @@ def _rows(f, amp, f0_frames, source, motor, fs):
     return rows
 
 
+def folded_lines(f, amp, f0_frames, motor, fs) -> list[dict]:
+    """The harmonics of an RPM-tracked rotation that lie above 0.48·fs at its median speed but stand out, folded, at
+    their alias frequency (the same rule as a line: median SNR over the frames ≥ :data:`MIN_SNR_DB`). One dict per
+    such harmonic: ``harmonic``, ``true_hz`` (harmonic × median speed), ``seen_hz`` (its alias), ``snr_db``,
+    ``motor``. They are lines of the vibration but not of the log's band: nothing at the log's rate can notch
+    them where they are."""
+    out = []
+    fin = np.isfinite(f0_frames)
+    if not fin.any():
+        return out
+    f0_med = float(np.median(f0_frames[fin]))
+    for k in range(1, MAX_HARMONIC + 1):
+        if k * f0_med < 0.48 * fs:
+            continue
+        seen = alias_frequency(k * f0_frames, fs)
+        _, snr = track_amplitude(f, amp, seen)
+        if np.any(np.isfinite(snr)) and np.nanmedian(snr) >= MIN_SNR_DB:
+            out.append(dict(harmonic=k, true_hz=k * f0_med, seen_hz=float(alias_frequency(k * f0_med, fs)),
+                            snr_db=float(np.nanmedian(snr)), motor=motor))
+    return out
+
+
+def claimed_harmonics(lines: pd.DataFrame, info: dict) -> set:
+    """The harmonic numbers the detector claims for a log: those of its lines (``harmonic`` > 0) and those seen
+    folded (``info["folded"]``) — what chapters 02 and 07 both name."""
+    return {int(k) for k in lines["harmonic"] if k > 0} | {int(d["harmonic"]) for d in info.get("folded", [])}
+
+
 def steady_peaks(f, amp, fs: float, *, f_min: float, exclude=(), snr_db: float = 15.0) -> list[dict]:
     """Lines that stay put (a frame resonance, or motors at a constant speed): local maxima of the median over the
     frames of the amplitude spectrum (a moving line smears out of it) at least ``snr_db`` above the median of the
@@ -208,12 +238,13 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
         ``pole_ratio``/``poles`` (from :func:`pole_ratio`), ``rpm_jitter`` (relative scatter of the telemetry about
         its 0.2 s running mean), ``throttle_fit`` (R² of f = c·√throttle, when there is a throttle),
         ``hover_throttle`` (median throttle), ``engine`` (the speed is one ``rpm`` column), ``tracks`` (each line's
-        frequency [Hz] per frame of :func:`frame_spectra`) and ``frame_centres``.
+        frequency [Hz] per frame of :func:`frame_spectra`), ``frame_centres`` and ``folded`` (the RPM-tracked
+        harmonics seen only folded, :func:`folded_lines`).
     """
     g = log[list(GYRO)].to_numpy(float)
     f, centres, amp = frame_spectra(g, fs)
     cols = rpm_columns(log)
-    info = {"pole_ratio": 1.0, "poles": None, "rpm_jitter": 0.0, "throttle_fit": None,
+    info = {"pole_ratio": 1.0, "poles": None, "rpm_jitter": 0.0, "throttle_fit": None, "folded": [],
             "engine": "rpm" in log.columns and len(cols) <= 1,
             "hover_throttle": float(np.median(log["throttle"])) if "throttle" in log.columns else None}
     rows = []
@@ -228,8 +259,11 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
             info["rpm_jitter"] = float(np.nanmedian(np.abs(motor - smooth) / smooth))
         for i, c in enumerate(cols):
             rows += _rows(f, amp, smooth[centres, i], "rpm", i + 1, fs)
+            info["folded"] += folded_lines(f, amp, smooth[centres, i], i + 1, fs)
+        # a steady peak where a folded harmonic lands is that harmonic, not a frame resonance
         rows += steady_peaks(f, amp, fs, f_min=f_min,
-                             exclude=[(0.97 * r["f_low_hz"], 1.03 * r["f_high_hz"]) for r in rows])
+                             exclude=[(0.97 * r["f_low_hz"], 1.03 * r["f_high_hz"]) for r in rows]
+                             + [(0.97 * d["seen_hz"], 1.03 * d["seen_hz"]) for d in info["folded"]])
     else:
         steady = steady_peaks(f, amp, fs, f_min=f_min)
         rows += steady

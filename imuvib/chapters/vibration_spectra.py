@@ -10,6 +10,7 @@ from .. import filters
 from .. import plots as ip
 from .. import spectra
 from ..book import display_table
+from ..advise.lines import claimed_harmonics, find_lines
 from ..conventions import ACC, GYRO, RPM
 
 __all__ = ["SHOWN", "KEYS", "RUNNING_HZ", "spectrum_pair", "spectrogram_pair", "track_check", "tracker_misses",
@@ -268,7 +269,8 @@ def one_log_lines(log: pd.DataFrame, name: str) -> tuple[spectra.EngineLines, di
                             "spectrogram below still show every line the log holds, at the frequencies where sampling "
                             "put them.")
     elif lines.detected:
-        kinds = ", ".join(f"{k}×f0" for k in h.orders[lines.present])
+        claimed = claimed_harmonics(*find_lines(log, fs))  # the one detector (imuvib.advise.lines), as chapter 07
+        kinds = ", ".join(f"{k}×f0" for k in h.orders if int(k) in claimed) or "none above the detector's threshold"
         seconds = lines.running.sum() * (h.t[1] - h.t[0]) if h.t.size > 1 else 0
         f["detect_text"] = (f"Engine lines stand out in {100 * lines.running_share:.0f} % of the frames of this log "
                             f"({seconds:.0f} s); the harmonics seen are {kinds}.")
@@ -317,6 +319,9 @@ def one_log_line_table(log: pd.DataFrame, name: str, lines: spectra.EngineLines)
         return pd.DataFrame({"engine lines": ["none detected"]}, index=[name]), \
             "This log has no engine lines, so there is nothing to list."
     lt = spectra.line_table(lines, {"gyro [(°/s)²]": log[GYRO].to_numpy() * ip.DEG, "acc [(m/s²)²]": log[ACC].to_numpy()})
+    # which harmonics are lines: the one detector's claim (imuvib.advise.lines, the same as chapter 07's)
+    claimed = claimed_harmonics(*find_lines(log, float(log.attrs["fs"])))
+    lt["present"] = [int(str(k).split("×")[0]) in claimed for k in lt.index]
     top = lt[lt["present"]].iloc[0] if lt["present"].any() else lt.iloc[0]
     text = (f"In this log the strongest line is the {top.name} harmonic, true frequency {top['true [Hz]']:.1f} Hz, "
             f"seen at {top['seen at [Hz]']:.1f} Hz ({top['seen as']}), {top['contrast [dB]']:.0f} dB above the "
