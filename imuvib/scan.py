@@ -16,9 +16,10 @@ A row holds (units in the names):
   log's rate), the band-passed signal's RMS over 1 s windows: mean, 95th and 99th percentile
   (``vib_<band>_<axis>_{mean,p95,p99}``, rad/s or m/s²), so that a short bad stretch is not averaged away;
 * ``clip_gyro``, ``clip_acc``: samples within one LSB of the ADIS16405's range;
-* ``line{1,2,3}_hz`` and ``line{1,2,3}_source``: the strongest lines of the accelerometer spectrum above
-  :data:`LINE_MIN_HZ`, and whether each is a (possibly aliased) harmonic of the logged RPM (``"rpm×k"``) or found
-  in the spectrum only (``"spectrum"``);
+* ``line{1,2,3}_hz`` and ``line{1,2,3}_source``: the strongest accelerometer lines of the one line detector
+  (:func:`imuvib.advise.lines.find_lines`, above :data:`LINE_MIN_HZ`, median SNR ≥ 10 dB over the local
+  background), and whether each is a harmonic of the logged RPM (``"rpm×k"``, ``"rpm×k (folded)"`` where seen only
+  as an alias) or found in the spectrum only (``"spectrum"``);
 * ``noise_<axis>``: a noise-density estimate √(median PSD / 2) [unit/√Hz] (the Allan N of white noise; on a
   moving log an upper bound);
 * ``warnings``: what loading said (gaps, ...) and ``imuvib.io.check_rate``'s findings when it exists;
@@ -43,6 +44,7 @@ import scipy.signal
 
 from . import formats
 from . import io as imuio
+from .advise.lines import find_lines  # the one line detector (chapters 02 and 07, advise)
 from .conventions import ACC, GYRO
 from .datasheet import ACC_LSB, ACC_RANGE, GYRO_LSB, GYRO_RANGE
 from .filters import vibration_band
@@ -59,6 +61,8 @@ BANDS = {"control": (0.5, 20.0), "vibration": None}
 WINDOW_S = 1.0
 #: Lowest frequency of a reported spectral line [Hz].
 LINE_MIN_HZ = 2.0
+#: The line search looks at most at this much of a log [s] (the start of a long log shows its lines).
+LINE_SEARCH_S = 300.0
 #: Verdict limits: clipped samples allowed, 99th-percentile accelerometer vibration [m/s² RMS] and gyro vibration
 #: [rad/s RMS] in the vibration band, and the share of time in gaps.
 THRESHOLDS = {"clip_max": 0, "acc_vib_p99_max": 0.5 * 9.80665, "gyro_vib_p99_max": math.radians(5.0),
@@ -125,34 +129,20 @@ def _levels(x: np.ndarray, fs: float, names: list[str]) -> dict:
     return row
 
 
-def _lines(acc: np.ndarray, fs: float, rpm: np.ndarray | None) -> dict:
-    nper = int(min(len(acc), 2 ** int(math.log2(max(fs * 4, 16)))))
-    f, P = scipy.signal.welch(acc - acc.mean(axis=0), fs=fs, nperseg=nper, axis=0)
-    p = P.sum(axis=1)
-    keep = f >= LINE_MIN_HZ
-    f, p = f[keep], p[keep]
-    row = {}
-    if len(p) < 3:
+def _lines(log: pd.DataFrame, fs: float) -> dict:
+    """The three strongest accelerometer lines of the one line detector (:func:`imuvib.advise.lines.find_lines`,
+    over the first :data:`LINE_SEARCH_S` seconds): in-band lines first, then RPM harmonics seen only folded."""
+    row = {f"line{k + 1}_{c}": (float("nan") if c == "hz" else "") for k in range(3) for c in ("hz", "source")}
+    part = log.iloc[: int(LINE_SEARCH_S * fs)]
+    if len(part) < 64:
         return row
-    floor = np.median(p)
-    idx, props = scipy.signal.find_peaks(p, prominence=4 * floor)
-    order = idx[np.argsort(p[idx])[::-1]][:3]
-    f_rot = None
-    if rpm is not None and np.isfinite(rpm).any() and np.nanmedian(rpm) > 0:
-        f_rot = float(np.nanmedian(rpm)) / 60.0
-    df = f[1] - f[0]
-    for k in range(3):
-        if k < len(order):
-            fk = float(f[order[k]])
-            source = "spectrum"
-            if f_rot is not None:
-                orders = np.arange(1, 13)
-                hit = np.flatnonzero(np.abs(alias_frequency(orders * f_rot, fs) - fk) <= 2 * df)
-                if hit.size:
-                    source = f"rpm×{int(orders[hit[0]])}"
-            row[f"line{k + 1}_hz"], row[f"line{k + 1}_source"] = fk, source
-        else:
-            row[f"line{k + 1}_hz"], row[f"line{k + 1}_source"] = float("nan"), ""
+    lines, info = find_lines(part, fs, f_min=LINE_MIN_HZ, columns=ACC)
+    found = [(r.amplitude, r.frequency_hz, f"rpm×{r.harmonic}" if r.source == "rpm" else "spectrum")
+             for r in lines.itertuples()]
+    found.sort(key=lambda x: -x[0])
+    found += [(0.0, d["seen_hz"], f"rpm×{d['harmonic']} (folded)") for d in info.get("folded", [])]
+    for k, (_, fk, src) in enumerate(found[:3]):
+        row[f"line{k + 1}_hz"], row[f"line{k + 1}_source"] = float(fk), src
     return row
 
 
@@ -218,7 +208,7 @@ def summarize(path, root=None) -> dict:
         a = log[list(ACC)].to_numpy(float)
         row["clip_gyro"] = int((np.abs(g) >= GYRO_RANGE - GYRO_LSB).sum())
         row["clip_acc"] = int((np.abs(a) >= ACC_RANGE - ACC_LSB).sum())
-        row.update(_lines(a, fs, log["rpm"].to_numpy(float) if "rpm" in log.columns else None))
+        row.update(_lines(log, fs))
         row.update(_noise(x, fs, names))
         row["warnings"] = " | ".join(notes)
         row["verdict"] = _verdict(row)

@@ -210,7 +210,8 @@ def steady_peaks(f, amp, fs: float, *, f_min: float, exclude=(), snr_db: float =
     return out
 
 
-def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int = 14) -> tuple[pd.DataFrame, dict]:
+def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int = 14,
+               columns=GYRO) -> tuple[pd.DataFrame, dict]:
     """The lines of a log.
 
     Parameters
@@ -223,6 +224,9 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
         Lowest rotation rate looked for in the spectrum [Hz] (below it is the vehicle's motion).
     poles : int
         The motor pole count the firmware is set to (for the pole-count check).
+    columns : sequence of str
+        The channels whose combined spectrum is searched (default the gyro; ``imuvib scan`` searches the
+        accelerometer).
 
     Returns
     -------
@@ -241,7 +245,7 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
         frequency [Hz] per frame of :func:`frame_spectra`), ``frame_centres`` and ``folded`` (the RPM-tracked
         harmonics seen only folded, :func:`folded_lines`).
     """
-    g = log[list(GYRO)].to_numpy(float)
+    g = log[list(columns)].to_numpy(float)
     f, centres, amp = frame_spectra(g, fs)
     cols = rpm_columns(log)
     info = {"pole_ratio": 1.0, "poles": None, "rpm_jitter": 0.0, "throttle_fit": None, "folded": [],
