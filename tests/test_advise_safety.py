@@ -293,3 +293,23 @@ def test_a_static_log_has_no_lines():
     log = data.load("static").iloc[: int(120 * 231.5859)]
     lines, info = find_lines(log, float(log.attrs["fs"]))
     assert not len(lines) and not info["folded"]
+
+
+def test_betaflight_names_follow_the_header_version():
+    from imuvib.advise.names import betaflight_names
+
+    p = {"gyro_lpf1_dyn_min_hz": 200, "gyro_lpf1_dyn_max_hz": 400, "rpm_filter_harmonics": 2,
+         "rpm_filter_fade_range_hz": 40, "rpm_filter_weights": (100, 80, 50), "dyn_notch_count": 2,
+         "simplified_gyro_filter": 0, "gyro_notch1_hz": 120}
+    h42 = {"Firmware revision": "Betaflight 4.2.9 (abc) STM32F7X2", "gyro_lowpass_dyn_hz": "200,500",
+           "gyro_rpm_notch_harmonics": 3, "gyro_notch_hz": "0,0", "dyn_notch_width_percent": 8}
+    out, notes = betaflight_names(p, h42)
+    assert out == {"dyn_lpf_gyro_min_hz": 200, "dyn_lpf_gyro_max_hz": 400, "gyro_rpm_notch_harmonics": 2,
+                   "dyn_notch_width_percent": 8, "gyro_notch1_hz": 120}
+    assert "rpm_filter_fade_range_hz" in notes[0] and "simplified_gyro_filter" in notes[0]
+    out, _ = betaflight_names(p, {"Firmware revision": "Betaflight 4.3.1 (abc)"})
+    assert "rpm_filter_weights" not in out and out["rpm_filter_fade_range_hz"] == 40  # weights from 4.5
+    out, notes = betaflight_names(p, {"Firmware revision": "Betaflight 2025.12.1 (abc)"})
+    assert out == p and not notes
+    out, notes = betaflight_names(p, {})
+    assert out == p and "does not name its Betaflight version" in notes[0]

@@ -107,6 +107,10 @@ def betaflight_names(params: dict, log_params: dict) -> tuple[dict, list[str]]:
                 dropped.append(k)
                 continue
             if k == "dyn_notch_count":
+                if int(v) == 0:  # 4.2 switches the dynamic notch off with a feature, not a setting
+                    notes.append("Betaflight 4.2 turns the dynamic notch off with 'feature -DYNAMIC_FILTER', not a "
+                                 "setting: left out")
+                    continue
                 v = _dyn_count_42(v)
             header = _HEADER_42.get(name, name)
             if log_params and header not in log_params and name not in log_params:
