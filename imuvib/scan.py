@@ -50,7 +50,6 @@ from .datasheet import ACC_LSB, ACC_RANGE, GYRO_LSB, GYRO_RANGE
 from .filters import vibration_band
 from .progress import progress
 from .schema import jsonable
-from .spectra import alias_frequency
 
 __all__ = ["summarize", "scan", "find_logs", "main", "BANDS", "THRESHOLDS", "LINE_MIN_HZ", "WINDOW_S"]
 

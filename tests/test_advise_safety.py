@@ -17,7 +17,6 @@ which of them the log can see. The rules are checked against it:
 import math
 import re
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pandas as pd

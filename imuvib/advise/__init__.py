@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from .. import spectra
-from ..firmware import (FIRMWARES, MODULES, Chain, complete_params, filter_rate, firmware_chain, firmware_of,
+from ..firmware import (FIRMWARES, MODULES, Chain, complete_params, firmware_chain, firmware_of,
                         log_rate)
 from ..firmware import biquad
 from ..conventions import GYRO
@@ -798,7 +798,9 @@ def _changes(fw, changed, out_params, params_log, cur_p, current, chain, real, c
             d0 = float(current.group_delay([10.0])[0] * 1e3)
             d1 = float(chain.group_delay([10.0])[0] * 1e3)
             worst = int(np.argmin(new_db - np.maximum(MIN_LINE_DB, cur_db))) if len(real) else None
-            why = (f"the low-pass {c0:g} → {chosen:g} Hz for the goal {goal} within what the lines allow"
+            how = (f"raised for the goal {goal}, as far as every line keeps its need" if chosen > c0 else
+                   "lowered as far as the lines need (at least 20 dB, or their current dB where the notches move)")
+            why = (f"the low-pass {c0:g} → {chosen:g} Hz, {how}"
                    + (f" (the tightest line: {real['frequency_hz'].iloc[worst]:.1f} Hz, {cur_db[worst]:.1f} → "
                       f"{new_db[worst]:.1f} dB)" if worst is not None else "")
                    + f"; delay at 10 Hz {d0:.2f} → {d1:.2f} ms")
