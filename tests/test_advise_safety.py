@@ -312,3 +312,21 @@ def test_betaflight_names_follow_the_header_version():
     assert out == p and not notes
     out, notes = betaflight_names(p, {})
     assert out == p and "does not name its Betaflight version" in notes[0]
+
+
+@pytest.mark.parametrize("fs", [5.0, 9.6, 20.0, 31.0])
+def test_a_log_too_slow_for_any_motor_line_is_refused_not_failed(fs):
+    rng = np.random.default_rng(int(fs * 10))
+    n = int(60 * fs)
+    t = np.arange(n) / fs
+    for fw in ("px4", "ardupilot", "betaflight"):
+        for rpm in (None, 7200.0):
+            g = 0.01 * rng.standard_normal((n, 3))
+            df = pd.DataFrame({"gyro_x": g[:, 0], "gyro_y": g[:, 1], "gyro_z": g[:, 2], "acc_x": 0.0, "acc_y": 0.0,
+                               "acc_z": -9.81, "throttle": 0.5}, index=pd.Index(t, name="t"))
+            if rpm:
+                for i in range(4):
+                    df[f"rpm_{i + 1}"] = rpm
+            df.attrs.update(fs=fs, params=dict(MODULES[fw].DEFAULTS), format=FORMATS[fw], kind="raw")
+            rec = recommend(df, firmware=fw)
+            assert rec.params == {} and rec.refused and f"{fs / 2:g} Hz" in rec.refused

@@ -268,7 +268,7 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
         rows += steady_peaks(f, amp, fs, f_min=f_min,
                              exclude=[(0.97 * r["f_low_hz"], 1.03 * r["f_high_hz"]) for r in rows]
                              + [(0.97 * d["seen_hz"], 1.03 * d["seen_hz"]) for d in info["folded"]])
-    else:
+    elif f_min < 0.48 * fs:  # (a log too slow for the search range has no line to track)
         steady = steady_peaks(f, amp, fs, f_min=f_min)
         rows += steady
         L = len(f) * 2 - 2
