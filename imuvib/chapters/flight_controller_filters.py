@@ -391,14 +391,15 @@ def facts(rec, log: pd.DataFrame | None = None) -> dict:
     s += f", with a delay at 10 Hz of {d['recommended']:.1f} ms, {dl} than the current {d['current']:.1f} ms."
     if log is not None:
         fs = float(log.attrs["fs"])
-        band = filters.vibration_band(fs)
+        band = tuple(rec.band_hz) if rec.band_hz and rec.band_hz[1] > rec.band_hz[0] else filters.vibration_band(fs)
         x = log[GYRO].to_numpy(float)
         left = {k: 100 * _residual(x, at_log_rate(c, log).apply(log).to_numpy(), fs, band)
                 for k, c in (("current", rec.current), ("recommended", rec.chain))}
         out.update(residual_current_pct=left["current"], residual_recommended_pct=left["recommended"])
         more = "more" if left["recommended"] > left["current"] else "less"
-        s += (f" It leaves {left['recommended']:.2g} % of the vibration in "
-              f"{band[0]:g}–{band[1]:g} Hz, {more} than the current chain's {left['current']:.2g} %.")
+        s += (f" Replayed on the log, it leaves {left['recommended']:.2g} % of the vibration in "
+              f"{band[0]:.0f}–{band[1]:.0f} Hz (the band of the recommendation's sweep), {more} than the current "
+              f"chain's {left['current']:.2g} %.")
     out["sentence"] = s
     return out
 
