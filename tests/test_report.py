@@ -157,8 +157,8 @@ def test_a_log_too_short_for_the_flight_controller_chapter_leaves_it_out_and_say
     assert "07_flight_controller_filters" not in ran
     assert skipped == ["07_flight_controller_filters left out: the log is too short (600 samples, 0.30 s) to find "
                        "its motor lines: 2 s or 1024 samples are needed"]
-    with pytest.raises(ValueError, match="too short"):
-        advise.recommend(log, firmware="px4")
+    rec = advise.recommend(log, firmware="px4")  # issue 24: no advice, and the reason, instead of an error
+    assert rec.params == {} and "too short" in rec.refused
 
 
 
