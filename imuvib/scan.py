@@ -25,9 +25,10 @@ A row holds (units in the names):
   sensor is known (the ADIS16405); NaN when neither says, and ``clip_range_gyro``/``clip_range_acc`` say which
   range was used or ``"unknown"``; a log whose firmware counted clipping itself (PX4's ``vehicle_imu_status``,
   ``attrs["clipping"]``) gives that count;
-* ``line{1,2,3}_hz`` and ``line{1,2,3}_source``: the strongest lines of the accelerometer spectrum above
-  :data:`LINE_MIN_HZ`, and whether each is a (possibly aliased) harmonic of the logged RPM (``"rpm×k"``) or found
-  in the spectrum only (``"spectrum"``);
+* ``line{1,2,3}_hz`` and ``line{1,2,3}_source``: the strongest accelerometer lines of the one line detector
+  (:func:`imuvib.advise.lines.find_lines`, above :data:`LINE_MIN_HZ`, median SNR ≥ 10 dB over the local
+  background), and whether each is a harmonic of the logged RPM (``"rpm×k"``, ``"rpm×k (folded)"`` where seen only
+  as an alias) or found in the spectrum only (``"spectrum"``);
 * ``noise_<axis>``: a noise-density estimate √(median PSD / 2) [unit/√Hz] (the Allan N of white noise; on a
   moving log an upper bound);
 * ``warnings``: what loading said (gaps, ...) and ``imuvib.io.check_rate``'s findings when it exists;
@@ -53,13 +54,14 @@ import scipy.signal
 from . import formats
 from . import load_options
 from . import io as imuio
+from .advise.lines import find_lines  # the one line detector (chapters 02 and 07, advise)
 from .conventions import ACC, GYRO
 from .datasheet import ACC_LSB, ACC_RANGE, GYRO_LSB, GYRO_RANGE
 from .filters import vibration_band
 from .formats.sanity import summary as damage_summary
 from .progress import progress
 from .schema import jsonable
-from .spectra import alias_frequency, own_rate, psd_log, sensor_runs
+from .spectra import own_rate, psd_log, sensor_runs
 
 __all__ = ["summarize", "summarize_file", "scan", "find_logs", "main", "BANDS", "THRESHOLDS", "LINE_MIN_HZ",
            "WINDOW_S", "LOG_SUFFIXES"]
@@ -71,6 +73,8 @@ BANDS = {"control": (0.5, 20.0), "vibration": None}
 WINDOW_S = 1.0
 #: Lowest frequency of a reported spectral line [Hz].
 LINE_MIN_HZ = 2.0
+#: The line search looks at most at this much of a log [s] (the start of a long log shows its lines).
+LINE_SEARCH_S = 300.0
 #: Verdict limits: clipped samples allowed, 99th-percentile accelerometer vibration [m/s² RMS] and gyro vibration
 #: [rad/s RMS] in the vibration band, and the share of time in gaps.
 THRESHOLDS = {"clip_max": 0, "acc_vib_p99_max": 0.5 * 9.80665, "gyro_vib_p99_max": math.radians(5.0),
@@ -159,34 +163,20 @@ def _welch(log, cols) -> tuple[np.ndarray, np.ndarray, float]:
     return f, P, fs
 
 
-def _lines(log) -> dict:
-    f, P, fs = _welch(log, list(ACC))
-    rpm = log["rpm"].to_numpy(float) if "rpm" in log.columns else None
-    p = P.sum(axis=1)
-    keep = f >= LINE_MIN_HZ
-    f, p = f[keep], p[keep]
-    row = {}
-    if len(p) < 3:
+def _lines(log: pd.DataFrame, fs: float) -> dict:
+    """The three strongest accelerometer lines of the one line detector (:func:`imuvib.advise.lines.find_lines`,
+    over the first :data:`LINE_SEARCH_S` seconds): in-band lines first, then RPM harmonics seen only folded."""
+    row = {f"line{k + 1}_{c}": (float("nan") if c == "hz" else "") for k in range(3) for c in ("hz", "source")}
+    part = log.iloc[: int(LINE_SEARCH_S * fs)]
+    if len(part) < 64:
         return row
-    floor = np.median(p)
-    idx, props = scipy.signal.find_peaks(p, prominence=4 * floor)
-    order = idx[np.argsort(p[idx])[::-1]][:3]
-    f_rot = None
-    if rpm is not None and np.isfinite(rpm).any() and np.nanmedian(rpm) > 0:
-        f_rot = float(np.nanmedian(rpm)) / 60.0
-    df = f[1] - f[0]
-    for k in range(3):
-        if k < len(order):
-            fk = float(f[order[k]])
-            source = "spectrum"
-            if f_rot is not None:
-                orders = np.arange(1, 13)
-                hit = np.flatnonzero(np.abs(alias_frequency(orders * f_rot, fs) - fk) <= 2 * df)
-                if hit.size:
-                    source = f"rpm×{int(orders[hit[0]])}"
-            row[f"line{k + 1}_hz"], row[f"line{k + 1}_source"] = fk, source
-        else:
-            row[f"line{k + 1}_hz"], row[f"line{k + 1}_source"] = float("nan"), ""
+    lines, info = find_lines(part, fs, f_min=LINE_MIN_HZ, columns=ACC)
+    found = [(r.amplitude, r.frequency_hz, f"rpm×{r.harmonic}" if r.source == "rpm" else "spectrum")
+             for r in lines.itertuples()]
+    found.sort(key=lambda x: -x[0])
+    found += [(0.0, d["seen_hz"], f"rpm×{d['harmonic']} (folded)") for d in info.get("folded", [])]
+    for k, (_, fk, src) in enumerate(found[:3]):
+        row[f"line{k + 1}_hz"], row[f"line{k + 1}_source"] = float(fk), src
     return row
 
 
@@ -359,7 +349,7 @@ def summarize(path, root=None, *, stream: str | None = None, flight: str = "",
         clip, clip_notes = _clipping(log)
         row.update(clip)
         notes += clip_notes
-        row.update(_lines(log))
+        row.update(_lines(log, fs))
         row.update(_noise(log, names))
         row["warnings"] = " | ".join(notes)
         row["verdict"] = _verdict(row)

@@ -14,24 +14,24 @@ import numpy as np
 import pandas as pd
 
 from .. import spectra
-from ..firmware import (FIRMWARES, MODULES, Chain, complete_params, filter_rate, firmware_chain, firmware_of,
+from ..firmware import (FIRMWARES, MODULES, Chain, complete_params, firmware_chain, firmware_of,
                         log_rate)
 from ..firmware import biquad
 from ..conventions import GYRO
-from . import rules
-from .lines import find_lines, frame_spectra, track_amplitude
+from ..firmware import rpm_columns
+from . import names, rules, scope, selfcheck
+from .lines import MIN_SNR_DB, find_lines, frame_spectra, track_amplitude
 from .paramfile import write_params
 from .cli import main
 
-__all__ = ["Recommendation", "recommend", "too_short", "MIN_SAMPLES", "MIN_SECONDS", "write_params", "firmware_chain", "guard_violations", "main",
-           "DELAY_FREQS", "RESIDUAL_TARGET", "DELAY_CAP_MS"]
+__all__ = ["Recommendation", "recommend", "too_short", "MIN_SAMPLES", "MIN_SECONDS", "write_params", "firmware_chain",
+           "guard_violations", "main", "DELAY_FREQS", "RESIDUAL_TARGET", "MIN_LINE_DB", "BROADBAND_LIMIT_DPS",
+           "MAX_ADDED_DELAY_MS"]
 
 #: Frequencies [Hz] at which the delay is reported.
 DELAY_FREQS = (10.0, 20.0)
 #: Residual vibration (amplitude ratio in the vibration band, after / before) each goal accepts.
-RESIDUAL_TARGET = {"low_delay": 0.3, "balanced": 0.1, "max_attenuation": 0.03}
-#: Group delay at 10 Hz [ms] each goal allows the low-pass to bring the chain to (when the notches leave room).
-DELAY_CAP_MS = {"low_delay": 2.0, "balanced": 5.0, "max_attenuation": 10.0}
+RESIDUAL_TARGET = {"low_delay": 0.3, "balanced": 0.1, "max_attenuation": 0.01}
 #: At most this much of a log [s] is replayed to choose the low-pass.
 MAX_REPLAY_S = 60.0
 
@@ -44,9 +44,11 @@ class Recommendation:
     ----------
     firmware, goal : str
     fs : float
-        Rate [Hz] the chains run at (the log's).
+        Rate [Hz] the chains run at: the firmware's loop rate from the log's parameters
+        (:func:`imuvib.advise.scope.loop_rate`), else the log's.
     params : dict
-        Parameter name → value to set (only what differs from the log's parameters, defaults filled in).
+        Parameter name → value to set, in the names of the vehicle (only what differs from the log's parameters);
+        empty when the log cannot support advice (``refused``) or demands no change.
     chain, current : Chain
         The recommended chain and the one the log's own parameters configure.
     lines : DataFrame
@@ -64,7 +66,20 @@ class Recommendation:
         The low-pass sweep: ``cutoff_hz``, ``residual`` (amplitude ratio in the vibration band), ``delay_10hz_ms``.
     band_hz : tuple of float
         The vibration band of the sweep [Hz]: from 0.7× the lowest line (or fs/8, at least 30 Hz, without lines) to
-        fs/2.
+        the log's Nyquist frequency.
+    refused : str or None
+        Why the log supports no advice (too short, too slow, post-filter, no lines, no filter parameters), else None.
+    log_fs : float
+        The log's own rate [Hz].
+    loop_rate_how : str
+        Where ``fs`` comes from.
+    changes : DataFrame
+        One row per parameter in ``params``: ``parameter``, ``current``, ``new``, ``why`` (the line or band, its dB
+        before and after; for the low-pass the delay at 10 Hz before and after).
+    current_stages : DataFrame
+        The current chain as parsed from the log, every stage with its settings (:meth:`Chain.table`).
+    selfcheck : dict or None
+        The replay check against a filtered stream of the same log (:func:`imuvib.advise.selfcheck.selfcheck`).
     """
 
     firmware: str
@@ -79,6 +94,12 @@ class Recommendation:
     warnings: list = field(default_factory=list)
     residual: pd.DataFrame | None = None
     band_hz: tuple = (0.0, 0.0)
+    refused: str | None = None
+    log_fs: float = 0.0
+    loop_rate_how: str = ""
+    changes: pd.DataFrame | None = None
+    current_stages: pd.DataFrame | None = None
+    selfcheck: dict | None = None
 
 
 def _db(h):
@@ -132,20 +153,25 @@ def guard_violations(params: dict, firmware: str, fs: float) -> list[str]:
     return out
 
 
-def _lowpass_params(firmware, c):
-    if firmware == "betaflight":
-        return {"gyro_lpf1_dyn_min_hz": int(round(c)), "gyro_lpf1_dyn_max_hz": int(min(1000, round(2 * c)))}
-    return {rules.lowpass_param(firmware): float(round(c))}
-
-
 def _lowpass_off(firmware):
     if firmware == "betaflight":
         return {"gyro_lpf1_dyn_min_hz": 0, "gyro_lpf1_static_hz": 0}
     return {rules.lowpass_param(firmware): 0.0}
 
 
+def _lp_at(fw, base, c, base_c, fa, point):
+    """The gyro low-pass sections of ``base`` with the cutoff at ``c`` [Hz], frozen at ``point`` (built without a
+    log: only the low-pass is needed, and it depends on the operating point through the throttle alone)."""
+    ch = firmware_chain({**base, **_lowpass_set(fw, c, base_c)}, fw, fa)
+    ch.point = point
+    return _lowpass_sections(ch)
+
+
 def _lowpass_sections(chain):
-    return [s for st in chain.stages if st.kind in ("lowpass", "dynamic_lowpass") for s in st.frozen(chain.point)]
+    """The sections of the gyro low-pass the recommender sets (PX4 ``IMU_GYRO_CUTOFF``, ArduPilot
+    ``INS_GYRO_FILTER``, Betaflight ``gyro_lpf1``; not Betaflight's ``gyro_lpf2``), frozen at the chain's point."""
+    name = {"px4": "IMU_GYRO_CUTOFF", "ardupilot": "INS_GYRO_FILTER", "betaflight": "gyro_lpf1"}[chain.firmware]
+    return [s for st in chain.stages if st.name.startswith(name) for s in st.frozen(chain.point)]
 
 
 def _band(lines, fs):
@@ -156,30 +182,6 @@ def _band(lines, fs):
 def _band_power(f, P, band):
     m = (f >= band[0]) & (f <= band[1])
     return float(np.trapezoid(P[m], f[m])) if m.sum() > 1 else 0.0
-
-
-def _choose_cutoff(log, fw, fs, base, goal, band):
-    """Sweep the low-pass over its range on the notched log; the highest cutoff whose residual meets the goal."""
-    crop = log.iloc[: int(MAX_REPLAY_S * fs)]
-    notched = firmware_chain({**base, **_lowpass_off(fw)}, fw, fs, log=crop).apply(crop)
-    nper = int(min(len(crop), 2 ** int(np.ceil(np.log2(fs)))))
-    f, P_raw = spectra.psd(crop[list(GYRO)].to_numpy(float), fs, nperseg=nper)
-    _, P_n = spectra.psd(notched.to_numpy(float), fs, nperseg=nper)
-    P_raw, P_n = P_raw.sum(axis=1), P_n.sum(axis=1)
-    ref = max(_band_power(f, P_raw, band), 1e-300)
-    lo, hi = rules.lowpass_bounds(fw, fs)
-    rows = []
-    for c in np.arange(lo, hi + 1e-9, 5.0 if hi - lo <= 400 else 10.0):
-        ch = firmware_chain({**base, **_lowpass_params(fw, c)}, fw, fs, log=crop)
-        h2 = np.abs(biquad.frequency_response(_lowpass_sections(ch), f, fs)) ** 2
-        rows.append(dict(cutoff_hz=float(c), residual=float(np.sqrt(_band_power(f, P_n * h2, band) / ref)),
-                         delay_10hz_ms=float(ch.group_delay([10.0])[0] * 1e3)))
-    sweep = pd.DataFrame(rows)
-    capped = sweep[sweep["delay_10hz_ms"] <= DELAY_CAP_MS[goal]]
-    pool = capped if len(capped) else sweep  # the notches alone may already exceed the cap
-    ok = pool[pool["residual"] <= RESIDUAL_TARGET[goal]]
-    chosen = float(ok["cutoff_hz"].max()) if len(ok) else float(pool["cutoff_hz"].min())
-    return chosen, sweep, not len(ok)
 
 
 def _line_rpm(chain, line):
@@ -193,9 +195,28 @@ def _line_rpm(chain, line):
     return rpm
 
 
+def _line_points(chain, line):
+    """The operating points ``[(f [Hz], rpm or None)]`` at which a line is judged: where it is at its
+    ``frequency_hz`` (:func:`_line_rpm`); for a line placed by RPM telemetry also its 5th and 95th percentile
+    frequencies (the motors at those speeds: an RPM notch that fades at low speed counts where it fades); for a line
+    tracked from the spectrum or the throttle (one track for all motors) ±:data:`MOTOR_SPREAD` around it."""
+    pts = [(line.frequency_hz, _line_rpm(chain, line))]
+    if line.source == "rpm":
+        for f in (line.f_low_hz, line.f_high_hz):
+            pts.append((f, _line_rpm(chain, line._replace(frequency_hz=f))))
+    elif line.harmonic > 0:
+        pts += [(line.frequency_hz * (1 + s), None) for s in np.linspace(-MOTOR_SPREAD, MOTOR_SPREAD, 5)]
+    return pts
+
+
+def _line_response(chain, line):
+    """The chain's complex response at each of :func:`_line_points`."""
+    return np.array([chain.response([f], rpm=rpm)[0] for f, rpm in _line_points(chain, line)])
+
+
 def _line_db(chain, line) -> float:
-    """dB a chain removes on a line, frozen where the line is at its ``frequency_hz`` (:func:`_line_rpm`)."""
-    return float(_db(chain.response([line.frequency_hz], rpm=_line_rpm(chain, line)))[0])
+    """dB a chain removes on a line: the least over :func:`_line_points`."""
+    return float(_db(_line_response(chain, line)).min())
 
 
 def _serving(chain, lines):
@@ -229,42 +250,6 @@ def _replay_db(log, fs, chain, lines, info):
     return out
 
 
-def _warnings(log, fs, fw, lines, info, params_log):
-    w = []
-    if str(log.attrs.get("kind", "")).lower() == "filtered":
-        w.append("the log's gyro is the firmware's filtered output: lines the current filters remove are hidden; "
-                 "log the raw gyro (" + {"px4": "SDLOG_PROFILE bit 8, sensor_gyro_fifo",
-                                         "ardupilot": "INS_LOG_BAT_MASK=1 with INS_LOG_BAT_OPT=0, or INS_RAW_LOG_OPT",
-                                         "betaflight": "blackbox field gyroUnfilt (debug_mode GYRO_SCALED before 4.5)"}[fw]
-                 + ")")
-    fr = filter_rate(params_log, fw)
-    if fr and abs(fr - fs) > 0.02 * fr:
-        w.append(f"the firmware filters at {fr:g} Hz, the log is at {fs:g} Hz: the chains are replayed at the log's "
-                 f"rate (notch widths of un-prewarped notches differ slightly at {fr:g} Hz)")
-    cols = [c for c in log.columns if isinstance(c, str) and (c.startswith("rpm"))]
-    if cols:
-        f1 = np.nanmedian(np.abs(log[cols].to_numpy(float))) / 60
-        above = [k for k in range(1, 4) if k * f1 >= 0.48 * fs]
-        if above:
-            w.append(f"at the median speed, harmonic(s) {', '.join(map(str, above))} of the {f1:.0f} Hz rotation lie at "
-                     f"or above 0.48·fs = "
-                     f"{0.48 * fs:g} Hz of the log: they alias in it and cannot be notched at this rate — "
-                     + {"px4": "log at a higher rate (SDLOG_PROFILE high-rate bit 4 or raw FIFO bit 8)",
-                        "ardupilot": "log the batch sampler (INS_LOG_BAT_MASK, INS_LOG_BAT_OPT)",
-                        "betaflight": "log at the full rate (blackbox_sample_rate = 1/1)"}[fw])
-    elif not len(lines):
-        w.append("no motor line stands out in the log's spectrum: nothing to notch (is the log rate high enough to "
-                 "see the motors? a hover log at the full gyro rate is best)")
-    if info.get("poles"):
-        name = {"px4": "MOT_POLE_COUNT", "ardupilot": "SERVO_BLH_POLES", "betaflight": "motor_poles"}[fw]
-        w.append(f"the RPM telemetry sits off the lines by the factor {info['pole_ratio']:.3g}: the motors have "
-                 f"{info['poles']} poles, set {name} = {info['poles']}")
-    if info.get("rpm_jitter", 0) > 0.005:
-        w.append(f"the RPM telemetry scatters by {100 * info['rpm_jitter']:.1f} % about its running mean: the "
-                 "notches are widened to keep the lines inside them")
-    return w
-
-
 #: A log shorter than both of these is too short to find its motor lines: samples, and seconds.
 MIN_SAMPLES, MIN_SECONDS = 1024, 2.0
 
@@ -279,8 +264,177 @@ def too_short(log: pd.DataFrame) -> str | None:
     return None
 
 
-def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "balanced") -> Recommendation:
-    """The gyro filter parameters to set on ``firmware`` for the vibration of ``log``.
+#: Least attenuation [dB] the recommended chain gives each real line (or the current chain's, where higher).
+MIN_LINE_DB = 20.0
+#: At most this much delay [ms] at 10 Hz the recommender adds to the current chain (notches and low-pass together)
+#: to bring the lines to :data:`MIN_LINE_DB` (a line it cannot bring there within it is left to the low-pass, and
+#: named).
+MAX_ADDED_DELAY_MS = 2.0
+#: Relative spread of the motors' lines about a line tracked without RPM telemetry, over which it is judged (the
+#: spread the ArduPilot rule covers, :data:`imuvib.advise.rules.SPREAD`).
+MOTOR_SPREAD = rules.SPREAD
+#: Broadband gyro level [°/s rms] above 30 Hz, after the current chain, above which a log with no line gets a warning
+#: (the recommender never lowers a low-pass for broadband noise alone: that is for the frame to fix).
+BROADBAND_LIMIT_DPS = 1.0
+
+
+def _lowpass_now(fw, p):
+    """(cutoff [Hz] of the gyro low-pass in effect, or inf when off; the firmware's default [Hz]; dynamic?)."""
+    d = MODULES[fw].DEFAULTS
+    if fw == "betaflight":
+        if float(p["gyro_lpf1_dyn_min_hz"]) > 0:
+            return float(p["gyro_lpf1_dyn_min_hz"]), float(d["gyro_lpf1_dyn_min_hz"]), True
+        c = float(p["gyro_lpf1_static_hz"])
+        return (c if c > 0 else np.inf), float(d["gyro_lpf1_static_hz"]), False
+    key = rules.lowpass_param(fw)
+    c = float(p[key])
+    return (c if c > 0 else np.inf), float(d[key]), False
+
+
+def _lowpass_set(fw, c, p):
+    """The parameters that put the gyro low-pass of ``p`` (current, complete) at ``c`` [Hz] (Betaflight's dynamic
+    low-pass keeps its max/min ratio)."""
+    if fw != "betaflight":
+        return {rules.lowpass_param(fw): float(round(c))}
+    if float(p["gyro_lpf1_dyn_min_hz"]) > 0:
+        ratio = float(p["gyro_lpf1_dyn_max_hz"]) / float(p["gyro_lpf1_dyn_min_hz"])
+        return {"gyro_lpf1_dyn_min_hz": int(round(c)), "gyro_lpf1_dyn_max_hz": int(min(1000, round(ratio * c)))}
+    return {"gyro_lpf1_static_hz": int(round(c))}
+
+
+def _notches_only(params, fw):
+    return {**params, **_lowpass_off(fw)}
+
+
+def _free_banks(fw, notch_p, current):
+    """Move the notch banks the rules fill (PX4 ``NF0/NF1``, ArduPilot ``INS_HNTCH_/INS_HNTC2_``, Betaflight
+    ``gyro_notch1/2``) to banks the current chain does not use, so the notches already flying stay."""
+    if fw == "px4":
+        banks = ["IMU_GYRO_NF0_", "IMU_GYRO_NF1_"]
+        used = [b for b in banks if float(current[b + "FRQ"]) > 0]
+    elif fw == "ardupilot":
+        banks = list(MODULES["ardupilot"].BANKS)
+        used = [b for b in banks if int(current[b + "ENABLE"])]
+    else:
+        banks = ["gyro_notch1_", "gyro_notch2_"]
+        used = [b for b in banks if float(current[b + "hz"]) > 0]
+    wanted = [b for b in banks if any(k.startswith(b) for k in notch_p)]
+    free = [b for b in banks if b not in used]
+    out = {k: v for k, v in notch_p.items() if not any(k.startswith(b) for b in banks)}
+    dropped = []
+    for b in wanted:
+        if not free:
+            dropped.append(b)
+            continue
+        nb = free.pop(0)
+        out.update({nb + k[len(b):]: v for k, v in notch_p.items() if k.startswith(b)})
+    return out, dropped
+
+
+def _keep_harmonics(fw, p, current):
+    """The RPM filter keeps at least the harmonics it has (the log shows what they remove only after they ran)."""
+    key = {"px4": "IMU_GYRO_DNF_HMC", "betaflight": "rpm_filter_harmonics"}.get(fw)
+    if key and key in p and int(current.get(key, 0)) > int(p[key]):
+        if fw == "px4" and not int(current.get("IMU_GYRO_DNF_EN", 0)) & 1:
+            return p
+        p = dict(p, **{key: int(current[key])})
+    if fw == "px4" and "IMU_GYRO_DNF_EN" in p:
+        p["IMU_GYRO_DNF_EN"] = int(p["IMU_GYRO_DNF_EN"]) | int(current.get("IMU_GYRO_DNF_EN", 0))
+    return p
+
+
+def _only_available(p, available):
+    if available is None:
+        return p, []
+    return {k: v for k, v in p.items() if k in available}, sorted(k for k in p if k not in available)
+
+
+def _residual_sweep(log, fw, fa, fs, base, grid, band, replayable):
+    """Residual vibration [amplitude ratio] in ``band`` for each low-pass cutoff of ``grid`` on top of the notches
+    of ``base``: the notched log's spectrum (replayed when the log runs at the filter rate, else the raw spectrum
+    times the notches' frozen response) times the low-pass's response at ``fa``."""
+    crop = log.iloc[: int(MAX_REPLAY_S * fs)]
+    nper = int(min(len(crop), 2 ** int(np.ceil(np.log2(fs)))))
+    f, P_raw = spectra.psd(crop[list(GYRO)].to_numpy(float), fs, nperseg=nper)
+    P_raw = P_raw.sum(axis=1)
+    notch = firmware_chain(_notches_only(base, fw), fw, fa, log=crop)
+    if replayable:
+        _, P_n = spectra.psd(notch.apply(crop).to_numpy(float), fs, nperseg=nper)
+        P_n = P_n.sum(axis=1)
+    else:
+        P_n = P_raw * np.abs(notch.response(f)) ** 2
+    ref = max(_band_power(f, P_raw, band), 1e-300)
+    d_notch = float(notch.group_delay([10.0])[0] * 1e3)  # group delays of cascaded stages add
+    rows = []
+    base_c = complete_params(base, fw)
+    for c in grid:
+        secs = _lp_at(fw, base, c, base_c, fa, notch.point)
+        h2 = np.abs(biquad.frequency_response(secs, f, fa)) ** 2
+        d_lp = float(biquad.group_delay(secs, [10.0], fa)[0] * 1e3) if secs else 0.0
+        rows.append(dict(cutoff_hz=float(c), residual=float(np.sqrt(_band_power(f, P_n * h2, band) / ref)),
+                         delay_10hz_ms=d_notch + d_lp))
+    return pd.DataFrame(rows)
+
+
+def _broadband_dps(log, fs, chain, replayable):
+    """RMS [°/s] of the gyro above 30 Hz (to the log's Nyquist) after ``chain``, all axes together."""
+    g = log[list(GYRO)].to_numpy(float)
+    nper = int(min(len(g), 2 ** int(np.ceil(np.log2(fs)))))
+    f, P = spectra.psd(g, fs, nperseg=nper)
+    P = P.sum(axis=1) * np.abs(chain.response(f)) ** 2
+    return float(np.degrees(np.sqrt(_band_power(f, P, (30.0, fs / 2)))))
+
+
+def _attenuation(log, fs, current, chain, lines, info, replayable):
+    att = pd.DataFrame({"current_db": [_line_db(current, r) for r in lines.itertuples()],
+                        "recommended_db": [_line_db(chain, r) for r in lines.itertuples()]}, index=lines.index)
+    nan = [np.nan] * len(lines)
+    if len(lines) and replayable:
+        att["current_replay_db"] = _replay_db(log, fs, current, lines, info)
+        att["recommended_replay_db"] = (att["current_replay_db"] if chain is current
+                                        else _replay_db(log, fs, chain, lines, info))
+    else:
+        att["current_replay_db"], att["recommended_replay_db"] = nan, nan
+    return att
+
+
+def _delays(current, chain):
+    return pd.DataFrame({"current": current.group_delay(DELAY_FREQS) * 1e3,
+                         "recommended": chain.group_delay(DELAY_FREQS) * 1e3},
+                        index=pd.Index(DELAY_FREQS, name="frequency_hz"))
+
+
+def _empty_lines():
+    return pd.DataFrame(columns=["frequency_hz", "harmonic", "source", "amplitude", "motor", "f_low_hz", "f_high_hz",
+                                 "snr_db", "steady", "real", "filter"])
+
+
+def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "balanced",
+              partner: pd.DataFrame | None = None) -> Recommendation:
+    """The gyro filter parameters to set on ``firmware`` for the vibration of ``log`` — or none, and why.
+
+    The rules, in order (each stated in ``warnings`` when it applies):
+
+    1. *Only what the log shows.* The chains run at the firmware's loop rate (:func:`.scope.loop_rate`). A log too
+       short, recorded after the filters (``attrs["kind"] == "filtered"``), too slow to show a real line
+       (:func:`.scope.real_lines`; the Nyquist frequency below :data:`.scope.MIN_NYQUIST_HZ`, or the RPM telemetry
+       putting every harmonic above it), or a ULog/DataFlash log with none of the firmware's filter parameters, is
+       *refused*: ``params`` is empty, ``refused`` and the first warning say why and which logging parameters to
+       change. A low-pass whose cutoff lies at or above the log's Nyquist frequency is never changed, nor raised past
+       0.8 of it; a line that may be an alias is never notched.
+    2. *Only parameters the vehicle has*: a ULog/DataFlash log's own parameter names; Betaflight's names of the
+       header's version (:mod:`.names`).
+    3. *Only what the log demands*: with no real line, nothing changes. The notches already flying are kept (new
+       ones go to free banks, and only where they serve the lines better than the current notches) and the RPM
+       filter keeps its harmonics. The low-pass goes below both its current value and
+       the firmware's default only as far as a line requires it. Lines the current chain already gives
+       :data:`MIN_LINE_DB` get no new notch.
+    4. *Never weaker at a line*: every real line gets at least max(:data:`MIN_LINE_DB`, its current dB); where the
+       firmware's notches cannot give it, the low-pass is lowered until they do, and a line still short is named
+       with its dB.
+    5. *Goals in order*: the notches are the same for every goal; the goal picks the low-pass cutoff (the highest
+       whose residual vibration in the band meets :data:`RESIDUAL_TARGET`), bounded by the lines' needs and by the
+       floor of rule 3, so delay rises and residual falls from ``low_delay`` to ``max_attenuation``.
 
     Parameters
     ----------
@@ -290,9 +444,10 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
     firmware : {"px4", "ardupilot", "betaflight"}, optional
         Default: from ``log.attrs["format"]``.
     goal : {"low_delay", "balanced", "max_attenuation"}
-        How much residual vibration the low-pass may leave (:data:`RESIDUAL_TARGET`), how much delay it may add
-        (:data:`DELAY_CAP_MS`) and how wide the notches are. The cutoff is the highest within the delay cap that
-        meets the residual target, else the lowest within the cap.
+    partner : DataFrame, optional
+        The log's other gyro stream (filtered beside a raw one, or raw beside a filtered one) at the same rate
+        (:func:`.selfcheck.partner_stream`): the current chain is checked against the response measured between
+        the two (:func:`.selfcheck.selfcheck`; ``selfcheck`` and a warning when it differs by more than 3 dB).
 
     Returns
     -------
@@ -303,9 +458,20 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
     TypeError
         If ``log`` is not a DataFrame.
     ValueError
-        For an unknown firmware or goal, a log without a gyro or too short to analyse, or no firmware given for a
-        log whose format does not say it.
+        For an unknown firmware or goal, a log without a gyro, or no firmware given for a log whose format does
+        not say it.
     """
+    rec = _recommend(log, firmware, goal)
+    if partner is not None:
+        kind = str(log.attrs.get("kind", ""))
+        raw, filt = (partner, log) if kind == "filtered" else (log, partner)
+        rec.selfcheck = selfcheck.selfcheck(raw, filt, rec.current)
+        if rec.selfcheck["verdict"] != "agrees":
+            rec.warnings.append(f"self-check: {rec.selfcheck['sentence']}")
+    return rec
+
+
+def _recommend(log, firmware, goal):
     if not isinstance(log, pd.DataFrame):
         raise TypeError(f"log must be a pandas DataFrame, got {type(log).__name__}")
     if goal not in rules.GOALS:
@@ -317,43 +483,339 @@ def recommend(log: pd.DataFrame, *, firmware: str | None = None, goal: str = "ba
     fw = fw.lower()
     if fw not in FIRMWARES:
         raise ValueError(f"unknown firmware {fw!r}; known: {', '.join(FIRMWARES)}")
+    missing = [c for c in GYRO if c not in log.columns]
+    if missing:
+        raise ValueError(f"the log has no {', '.join(missing)} column(s)")
     fs = log_rate(log)
+    params_log = dict(log.attrs.get("params") or {})
+    loop, loop_how = scope.loop_rate(log, fw)
+    fa = loop or fs
+    replayable = abs(fa - fs) <= 0.01 * fa
+    own_log = firmware_of(log) == fw and bool(params_log)
+    available = names.available_names(fw, params_log) if own_log else None
+    current = firmware_chain(params_log, fw, fa, log=log)
+    warnings = [] if loop else [f"{loop_how}: the chains run at the log's rate, {fs:g} Hz"]
+    if loop and not replayable:
+        warnings.append(f"{loop_how}; the log is at {fs:g} Hz: responses are computed at {fa:g} Hz, and the log "
+                        f"cannot be replayed sample by sample")
+
+    fmt = str(log.attrs.get("format") or "")
+    unknown = fmt in ("", "csv", "imuvib-csv") and "simulated" not in str(log.attrs.get("sensor", ""))
+
+    def how(problem):
+        if own_log or firmware_of(log) == fw:
+            return scope.logging_advice(fw, problem)
+        if unknown:
+            return f"if the log comes from a {fw} vehicle: {scope.logging_advice(fw, problem)}"
+        return (f"the log does not come from a {fw} flight controller (format {fmt or 'unknown'}, sensor "
+                f"{log.attrs.get('sensor') or 'unknown'}): record one on the vehicle itself, raw gyro at the full "
+                f"loop rate")
+
+    def refuse(reason, lines=None, info=None):
+        lines = _empty_lines() if lines is None else lines
+        if "filter" not in lines:
+            lines = lines.assign(filter=_serving(current, lines))
+        att = _attenuation(log, fs, current, current, lines, info or {}, replayable and info is not None)
+        return Recommendation(firmware=fw, goal=goal, fs=fa, params={}, chain=current, current=current, lines=lines,
+                              attenuation=att, delay_ms=_delays(current, current),
+                              warnings=[f"no advice: {reason}"] + warnings, band_hz=(0.0, fs / 2), refused=reason,
+                              log_fs=fs, loop_rate_how=loop_how, changes=_no_changes(),
+                              current_stages=current.table())
+
     short = too_short(log)
     if short:
-        raise ValueError(short)
-    params_log = dict(log.attrs.get("params") or {})
-    current = firmware_chain(params_log, fw, fs, log=log)
+        return refuse(f"{short}; {how('long')}")
+    if own_log and fw != "betaflight" and not (set(MODULES[fw].RANGES) & set(params_log)):
+        return refuse(f"the log carries none of {fw}'s gyro filter parameters ({', '.join(sorted(MODULES[fw].RANGES)[:4])}"
+                      f", …): the firmware predates them, or they were not logged")
     poles_key = {"px4": "MOT_POLE_COUNT", "ardupilot": "SERVO_BLH_POLES", "betaflight": "motor_poles"}[fw]
     lines, info = find_lines(log, fs, poles=int(current.params.get(poles_key, 14)))
-    info["firmware_rate"] = filter_rate(params_log, fw)
+    info["firmware_rate"] = fa
+    lines = lines.assign(real=scope.real_lines(lines, fs, loop))
+    done = set()
+    for d in info.get("folded", []):
+        if d["harmonic"] not in done:
+            done.add(d["harmonic"])
+            warnings.append(f"harmonic {d['harmonic']} seen folded at {d['seen_hz']:.1f} Hz (it lies at "
+                            f"{d['true_hz']:.1f} Hz, above the log's limit of {0.48 * fs:g} Hz; SNR "
+                            f"{d['snr_db']:.0f} dB): a line of the vibration the log shows only as an alias, so "
+                            f"nothing is placed on it")
+    if str(log.attrs.get("kind", "")).lower() == "filtered":
+        seen = ", ".join(f"{r.frequency_hz:.1f} Hz" for r in lines.itertuples()) or "none"
+        return refuse("the log's gyro is the firmware's filtered output, so the lines the current filters remove are "
+                      f"hidden (lines still visible after them: {seen}); "
+                      f"{how('raw')}", lines, info)
+    cols = rpm_columns(log)
+    if cols:
+        f1 = float(np.nanmedian(np.abs(log[cols].to_numpy(float)))) / 60 * info.get("pole_ratio", 1.0)
+        if f1 >= 0.48 * fs and not lines["real"].any():
+            return refuse(f"the RPM telemetry puts the motors at {f1:.0f} Hz, above the log's Nyquist frequency "
+                          f"({fs / 2:g} Hz): every motor line folds down in this log; "
+                          f"{how('rate')}", lines, info)
+    real = lines[lines["real"]]
+    if not len(real):
+        if len(lines):
+            seen = ", ".join(f"{r.frequency_hz:.1f} Hz" for r in lines.itertuples())
+            return refuse(f"the log ({fs:g} Hz) is decimated from the {fa:g} Hz filter loop and its lines ({seen}) "
+                          f"may be aliases of lines above its Nyquist frequency; {how('rate')}",
+                          lines, info)
+        if fs / 2 < scope.MIN_NYQUIST_HZ:
+            return refuse(f"the log at {fs:g} Hz shows only up to {fs / 2:g} Hz and no motor line stands out below "
+                          f"that (multicopter hover lines lie at 60–250 Hz, their harmonics higher); "
+                          f"{how('rate')}", lines, info)
+        bb = _broadband_dps(log, fs, current, replayable)
+        rec = refuse(f"no motor line stands out in the log's spectrum (SNR ≥ {MIN_SNR_DB:g} dB over the local "
+                     f"background): nothing to notch, and the low-pass is not lowered for broadband noise alone", lines,
+                     info)
+        if bb > BROADBAND_LIMIT_DPS:
+            rec.warnings.append(f"the broadband gyro level above 30 Hz after the current filters is {bb:.2f} °/s rms "
+                                f"(limit {BROADBAND_LIMIT_DPS:g} °/s): look at the frame, props and mounting")
+        return rec
+    return _advise(log, fw, goal, fs, fa, loop, replayable, params_log, available, current, lines, info, warnings,
+                   loop_how)
+
+
+def _no_changes():
+    return pd.DataFrame(columns=["parameter", "current", "new", "why"])
+
+
+def _lines_db(chain, lines):
+    return np.array([_line_db(chain, r) for r in lines.itertuples()])
+
+
+def _rank(pick, d_now):
+    """Order of two candidates (:func:`_pick_lowpass` results): within the delay cap first, then more lines at
+    their need, then less delay at 10 Hz."""
+    return (pick[4] <= d_now + MAX_ADDED_DELAY_MS + 1e-9, pick[2], -pick[4])
+
+
+def _notch_candidate(fw, todo, info, fa, cur_p, available):
+    """The rules' notches for the lines ``todo``, moved to free banks, the RPM harmonics kept, only names the
+    vehicle has: ``(params, notes)``."""
     notch_p, notes = {"px4": rules.notches_px4, "ardupilot": rules.notches_ardupilot,
-                      "betaflight": rules.notches_betaflight}[fw](lines, info, fs, goal, current.params)
-    base = {**params_log, **notch_p}
-    if fw == "betaflight":
-        base["simplified_gyro_filter"] = 0
-    band = _band(lines, fs)
-    cutoff, sweep, short = _choose_cutoff(log, fw, fs, base, goal, band)
-    new = {**notch_p, **_lowpass_params(fw, cutoff)}
-    if fw == "betaflight":
+                      "betaflight": rules.notches_betaflight}[fw](todo, info, fa, "balanced", cur_p,
+                                                                  available=available)
+    notch_p, full = _free_banks(fw, notch_p, cur_p)
+    for b in full:
+        notes.append(f"every {b.rstrip('_')}-type notch bank is in use: the lines it would serve are left to the "
+                     f"other filters")
+    notch_p = _keep_harmonics(fw, notch_p, cur_p)
+    notch_p, dropped = _only_available(notch_p, available)
+    if dropped:
+        notes.append(f"the vehicle has no parameter {', '.join(dropped)} (not among the log's parameters): left out")
+    return notch_p, notes
+
+
+def _pick_lowpass(log, fw, goal, fs, fa, replayable, base, cur_p, real, need, cur_db, has_alias, current_delay_ms):
+    """The low-pass cutoff for the notches of ``base``: ``(chosen, c_line, n_ok, sweep, delay_ms)`` — the highest
+    cutoff (within what the log can judge) that gives every real line its ``need`` [dB] (``c_line``; where none
+    does, the highest that keeps each at its current dB), the goal's cutoff bounded by it and by the floor
+    min(current, default), how many lines get their need at ``c_line`` (−1: some line weaker than now) and the
+    delay at 10 Hz there [ms]."""
+    c0, cd, _ = _lowpass_now(fw, cur_p)
+    if not c0 < fs / 2:  # the low-pass stays: how many lines the notches of base bring to their need
+        ch = firmware_chain(base, fw, fa, log=log)
+        d = _lines_db(ch, real)
+        n_ok = int((d >= need - 1e-9).sum()) if (d >= cur_db - 1e-9).all() else -1
+        return c0, c0, n_ok, None, float(ch.group_delay([10.0])[0] * 1e3)
+    lo, hi = rules.lowpass_bounds(fw, fa)
+    hi = min(hi, 0.8 * fs / 2)
+    grid = np.arange(lo, hi + 1e-9, 5.0 if hi - lo <= 400 else 10.0) if hi >= lo else np.array([])
+    grid = np.unique(np.concatenate([grid, [c0] if np.isfinite(c0) else []]))
+    base_c = complete_params(base, fw)
+    notch = firmware_chain(_notches_only(base, fw), fw, fa, log=log)
+    h_notch = [_line_response(notch, r) for r in real.itertuples()]  # the low-pass multiplies it, point by point
+    f_pts = [np.array([f for f, _ in _line_points(notch, r)]) for r in real.itertuples()]
+    dbs = []
+    for c in grid:
+        secs = _lp_at(fw, base, c, base_c, fa, notch.point)
+        dbs.append([float(_db(h * biquad.frequency_response(secs, fp, fa)).min()) for h, fp in zip(h_notch, f_pts)])
+    dbs = np.array(dbs).reshape(len(grid), len(real))
+    band = _band(real, fs)
+    sweep = _residual_sweep(log, fw, fa, fs, base, grid, band, replayable)
+    delay = sweep["delay_10hz_ms"].to_numpy()
+    ok = (dbs >= need[None, :] - 1e-9).all(axis=1)
+    kept = (dbs >= cur_db[None, :] - 1e-9).all(axis=1)  # never weaker at a line
+    allowed = kept & (delay <= float(current_delay_ms) + MAX_ADDED_DELAY_MS + 1e-9)
+    if (ok & allowed).any():
+        c_line = float(grid[ok & allowed].max())
+    elif allowed.any():  # the lines short of their need are left to the low-pass, at what it gives within the cap
+        c_line = float(grid[allowed].max())
+    else:
+        c_line = float(grid[kept].max()) if kept.any() else float(grid.min())
+    at = dbs[grid == c_line][0]
+    n_ok = int((at >= need - 1e-9).sum()) if (at >= cur_db - 1e-9).all() else -1  # -1: weaker somewhere
+    meets = sweep["residual"] <= RESIDUAL_TARGET[goal]
+    c_goal = float(sweep.loc[meets, "cutoff_hz"].max()) if meets.any() else float(grid.min())
+    chosen = min(c_line, max(c_goal, min(c0, cd)))
+    if has_alias and np.isfinite(c0):
+        chosen = min(chosen, c0)  # a possible alias keeps at least what it has
+    if np.isfinite(c0) and abs(chosen - c0) < 0.5:
+        chosen = c0
+    delay_line = float(sweep.loc[sweep["cutoff_hz"] == c_line, "delay_10hz_ms"].iloc[0])
+    return chosen, c_line, n_ok, sweep, delay_line
+
+
+def _advise(log, fw, goal, fs, fa, loop, replayable, params_log, available, current, lines, info, warnings, loop_how):
+    cur_p = current.params
+    real = lines[lines["real"]]
+    cur_db = _lines_db(current, real)
+    need = np.maximum(MIN_LINE_DB, cur_db)
+    notch_only = _lines_db(firmware_chain(_notches_only(params_log, fw), fw, fa, log=log), real)
+    has_alias = bool((~lines["real"]).any())
+    c0, _, _ = _lowpass_now(fw, cur_p)
+    # candidates, fewest changes first: the current notches; new notches for the lines the current chain leaves
+    # short (tracking, then static ones at their medians); new notches for every line its notches alone do not
+    # serve. A candidate replaces the one before only if it serves the lines better (more lines at their need, or
+    # the same with less delay at 10 Hz with the low-pass as high as the lines allow): the same choice for every
+    # goal, since neither depends on it
+    d_now = float(current.group_delay([10.0])[0] * 1e3)
+    pick, notch_p, notes = _pick_lowpass(log, fw, goal, fs, fa, replayable, dict(params_log), cur_p, real, need,
+                                         cur_db, has_alias, d_now), {}, []
+    tried = []
+    short = real[cur_db < MIN_LINE_DB]
+    for todo in (short, short.assign(steady=True), real[notch_only < MIN_LINE_DB]):
+        key = (tuple(todo.index), tuple(todo["steady"]))
+        if not len(todo) or key in tried:
+            continue
+        tried.append(key)
+        p, n = _notch_candidate(fw, todo, info, fa, cur_p, available)
+        if not p:
+            continue
+        cand = _pick_lowpass(log, fw, goal, fs, fa, replayable, {**params_log, **p}, cur_p, real, need, cur_db,
+                             has_alias, d_now)
+        if _rank(cand, d_now) > _rank(pick, d_now):
+            pick, notch_p, notes = cand, p, n
+    chosen, c_line, n_ok, sweep, _ = pick
+    if info.get("poles"):
+        key = {"px4": "MOT_POLE_COUNT", "ardupilot": "SERVO_BLH_POLES", "betaflight": "motor_poles"}[fw]
+        if available is None or key in available:
+            notch_p = {**notch_p, key: int(info["poles"])}
+        notes.append(f"the RPM telemetry sits off the lines by the factor {info['pole_ratio']:.3g}: the motors have "
+                     f"{info['poles']} poles, set {key} = {info['poles']}")
+    notes += _folded_notes(log, fw, fs, info)
+    if not c0 < fs / 2:
+        notes.append(f"the gyro low-pass ({c0:g} Hz) lies above the log's Nyquist frequency ({fs / 2:g} Hz): the log "
+                     f"cannot show what it does, so it is left as it is")
+    lp_p = {} if (not np.isfinite(chosen) or chosen == c0) else _lowpass_set(fw, chosen,
+                                                                              complete_params({**params_log,
+                                                                                               **notch_p}, fw))
+    new = {**notch_p, **lp_p}
+    if fw == "betaflight" and new and int(cur_p.get("simplified_gyro_filter", 0)):
         new["simplified_gyro_filter"] = 0
-    changed = {k: v for k, v in new.items() if k not in current.params or float(current.params[k]) != float(v)}
-    chain = firmware_chain({**params_log, **new}, fw, fs, log=log)
-    warnings = _warnings(log, fs, fw, lines, info, params_log) + notes
-    if short:
-        left = float(sweep.set_index("cutoff_hz").loc[cutoff, "residual"])
-        warnings.append(f"no low-pass cutoff within the {goal} delay cap ({DELAY_CAP_MS[goal]:g} ms at 10 Hz) brings the "
-                        f"vibration under {100 * RESIDUAL_TARGET[goal]:g} %: {cutoff:g} Hz leaves {100 * left:.0f} % — "
-                        f"the rest is for the notches or the frame (soft mounting, balanced props) to remove")
-    warnings += guard_violations(new, fw, fs)
-    att = pd.DataFrame({"current_db": [_line_db(current, r) for r in lines.itertuples()],
-                        "recommended_db": [_line_db(chain, r) for r in lines.itertuples()]}, index=lines.index)
-    f = lines["frequency_hz"].to_numpy(float)
-    if len(f):
-        att["current_replay_db"] = _replay_db(log, fs, current, lines, info)
-        att["recommended_replay_db"] = _replay_db(log, fs, chain, lines, info)
+    chain = firmware_chain({**params_log, **new}, fw, fa, log=log)
+    new_db = _lines_db(chain, real)
+    changed = {k: v for k, v in new.items() if not _same(cur_p.get(k), v)}
     lines = lines.assign(filter=_serving(chain, lines))
-    d = pd.DataFrame({"current": current.group_delay(DELAY_FREQS) * 1e3,
-                      "recommended": chain.group_delay(DELAY_FREQS) * 1e3},
-                     index=pd.Index(DELAY_FREQS, name="frequency_hz"))
-    return Recommendation(firmware=fw, goal=goal, fs=fs, params=changed, chain=chain, current=current, lines=lines,
-                          attenuation=att, delay_ms=d, warnings=warnings, residual=sweep, band_hz=band)
+    att = _attenuation(log, fs, current, chain, lines, info, replayable)
+    w = list(warnings) + notes + _alias_notes(lines, fs, fa)
+    for r, d, n in zip(real.itertuples(), new_db, need):
+        if d < n - 0.05:
+            w.append(f"the line at {r.frequency_hz:.1f} Hz (harmonic {r.harmonic}) is left to the low-pass at {d:.1f} dB "
+                     f"(wanted {n:.1f} dB): the firmware has no notch left for it, or the log's parameters name none")
+    if lp_p:
+        d0, d1 = float(current.group_delay([10.0])[0] * 1e3), float(chain.group_delay([10.0])[0] * 1e3)
+        w.append(f"the gyro low-pass moves from {c0:g} to {chosen:g} Hz: the delay at 10 Hz goes from {d0:.2f} to "
+                 f"{d1:.2f} ms ({d1 - d0:+.2f} ms)")
+    w += guard_violations(new, fw, fa)
+    out_params, name_notes = (names.betaflight_names(changed, params_log) if fw == "betaflight"
+                              else (changed, []))
+    w += name_notes
+    changes = _changes(fw, changed, out_params, params_log, cur_p, current, chain, real, cur_db, new_db, c0, chosen,
+                       goal)
+    return Recommendation(firmware=fw, goal=goal, fs=fa, params=out_params, chain=chain, current=current, lines=lines,
+                          attenuation=att, delay_ms=_delays(current, chain), warnings=w, residual=sweep,
+                          band_hz=_band(real, fs), refused=None, log_fs=fs, loop_rate_how=loop_how, changes=changes,
+                          current_stages=current.table())
+
+
+def _same(a, b):
+    try:
+        return a is not None and float(a) == float(b)
+    except (TypeError, ValueError):
+        return a == b
+
+
+def _folded_notes(log, fw, fs, info):
+    """The harmonics of the RPM telemetry's median speed that lie above 0.48·fs of the log (they fold down)."""
+    cols = rpm_columns(log)
+    if not cols:
+        return []
+    f1 = float(np.nanmedian(np.abs(log[cols].to_numpy(float)))) / 60 * info.get("pole_ratio", 1.0)
+    above = [k for k in range(1, 4) if k * f1 >= 0.48 * fs]
+    if not above:
+        return []
+    return [f"at the median speed, harmonic(s) {', '.join(map(str, above))} of the {f1:.0f} Hz rotation lie at or "
+            f"above 0.48·fs = {0.48 * fs:g} Hz of the log: they alias in it and the log cannot show them — "
+            + (scope.logging_advice(fw, 'rate') if firmware_of(log) == fw
+               or "simulated" not in str(log.attrs.get("sensor", "")) and firmware_of(log) is None
+               else "record the vehicle's own log at its full loop rate")]
+
+
+def _alias_notes(lines, fs, fa):
+    out = []
+    for r in lines[~lines["real"]].itertuples():
+        out.append(f"the line at {r.frequency_hz:.1f} Hz may be an alias (the log at {fs:g} Hz is decimated from the "
+                   f"{fa:g} Hz loop; it could be a line at {fs - r.frequency_hz:.1f} or {fs + r.frequency_hz:.1f} Hz): "
+                   f"no notch is placed on it")
+    return out
+
+
+def _stage_of(fw, name):
+    """The chain stage a parameter configures (for the evidence table), by the firmware's naming."""
+    if fw == "px4":
+        for pre, st in (("IMU_GYRO_DNF", "IMU_GYRO_DNF (ESC RPM)"), ("MOT_POLE", "IMU_GYRO_DNF (ESC RPM)"),
+                        ("IMU_GYRO_FFT", "IMU_GYRO_FFT (dynamic notch)"), ("IMU_GYRO_NF0", "IMU_GYRO_NF0"),
+                        ("IMU_GYRO_NF1", "IMU_GYRO_NF1"), ("IMU_GYRO_CUTOFF", "IMU_GYRO_CUTOFF")):
+            if name.startswith(pre):
+                return st
+    elif fw == "ardupilot":
+        for b in MODULES["ardupilot"].BANKS:
+            if name.startswith(b):
+                return b.rstrip("_")
+        if name == "INS_GYRO_FILTER":
+            return name
+    else:
+        for pre, st in (("rpm_", "rpm_filter"), ("gyro_rpm", "rpm_filter"), ("dshot", "rpm_filter"),
+                        ("motor_poles", "rpm_filter"), ("gyro_notch1", "gyro_notch1"), ("gyro_notch2", "gyro_notch2"),
+                        ("dyn_notch", "dyn_notch"), ("gyro_lpf1", "gyro_lpf1"), ("dyn_lpf", "gyro_lpf1"),
+                        ("gyro_lowpass_hz", "gyro_lpf1")):
+            if name.startswith(pre):
+                return st
+    return None
+
+
+def _changes(fw, changed, out_params, params_log, cur_p, current, chain, real, cur_db, new_db, c0, chosen, goal):
+    """One row per parameter set: its current and new value and why (the lines its stage serves, their dB before
+    and after; for the low-pass also the delay it adds or removes)."""
+    rows = []
+    out_names = list(out_params)
+    serving = _serving(chain, real) if len(real) else []
+    for i, (k, v) in enumerate(changed.items()):
+        st = _stage_of(fw, k)
+        served = [j for j, s in enumerate(serving) if st and s.startswith(st)]
+        if st and st.startswith(("IMU_GYRO_CUTOFF", "INS_GYRO_FILTER", "gyro_lpf1")):
+            d0 = float(current.group_delay([10.0])[0] * 1e3)
+            d1 = float(chain.group_delay([10.0])[0] * 1e3)
+            worst = int(np.argmin(new_db - np.maximum(MIN_LINE_DB, cur_db))) if len(real) else None
+            how = (f"raised for the goal {goal}, as far as every line keeps its need" if chosen > c0 else
+                   "lowered as far as the lines need (at least 20 dB, or their current dB where the notches move)")
+            why = (f"the low-pass {c0:g} → {chosen:g} Hz, {how}"
+                   + (f" (the tightest line: {real['frequency_hz'].iloc[worst]:.1f} Hz, {cur_db[worst]:.1f} → "
+                      f"{new_db[worst]:.1f} dB)" if worst is not None else "")
+                   + f"; delay at 10 Hz {d0:.2f} → {d1:.2f} ms")
+        elif served:
+            why = "; ".join(f"line {real['frequency_hz'].iloc[j]:.1f} Hz (h{real['harmonic'].iloc[j]}): "
+                            f"{cur_db[j]:.1f} → {new_db[j]:.1f} dB" for j in served)
+        elif k.startswith("simplified"):
+            why = "the slider would overwrite the raw filter values set here"
+        else:
+            why = f"configures {st or 'the notches'} for the lines found"
+        name = k
+        if fw == "betaflight":
+            name = next((c for c in (names.BF42.get(k) or k, k) if c in out_names), None)
+        if name is None:
+            continue
+        now = params_log.get(name, cur_p.get(k))
+        rows.append({"parameter": name, "current": now, "new": out_params.get(name, v), "why": why})
+    return pd.DataFrame(rows, columns=["parameter", "current", "new", "why"], dtype=object)

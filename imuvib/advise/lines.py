@@ -14,9 +14,11 @@ import pandas as pd
 
 from ..conventions import GYRO
 from ..firmware.chain import rpm_columns
+from ..spectra import alias_frequency
 from ..firmware.tracker import track_peaks
 
-__all__ = ["MIN_SNR_DB", "MAX_HARMONIC", "frame_spectra", "track_amplitude", "steady_peaks", "find_lines", "pole_ratio"]
+__all__ = ["MIN_SNR_DB", "MAX_HARMONIC", "frame_spectra", "track_amplitude", "steady_peaks", "find_lines", "pole_ratio",
+           "folded_lines", "claimed_harmonics"]
 
 #: Median SNR [dB] a harmonic needs to count as a line.
 MIN_SNR_DB = 10.0
@@ -122,22 +124,59 @@ def pole_ratio(f, amp, track, *, set_poles: int = 14) -> tuple[float, int | None
 
 
 def _rows(f, amp, f0_frames, source, motor, fs):
+    """The harmonics of one tracked rotation that are lines: median SNR over the frames ≥ :data:`MIN_SNR_DB`, and
+    the harmonic of the rotation's median speed below 0.48·fs (a harmonic that lies above it for most of the log is
+    an alias there, not a line of the log). Each line's ``frequency_hz`` is the harmonic number times the median
+    rotation rate over the frames where the fundamental runs (so the harmonics of one rotation are its integer
+    multiples); ``f_low_hz``/``f_high_hz`` span the frames where that harmonic stands out."""
     rows = []
+    _, snr1 = track_amplitude(f, amp, f0_frames)
+    run = np.isfinite(snr1) & (snr1 >= MIN_SNR_DB)
+    fin = np.isfinite(f0_frames)
+    if not fin.any():
+        return rows
+    f0_med = float(np.median(f0_frames[run])) if run.any() else float(np.median(f0_frames[fin]))
     for k in range(1, MAX_HARMONIC + 1):
+        if k * f0_med >= 0.48 * fs:
+            break  # this harmonic and the higher ones lie above the log's limit: aliases here
         tr = k * f0_frames
-        if not np.any(np.isfinite(tr) & (tr < 0.48 * fs)):
-            continue
         a, snr = track_amplitude(f, amp, tr)
         if not np.any(np.isfinite(snr)) or np.nanmedian(snr) < MIN_SNR_DB:
             continue
         seen = np.isfinite(snr) & (snr >= MIN_SNR_DB)  # the frames where the line stands out (the motor runs)
         fk = tr[seen]
-        if np.median(fk) >= 0.48 * fs:
-            continue  # mostly above the log's Nyquist frequency: aliased here, not a line of this log
-        rows.append(dict(frequency_hz=float(np.median(fk)), harmonic=k, source=source,
+        rows.append(dict(frequency_hz=k * f0_med, harmonic=k, source=source,
                          amplitude=float(np.median(a[seen])), motor=motor, f_low_hz=float(np.percentile(fk, 5)),
                          f_high_hz=float(np.percentile(fk, 95)), snr_db=float(np.nanmedian(snr)), track=tr))
     return rows
+
+
+def folded_lines(f, amp, f0_frames, motor, fs) -> list[dict]:
+    """The harmonics of an RPM-tracked rotation that lie above 0.48·fs at its median speed but stand out, folded, at
+    their alias frequency (the same rule as a line: median SNR over the frames ≥ :data:`MIN_SNR_DB`). One dict per
+    such harmonic: ``harmonic``, ``true_hz`` (harmonic × median speed), ``seen_hz`` (its alias), ``snr_db``,
+    ``motor``. They are lines of the vibration but not of the log's band: nothing at the log's rate can notch
+    them where they are."""
+    out = []
+    fin = np.isfinite(f0_frames)
+    if not fin.any():
+        return out
+    f0_med = float(np.median(f0_frames[fin]))
+    for k in range(1, MAX_HARMONIC + 1):
+        if k * f0_med < 0.48 * fs:
+            continue
+        seen = alias_frequency(k * f0_frames, fs)
+        _, snr = track_amplitude(f, amp, seen)
+        if np.any(np.isfinite(snr)) and np.nanmedian(snr) >= MIN_SNR_DB:
+            out.append(dict(harmonic=k, true_hz=k * f0_med, seen_hz=float(alias_frequency(k * f0_med, fs)),
+                            snr_db=float(np.nanmedian(snr)), motor=motor))
+    return out
+
+
+def claimed_harmonics(lines: pd.DataFrame, info: dict) -> set:
+    """The harmonic numbers the detector claims for a log: those of its lines (``harmonic`` > 0) and those seen
+    folded (``info["folded"]``) — what chapters 02 and 07 both name."""
+    return {int(k) for k in lines["harmonic"] if k > 0} | {int(d["harmonic"]) for d in info.get("folded", [])}
 
 
 def steady_peaks(f, amp, fs: float, *, f_min: float, exclude=(), snr_db: float = 15.0) -> list[dict]:
@@ -171,7 +210,8 @@ def steady_peaks(f, amp, fs: float, *, f_min: float, exclude=(), snr_db: float =
     return out
 
 
-def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int = 14) -> tuple[pd.DataFrame, dict]:
+def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int = 14,
+               columns=GYRO) -> tuple[pd.DataFrame, dict]:
     """The lines of a log.
 
     Parameters
@@ -184,25 +224,31 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
         Lowest rotation rate looked for in the spectrum [Hz] (below it is the vehicle's motion).
     poles : int
         The motor pole count the firmware is set to (for the pole-count check).
+    columns : sequence of str
+        The channels whose combined spectrum is searched (default the gyro; ``imuvib scan`` searches the
+        accelerometer).
 
     Returns
     -------
     lines : DataFrame
         One row per line (the harmonics of each tracked rotation, then the steady lines of :func:`steady_peaks`):
-        ``frequency_hz`` (median over the frames where the line stands out), ``harmonic`` (0 for a steady line),
+        ``frequency_hz`` (harmonic × the rotation's median rate over the frames where it runs; a steady line's
+        peak), ``harmonic`` (0 for a steady line),
         ``source`` (``"rpm"``, ``"throttle"``, ``"spectrum"``), ``amplitude`` [rad/s, median], ``motor`` (1…n, 0
         for a spectrum track), ``f_low_hz``/``f_high_hz`` (5th/95th percentiles over those frames), ``snr_db``,
-        ``steady`` (the line moves by < 5 %). A harmonic whose median lies above 0.48·fs is left out (aliased).
+        ``steady`` (the line moves by < 5 %). A harmonic whose median lies at or above 0.48·fs is left out (an
+        alias there).
     info : dict
         ``pole_ratio``/``poles`` (from :func:`pole_ratio`), ``rpm_jitter`` (relative scatter of the telemetry about
         its 0.2 s running mean), ``throttle_fit`` (R² of f = c·√throttle, when there is a throttle),
         ``hover_throttle`` (median throttle), ``engine`` (the speed is one ``rpm`` column), ``tracks`` (each line's
-        frequency [Hz] per frame of :func:`frame_spectra`) and ``frame_centres``.
+        frequency [Hz] per frame of :func:`frame_spectra`), ``frame_centres`` and ``folded`` (the RPM-tracked
+        harmonics seen only folded, :func:`folded_lines`).
     """
-    g = log[list(GYRO)].to_numpy(float)
+    g = log[list(columns)].to_numpy(float)
     f, centres, amp = frame_spectra(g, fs)
     cols = rpm_columns(log)
-    info = {"pole_ratio": 1.0, "poles": None, "rpm_jitter": 0.0, "throttle_fit": None,
+    info = {"pole_ratio": 1.0, "poles": None, "rpm_jitter": 0.0, "throttle_fit": None, "folded": [],
             "engine": "rpm" in log.columns and len(cols) <= 1,
             "hover_throttle": float(np.median(log["throttle"])) if "throttle" in log.columns else None}
     rows = []
@@ -217,9 +263,12 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
             info["rpm_jitter"] = float(np.nanmedian(np.abs(motor - smooth) / smooth))
         for i, c in enumerate(cols):
             rows += _rows(f, amp, smooth[centres, i], "rpm", i + 1, fs)
+            info["folded"] += folded_lines(f, amp, smooth[centres, i], i + 1, fs)
+        # a steady peak where a folded harmonic lands is that harmonic, not a frame resonance
         rows += steady_peaks(f, amp, fs, f_min=f_min,
-                             exclude=[(0.97 * r["f_low_hz"], 1.03 * r["f_high_hz"]) for r in rows])
-    else:
+                             exclude=[(0.97 * r["f_low_hz"], 1.03 * r["f_high_hz"]) for r in rows]
+                             + [(0.97 * d["seen_hz"], 1.03 * d["seen_hz"]) for d in info["folded"]])
+    elif f_min < 0.48 * fs:  # (a log too slow for the search range has no line to track)
         steady = steady_peaks(f, amp, fs, f_min=f_min)
         rows += steady
         L = len(f) * 2 - 2

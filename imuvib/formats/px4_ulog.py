@@ -19,7 +19,8 @@ PX4 logs in the body frame FRD, time ``timestamp`` in µs since boot (kept: ``t`
 logs), ``rpm_1`` …; throttle: ``vehicle_thrust_setpoint`` −z, or ``actuator_controls_0`` control[3]. The
 parameters (initial values, later changes applied) go to ``attrs["params"]``; the onboard FFT peaks of
 ``sensor_gyro_fft`` to ``attrs["gyro_fft"]``; logging dropouts to ``attrs["dropouts"]``; the clipping PX4 counted
-itself (``vehicle_imu_status``) to ``attrs["clipping"]``.
+itself (``vehicle_imu_status``) to ``attrs["clipping"]``; the gyro filter rate of ``vehicle_imu_status`` to
+``attrs["gyro_raw_rate_hz"]``.
 
 Damage: the message headers are checked before pyulog parses (:mod:`imuvib.formats.ulog_scan`: a damaged header
 loses its own message, the reading resynchronises at the next valid one), and the stream is held to the time and
@@ -248,6 +249,9 @@ def read(path, *, stream: str | None = None, fs: float | None = None) -> pd.Data
     clipping = _clipping(topics, row["stream"])
     if clipping:
         log.attrs["clipping"] = clipping
+    rate = _gyro_raw_rate(topics)
+    if rate:
+        log.attrs["gyro_raw_rate_hz"] = rate
     return finish(log, damage, where=path)
 
 
@@ -268,6 +272,20 @@ def _clipping(topics, stream: str) -> dict:
     if out:
         out["source"] = "counted by PX4 against the sensor's range (vehicle_imu_status)"
     return out
+
+
+def _gyro_raw_rate(topics) -> float | None:
+    """The rate [Hz] PX4's gyro filters run at: ``vehicle_imu_status`` instance 0's median ``gyro_raw_rate_hz`` (the
+    FIFO rate), or its ``gyro_rate_hz`` in firmware that predates the raw field; None without the topic."""
+    d = topics.get(("vehicle_imu_status", 0))
+    if d is None:
+        return None
+    for key in ("gyro_raw_rate_hz", "gyro_rate_hz"):
+        v = np.asarray(d.get(key, []), float)
+        v = v[np.isfinite(v) & (v > 0)]
+        if v.size:
+            return float(np.median(v))
+    return None
 
 
 def _aux_columns(topics, t) -> dict:
