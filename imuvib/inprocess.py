@@ -15,6 +15,7 @@ import ast
 import contextlib
 import io
 import re
+import gc
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -119,8 +120,10 @@ def execute(notebook: str | Path, parameters: dict, *, full: bool = False, root:
     cited: list[str] = []
     mnb_glue.glue = glue
     try:
+        gc.collect()  # what earlier code left for the collector is not this page's (an unclosed event loop, ...)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
+            warnings.simplefilter("ignore", ResourceWarning)  # the collector's, raised wherever it happens to run
             for index, cell in enumerate(nb.cells):
                 if cell.cell_type == "markdown":
                     cited += glue_references(cell.source)

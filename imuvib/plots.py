@@ -194,7 +194,7 @@ def label(ax, xlabel: str, ylabel: str, title: str | None = None, *, legend: boo
     ax.set_ylabel(ylabel)
     if title:
         ax.set_title(title)
-    if legend:
+    if legend and ax.get_legend_handles_labels()[0]:  # a panel with nothing labelled draws no empty legend
         ax.legend(loc=_legend_loc(ax))
 
 

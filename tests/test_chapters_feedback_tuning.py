@@ -100,7 +100,7 @@ def test_comparison_facts_from_a_hand_made_table():
     show = pd.DataFrame({"RMS [°]": [0.2, 0.3, 5.0, 6.0, 0.25] * 2, "time [s]": 1.0,
                          "µs per sample": [2.0, 3.0, 50, 60, 1.0] * 2}, index=idx)
     f = ch.comparison_facts(show, "fl")
-    assert "except the `ahrs` filters (5.0° and 6.0° against at most 0.30°" in f["std_rc_text"]
+    assert "except the ahrs filters (5.0° and 6.0° against at most 0.30°" in f["std_rc_text"]
     assert f["std_broad_text"].endswith(ch.NO_BROAD + ".")
     assert (f["us_lo"], f["us_hi"]) == (2.0, 3.0)
 
