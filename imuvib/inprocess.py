@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import ast
 import contextlib
+import gc
 import io
 import re
-import gc
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
