@@ -27,6 +27,7 @@ from pathlib import Path
 import pandas as pd
 
 from . import simulate
+from .formats.sanity import fill_masked
 from .resources import cache_root
 from .io import load_log, save_log
 
@@ -58,15 +59,18 @@ LOAD_OPTIONS_ENV = "IMUVIB_LOAD_OPTIONS"
 
 
 def load(name) -> pd.DataFrame:
-    """Load a bundled data set by name, or any log file by path (see :func:`imuvib.io.load_log`).
+    """Load a bundled data set by name, or any log file by path (see :func:`imuvib.io.load_log`), as the chapters
+    analyse it.
 
     A file named in ``$IMUVIB_LOAD_OPTIONS`` (:data:`LOAD_OPTIONS_ENV`, set by ``imuvib report``) is read with the
-    options given there."""
+    options given there. Values a damaged log's reader masked (NaN: beyond the sensor's range) are filled by
+    :data:`imuvib.formats.sanity.MASK_FILL_RULE` and counted in ``attrs["masked_filled"]``
+    (:func:`imuvib.formats.sanity.fill_masked`); :func:`imuvib.io.load_log` itself keeps them NaN."""
     if isinstance(name, str) and name in simulate.DATASETS:
         return load_log(path(name))
     file = Path(name)
     given = json.loads(os.environ.get(LOAD_OPTIONS_ENV) or "{}")
-    return load_log(file, **given.get(str(file.resolve()), {}))
+    return fill_masked(load_log(file, **given.get(str(file.resolve()), {})), where=str(file))
 
 
 def display_name(name) -> str:

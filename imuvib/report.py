@@ -74,6 +74,7 @@ from .advise.lines import find_lines
 from .data import LOAD_OPTIONS_ENV
 from .filters import THESIS_EDGES
 from .firmware import FIRMWARES, firmware_of
+from .formats.sanity import fill_masked
 from .io import check_rate, load_log
 from .progress import NullBar, progress
 from .resources import book_root
@@ -227,13 +228,16 @@ def applicable(logs: dict[str, Path], root: Path | None = None, skipped: list | 
 
 def read_logs(logs: dict[str, Path], load_options: dict | None = None) -> tuple[dict, list[str]]:
     """Read each log once, with ``load_options`` (keyword arguments of :func:`imuvib.io.load_log`), catching the
-    readers' warnings: ``({path: frame}, notes)`` with every warning in plain words (:func:`imuvib.summary.plain`)."""
+    readers' warnings: ``({path: frame}, notes)`` with every warning in plain words (:func:`imuvib.summary.plain`).
+    The frames keep the values a damaged log's reader masked (NaN); a log the chapters could not fill them in
+    (:func:`imuvib.formats.sanity.fill_masked`: a column masked throughout) fails here."""
     frames, notes = {}, []
     for path in logs.values():
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             frames[path] = load_log(path, **(load_options or {}))
         notes += [summary.plain(w.message) for w in caught]
+        fill_masked(frames[path], where=str(path))  # a LogFormatError for a column masked throughout
     return frames, notes
 
 

@@ -24,6 +24,8 @@ import pandas as pd
 
 from .attitude.scoring import MOUNTING_LIMIT_DEG, mounting_angle
 from .conventions import ACC
+from .formats.sanity import MASK_FILL_RULE, masked_values
+from .formats.sanity import summary as damage_summary
 
 __all__ = ["log_facts", "verdicts", "glued_values", "plain", "strip_paths", "install_warning_log", "intro_page"]
 
@@ -81,7 +83,8 @@ def log_facts(log: pd.DataFrame, name: str) -> dict:
     Parameters
     ----------
     log : pandas.DataFrame
-        The log as the chapters read it.
+        The log as :func:`imuvib.io.load_log` reads it (values a damaged log's reader masked are NaN: the notes
+        count them and say how the chapters fill them).
     name : str
         Its file name.
 
@@ -90,8 +93,9 @@ def log_facts(log: pd.DataFrame, name: str) -> dict:
     dict
         ``file``, ``format``, ``stream``, ``samples``, ``fs`` [Hz], ``duration`` [s], ``gaps`` (count and total
         length), ``mounting`` (a sentence: the angle of the median specific force from body −z), ``frame`` and
-        ``damage`` (a sentence, empty without counts), and ``notes`` (sentences for the notes box: a mounting that
-        is not level).
+        ``damage`` (the sentence of :func:`imuvib.formats.sanity.summary`, as ``scan``'s rows give it; empty when
+        nothing was lost), and ``notes`` (sentences for the notes box: a mounting that is not level, a log in its
+        sensor's frame, values masked on reading and how the chapters fill them).
     """
     fs = float(log.attrs["fs"])
     t = log.index.to_numpy(float)
@@ -118,8 +122,12 @@ def log_facts(log: pd.DataFrame, name: str) -> dict:
         notes.append(f"{name} is in its sensor's frame ({plain(str(frame).split('(')[0]).strip()}), not a vehicle's "
                      "body frame: roll and pitch in the attitude chapters are the sensor's. Give the rotation with "
                      "--to-body (a 3×3 matrix, or gravity to level it from the first rest).")
-    damage = log.attrs.get("damage") or {}
-    counted = {k: v for k, v in damage.items() if isinstance(v, (int, float, np.integer)) and v}
+    _, damage = damage_summary(log.attrs.get("damage"))  # the sentence scan's rows carry, too
+    masked = masked_values(log)
+    if masked:
+        notes.append(f"{masked} gyro/accelerometer value{'s' if masked != 1 else ''} of {name} lay beyond the "
+                     f"sensor's range and {'were' if masked != 1 else 'was'} set to NaN when it was read (load_log "
+                     f"keeps {'them' if masked != 1 else 'it'} so); in the chapters {MASK_FILL_RULE}.")
     return {
         "file": name,
         "format": str(log.attrs.get("format", "")) or "–",
@@ -130,7 +138,7 @@ def log_facts(log: pd.DataFrame, name: str) -> dict:
         "gaps": f"{len(gaps)} ({lost:.3g} s in all)" if gaps else "none",
         "mounting": mounting,
         "frame": plain(str(frame)) if frame else "body (x forward, y right, z down), as read",
-        "damage": ", ".join(f"{k.replace('_', ' ')} {int(v)}" for k, v in counted.items()),
+        "damage": "" if damage == damage_summary(None)[1] else _sentence(damage),
         "notes": notes,
     }
 

@@ -41,7 +41,8 @@ def test_facts_name_format_gaps_frame_and_damage():
     facts = summary.log_facts(log, "x.ulg")
     assert facts["format"] == "px4-ulog" and facts["stream"] == "sensor_combined[0]"
     assert facts["gaps"] == "2 (0.75 s in all)"
-    assert facts["damage"] == "bytes skipped 12, resyncs 2"  # zero counts are not news
+    # the sentence scan's rows give (imuvib.formats.sanity.summary); zero counts are not news
+    assert facts["damage"] == "The log is damaged: 12 bytes could not be read as records (2 resynchronisation(s))"
     assert facts["samples"] == 500 and facts["fs"] == 100.0 and facts["duration"] == pytest.approx(5.0)
     assert any("sensor's frame" in n for n in facts["notes"])
     assert summary.log_facts(_log((0, 0, -G0)), "y.csv")["damage"] == ""

@@ -17,6 +17,10 @@ it does parse is then held to two rules here:
 :class:`Damage` counts bytes skipped, records dropped, values masked and resynchronisations; :func:`finish` puts
 it in ``attrs["damage"]`` and gives one warning saying what was lost; :func:`summary` turns it into counts and one
 plain sentence (the report's first page and ``scan``'s rows use it).
+
+:func:`load_log <imuvib.io.load_log>` keeps the NaN (a user must see what was masked). The analysis cannot use a NaN,
+so the chapters fill masked values by one rule, :data:`MASK_FILL_RULE` (:func:`fill_masked`, applied by
+:func:`imuvib.data.load`, the loader of every chapter), and the report's notes say so.
 """
 
 from __future__ import annotations
@@ -25,12 +29,15 @@ import dataclasses
 import warnings
 
 import numpy as np
+import pandas as pd
 
 from ..conventions import ACC, G0, GYRO
 from ..datasheet import PART_RANGES
 from ..kernels import longest_increasing
+from ..schema import LogFormatError
 
-__all__ = ["Damage", "Limits", "limits", "time_keep", "keep_in_time", "finish", "summary", "DAMAGE_KEYS"]
+__all__ = ["Damage", "Limits", "limits", "time_keep", "keep_in_time", "finish", "summary", "DAMAGE_KEYS",
+           "MASK_FILL_RULE", "masked_values", "fill_masked"]
 
 #: The keys of ``attrs["damage"]``.
 DAMAGE_KEYS = ("bytes_skipped", "records_dropped", "values_masked", "resyncs", "records")
@@ -269,3 +276,60 @@ def summary(damage: dict | None) -> tuple[dict, str]:
     if counts["records"] and counts["records_dropped"] > counts["records"] / 2:
         sentence = "most of the records are damaged: " + "; ".join(parts)
     return counts, sentence
+
+
+#: How the analysis fills the values :func:`finish` masked (:func:`fill_masked`; recorded in ``attrs["masked_filled"]``).
+MASK_FILL_RULE = ("each gyro or accelerometer value set to NaN for lying beyond the sensor's range is replaced, for the "
+                  "analysis only, by linear interpolation in time between the nearest valid samples of its column (at "
+                  "either end of the log, by the nearest valid sample)")
+
+
+def masked_values(log: pd.DataFrame) -> int:
+    """How many gyro/accelerometer values of ``log`` are NaN (masked by :func:`finish`)."""
+    cols = [c for c in (*GYRO, *ACC) if c in log.columns]
+    return int(np.isnan(log[cols].to_numpy(float)).sum()) if cols else 0
+
+
+def fill_masked(log: pd.DataFrame, *, where: str = "log") -> pd.DataFrame:
+    """``log`` with its masked (NaN) gyro/accelerometer values filled by :data:`MASK_FILL_RULE`, for the analysis.
+
+    Parameters
+    ----------
+    log : pandas.DataFrame
+        A log as :func:`imuvib.io.load_log` returns it (index ``t`` [s]).
+    where : str
+        The file, for the error.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``log`` itself when no value is masked; else a copy with the NaN filled and ``attrs["masked_filled"]`` =
+        ``{"values": n, "rule": MASK_FILL_RULE}``. The other columns (``rpm_*``, ``ref_*``, ...) are left as
+        they are.
+
+    Raises
+    ------
+    LogFormatError
+        A column with no value in range: there is nothing to interpolate from.
+    """
+    n = masked_values(log)
+    if n == 0:
+        return log
+    out = log.copy()
+    out.attrs = dict(log.attrs)
+    t = np.asarray(log.index, float)
+    for c in (*GYRO, *ACC):
+        if c not in log.columns:
+            continue
+        v = log[c].to_numpy(float)
+        bad = np.isnan(v)
+        if not bad.any():
+            continue
+        if bad.all():
+            raise LogFormatError(f"{where}: every value of column {c!r} lies beyond the sensor's range (masked): "
+                                 "nothing to analyse")
+        v = v.copy()
+        v[bad] = np.interp(t[bad], t[~bad], v[~bad])
+        out[c] = v
+    out.attrs["masked_filled"] = {"values": n, "rule": MASK_FILL_RULE}
+    return out
