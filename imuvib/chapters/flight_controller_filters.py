@@ -347,7 +347,8 @@ def plot_tradeoff(recs: dict):
                    label=f"{g.replace('_', ' ')}: {c.name:g} Hz")
         ax.axhline(100 * RESIDUAL_TARGET[g], color=f"C{i}", lw=0.6, ls=":")
     ax.set_yscale("log")
-    plots.label(ax, "group delay at 10 Hz [ms] (cutoff swept)", "vibration left in the band [% rms]", legend=True)
+    swept = bool(ax.get_legend_handles_labels()[0])       # no goal has a sweep when the advice is refused
+    plots.label(ax, "group delay at 10 Hz [ms] (cutoff swept)", "vibration left in the band [% rms]", legend=swept)
     return fig
 
 
