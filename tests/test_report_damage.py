@@ -26,6 +26,8 @@ from test_report_chapters import check_pages, run_chapters
 
 #: records whose accelerometer x gets 1e30 m/s² (the first one, and a run of three)
 MASKED = (0, 400, 401, 402, 900)
+#: the record whose gyro x gets 1e30 rad/s
+MASKED_GYRO = 700
 #: the record whose timestamp is corrupted (1.5e13 s: the issue's "15996785876466.0 s long")
 CORRUPT_TIME = 1200
 HUGE_US = 15_000_000_000_000_000_000
@@ -71,6 +73,7 @@ def _ulog(tmp_path):
     sc = offsets[0]                                     # sensor_combined is the first topic added
     # payload: msg_id (2), timestamp (8), gyro (12), integral_dt (4), accelerometer timestamp_relative (4)
     mask = [(sc[k] + 3 + 2 + 28, struct.pack("<f", 1e30)) for k in MASKED]
+    mask.append((sc[MASKED_GYRO] + 3 + 2 + 8, struct.pack("<f", 1e30)))
     return clean, first, sc, mask, [(sc[CORRUPT_TIME] + 3 + 2, struct.pack("<Q", HUGE_US))]
 
 
@@ -81,6 +84,7 @@ def _dataflash(tmp_path):
     acc, gyr = offsets["ACC"], offsets["GYR"]
     # ACC and GYR bodies: TimeUS (8), I (1), SampleUS (8), three floats
     mask = [(acc[k] + 3 + 17, struct.pack("<f", 1e30)) for k in MASKED]
+    mask.append((gyr[MASKED_GYRO] + 3 + 17, struct.pack("<f", 1e30)))
     time = [(gyr[CORRUPT_TIME] + 3, struct.pack("<Q", HUGE_US)), (gyr[CORRUPT_TIME] + 3 + 9, struct.pack("<Q", HUGE_US))]
     return clean, first, gyr + acc, mask, time
 
@@ -90,7 +94,8 @@ FORMATS = {"ulog": _ulog, "dataflash": _dataflash}
 
 def _damaged(tmp_path, fmt="ulog"):
     """The clean log and its damaged copy: a zeroed 4 KiB block (tests/fuzzing.py, seeded) that misses the records
-    set by hand, values beyond any sensor's range in :data:`MASKED`, a corrupted timestamp at :data:`CORRUPT_TIME`."""
+    set by hand, values beyond any sensor's range in :data:`MASKED` and :data:`MASKED_GYRO`, a corrupted timestamp at
+    :data:`CORRUPT_TIME`."""
     clean, first, records, mask, time = FORMATS[fmt](tmp_path)
     raw = clean.read_bytes()
     b = bytearray(fuzzing.damage(raw, "zero4k", np.random.default_rng(5), protect=first))
@@ -118,8 +123,10 @@ def test_a_damaged_log_goes_through_every_chapter_and_its_first_page_says_what_w
     dmg = log.attrs["damage"]
     # the masked values NaN: those set (DataFlash: ACC put on GYR's time base, each between two ACC samples, so a
     # masked ACC sample makes the one or two gyro-time samples beside it NaN), and counted
-    n = int(np.isnan(log["acc_x"]).sum())
-    assert n == len(MASKED) if fmt == "ulog" else len(MASKED) <= n <= 2 * len(MASKED)
+    n_acc = int(np.isnan(log["acc_x"]).sum())
+    assert n_acc == len(MASKED) if fmt == "ulog" else len(MASKED) <= n_acc <= 2 * len(MASKED)
+    assert np.isnan(log["gyro_x"]).sum() == 1
+    n = n_acc + 1
     assert dmg["values_masked"] == n and dmg["records_dropped"] >= 1 and dmg["resyncs"] >= 1
     assert dmg["bytes_skipped"] >= 4000                  # the zeroed block (4096 bytes, less any tail it covered)
     # load_log keeps the NaN where the values were masked: a user sees them
@@ -140,7 +147,7 @@ def test_a_damaged_log_goes_through_every_chapter_and_its_first_page_says_what_w
     fs = ref.attrs["fs"]
     assert abs(f["duration"] - (span + 1 / fs)) < 1.5 / fs          # the corrupted timestamp stretched nothing
     assert f["samples"] <= len(ref)
-    fill = [n for n in all_notes if "set to NaN" in n and "linear interpolation" in n]
+    fill = [x for x in all_notes if "set to NaN" in x and "linear interpolation" in x]
     assert len(fill) == 1 and f"{n} gyro/accelerometer values of {path.name}" in fill[0]
     page = summary.intro_page(facts, table, all_notes, list(runs))
     assert sentence.split(":")[0] in page.lower()
@@ -153,8 +160,8 @@ def test_the_chapters_fill_masked_values_by_linear_interpolation(tmp_path, fmt):
     clean, path = _damaged(tmp_path, fmt)
     raw, ref = _quiet(load_log, path), _quiet(load_log, clean)
     one = _quiet(data.load, path)                  # what every chapter analyses
-    n = int(np.isnan(raw["acc_x"]).sum())
-    assert n >= len(MASKED) and sanity.masked_values(raw) == n           # the reader's frame is left as it was
+    n = int(np.isnan(raw["acc_x"]).sum()) + int(np.isnan(raw["gyro_x"]).sum())
+    assert n > len(MASKED) and sanity.masked_values(raw) == n           # the reader's frame is left as it was
     assert sanity.masked_values(one) == 0 and one.attrs["masked_filled"]["values"] == n
     assert one.attrs["masked_filled"]["rule"] == sanity.MASK_FILL_RULE
     at = np.flatnonzero(np.isnan(raw["acc_x"].to_numpy()))
@@ -164,9 +171,10 @@ def test_the_chapters_fill_masked_values_by_linear_interpolation(tmp_path, fmt):
     # the undamaged columns are untouched; the samples not masked are the reader's
     keep = ~np.isnan(raw["acc_x"].to_numpy())
     np.testing.assert_array_equal(one["acc_x"].to_numpy()[keep], raw["acc_x"].to_numpy()[keep])
-    np.testing.assert_array_equal(one["gyro_x"].to_numpy(), raw["gyro_x"].to_numpy())
-    # the gyro is the written one wherever the clean log has a sample (within a lost record filled by the dropout
-    # rule's interpolation: a 0.5 rad/s 2 Hz sine, linear over two periods of 400 Hz or more, is off by < 1e-3)
+    np.testing.assert_array_equal(one["acc_y"].to_numpy(), raw["acc_y"].to_numpy())
+    # the gyro is the written one wherever the clean log has a sample, the masked one too, within what linear
+    # interpolation costs (here and at a lost record, filled by the dropout rule): a 0.5 rad/s 2 Hz sine, linear
+    # over two periods of 250 Hz or more, is off by at most 0.5·(2π·2)²·(2/250)²/8 = 6.3e-4 rad/s
     common = one.index.intersection(ref.index)
     assert len(common) > 0.9 * len(ref)
     np.testing.assert_allclose(one.loc[common, "gyro_x"], ref.loc[common, "gyro_x"], atol=1e-3)
@@ -188,3 +196,14 @@ def test_interpolation_in_time_and_a_column_masked_throughout():
     log["gyro_z"] = np.nan
     with pytest.raises(LogFormatError, match="gyro_z"):
         sanity.fill_masked(log, where="x.ulg")
+
+
+def test_advise_fills_masked_values_by_the_same_rule_and_says_so(tmp_path, capsys):
+    # a masked gyro value made recommend() raise ("the log's gyro holds NaN"): advise exited 2 on a damaged log
+    from imuvib.advise import cli
+
+    _, path = _damaged(tmp_path, "dataflash")
+    assert _quiet(cli.main, ["--log", str(path)]) == 0
+    out = capsys.readouterr().out
+    n = sanity.masked_values(_quiet(load_log, path))
+    assert f"note: {n} gyro/accelerometer values lay beyond" in out and sanity.MASK_FILL_RULE in out

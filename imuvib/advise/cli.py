@@ -82,6 +82,7 @@ def main(argv=None) -> int:
     """
     from .. import load_options
     from ..firmware import FIRMWARES
+    from ..formats.sanity import MASK_FILL_RULE, fill_masked
     from ..io import LogFormatError, load_log
     from . import recommend, write_params
     from .selfcheck import partner_stream
@@ -101,12 +102,16 @@ def main(argv=None) -> int:
         print(f"imuvib advise: {e}", file=sys.stderr)
         return 2
     try:
-        log = load_log(a.log, **options)
+        read = load_log(a.log, **options)
+        log = fill_masked(read, where=a.log)        # the values a damaged log's reader masked, as the chapters fill them
         rec = recommend(log, firmware=a.firmware, goal=a.goal, partner=partner_stream(log))
     except (LogFormatError, ValueError, OSError, TypeError) as e:
         print(f"imuvib advise: {a.log}: {e}", file=sys.stderr)
         return 2
     print(render(rec))
+    if log is not read:
+        print(f"\nnote: {log.attrs['masked_filled']['values']} gyro/accelerometer values lay beyond the sensor's range "
+              f"and were set to NaN when the log was read; for this advice {MASK_FILL_RULE}")
     if a.out and rec.params:
         p = write_params(rec, a.out)
         print(f"\nwrote {p}")

@@ -33,7 +33,9 @@ MIN_BINS = 5
 
 def partner_stream(log: pd.DataFrame) -> pd.DataFrame | None:
     """The log's other gyro stream (filtered for a raw log, raw for a filtered one) at the same rate (within 2 %),
-    read from ``attrs["source"]``; None when the file has none (or cannot be read again)."""
+    read from ``attrs["source"]``, its masked values filled as the chapters fill them
+    (:func:`imuvib.formats.sanity.fill_masked`); None when the file has none (or cannot be read again)."""
+    from ..formats.sanity import fill_masked
     from ..io import list_streams, load_log  # data layer, imported late: only this check reads the file again
 
     src, stream, kind = log.attrs.get("source"), log.attrs.get("stream"), str(log.attrs.get("kind", ""))
@@ -56,7 +58,7 @@ def partner_stream(log: pd.DataFrame) -> pd.DataFrame | None:
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return load_log(src, stream=rows["stream"].iloc[0])
+            return fill_masked(load_log(src, stream=rows["stream"].iloc[0]), where=str(src))
     except Exception:  # noqa: BLE001
         return None
 
