@@ -31,7 +31,9 @@ A row holds (units in the names):
   as an alias) or found in the spectrum only (``"spectrum"``);
 * ``noise_<axis>``: a noise-density estimate √(median PSD / 2) [unit/√Hz] (the Allan N of white noise; on a
   moving log an upper bound);
-* ``warnings``: what loading said (gaps, ...) and ``imuvib.io.check_rate``'s findings when it exists;
+* ``warnings``: what loading said (gaps, damage, ...) and ``imuvib.io.check_rate``'s findings when it exists; the
+  values a damaged log's reader masked (NaN) are filled for the levels, lines and noise as the report's chapters
+  fill them (:data:`imuvib.formats.sanity.MASK_FILL_RULE`), and a warning counts them;
 * ``verdict`` (``ok``, ``warn: ...`` or ``error``) and ``thresholds`` (the limits it used, JSON).
 """
 
@@ -58,6 +60,7 @@ from .advise.lines import find_lines  # the one line detector (chapters 02 and 0
 from .conventions import ACC, GYRO
 from .datasheet import ACC_LSB, ACC_RANGE, GYRO_LSB, GYRO_RANGE
 from .filters import vibration_band
+from .formats.sanity import MASK_FILL_RULE, fill_masked
 from .formats.sanity import summary as damage_summary
 from .progress import progress
 from .schema import jsonable
@@ -343,6 +346,11 @@ def summarize(path, root=None, *, stream: str | None = None, flight: str = "",
                    n_filled=int((log.attrs.get("filled") or {}).get("dropouts", 0)))
         counts, sentence = damage_summary(log.attrs.get("damage"))
         row.update({f"damage_{k}": v for k, v in counts.items()}, damage=sentence)
+        filled = fill_masked(log, where=str(path))   # values masked on reading, filled as the chapters fill them
+        if filled is not log:
+            notes.append(f"{filled.attrs['masked_filled']['values']} gyro/accelerometer values beyond the sensor's "
+                         f"range (NaN as read) filled for the analysis: {MASK_FILL_RULE}")
+            log = filled
         names = [c for c in (*GYRO, *ACC) if c in log.columns]
         # levels, lines and noise: within contiguous runs, each sensor at its own rate (imuvib.spectra.sensor_runs)
         row.update(_levels(log, names))

@@ -138,8 +138,10 @@ def test_a_damaged_log_goes_through_every_chapter_and_its_first_page_says_what_w
     assert not skipped and set(runs) == {c.notebook for c in report.CHAPTERS if c.kind == "motion"}
 
     # the first page: the damage sentence scan gives, the fill note, no absurd duration
-    facts, table, all_notes = report.first_page({"motion": path}, {path: log},
-                                                {k: r.glued for k, r in runs.items()}, skipped, notes)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                  # the first page reads the NaN frame without a warning
+        facts, table, all_notes = report.first_page({"motion": path}, {path: log},
+                                                    {k: r.glued for k, r in runs.items()}, skipped, notes)
     f = facts["motion"]
     sentence = sanity.summary(dmg)[1]
     assert f["damage"].lower() == sentence.lower() and f"{n} values beyond" in f["damage"]
@@ -207,3 +209,17 @@ def test_advise_fills_masked_values_by_the_same_rule_and_says_so(tmp_path, capsy
     out = capsys.readouterr().out
     n = sanity.masked_values(_quiet(load_log, path))
     assert f"note: {n} gyro/accelerometer values lay beyond" in out and sanity.MASK_FILL_RULE in out
+
+
+def test_scan_analyses_the_damaged_log_and_words_its_damage_as_the_first_page_does(tmp_path):
+    # a masked value made the scan's spectra raise ("x contains NaN or inf"): an error row instead of the log's
+    from imuvib import scan
+
+    clean, path = _damaged(tmp_path, "ulog")
+    row, row0 = _quiet(scan.summarize, path), _quiet(scan.summarize, clean)
+    log = _quiet(load_log, path)
+    assert row["error"] == "" and row0["error"] == ""
+    assert row["damage"].lower() == summary.log_facts(log, path.name)["damage"].lower()
+    assert row["damage_values_masked"] == sanity.masked_values(log) and "filled for the analysis" in row["warnings"]
+    # the levels of the filled log are the clean log's, within what the damage removed (the 2 Hz rotation's RMS)
+    assert row["vib_control_gyro_x_mean"] == pytest.approx(row0["vib_control_gyro_x_mean"], rel=0.05)
