@@ -14,7 +14,7 @@ import pandas as pd
 
 from ..conventions import GYRO
 from ..firmware.chain import rpm_columns
-from ..spectra import alias_frequency
+from ..spectra import alias_frequency, log_runs
 from ..firmware.tracker import track_peaks
 
 __all__ = ["MIN_SNR_DB", "MAX_HARMONIC", "frame_spectra", "track_amplitude", "steady_peaks", "find_lines", "pole_ratio",
@@ -26,7 +26,7 @@ MIN_SNR_DB = 10.0
 MAX_HARMONIC = 4
 
 
-def frame_spectra(x, fs: float, *, resolution_hz: float = 1.5, max_frames: int = 400):
+def frame_spectra(x, fs: float, *, resolution_hz: float = 1.5, max_frames: int = 400, runs=None):
     """Amplitude spectra of frames of ``x`` [unit, sinusoid amplitude], the m axes combined in quadrature.
 
     Parameters
@@ -35,16 +35,19 @@ def frame_spectra(x, fs: float, *, resolution_hz: float = 1.5, max_frames: int =
     fs : float
         Sample rate [Hz].
     resolution_hz : float
-        Bin width wanted [Hz] (the frame is the next power of two of fs/resolution_hz, at most N samples).
+        Bin width wanted [Hz] (the frame is the next power of two of fs/resolution_hz, at most the longest run).
     max_frames : int
         At most about this many frames (half-overlapping, or spaced further apart on long logs).
+    runs : list of (start, stop[, t0]), optional
+        Contiguous row ranges of ``x`` (:func:`imuvib.spectra.log_runs`): every frame lies within one run (never
+        across a gap or between two bursts); runs shorter than the frame are left out. Default: one run.
 
     Returns
     -------
     f : ndarray (nf,)
         Frequencies [Hz].
     centres : ndarray of int (nt,)
-        Centre sample of each frame.
+        Centre sample (row of ``x``) of each frame.
     amp : ndarray (nt, nf)
         Per-frame amplitude spectrum: a sinusoid of amplitude a on one axis reads a at its bin.
     """
@@ -52,10 +55,18 @@ def frame_spectra(x, fs: float, *, resolution_hz: float = 1.5, max_frames: int =
     if x.ndim == 1:
         x = x[:, None]
     n = x.shape[0]
-    L = int(min(n, 2 ** int(np.ceil(np.log2(fs / resolution_hz)))))
+    spans = [(0, n)] if runs is None else [(int(r[0]), int(r[1])) for r in runs]
+    if not spans or any(not 0 <= a < b <= n for a, b in spans):
+        raise ValueError(f"runs must be non-empty (start, stop) row ranges within the {n} samples")
+    longest = max(b - a for a, b in spans)
+    L = int(min(longest, 2 ** int(np.ceil(np.log2(fs / resolution_hz)))))
     L = max(L, 16)
-    hop = max(L // 2, (n - L) // max_frames + 1)
-    starts = np.arange(0, n - L + 1, hop)
+    usable = sum(b - a - L for a, b in spans if b - a >= L)
+    hop = max(L // 2, usable // max_frames + 1)
+    starts = np.concatenate([np.arange(a, b - L + 1, hop) for a, b in spans if b - a >= L] or [np.zeros(0, int)])
+    starts = starts.astype(int)
+    if not len(starts):
+        raise ValueError(f"no run of the signal holds a frame of {L} samples (longest run {longest})")
     w = np.hanning(L)
     idx = starts[:, None] + np.arange(L)[None, :]
     fr = x[idx]
@@ -211,7 +222,7 @@ def steady_peaks(f, amp, fs: float, *, f_min: float, exclude=(), snr_db: float =
 
 
 def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int = 14,
-               columns=GYRO) -> tuple[pd.DataFrame, dict]:
+               columns=GYRO, runs=None) -> tuple[pd.DataFrame, dict]:
     """The lines of a log.
 
     Parameters
@@ -227,6 +238,10 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
     columns : sequence of str
         The channels whose combined spectrum is searched (default the gyro; ``imuvib scan`` searches the
         accelerometer).
+    runs : list of (start, stop, t0), optional
+        The log's contiguous runs (row ranges, :func:`imuvib.spectra.log_runs`); default the log's own runs, so no
+        frame straddles a gap (an ArduPilot batch-sampler burst, a dropout too long to fill). A run shorter than
+        the frame is left out.
 
     Returns
     -------
@@ -246,7 +261,9 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
         harmonics seen only folded, :func:`folded_lines`).
     """
     g = log[list(columns)].to_numpy(float)
-    f, centres, amp = frame_spectra(g, fs)
+    if runs is None:
+        runs = log_runs(log, min_samples=16) or [(0, len(log), 0.0)]
+    f, centres, amp = frame_spectra(g, fs, runs=runs)
     cols = rpm_columns(log)
     info = {"pole_ratio": 1.0, "poles": None, "rpm_jitter": 0.0, "throttle_fit": None, "folded": [],
             "engine": "rpm" in log.columns and len(cols) <= 1,
@@ -272,12 +289,17 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
         steady = steady_peaks(f, amp, fs, f_min=f_min)
         rows += steady
         L = len(f) * 2 - 2
-        pk = track_peaks(g, fs, f_min=f_min, f_max=0.48 * fs, count=3, nperseg=L, hop=L // 8, snr_db=MIN_SNR_DB)
-        for r in steady:  # the steady lines are served by static notches: track the strongest moving peak
-            pk[np.abs(pk / r["frequency_hz"] - 1) < 0.03] = np.nan
-        first = np.argmax(np.isfinite(pk), axis=1)
-        pk1 = np.where(np.isfinite(pk).any(axis=1), pk[np.arange(len(pk)), first], np.nan)
-        f1 = np.append(pk1[L // 2:], np.full(L // 2, np.nan))  # offline: each estimate at its frame's centre
+        f1 = np.full(len(g), np.nan)
+        for a, b, *_ in runs:  # the peak tracker within each run: its frames never straddle a gap either
+            if b - a < L:
+                continue
+            pk = track_peaks(g[a:b], fs, f_min=f_min, f_max=0.48 * fs, count=3, nperseg=L, hop=L // 8,
+                             snr_db=MIN_SNR_DB)
+            for r in steady:  # the steady lines are served by static notches: track the strongest moving peak
+                pk[np.abs(pk / r["frequency_hz"] - 1) < 0.03] = np.nan
+            first = np.argmax(np.isfinite(pk), axis=1)
+            pk1 = np.where(np.isfinite(pk).any(axis=1), pk[np.arange(len(pk)), first], np.nan)
+            f1[a:b - L // 2] = pk1[L // 2:]  # offline: each estimate at its frame's centre
         # the strongest peak may be a harmonic: take half of it where a line stands at half
         half = f1 / 2
         _, s_half = track_amplitude(f, amp, half[centres])

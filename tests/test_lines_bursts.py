@@ -1,0 +1,92 @@
+"""The one line detector on burst logs (issue 23 items 3 and 4): :func:`imuvib.advise.lines.find_lines` frames its
+spectra within the log's contiguous runs, never across the gap between two ArduPilot batch-sampler bursts. Truth:
+the lines written (closed forms) and a per-burst reference computed here with scipy alone (Welch of each burst,
+averaged; a peak counts when it stands 10 dB over the median of the band 0.6–1.4× around it)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy import signal as ss
+
+from imuvib.advise.lines import MIN_SNR_DB, find_lines, frame_spectra
+from imuvib.conventions import G0
+from imuvib.schema import contiguous_runs
+
+FS, N_BURST = 2000.0, 1024
+
+
+def _batch(lines=((125.0, 0.05), (250.0, 0.01)), n=N_BURST, n_bursts=8, sweep=0.0, seed=0):
+    """Gyro bursts of n samples 1.27 s apart (the batch sampler): each line with a new random phase in every burst
+    (the sampler restarts), ``sweep`` [Hz/s] moving them, white noise 1e-3 rad/s and a slow 0.3 Hz rotation (a
+    different level in every burst)."""
+    from imuvib.formats.streams import build_log
+
+    rng = np.random.default_rng(seed)
+    t = np.concatenate([k * 1.27 + np.arange(n) / FS for k in range(n_bursts)])
+    gyro = 1e-3 * rng.standard_normal((len(t), 3))
+    for f0, a in lines:
+        phase = np.repeat(rng.uniform(0, 2 * np.pi, n_bursts), n)
+        gyro[:, 0] += a * np.sin(2 * np.pi * (f0 * t + 0.5 * sweep * t ** 2) + phase)
+    gyro[:, 1] += 0.5 * np.sin(2 * np.pi * 0.3 * t)
+    acc = np.tile([0.0, 0.0, -G0], (len(t), 1)) + 1e-3 * rng.standard_normal((len(t), 3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return build_log(t, gyro, acc, fs=FS, path="batch", fmt="test", stream="ISBH/gyro[0]", kind="raw",
+                         sensor="", description="")
+
+
+def _reference_peaks(log, f_min=15.0):
+    """Per-burst reference, independent of imuvib's spectra: scipy Welch (Hann, nperseg = the burst) of each burst's
+    three gyro axes, summed over the axes and averaged over the bursts; local maxima ≥ 10 dB over the band median."""
+    g = log[["gyro_x", "gyro_y", "gyro_z"]].to_numpy()
+    t = np.asarray(log.index)
+    cut = np.flatnonzero(np.diff(t) > 10 / FS) + 1
+    parts = np.split(g, cut)
+    P = np.mean([ss.welch(p, FS, nperseg=len(p), axis=0)[1].sum(axis=1) for p in parts], axis=0)
+    f = np.fft.rfftfreq(len(parts[0]), 1 / FS)
+    df = f[1] - f[0]
+    out = []
+    for i in range(2, len(f) - 2):
+        if not (f_min <= f[i] < 0.48 * FS) or not (P[i] > P[i - 1] and P[i] >= P[i + 1]):
+            continue
+        band = (f >= 0.6 * f[i]) & (f <= 1.4 * f[i]) & (np.abs(f - f[i]) > 3 * df)
+        if band.sum() >= 3 and 10 * np.log10(P[i] / np.median(P[band])) >= MIN_SNR_DB:
+            out.append(f[i])
+    return np.array(out), df
+
+
+def test_frames_lie_within_the_bursts():
+    log = _batch()
+    runs = [(r.start, r.stop) for r in contiguous_runs(log)]
+    assert len(runs) == 8
+    f, centres, amp = frame_spectra(log["gyro_x"].to_numpy(), FS, runs=runs)
+    L = 2 * (len(f) - 1)
+    assert L == N_BURST  # the frame is at most the longest run, not the 2048 the resolution asks for
+    assert all(any(a <= c - L // 2 and c + L // 2 <= b for a, b in runs) for c in centres)
+
+
+@pytest.mark.parametrize("n", [N_BURST, 700])
+def test_burst_lines_are_the_per_burst_reference(n):
+    """Two lines present only in the bursts are found at their frequencies, as the per-burst reference has them;
+    framed across the joins (one run, the old behaviour) the phase jumps split the 125 Hz line into two false
+    lines either side of it and bury the 250 Hz one — the test fails there."""
+    log = _batch(n=n)
+    ref, df = _reference_peaks(log)
+    assert ref == pytest.approx([125.0, 250.0], abs=df)  # the reference sees the two written lines, nothing else
+    lines, info = find_lines(log, FS)
+    assert sorted(lines["frequency_hz"]) == pytest.approx(list(ref), abs=df)
+    assert (lines["snr_db"] >= MIN_SNR_DB).all() and not info["folded"]
+    joined, _ = find_lines(log, FS, runs=[(0, len(log), 0.0)])
+    assert sorted(joined["frequency_hz"]) != pytest.approx(list(ref), abs=df)  # what the runs fix
+
+
+def test_noise_bursts_have_no_lines():
+    """White noise and a slow rotation in bursts: the steps between bursts are no line, as the reference agrees."""
+    log = _batch(lines=())
+    ref, _ = _reference_peaks(log)
+    assert not len(ref)
+    lines, info = find_lines(log, FS)
+    assert not len(lines) and not info["folded"]
