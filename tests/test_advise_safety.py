@@ -265,22 +265,68 @@ def test_selfcheck_on_the_real_betaflight_pair():
 # --------------------------------------------------------------------------------------------- one line detector
 
 
-@pytest.mark.parametrize("name", ["motor_pad", "bellanca_varying", "bellanca_high_rpm"])
+def _engine_log(kind, fs=1000.0, seconds=4.0, f0=95.0, seed=3):
+    """A generated log (ArduPilot parameters) of the given kind: ``static`` (a sensor at rest: white noise, gravity),
+    ``hover_rpm`` / ``hover_tracked`` (an engine at ``f0`` Hz ± 5 % (0.2 Hz) with harmonics 1 and 2 on the gyro, 40 and 15 mrad/s
+    over 2 mrad/s of noise, with or without its ``rpm`` column), ``hover_steady`` (the same at a constant speed
+    and without rpm: the detector finds two steady lines, harmonic 0, that neither chapter may then call motor
+    harmonics, while the spectrogram's tracker does follow them). Returns (log, the harmonics written or None)."""
+    rng = np.random.default_rng(seed)
+    n = int(seconds * fs)
+    t = np.arange(n) / fs
+    g = 0.002 * rng.standard_normal((n, 3))
+    written = set()
+    cols = {}
+    if kind != "static":
+        f = f0 * (1 + (0.0 if kind == "hover_steady" else 0.05) * np.sin(2 * np.pi * 0.2 * t))
+        ph = 2 * np.pi * np.cumsum(f) / fs
+        for k, a in ((1, 0.04), (2, 0.015)):
+            g += a * np.sin(k * ph[:, None] + np.arange(3)[None, :])
+        written = None if kind == "hover_steady" else {1, 2}  # a steady speed: steady lines, not harmonics
+        if kind == "hover_rpm":
+            cols["rpm"] = 60 * f
+    df = pd.DataFrame({"gyro_x": g[:, 0], "gyro_y": g[:, 1], "gyro_z": g[:, 2], "acc_x": 0.0, "acc_y": 0.0,
+                       "acc_z": -9.81, **cols}, index=pd.Index(t, name="t"))
+    df[["acc_x", "acc_y", "acc_z"]] += 0.01 * rng.standard_normal((n, 3))
+    df.attrs.update(fs=fs, params=dict(MODULES["ardupilot"].DEFAULTS), format=FORMATS["ardupilot"], kind="raw",
+                    sensor="", description="", source="generated", gaps=[])
+    return df, written
+
+
+def _named(table):
+    """The harmonics a chapter-02 table (one column per harmonic) marks present; none when it has no such row."""
+    if "present" not in table.index:
+        return set()
+    return {int(str(k).split("×")[0]) for k, v in table.loc["present"].items() if str(v) in ("True", "yes")}
+
+
+@pytest.mark.parametrize("name", ["motor_pad", "bellanca_varying", "bellanca_high_rpm", "static", "hover_rpm",
+                                  "hover_tracked", "hover_steady"])
 def test_chapters_02_and_07_name_the_same_lines(name):
+    """Chapter 02's line table, spectrogram tracks and pass-band exposure name the harmonics chapter 07 names, on
+    the bundled logs and on generated ones whose truth is known: a static log has none anywhere, a hover with two
+    harmonics the same two in both (with its rpm column, or tracked from the spectrum)."""
     from imuvib import data
     from imuvib.advise.lines import MIN_SNR_DB
     from imuvib.chapters import flight_controller_filters as ch07
     from imuvib.chapters import vibration_spectra as ch02
 
-    log = data.load(name)
-    lines02, _ = ch02.one_log_lines(log, name)
+    log, written = _engine_log(name) if name.startswith(("static", "hover")) else (data.load(name), None)
+    lines02, facts02 = ch02.one_log_lines(log, name)
+    drawn = {int(k) for k in lines02.visible().orders}  # the spectrogram's tracks
+    exposure, _ = ch02.one_log_exposure(lines02, name)
+    exposed = _named(exposure)
     table02, _ = ch02.one_log_line_table(log, name, lines02)
-    named02 = {int(str(k).split("×")[0]) for k, v in table02.T["present"].items() if str(v) in ("True", "yes")}
+    named02 = _named(table02)
     rec = recommend(log, firmware="ardupilot")
     lt = ch07.line_table(rec)
     named07 = {int(k) for k in lt["harmonic"] if k > 0}
     folded = {int(m.group(1)) for w in rec.warnings for m in [re.search(r"harmonic (\d) seen folded", w)] if m}
-    assert named02 == named07 | folded
+    assert named02 == named07 | folded == drawn == exposed
+    if written is not None:
+        assert named02 == written
+    if not named02:  # the page's sentence does not speak of engine lines the table does not list
+        assert "Engine lines stand out" not in facts02["detect_text"]
     # a line only above the stated SNR, harmonics the same
     assert (rec.lines["snr_db"] >= MIN_SNR_DB).all()
 

@@ -3,6 +3,8 @@ where the harmonics land, and the analysis on one log — with the facts and sen
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 
@@ -10,13 +12,13 @@ from .. import filters
 from .. import plots as ip
 from .. import spectra
 from ..book import display_table
-from ..advise.lines import claimed_harmonics, find_lines
+from ..advise.lines import MIN_SNR_DB, claimed_harmonics, find_lines
 from ..conventions import ACC, GYRO, RPM
 
 __all__ = ["SHOWN", "KEYS", "RUNNING_HZ", "DECADE_MATCH", "TRACK_GOOD_OFF", "spectrum_pair", "spectrogram_pair",
            "track_check", "tracker_misses", "tracker_text", "lowest_fold", "line_facts", "line_columns", "mount_facts",
            "mount_text", "rocking_text", "alias_summary", "alias_tables", "line_glue", "one_log_lines",
-           "one_log_spectra", "one_log_spectrogram", "one_log_line_table", "one_log_exposure"]
+           "one_log_spectra", "one_log_spectrogram", "one_log_line_table", "one_log_exposure", "claimed_lines"]
 
 #: The axes the thesis plotted for each experiment (accelerometer, gyroscope).
 SHOWN = {"motor on the pad": ("acc_x", "gyro_z"), "motor on the RoTiP": ("acc_x", "gyro_x"),
@@ -340,6 +342,16 @@ def alias_summary(logs: dict, tracks: dict, by_rpm: dict, facts: pd.DataFrame) -
     return alias, f
 
 
+def claimed_lines(lines: spectra.EngineLines, log: pd.DataFrame) -> spectra.EngineLines:
+    """``lines`` with ``present`` (and so :meth:`~imuvib.spectra.EngineLines.visible`, the spectrogram's tracks, the
+    line table's ``present`` and the pass-band exposure) set to exactly the harmonics the one line detector
+    (:func:`imuvib.advise.lines.find_lines`, chapter 07's) claims for the log, and ``detected`` to whether it claims
+    any: chapter 02 never marks a hump as a motor line that chapter 07 does not name."""
+    claimed = claimed_harmonics(*find_lines(log, float(log.attrs["fs"])))
+    present = np.isin(lines.harmonics.orders.astype(int), sorted(claimed))
+    return dataclasses.replace(lines, present=present, detected=bool(present.any()))
+
+
 def one_log_lines(log: pd.DataFrame, name: str) -> tuple[spectra.EngineLines, dict]:
     """The engine lines of one log (:func:`imuvib.spectra.engine_lines`, from its ``rpm`` when logged) and the
     facts the section glues (keys without the ``one_`` prefix). Returns ``(lines, facts)``."""
@@ -348,6 +360,9 @@ def one_log_lines(log: pd.DataFrame, name: str) -> tuple[spectra.EngineLines, di
     cols = line_columns(log)
     # frames within the log's contiguous runs: never across a gap or between two bursts
     lines = spectra.engine_lines(log[cols].to_numpy(), fs, rpm=rpm, runs=spectra.log_runs(log))
+    tracked = lines  # the tracks engine_lines follows, before the one detector decides which are lines
+    if not lines.note:
+        lines = claimed_lines(lines, log)
     if lines.source == "rpm":
         source = "placed from the log's rpm column (fundamental = rpm/60)"
     elif lines.note:
@@ -388,11 +403,17 @@ def one_log_lines(log: pd.DataFrame, name: str) -> tuple[spectra.EngineLines, di
                             "spectrogram below still show every line the log holds, at the frequencies where sampling "
                             "put them.")
     elif lines.detected:
-        claimed = claimed_harmonics(*find_lines(log, fs))  # the one detector (imuvib.advise.lines), as chapter 07
-        kinds = ", ".join(f"{k}×f0" for k in h.orders if int(k) in claimed) or "none above the detector's threshold"
+        kinds = ", ".join(f"{k}×f0" for k in h.orders[lines.present])
         seconds = lines.running.sum() * float(np.median(np.diff(h.t))) if h.t.size > 1 else 0
         f["detect_text"] = (f"Engine lines stand out in {100 * lines.running_share:.0f} % of the frames of this log "
                             f"({seconds:.0f} s); the harmonics seen are {kinds}.")
+    elif tracked.detected:
+        f["detect_text"] = (f"A harmonic track stands out of the spectrogram's background in "
+                            f"{100 * tracked.running_share:.0f} % of the frames of this log, but no harmonic reaches "
+                            f"the line detector's median SNR of {MIN_SNR_DB:g} dB over the local background (the "
+                            "detector chapter 07 uses), so none is called a motor line here: the spectrogram below "
+                            "carries no track, and there are no lines to tabulate and no alias in a pass band to "
+                            "report.")
     else:
         f["detect_text"] = ("No engine line stands out of the noise in this log: a harmonic reaches the threshold in "
                             f"only {100 * lines.running_share:.1f} % of the frames (at least "
@@ -458,7 +479,7 @@ def one_log_line_table(log: pd.DataFrame, name: str, lines: spectra.EngineLines)
     signals = {k: v for k, v in signals.items() if all(c in cols for c in (GYRO if "gyro" in k else ACC))}
     lt = spectra.line_table(lines, signals)
     # which harmonics are lines: the one detector's claim (imuvib.advise.lines, the same as chapter 07's)
-    claimed = claimed_harmonics(*find_lines(log, float(log.attrs["fs"])))
+    claimed = {int(k) for k in lines.harmonics.orders[lines.present]}
     lt["present"] = [int(str(k).split("×")[0]) in claimed for k in lt.index]
     top = lt[lt["present"]].iloc[0] if lt["present"].any() else lt.iloc[0]
     text = (f"In this log the strongest line is the {top.name} harmonic, true frequency {top['true [Hz]']:.1f} Hz, "
