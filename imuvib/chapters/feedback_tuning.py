@@ -30,7 +30,7 @@ __all__ = [
     "plot_tuning_map", "flight_maps", "map_facts", "variant_loops", "variants_table", "variant_facts",
     "adaptive_table", "adaptive_facts", "plot_adaptive", "rest_facts", "integration_table", "integration_facts",
     "preset_loo", "loo_facts", "steps_table", "steps_facts", "standard_methods", "comparison_table",
-    "comparison_facts", "one_log_runs", "one_log_table", "one_log_facts", "one_log_map", "one_log_map_facts",
+    "comparison_facts", "one_log_runs", "one_log_table", "one_log_facts", "one_log_map", "one_log_map_figure", "one_log_map_facts",
     "plot_block_diagram", "NO_BROAD", "signed_change", "short_trial", "glue_all", "unprefixed", "first_span", "span_facts",
     "constants_facts", "broad_preset_section", "map_display", "VIB_LEVELS", "VIB_START", "VIB_FLIGHT_SPAN",
     "bootstrap_mean", "after_the_fact_section", "vibration_table", "vibration_lines", "plot_vibration",
@@ -1182,7 +1182,11 @@ def one_log_facts(one: pd.DataFrame, runs: dict, tab: pd.DataFrame, has_ref: boo
 
 
 def one_log_map(one: pd.DataFrame, span: float):
-    """The thesis loop's 8 × 8 map (k, T_r, with the thesis's 0.7 /s, 20 s on the grid) on the first ``span`` s.
+    """The thesis loop's 8 × 8 map (k, T_r, with the thesis's 0.7 /s, 20 s on the grid) on the first ``span`` s,
+    scored only where it is an error (:func:`imuvib.attitude.reference_angles` ``"measured"``, as the one-log
+    table): against the log's reference when it has one, else roll and pitch against the accelerometers' gravity
+    direction where the log is at rest (:func:`imuvib.attitude.scoring.still_mask`); deliberate motion between the
+    rests and yaw never count.
 
     Parameters
     ----------
@@ -1193,34 +1197,60 @@ def one_log_map(one: pd.DataFrame, span: float):
 
     Returns
     -------
-    table : DataFrame
-        :func:`imuvib.attitude.tune_feedback` result.
+    table : DataFrame or None
+        :func:`imuvib.attitude.tune_feedback` result; None when nothing on the span can be scored (no reference,
+        no rest, or a mounting off level); ``attrs["scored"]`` is the reference's kind (``"log"`` or ``"rest"``).
     span : float
         The span used [s].
     """
     span = min(float(span), float(one.index[-1] - one.index[0]))
     part = one.loc[: one.index[0] + span].copy()
     part.attrs = dict(one.attrs)
+    ref = att.reference_angles(part, pd.DataFrame(index=part.index), "measured")
+    if not all(np.isfinite(ref[a].to_numpy(float)).any() for a in ("roll", "pitch")):
+        return None, span
     g8 = np.sort(np.append(np.logspace(-2.5, 0.5, 7), 0.7))
     r8 = np.sort(np.append(np.logspace(0.0, 2.5, 7), 20.0))
-    return att.tune_feedback(part, gains=g8, rise_times=r8, heading_rad=att.initial_heading(one)), span
+    tab = att.tune_feedback(part, gains=g8, rise_times=r8, heading_rad=att.initial_heading(one), reference="measured")
+    tab.attrs["scored"] = ref.attrs.get("kind")
+    return tab, span
 
 
-def one_log_map_facts(tab: pd.DataFrame, span: float) -> dict:
+def one_log_map_figure(tab, name: str, span: float):
+    """The one-log map as a figure (:func:`plot_tuning_map`), or None when there is no map (nothing scorable: the
+    section's sentence says so instead)."""
+    if tab is None:
+        return None
+    fig, ax = ip.subplots(1, 1, title=f"{name}: thesis loop, roll/pitch RMS over gain and rise time "
+                                      f"(first {span:.0f} s, no filters)", height=5.0, width=8)
+    plot_tuning_map(ax, tab, legend=True)
+    return fig
+
+
+def one_log_map_facts(tab, span: float) -> dict:
     """Numbers and sentences of the one-log map.
 
     Parameters
     ----------
-    tab : DataFrame
-        The section's table (see the function that makes it).
+    tab : DataFrame or None
+        The section's table (:func:`one_log_map`); None: nothing was scorable.
     span : float
         Length [s] of the span.
 
     Returns
     -------
     dict
-        Numbers and the sentence.
+        Numbers and the sentences: ``one_map_text`` is the section's paragraph (the best pair and what it was scored
+        against, or one sentence saying why no map is drawn).
     """
+    if tab is None:
+        nan = float("nan")
+        text = (f"No tuning map is drawn for this log: its first {span:.0f} s have no reference attitude and no rest "
+                f"of at least {att.REST_MIN:g} s with the frame level where the accelerometers give gravity's "
+                "direction, so no roll or pitch error of the loop can be scored there (deliberate motion and yaw "
+                "are never counted as error).")
+        return dict(one_span=span, one_best_k=nan, one_best_tr=nan, one_best_rms=nan, one_best_zeta=nan,
+                    one_grid_text="", one_map_text=text)
     b = tab.attrs["best"]
     g = sorted(tab.index.unique("gain"))
     r = sorted(tab.index.unique("rise_time"))
@@ -1229,8 +1259,17 @@ def one_log_map_facts(tab: pd.DataFrame, span: float) -> dict:
             else f"the thesis's setting scores {th:.2f}° on the same span"
             + (" (the best pair is on the edge of the grid: the optimum may lie beyond it)"
                if b["gain"] in (g[0], g[-1]) or b["rise_time"] in (r[0], r[-1]) else ""))
-    return dict(one_span=span, one_best_k=b["gain"], one_best_tr=b["rise_time"], one_best_rms=_deg(b["rms"]),
-                one_best_zeta=att.Feedback(b["gain"], b["rise_time"]).damping, one_grid_text=text)
+    out = dict(one_span=span, one_best_k=b["gain"], one_best_tr=b["rise_time"], one_best_rms=_deg(b["rms"]),
+               one_best_zeta=att.Feedback(b["gain"], b["rise_time"]).damping, one_grid_text=text)
+    against = ("against the log's reference attitude" if tab.attrs.get("scored") == "log" else
+               "against the gravity direction the accelerometers give where the log is at rest (the motion between "
+               "the rests and yaw not counted)")
+    out["one_map_text"] = (
+        f"On the first {span:.0f} s of this log, without filters, scored {against}, the thesis's loop does best at "
+        f"k = {b['gain']:.3g} /s, T_r = {b['rise_time']:.3g} s (ζ = {out['one_best_zeta']:.2f}, "
+        f"{out['one_best_rms']:.2f}° roll/pitch RMS); {text}. The pair is tuned on the log it is scored on: a best "
+        "case for this log, not a setting to carry to another one.")
+    return out
 
 
 # ------------------------------------------------------------------------------------------------ helpers

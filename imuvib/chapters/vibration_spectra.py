@@ -349,7 +349,10 @@ def claimed_lines(lines: spectra.EngineLines, log: pd.DataFrame) -> spectra.Engi
     any: chapter 02 never marks a hump as a motor line that chapter 07 does not name."""
     claimed = claimed_harmonics(*find_lines(log, float(log.attrs["fs"])))
     present = np.isin(lines.harmonics.orders.astype(int), sorted(claimed))
-    return dataclasses.replace(lines, present=present, detected=bool(present.any()))
+    running = lines.running
+    if present.any() and not running.any():  # claimed, yet no frame passed the tracks' own test: where f0 runs
+        running = lines.harmonics.f0 > RUNNING_HZ
+    return dataclasses.replace(lines, present=present, detected=bool(present.any()), running=running)
 
 
 def one_log_lines(log: pd.DataFrame, name: str) -> tuple[spectra.EngineLines, dict]:
