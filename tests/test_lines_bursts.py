@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 from scipy import signal as ss
 
+from imuvib import io
 from imuvib.advise.lines import MIN_SNR_DB, find_lines, frame_spectra
 from imuvib.conventions import G0
+from imuvib.resources import shared_data
 from imuvib.schema import contiguous_runs
 
 FS, N_BURST = 2000.0, 1024
@@ -38,19 +40,25 @@ def _batch(lines=((125.0, 0.05), (250.0, 0.01)), n=N_BURST, n_bursts=8, sweep=0.
                          sensor="", description="")
 
 
-def _reference_peaks(log, f_min=15.0):
-    """Per-burst reference, independent of imuvib's spectra: scipy Welch (Hann, nperseg = the burst) of each burst's
-    three gyro axes, summed over the axes and averaged over the bursts; local maxima ≥ 10 dB over the band median."""
+def _bursts(log):
+    """The gyro of each burst, cut where the time steps by more than 10 samples (numpy only)."""
     g = log[["gyro_x", "gyro_y", "gyro_z"]].to_numpy()
     t = np.asarray(log.index)
-    cut = np.flatnonzero(np.diff(t) > 10 / FS) + 1
-    parts = np.split(g, cut)
-    P = np.mean([ss.welch(p, FS, nperseg=len(p), axis=0)[1].sum(axis=1) for p in parts], axis=0)
-    f = np.fft.rfftfreq(len(parts[0]), 1 / FS)
+    return np.split(g, np.flatnonzero(np.diff(t) > 10 / float(log.attrs["fs"])) + 1)
+
+
+def _reference_peaks(parts, fs=FS, f_min=15.0, nperseg=None):
+    """Per-burst reference, independent of imuvib's spectra: scipy Welch (Hann, ``nperseg`` default the longest
+    burst; shorter bursts left out) of each burst's three gyro axes, summed over the axes and averaged over the
+    bursts; local maxima ≥ 10 dB over the median of the band 0.6–1.4× around them."""
+    nperseg = nperseg or max(len(p) for p in parts)
+    P = np.mean([ss.welch(p, fs, nperseg=nperseg, axis=0)[1].sum(axis=1) for p in parts if len(p) >= nperseg],
+                axis=0)
+    f = np.fft.rfftfreq(nperseg, 1 / fs)
     df = f[1] - f[0]
     out = []
     for i in range(2, len(f) - 2):
-        if not (f_min <= f[i] < 0.48 * FS) or not (P[i] > P[i - 1] and P[i] >= P[i + 1]):
+        if not (f_min <= f[i] < 0.48 * fs) or not (P[i] > P[i - 1] and P[i] >= P[i + 1]):
             continue
         band = (f >= 0.6 * f[i]) & (f <= 1.4 * f[i]) & (np.abs(f - f[i]) > 3 * df)
         if band.sum() >= 3 and 10 * np.log10(P[i] / np.median(P[band])) >= MIN_SNR_DB:
@@ -74,7 +82,7 @@ def test_burst_lines_are_the_per_burst_reference(n):
     framed across the joins (one run, the old behaviour) the phase jumps split the 125 Hz line into two false
     lines either side of it and bury the 250 Hz one — the test fails there."""
     log = _batch(n=n)
-    ref, df = _reference_peaks(log)
+    ref, df = _reference_peaks(_bursts(log))
     assert ref == pytest.approx([125.0, 250.0], abs=df)  # the reference sees the two written lines, nothing else
     lines, info = find_lines(log, FS)
     assert sorted(lines["frequency_hz"]) == pytest.approx(list(ref), abs=df)
@@ -86,7 +94,26 @@ def test_burst_lines_are_the_per_burst_reference(n):
 def test_noise_bursts_have_no_lines():
     """White noise and a slow rotation in bursts: the steps between bursts are no line, as the reference agrees."""
     log = _batch(lines=())
-    ref, _ = _reference_peaks(log)
+    ref, _ = _reference_peaks(_bursts(log))
     assert not len(ref)
     lines, info = find_lines(log, FS)
     assert not len(lines) and not info["folded"]
+
+
+UOB = shared_data() / "flightlogs" / "dataflash" / "uob_2023-07-06_10-12-18.bin"
+
+
+@pytest.mark.skipif(not UOB.exists(), reason="needs ../shared (real ArduPilot batch-sampler log)")
+def test_real_batch_log_lines_are_the_per_burst_reference():
+    """The UoB ArduPilot log: gyro bursts of 1024 and 256 samples at 1975 Hz. Every line the detector claims is a
+    peak of the per-burst reference (scipy, the detector's 1024-sample frame): framed across the joins it claimed a
+    104.8 Hz line at 15.5 dB where the bursts hold nothing (reference ≈ 1 dB there). The reference's one peak, an
+    11 dB hump some 12 Hz wide at 125 Hz, stays below the detector's stated rule (median over the frames 7 dB)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = io.load_log(UOB)
+    fs = float(log.attrs["fs"])
+    ref, df = _reference_peaks(_bursts(log), fs, nperseg=1024)
+    lines, info = find_lines(log, fs)
+    assert all(np.any(np.abs(ref - fl) <= df) for fl in lines["frequency_hz"]) and not info["folded"]
+    assert not np.any(np.abs(lines["frequency_hz"] - 104.8) < 2 * df)
