@@ -117,3 +117,26 @@ def test_real_batch_log_lines_are_the_per_burst_reference():
     lines, info = find_lines(log, fs)
     assert all(np.any(np.abs(ref - fl) <= df) for fl in lines["frequency_hz"]) and not info["folded"]
     assert not np.any(np.abs(lines["frequency_hz"] - 104.8) < 2 * df)
+
+
+@pytest.mark.parametrize("n_bursts", [1, 4])
+def test_a_slower_accelerometer_is_searched_at_its_own_rate(n_bursts):
+    """An accelerometer logged at 250 Hz with a 60 Hz line, put onto a 2 kHz gyro time base by linear interpolation
+    (in one run, or in bursts): at 2 kHz its images (250k ± 60 Hz, 45 dB) were claimed as seven more lines; searched
+    at its own rate only the written 60 Hz line is a line (the accelerometer search of ``imuvib scan``)."""
+    from imuvib.conventions import ACC
+    from imuvib.formats.streams import build_log
+
+    rng = np.random.default_rng(1)
+    fa, T = 250.0, 8.0 / n_bursts
+    t = np.concatenate([k * (T + 0.5) + np.arange(int(T * FS)) / FS for k in range(n_bursts)])
+    ta = np.concatenate([k * (T + 0.5) + np.arange(int(T * fa)) / fa for k in range(n_bursts)])
+    acc_a = np.column_stack([0.5 * np.sin(2 * np.pi * 60.0 * ta), 0.01 * rng.standard_normal(ta.size),
+                             -G0 + 0.01 * rng.standard_normal(ta.size)])
+    acc = np.column_stack([np.interp(t, ta, acc_a[:, k]) for k in range(3)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = build_log(t, 1e-3 * rng.standard_normal((t.size, 3)), acc, fs=FS, path="x", fmt="test", stream="s",
+                        kind="raw", sensor="", description="", rates={"acc": fa})
+    lines, info = find_lines(log, FS, f_min=2.0, columns=ACC)
+    assert info["fs"] == fa and lines["frequency_hz"].tolist() == pytest.approx([60.0], abs=fa / 256)

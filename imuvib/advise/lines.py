@@ -14,7 +14,8 @@ import pandas as pd
 
 from ..conventions import GYRO
 from ..firmware.chain import rpm_columns
-from ..spectra import alias_frequency, log_runs
+from ..schema import contiguous_runs
+from ..spectra import alias_frequency, log_runs, own_rate
 from ..firmware.tracker import track_peaks
 
 __all__ = ["MIN_SNR_DB", "MAX_HARMONIC", "frame_spectra", "track_amplitude", "steady_peaks", "find_lines", "pole_ratio",
@@ -221,6 +222,24 @@ def steady_peaks(f, amp, fs: float, *, f_min: float, exclude=(), snr_db: float =
     return out
 
 
+def _at_own_rate(log: pd.DataFrame, columns, rate: float) -> pd.DataFrame:
+    """``columns`` (with any ``rpm*``/``throttle`` columns) of ``log`` on a grid at their own ``rate`` [Hz] within
+    each contiguous run (linear interpolation of the logged values), the runs' gaps kept in ``attrs["gaps"]``."""
+    keep = list(columns) + [c for c in log.columns if c.startswith("rpm") or c == "throttle"]
+    t = np.asarray(log.index, float)
+    x = log[keep].to_numpy(float)
+    grids, parts = [], []
+    for r in contiguous_runs(log, min_samples=2):
+        tr = t[r]
+        grid = tr[0] + np.arange(int(np.floor((tr[-1] - tr[0]) * rate)) + 1) / rate
+        grids.append(grid)
+        parts.append(np.column_stack([np.interp(grid, tr, x[r, k]) for k in range(len(keep))]))
+    out = pd.DataFrame(np.concatenate(parts), columns=keep, index=pd.Index(np.concatenate(grids), name=log.index.name))
+    out.attrs = {k: v for k, v in log.attrs.items() if k not in ("rates", "gaps")}
+    out.attrs.update(fs=float(rate), gaps=[(float(a[-1]), float(b[0])) for a, b in zip(grids[:-1], grids[1:])])
+    return out
+
+
 def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int = 14,
                columns=GYRO, runs=None) -> tuple[pd.DataFrame, dict]:
     """The lines of a log.
@@ -241,7 +260,10 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
     runs : list of (start, stop, t0), optional
         The log's contiguous runs (row ranges, :func:`imuvib.spectra.log_runs`); default the log's own runs, so no
         frame straddles a gap (an ArduPilot batch-sampler burst, a dropout too long to fill). A run shorter than
-        the frame is left out.
+        the frame is left out. Columns logged slower than ``fs`` (``attrs["rates"]``, e.g. an accelerometer put
+        onto a faster gyro's time base) are searched at their own rate instead, resampled within each run
+        (:func:`_at_own_rate`; ``runs`` then ignored, ``info["fs"]`` the rate searched and ``frame_centres`` rows
+        of that grid).
 
     Returns
     -------
@@ -260,6 +282,9 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
         frequency [Hz] per frame of :func:`frame_spectra`), ``frame_centres`` and ``folded`` (the RPM-tracked
         harmonics seen only folded, :func:`folded_lines`).
     """
+    rate = own_rate(log, list(columns)) if "fs" in log.attrs else fs
+    if rate < 0.99 * fs:  # a sensor put onto a faster time base: its held or interpolated samples make images
+        return find_lines(_at_own_rate(log, columns, rate), rate, f_min=f_min, poles=poles, columns=columns)
     g = log[list(columns)].to_numpy(float)
     if runs is None:
         runs = log_runs(log, min_samples=16) or [(0, len(log), 0.0)]
@@ -324,6 +349,7 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
             rows += _rows(f, amp, f1[centres], source, 0, fs)
     info["tracks"] = [r.pop("track") for r in rows]
     info["frame_centres"] = centres
+    info["fs"] = float(fs)
     lines = pd.DataFrame(rows, columns=["frequency_hz", "harmonic", "source", "amplitude", "motor", "f_low_hz",
                                         "f_high_hz", "snr_db"])
     lines["steady"] = ((lines["f_high_hz"] / lines["f_low_hz"]) < 1.05) | (lines["harmonic"] == 0) if len(lines) \
