@@ -140,3 +140,22 @@ def test_a_slower_accelerometer_is_searched_at_its_own_rate(n_bursts):
                         kind="raw", sensor="", description="", rates={"acc": fa})
     lines, info = find_lines(log, FS, f_min=2.0, columns=ACC)
     assert info["fs"] == fa and lines["frequency_hz"].tolist() == pytest.approx([60.0], abs=fa / 256)
+
+
+def test_advice_on_a_burst_log_measures_its_lines_along_the_same_frames():
+    """``recommend`` on the burst log (filter loop at the log's 2 kHz): the lines of the bursts, and the attenuation
+    measured on the replayed log along their tracks — frames within the bursts, as the detector's — agrees with the
+    chain's frequency response at each line to 1 dB (this raised a shape error while the replay framed the joined
+    log)."""
+    from imuvib.advise import recommend
+    from imuvib.firmware import MODULES
+
+    log = _batch()
+    params = dict(MODULES["ardupilot"].DEFAULTS, INS_FAST_SAMPLE=1, INS_GYRO_RATE=1)
+    log.attrs.update(params=params, format="ardupilot-dataflash", kind="raw")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rec = recommend(log, firmware="ardupilot")
+    assert rec.lines["frequency_hz"].tolist() == pytest.approx([125.0, 250.0], abs=FS / N_BURST)
+    att = rec.attenuation
+    assert np.all(np.abs(att["current_replay_db"] - att["current_db"]) < 1.0)

@@ -239,8 +239,9 @@ def _serving(chain, lines):
 def _replay_db(log, fs, chain, lines, info):
     """dB removed on each line along its track, measured on the replayed log (median over frames)."""
     y = chain.apply(log).to_numpy(float)
-    f, _, a_in = frame_spectra(log[list(GYRO)].to_numpy(float), fs)
-    _, _, a_out = frame_spectra(y, fs)
+    runs = info.get("runs")  # the frames of the tracks: within the log's runs (never across a gap)
+    f, _, a_in = frame_spectra(log[list(GYRO)].to_numpy(float), fs, runs=runs)
+    _, _, a_out = frame_spectra(y, fs, runs=runs)
     out = []
     for tr in info["tracks"]:
         ai, _ = track_amplitude(f, a_in, tr)

@@ -280,7 +280,8 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
         its 0.2 s running mean), ``throttle_fit`` (R² of f = c·√throttle, when there is a throttle),
         ``hover_throttle`` (median throttle), ``engine`` (the speed is one ``rpm`` column), ``tracks`` (each line's
         frequency [Hz] per frame of :func:`frame_spectra`), ``frame_centres`` and ``folded`` (the RPM-tracked
-        harmonics seen only folded, :func:`folded_lines`).
+        harmonics seen only folded, :func:`folded_lines`), ``fs`` (the rate searched) and ``runs`` (the row ranges
+        the frames lie within: pass them to :func:`frame_spectra` to measure along ``tracks``).
     """
     rate = own_rate(log, list(columns)) if "fs" in log.attrs else fs
     if rate < 0.99 * fs:  # a sensor put onto a faster time base: its held or interpolated samples make images
@@ -349,7 +350,7 @@ def find_lines(log: pd.DataFrame, fs: float, *, f_min: float = 15.0, poles: int 
             rows += _rows(f, amp, f1[centres], source, 0, fs)
     info["tracks"] = [r.pop("track") for r in rows]
     info["frame_centres"] = centres
-    info["fs"] = float(fs)
+    info["fs"], info["runs"] = float(fs), runs
     lines = pd.DataFrame(rows, columns=["frequency_hz", "harmonic", "source", "amplitude", "motor", "f_low_hz",
                                         "f_high_hz", "snr_db"])
     lines["steady"] = ((lines["f_high_hz"] / lines["f_low_hz"]) < 1.05) | (lines["harmonic"] == 0) if len(lines) \
