@@ -55,3 +55,14 @@ def test_a_log_that_never_rests_gets_one_sentence_and_no_map():
     assert tab is None and ft.one_log_map_figure(tab, "x.csv", span) is None
     text = ft.one_log_map_facts(tab, span)["one_map_text"]
     assert text.startswith("No tuning map is drawn") and text.count(". ") == 0 and text.endswith(".")
+
+
+def test_with_its_own_reference_the_map_scores_every_sample_against_it():
+    log, roll = hand_turned(ref=True)
+    log["gyro_x"] += np.where(log.index.to_numpy() > 3.0, np.deg2rad(0.2), 0.0)
+    tab, span = ft.one_log_map(log, 60.0)
+    assert tab.attrs["scored"] == "log"
+    out = att.mechanize(log, feedback=att.Feedback(0.7, 20.0), heading_rad=att.initial_heading(log))
+    d = np.concatenate([out["roll"].to_numpy() - roll, out["pitch"].to_numpy()])  # every sample, pitch 0
+    assert np.rad2deg(tab.loc[(0.7, 20.0), "rms"]) == pytest.approx(np.rad2deg(np.sqrt(np.mean(d ** 2))), abs=0.02)
+    assert "against the log's reference attitude" in ft.one_log_map_facts(tab, span)["one_map_text"]
