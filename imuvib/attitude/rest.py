@@ -9,7 +9,8 @@ from scipy import signal
 
 from .lowpass import lowpass
 
-__all__ = ["REST_TAU", "REST_GYRO", "REST_ACC", "REST_MIN", "REST_BIAS_TAU", "rest_mask", "rest_bias"]
+__all__ = ["REST_TAU", "REST_GYRO", "REST_ACC", "REST_MIN", "REST_BIAS_TAU", "rest_deviation", "rest_mask",
+           "rest_bias"]
 
 #: Rest detection for the gyro bias (:class:`~imuvib.attitude.Feedback` with ``rest_bias=True``): low-pass τ [s],
 #: thresholds on the gyro deviation and the low-passed gyro [rad/s] and on the specific-force deviation [m/s²],
@@ -19,6 +20,30 @@ REST_GYRO = math.radians(2.0)
 REST_ACC = 0.5
 REST_MIN = 1.5
 REST_BIAS_TAU = 2.0
+
+
+def rest_deviation(x, fs) -> tuple[np.ndarray, np.ndarray]:
+    """The low-pass (τ = :data:`REST_TAU` s, started at the first sample) of a three-axis signal and the norm of
+    the signal's deviation from it: what the rest detections compare with :data:`REST_GYRO` and :data:`REST_ACC`
+    (:func:`rest_mask`, :func:`imuvib.attitude.scoring.still_mask`).
+
+    Parameters
+    ----------
+    x : array_like, shape (N, 3)
+        Angular rate [rad/s] or specific force [m/s²].
+    fs : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    low : ndarray, shape (N, 3)
+        The low-passed signal, in the unit of ``x``.
+    deviation : ndarray, shape (N,)
+        ``|x − low|`` per sample, in the unit of ``x``.
+    """
+    x = np.asarray(x, dtype=float)
+    low = lowpass(x, REST_TAU, 1.0 / fs, x[0])
+    return low, np.linalg.norm(x - low, axis=1)
 
 
 def rest_mask(gyro, acc, fs) -> np.ndarray:
@@ -39,13 +64,9 @@ def rest_mask(gyro, acc, fs) -> np.ndarray:
     -------
     ndarray of bool, shape (N,)
     """
-    gyro = np.asarray(gyro, dtype=float)
-    acc = np.asarray(acc, dtype=float)
-    dt = 1.0 / fs
-    lg = lowpass(gyro, REST_TAU, dt, gyro[0])
-    la = lowpass(acc, REST_TAU, dt, acc[0])
-    cand = ((np.linalg.norm(gyro - lg, axis=1) < REST_GYRO) & (np.abs(lg).max(axis=1) < REST_GYRO)
-            & (np.linalg.norm(acc - la, axis=1) < REST_ACC))
+    lg, dev_g = rest_deviation(gyro, fs)
+    _, dev_a = rest_deviation(acc, fs)
+    cand = (dev_g < REST_GYRO) & (np.abs(lg).max(axis=1) < REST_GYRO) & (dev_a < REST_ACC)
     # run length of consecutive candidates
     idx = np.arange(len(cand))
     last_break = np.maximum.accumulate(np.where(~cand, idx, -1))

@@ -16,8 +16,7 @@ from scipy import signal
 
 from ..rotations import wrap_angle
 from ..conventions import ACC, ANGLES, GYRO, REF
-from .lowpass import lowpass
-from .rest import REST_ACC, REST_GYRO, REST_MIN, REST_TAU
+from .rest import REST_ACC, REST_GYRO, REST_MIN, rest_deviation
 
 __all__ = ["rms_error", "initial_heading", "reference_angles", "rest_reference", "still_mask", "mounting_angle", "REFERENCES",
            "MOUNTING_LIMIT_DEG",
@@ -150,11 +149,9 @@ def still_mask(gyro, acc, fs) -> np.ndarray:
     need = max(2, int(round(REST_MIN * fs)))
     if n < max(need, 3 * REST_SMOOTH_ORDER * 4):
         return np.zeros(n, bool)
-    g, f = _smoothed(gyro, fs), _smoothed(acc, fs)
-    dt = 1.0 / fs
+    f = _smoothed(acc, fs)
     norm = np.linalg.norm(f, axis=1)
-    steady = ((np.linalg.norm(g - lowpass(g, REST_TAU, dt, g[0]), axis=1) < REST_GYRO)
-              & (np.linalg.norm(f - lowpass(f, REST_TAU, dt, f[0]), axis=1) < REST_ACC))
+    steady = (rest_deviation(_smoothed(gyro, fs), fs)[1] < REST_GYRO) & (rest_deviation(f, fs)[1] < REST_ACC)
     if not steady.any():
         return steady
     steady &= np.abs(norm / np.median(norm[steady]) - 1.0) <= STILL_G_TOL
