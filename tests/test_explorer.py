@@ -5,9 +5,8 @@ Truths: the package's designs and responses (grid and browser families must agre
 ``butter``/``iirnotch``/``welch`` and the firmware formulas written out below (PX4, ArduPilot, Betaflight).
 """
 
-import json
-import shutil
-import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -17,23 +16,11 @@ from scipy import signal
 from imuvib import explorer as X
 from imuvib import filters as F
 
+sys.path.insert(0, str(Path(__file__).parent))
+from node_engine import NODE, run_js  # noqa: E402
+
 FS = 320.0
-NODE = shutil.which("node")
 needs_node = pytest.mark.skipif(NODE is None, reason="node is not installed")
-
-RUNNER = """
-const calls = JSON.parse(require("fs").readFileSync(0, "utf8"));
-const out = calls.map(([fn, args]) => IMUVIB_EXPLORER[fn](...args));
-process.stdout.write(JSON.stringify(out));
-"""
-
-
-def run_js(*calls):
-    """Run ``IMUVIB_EXPLORER[fn](*args)`` for each ``(fn, args)`` under node; the results in order (NaN → None)."""
-    proc = subprocess.run([NODE, "-e", X.ENGINE_JS + RUNNER], input=json.dumps(calls), capture_output=True,
-                          text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return json.loads(proc.stdout)
 
 
 def arr(v):

@@ -7,10 +7,9 @@ between grid points says which design is shown; "harmonics notched: 3" with fewe
 Skipped without node.
 """
 
-import json
 import re
-import shutil
-import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,28 +18,11 @@ from imuvib import explorer as X
 from imuvib import filters as F
 from imuvib.book import number
 
-NODE = shutil.which("node")
+sys.path.insert(0, str(Path(__file__).parent))
+from node_engine import NODE, run_js  # noqa: E402
+
 pytestmark = pytest.mark.skipif(NODE is None, reason="node is not installed")
 FS = 320.0
-
-RUNNER = """
-const calls = JSON.parse(require("fs").readFileSync(0, "utf8"));
-const out = calls.map(([fn, args]) => {
-  if (fn === "readout") {                        // readout of a state: evaluate, then format
-    const [spec, state] = args;
-    return IMUVIB_EXPLORER.readout(spec, state, IMUVIB_EXPLORER.evaluate(spec, state));
-  }
-  return IMUVIB_EXPLORER[fn](...args);
-});
-process.stdout.write(JSON.stringify(out));
-"""
-
-
-def run_js(*calls):
-    proc = subprocess.run([NODE, "-e", X.ENGINE_JS + RUNNER], input=json.dumps(calls), capture_output=True,
-                          text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return json.loads(proc.stdout)
 
 
 @pytest.fixture(scope="module")
