@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from imuvib import allan
-from imuvib.noise.compare import flicker_noise
+from imuvib.simulate import flicker_noise
 from imuvib.io import LogFormatError, make_log
 
 _HERE = Path(__file__).resolve()

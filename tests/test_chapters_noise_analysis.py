@@ -11,7 +11,7 @@ import pytest
 matplotlib.use("Agg")
 
 from imuvib import allan, simulate  # noqa: E402
-from imuvib.noise.compare import flicker_noise  # noqa: E402
+from imuvib.simulate import flicker_noise  # noqa: E402
 from imuvib.chapters import noise_analysis as na  # noqa: E402
 from imuvib.io import make_log  # noqa: E402
 

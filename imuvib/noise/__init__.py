@@ -20,7 +20,7 @@ One module per job (:mod:`imuvib.allan` is the public face and re-exports every 
 """
 
 from ..conventions import DISPLAY_UNITS
-from .compare import COMPOSITES, QUANTITIES, composite, estimator_bias, flicker_noise, slope_method
+from .compare import COMPOSITES, QUANTITIES, composite, estimator_bias, slope_method
 from .estimator import (DEFAULT_NUM_TAUS, DIRECT_MAX_TAUS, MIN_SAMPLES, STOP_RATIO, AllanDeviation,
                         allan_deviation, cluster_sizes)
 from .export import exported, kalibr_yaml, noise_model
@@ -56,5 +56,5 @@ __all__ = [
     "analyse_log", "longest_run", "to_display", "noise_table", "noise_model", "kalibr_yaml", "required_duration",
     "compare_runs", "inflight_noise", "plot_adev", "exported", "white_noise_density",
     "LINE_FACTOR", "PLATEAU_BAND_RATIO", "PLATEAU_MAX_FRACTION", "PSD_RESOLUTION", "band_density", "line_mask",
-    "welch_psd", "COMPOSITES", "QUANTITIES", "composite", "estimator_bias", "flicker_noise", "slope_method", "SCREEN_ITER", "LM_MAX_ITER", "LM_FTOL", "fit_gmwm", "haar_wavelet_variance", "wavelet_variance",
+    "welch_psd", "COMPOSITES", "QUANTITIES", "composite", "estimator_bias", "slope_method", "SCREEN_ITER", "LM_MAX_ITER", "LM_FTOL", "fit_gmwm", "haar_wavelet_variance", "wavelet_variance",
 ]

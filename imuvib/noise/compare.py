@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from ..simulate import flicker_noise
 from .estimator import allan_deviation
 from .fit import fit_noise_terms
 from .intervals import BI_FACTOR
@@ -24,17 +25,6 @@ COMPOSITES = {
     "quantized counts + 0.53 Hz line": (100.0, 2**18),
     "white + flicker": (20.0, 2**17),
 }
-
-
-def flicker_noise(n: int, fs: float, b: float, rng) -> np.ndarray:
-    """``n`` samples at ``fs`` [Hz] of flicker (1/f) rate noise whose Allan deviation is flat at 0.664·``b`` (spectral
-    synthesis from ``rng``'s white noise over 4n samples, the middle n kept)."""
-    big = 4 * n
-    spec = np.fft.rfft(rng.standard_normal(big))
-    f = np.fft.rfftfreq(big, 1 / fs)
-    shape = np.zeros_like(f)
-    shape[1:] = np.sqrt(b**2 / (np.pi * f[1:]) / (2 / fs))
-    return np.fft.irfft(spec * shape, big)[(big - n) // 2:(big - n) // 2 + n]
 
 
 def composite(kind: str, seed: int):
@@ -127,4 +117,4 @@ def estimator_bias(seeds=(1, 2), kinds=None):
     return pd.DataFrame(rows)
 
 
-__all__ = ["COMPOSITES", "QUANTITIES", "flicker_noise", "composite", "slope_method", "estimator_bias"]
+__all__ = ["COMPOSITES", "QUANTITIES", "composite", "slope_method", "estimator_bias"]
