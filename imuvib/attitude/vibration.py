@@ -35,6 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..conventions import ACC, G0
+
 __all__ = ["VIB_BAND", "VIB_TILT", "VIB_CLIP_HOLD", "VIB_FRAME", "LINE_BINS", "CLIP_RUN", "CLIP_MIN", "clip_mask", "Vibration", "acc_vibration", "loop_bandwidth",
            "vibration_weight", "rotor_overlay"]
 
@@ -55,7 +57,7 @@ LINE_FRAMES = 10
 LINE_FACTOR = 3.0
 #: Clipping: consecutive samples at the rail, and the smallest rail [m/s²] (no accelerometer range is below 2 g).
 CLIP_RUN = 3
-CLIP_MIN = 2 * 9.80665
+CLIP_MIN = 2 * G0
 
 
 @dataclass
@@ -276,14 +278,11 @@ def rotor_overlay(log, level_g: float, *, f0: float = 80.0, orders=(1, 2, 3), am
         The log with ``attrs['overlay']`` = ``{"level_g", "f0", "orders", "line_amplitude" (m/s², per order),
         "noise_density" ((m/s²)²/Hz, one-sided, per axis), "clip_g", "start_s"}``.
     """
-    from ..conventions import ACC
-
-    g0 = 9.80665
     fs = float(log.attrs["fs"])
     n = len(log)
     rng = np.random.default_rng(seed)
     amp = np.asarray(amplitudes, float)
-    total = (level_g * g0) ** 2
+    total = (level_g * G0) ** 2
     scale = math.sqrt(line_share * total / (0.5 * np.sum(amp ** 2))) if line_share > 0 else 0.0
     sigma = math.sqrt((1.0 - line_share) * total)
     t = np.arange(n) / fs
@@ -296,7 +295,7 @@ def rotor_overlay(log, level_g: float, *, f0: float = 80.0, orders=(1, 2, 3), am
         x = np.where(on, x, 0.0)
         y = out[c].to_numpy(float) + x
         if clip_g is not None:
-            y = np.clip(y, -clip_g * g0, clip_g * g0)
+            y = np.clip(y, -clip_g * G0, clip_g * G0)
         out[c] = y
     out.attrs = dict(log.attrs)
     out.attrs["overlay"] = dict(level_g=float(level_g), f0=float(f0), orders=tuple(int(k) for k in orders),
