@@ -229,8 +229,9 @@ def _clipping(log) -> tuple[dict, list[str]]:
     """The clip columns and, when a range is unknown, a note saying so."""
     row, notes = {}, []
     counted = log.attrs.get("clipping") or {}
+    ranges = _clip_ranges(log)
     for key, cols, (unit, scale) in (("gyro", GYRO, ("°/s", math.degrees(1.0))), ("acc", ACC, ("m/s²", 1.0))):
-        found = _clip_ranges(log)[key]
+        found = ranges[key]
         if counted.get(key) is not None:
             row[f"clip_{key}"], row[f"clip_range_{key}"] = int(counted[key]), str(counted.get("source", "the log"))
             continue
