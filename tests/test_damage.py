@@ -91,6 +91,14 @@ def test_fuzz_only_data_or_format_error(kind, tmp_path):
         assert counts["data"] >= 20, dict(counts)    # much of the damage leaves a readable log
 
 
+def _zero_tail(src: Path, n: int, dst: Path) -> Path:
+    """A copy of ``src`` at ``dst`` whose last ``n`` bytes are zeros (where a bag's index or summary is)."""
+    data = bytearray(src.read_bytes())
+    data[-n:] = bytes(n)
+    dst.write_bytes(bytes(data))
+    return dst
+
+
 def _records(log_path, stream=None):
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
@@ -351,12 +359,9 @@ def test_damaged_log_prints_nothing_and_gives_each_warning_once(kind, tmp_path, 
 def test_ros1_damaged_index_is_read_record_by_record(tmp_path):
     # the index (connections, chunk infos) is at the end of a ROS 1 bag: rosbags cannot open a bag whose index is
     # damaged or cut off; its chunks are then read one by one from the start
-    p = fw.write_ros(tmp_path / "a.bag", "ros1", seconds=1.0)
+    p = _fixture("ros1", tmp_path)
     full = _quiet(io.load_log, p)
-    data = bytearray(p.read_bytes())
-    data[-300:] = bytes(300)
-    q = tmp_path / "z.bag"
-    q.write_bytes(bytes(data))
+    q = _zero_tail(p, 300, tmp_path / "z.bag")
     log, warns = _records(q)
     assert any("read one by one" in w for w in warns)
     np.testing.assert_array_equal(log.index.to_numpy(), full.index.to_numpy())
@@ -387,10 +392,7 @@ def test_mcap_damaged_summary_is_read_record_by_record(tmp_path):
     # a plain MCAP whose summary and end magic are damaged: rosbags cannot open it; its records are read in order
     p = _fixture("mcap", tmp_path)
     full = _quiet(io.load_log, p)
-    data = bytearray(p.read_bytes())
-    data[-400:] = bytes(400)
-    q = tmp_path / "z.mcap"
-    q.write_bytes(bytes(data))
+    q = _zero_tail(p, 400, tmp_path / "z.mcap")
     log, warns = _records(q)
     assert any("read one by one" in w for w in warns)
     np.testing.assert_array_equal(log.index.to_numpy(), full.index.to_numpy())
