@@ -166,7 +166,7 @@ def test_real_logs_mounting():
     for rel in files:
         with warnings.catch_warnings(record=True) as rec:
             warnings.simplefilter("always")
-            log = io.load_log(FLIGHTLOGS / rel)
+            io.load_log(FLIGHTLOGS / rel)  # for its warnings
         said = [w for w in rec if "to_body=" in str(w.message)]
         assert (len(said) == 1) == (rel in ODD_REAL), rel
         if rel in ODD_REAL:
