@@ -423,13 +423,6 @@ def _delta_q(fit, window_data, fs, drop):
     return (dropped.q - fit.q) / (fit.scale * _birge(fit))
 
 
-def _is_resolved(j, fit, window_data, res, upper, fs):
-    """The resolution rule: needed (Δχ²), dominant over ≥ 2× in τ, line below the data's upper limit."""
-    if not _supported(j, fit, window_data[0], res, upper):
-        return False
-    return _delta_q(fit, window_data, fs, (j,)) > RESOLVE_DELTA_CHI2
-
-
 def _floor(res, confidence):
     """ADEV minimum over τ ≤ T/10 with its interval, and the plateau flag."""
     T = res.n_samples / res.fs
