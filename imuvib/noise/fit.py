@@ -258,6 +258,13 @@ def _box_lm(resid, jac, x, lo, hi, max_iter=LM_MAX_ITER):
     return x, r, J
 
 
+def _five_term_starts(t, y) -> list[np.ndarray]:
+    """Starting points (log coefficients) of a fit of the five terms alone: 0.3 and 0.03 times each coefficient's
+    largest value the Allan variance ``y`` on ``t`` allows for that term alone."""
+    cmax = np.min(y[:, None] / _design(t), axis=0)
+    return [np.log(cmax * frac) for frac in (0.3, 0.03)]
+
+
 def _limits(t, y, kinds, fs, t_all):
     """Bounds of the log parameters: each coefficient from 'negligible everywhere' to '10× the data'."""
     g = _design(t)
@@ -313,10 +320,9 @@ def _fit_window(res, sel, extra_terms, fs):
     bias, sd = _ln_chi2_stats(_fit_edf(res)[sel])
     ly = np.log(y) - bias
     lo, hi = _limits(t, y, (), fs, res.tau)
-    cmax = np.min(y[:, None] / _design(t), axis=0)
     best = None
-    for frac in (0.3, 0.03):
-        f = _solve(t, ly, sd, fs, (), np.log(cmax * frac), lo, hi)
+    for x0 in _five_term_starts(t, y):
+        f = _solve(t, ly, sd, fs, (), x0, lo, hi)
         best = f if best is None or f.q < best.q else best
     for n_kind in range(len(extra_terms)):
         kinds = tuple(extra_terms[:n_kind + 1])
@@ -570,8 +576,7 @@ def _fit_models(res, sel, models, fs, prev, have=None):
             continue
         lo, hi = _limits(t, y, m, fs, res.tau)
         if not m:
-            cmax = np.min(y[:, None] / _design(t), axis=0)
-            starts = [np.log(cmax * frac) for frac in (0.3, 0.03)]
+            starts = _five_term_starts(t, y)
         else:
             starts = (_extra_starts(out[m[:-1]][0], m[-1], t, y, n_spread=0, bumps=3) if m[-1] == "sinusoid"
                       else _extra_starts(out[m[:-1]][0], m[-1], t, y, n_spread=3))

@@ -33,8 +33,8 @@ import numpy as np
 import scipy.stats
 
 from .estimator import AllanDeviation
-from .fit import (ADEQUATE_P, AUTO_MODELS, MODEL_MARGIN, SCREEN_ITER, _admissible, _assemble, _design, _extra_starts,
-                  _limits, _needed, _solve)
+from .fit import (ADEQUATE_P, AUTO_MODELS, MODEL_MARGIN, SCREEN_ITER, _admissible, _assemble, _extra_starts,
+                  _five_term_starts, _limits, _needed, _solve)
 
 
 def haar_wavelet_variance(x, fs: float, m) -> np.ndarray:
@@ -118,8 +118,7 @@ def fit_gmwm(res: AllanDeviation, *, extra_terms="auto", tau_min=None, tau_max=N
     for m in sorted({mm[:k] for mm in models for k in range(len(mm) + 1)}, key=len):
         lo, hi = _limits(t, y, m, fs, res.tau)
         if not m:
-            cmax = np.min(y[:, None] / _design(t), axis=0)
-            starts = [np.log(cmax * frac) for frac in (0.3, 0.03)]
+            starts = _five_term_starts(t, y)
         else:
             starts = _extra_starts(out[m[:-1]][0], m[-1], t, y, n_spread=3, bumps=3)
         fit = min((_solve(t, y, sd, fs, m, np.clip(p0, lo, hi), lo, hi, max_iter=SCREEN_ITER, space="linear")
