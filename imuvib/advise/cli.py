@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 
 __all__ = ["main", "render"]
 
@@ -102,13 +103,18 @@ def main(argv=None) -> int:
         print(f"imuvib advise: {e}", file=sys.stderr)
         return 2
     try:
-        read = load_log(a.log, **options)
-        log = fill_masked(read, where=a.log)        # the values a damaged log's reader masked, as the chapters fill them
-        rec = recommend(log, firmware=a.firmware, goal=a.goal, partner=partner_stream(log))
+        with warnings.catch_warnings(record=True) as caught:   # said once each, in plain words, after the advice
+            warnings.simplefilter("always")
+            read = load_log(a.log, **options)
+            log = fill_masked(read, where=a.log)    # the values a damaged log's reader masked, as the chapters fill them
+            rec = recommend(log, firmware=a.firmware, goal=a.goal, partner=partner_stream(log))
     except (LogFormatError, ValueError, OSError, TypeError) as e:
         print(f"imuvib advise: {a.log}: {e}", file=sys.stderr)
         return 2
     print(render(rec))
+    notes = list(dict.fromkeys(str(w.message) for w in caught))
+    if notes:
+        print("\nnotes on reading the log:\n" + "\n".join(f"  - {n}" for n in notes))
     if log is not read:
         print(f"\nnote: {log.attrs['masked_filled']['values']} gyro/accelerometer values lay beyond the sensor's range "
               f"and were set to NaN when the log was read; for this advice {MASK_FILL_RULE}")
