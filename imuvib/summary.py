@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .advise.lines import MIN_SNR_DB
 from .attitude.scoring import MOUNTING_LIMIT_DEG, mounting_angle
 from .conventions import ACC
 from .formats.sanity import MASK_FILL_RULE, masked_values
@@ -198,8 +199,10 @@ def _noise(g):
 
 def _spectra(g):
     thr = g.get("one_thr")
-    basis = (f"a line counts where it stands {thr:g} dB or more over the local background for 2 s or more"
-             if isinstance(thr, (int, float)) else "the chapter's line rule")
+    basis = (f"a harmonic is a motor line where its median SNR over the frames reaches {MIN_SNR_DB:g} dB over the "
+             "local background (the one line detector, imuvib.advise.lines, as in the flight-controller chapter)"
+             + (f"; the spectrogram's tracker marks the frames where a track stands {thr:g} dB over it"
+                if isinstance(thr, (int, float)) else ""))
     return _sentence(g.get("one_detect_text") or g.get("one_rule_text")), basis
 
 
