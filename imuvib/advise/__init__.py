@@ -77,7 +77,8 @@ class Recommendation:
         One row per parameter in ``params``: ``parameter``, ``current``, ``new``, ``why`` (the line or band, its dB
         before and after; for the low-pass the delay at 10 Hz before and after).
     current_stages : DataFrame
-        The current chain as parsed from the log, every stage with its settings (:meth:`Chain.table`).
+        The current chain as parsed from the log, every stage with its settings
+        (:meth:`~imuvib.firmware.chain.Chain.table`).
     selfcheck : dict or None
         The replay check against a filtered stream of the same log (:func:`imuvib.advise.selfcheck.selfcheck`).
     """

@@ -5,7 +5,7 @@ GYRO_SCALED or ``gyroUnfilt`` beside ``gyroADC``; PX4 ``sensor_gyro_fifo`` besid
 ArduPilot pre- and post-filter gyro), the transfer function measured between them (cross-spectrum over the raw
 auto-spectrum, per axis) is compared with the replayed chain's response, frozen at the log's median operating point,
 over the bins where the two streams are coherent (magnitude-squared coherence ≥ :data:`MIN_COHERENCE`). The
-residual is the median |measured − modelled| in dB over those bins: above :data:`MAX_RESIDUAL_DB` the logged
+residual is the median absolute difference (measured − modelled) in dB over those bins: above :data:`MAX_RESIDUAL_DB` the logged
 parameters do not describe the chain that ran. A log decimated without an anti-alias filter (a blackbox log of an
 8 kHz loop at 250 Hz–1 kHz) loses the coherence above a few tens of hertz: with fewer than :data:`MIN_BINS`
 coherent bins above :data:`MIN_BAND_HZ` it cannot show the chain's response, and the check says so instead.
@@ -70,13 +70,13 @@ def selfcheck(raw: pd.DataFrame, filtered: pd.DataFrame, chain) -> dict:
     ----------
     raw, filtered : DataFrame
         The two gyro streams of one log [rad/s], at the same rate; aligned by their time index (nearest sample).
-    chain : Chain
+    chain : imuvib.firmware.chain.Chain
         The chain the log's parameters configure (at the firmware's loop rate).
 
     Returns
     -------
     dict
-        ``residual_db`` (median |measured − modelled| dB over the coherent bins, NaN when there are too few),
+        ``residual_db`` (median absolute difference measured − modelled, dB, over the coherent bins, NaN when there are too few),
         ``band_hz`` (lowest and highest coherent bin), ``bins``, ``coherent_above_hz`` (count above
         :data:`MIN_BAND_HZ`), ``verdict`` (``"agrees"``, ``"differs"``, ``"cannot show"``) and ``sentence``.
     """

@@ -887,7 +887,7 @@ def estimator_bias_table(seeds=BIAS_SEEDS, *, raw: pd.DataFrame | None = None) -
     (pandas.DataFrame, dict)
         The table (rows process × estimator; cells "mean (min–max)" of the ratio over the seeds, "–" where the
         truth has no such term and none is reported) and glue values (``n_seeds``; ``slope_n_worst``,
-        ``default_n_worst``, ``gmwm_n_worst``: the largest |N/truth − 1| [%] of each estimator). ``raw``: an
+        ``default_n_worst``, ``gmwm_n_worst``: the largest absolute N/truth − 1 [%] of each estimator). ``raw``: an
         :func:`imuvib.noise.compare.estimator_bias` result of these seeds to format instead of computing it.
     """
     from ..noise.compare import QUANTITIES, composite, estimator_bias
