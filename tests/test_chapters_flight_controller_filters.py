@@ -182,3 +182,15 @@ def test_the_displayed_table_labels_units_and_shows_no_nan():
     assert list(shown.columns) == ["family", "delay at 2 Hz [ms]", "delay at 10 Hz [ms]", "gain at 10 Hz [dB]",
                                    "vibration left [%]"]
     assert shown.loc["IIR#3", "delay at 2 Hz [ms]"] == "51.04" and shown.loc["PX4 default", "delay at 2 Hz [ms]"] != "nan"
+
+
+def test_tradeoff_figure_of_a_refused_log_says_why_instead_of_drawing_empty_axes():
+    from imuvib.advise import recommend
+
+    short = data.load("flight").iloc[:100]                     # 1 s, 100 samples: refused as too short
+    rec = recommend(short, firmware="px4")
+    assert rec.refused and not rec.params
+    fig = ch.plot_tradeoff({"balanced": rec})
+    ax = fig.axes[0]
+    said = " ".join(t.get_text() for t in ax.texts)
+    assert not ax.axison and not ax.lines and "No low-pass sweep" in said and "too short" in said

@@ -346,9 +346,16 @@ def plot_tradeoff(recs: dict):
         ax.scatter([c["delay_10hz_ms"]], [100 * c["residual"]], color=f"C{i}", s=50, zorder=3,
                    label=f"{g.replace('_', ' ')}: {c.name:g} Hz")
         ax.axhline(100 * RESIDUAL_TARGET[g], color=f"C{i}", lw=0.6, ls=":")
-    ax.set_yscale("log")
     swept = bool(ax.get_legend_handles_labels()[0])       # no goal has a sweep when the advice is refused
-    plots.label(ax, "group delay at 10 Hz [ms] (cutoff swept)", "vibration left in the band [% rms]", legend=swept)
+    if not swept:  # an empty frame would read as a plot of nothing: say why instead
+        why = next((r.refused for r in recs.values() if getattr(r, "refused", "")), "")
+        ax.text(0.5, 0.5, "No low-pass sweep: this log supports no filter advice"
+                + (f" ({why.split(';')[0]})" if why else ""), ha="center", va="center", wrap=True,
+                transform=ax.transAxes, fontsize=9)
+        ax.set_axis_off()
+        return fig
+    ax.set_yscale("log")
+    plots.label(ax, "group delay at 10 Hz [ms] (cutoff swept)", "vibration left in the band [% rms]", legend=True)
     return fig
 
 
