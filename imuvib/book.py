@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 __all__ = ["glue", "glue_figure", "glue_all", "MISSING", "number", "display_table", "setup"]
@@ -122,6 +124,7 @@ def setup(app):
     its PNG (the Description that :func:`imuvib.plots.use_style` writes for every figure a notebook draws), so the
     page says what the figure shows instead of repeating its file name."""
     app.connect("doctree-read", _alt_from_png)
+    app.connect("build-finished", _alt_in_html)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
 
 
@@ -141,3 +144,35 @@ def _alt_from_png(app, doctree) -> None:
             continue  # no file yet, or no text chunk: Sphinx's default alt stays
         if alt:
             node["alt"] = alt
+
+
+def _alt_in_html(app, exc) -> None:
+    """After an HTML build: an ``<img>`` whose alt is still its own file name (a notebook output whose file did not
+    exist when its page was read) gets the Description stored in the PNG it shows."""
+    import html
+    from pathlib import Path
+
+    if exc is not None or getattr(app.builder, "format", "") != "html":
+        return
+    try:
+        from PIL import Image
+    except ImportError:
+        return
+    pattern = re.compile(r'<img alt="([^"]*)" src="([^"]*\.png)"')
+
+    def described(page: Path, m) -> str:
+        alt, src = m.group(1), m.group(2)
+        if alt != src:
+            return m.group(0)
+        try:
+            with Image.open((page.parent / src).resolve()) as im:
+                text = im.text.get("Description", "")
+        except (OSError, ValueError, AttributeError):
+            return m.group(0)
+        return f'<img alt="{html.escape(text, quote=True)}" src="{src}"' if text else m.group(0)
+
+    for page in Path(app.outdir).rglob("*.html"):
+        page_text = page.read_text(encoding="utf-8")
+        new_text = pattern.sub(lambda m: described(page, m), page_text)
+        if new_text != page_text:
+            page.write_text(new_text, encoding="utf-8")
